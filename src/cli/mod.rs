@@ -1,0 +1,140 @@
+//! The command line: subcommands that call the same core as the service.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::model::{PRESET_NAMES, RotorSystem, preset, preset_json};
+use crate::simulation::{Channel, Progress, SimulationRequest, simulate};
+use crate::solver::Method;
+
+/// Rub-impact diagnosis for dual-rotor machines.
+#[derive(Debug, Parser)]
+#[command(name = "rotordiag", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Print a preset rotor system as JSON (edit it and pass it back with --system).
+    Preset {
+        /// The preset's name.
+        #[arg(value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
+        name: String,
+    },
+    /// Simulate a rotor system at fixed speeds and print the result as JSON.
+    Simulate(SimulateArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// A preset rotor system.
+    #[arg(long, conflicts_with = "system", required_unless_present = "system",
+          value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
+    pub preset: Option<String>,
+    /// A rotor system as a JSON file.
+    #[arg(long)]
+    pub system: Option<PathBuf>,
+    /// A rotor's speed, rpm, as ROTOR=RPM; once per rotor (for example lp=2000 hp=3160).
+    #[arg(long = "speed", value_parser = parse_speed, required = true)]
+    pub speeds: Vec<(String, f64)>,
+    /// Time simulated and discarded before the record, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub transient: f64,
+    /// Time recorded, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub record: f64,
+    /// Sample rate of the record, Hz.
+    #[arg(long, default_value_t = 5000.0)]
+    pub sample_rate: f64,
+    /// A channel to record, as NODE and direction (7y); default x and y of every unbalanced node.
+    #[arg(long = "channel")]
+    pub channels: Vec<Channel>,
+    /// Relative tolerance of the adaptive integrator.
+    #[arg(long, default_value_t = 1e-6)]
+    pub rtol: f64,
+    /// Use the fixed-step RK4 reference with this step, s, instead of the adaptive integrator.
+    #[arg(long)]
+    pub rk4_step: Option<f64>,
+    /// Include each channel's samples (m) in the output.
+    #[arg(long)]
+    pub waveform: bool,
+}
+
+fn parse_speed(text: &str) -> Result<(String, f64), String> {
+    let (rotor, rpm) = text
+        .split_once('=')
+        .ok_or_else(|| format!("{text:?}: write ROTOR=RPM, as lp=2000"))?;
+    let rpm: f64 = rpm
+        .parse()
+        .map_err(|_| format!("{text:?}: {rpm:?} is not a number of rpm"))?;
+    Ok((rotor.to_owned(), rpm))
+}
+
+/// Runs a parsed command; the error is what goes to stderr.
+pub fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Preset { name } => {
+            let json = preset_json(&name).ok_or_else(|| format!("no preset named {name}"))?;
+            print!("{json}");
+            Ok(())
+        }
+        Command::Simulate(args) => {
+            let system = load_system(args.preset.as_deref(), args.system.as_ref())?;
+            let request = args.request()?;
+            let cancel = AtomicBool::new(false);
+            let result = simulate(
+                &system,
+                &request,
+                Progress {
+                    report: &mut |_| {},
+                    cancel: &cancel,
+                },
+            )
+            .map_err(|e| e.to_string())?;
+            let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
+            println!("{json}");
+            Ok(())
+        }
+    }
+}
+
+/// A preset by name or a rotor system from a JSON file.
+fn load_system(preset_name: Option<&str>, path: Option<&PathBuf>) -> Result<RotorSystem, String> {
+    match (preset_name, path) {
+        (Some(name), _) => preset(name).ok_or_else(|| format!("no preset named {name}")),
+        (None, Some(path)) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+        }
+        (None, None) => Err("give --preset NAME or --system FILE".to_owned()),
+    }
+}
+
+impl SimulateArgs {
+    fn request(&self) -> Result<SimulationRequest, String> {
+        let mut speeds_rpm = BTreeMap::new();
+        for (rotor, rpm) in &self.speeds {
+            if speeds_rpm.insert(rotor.clone(), *rpm).is_some() {
+                return Err(format!("--speed {rotor}: given twice"));
+            }
+        }
+        let mut request = SimulationRequest::at_speeds(speeds_rpm);
+        request.transient_time = self.transient;
+        request.record_time = self.record;
+        request.sample_rate_hz = self.sample_rate;
+        request.channels = self.channels.clone();
+        request.solver.rtol = self.rtol;
+        if let Some(step) = self.rk4_step {
+            request.solver.method = Method::Rk4;
+            request.solver.fixed_step = step;
+        }
+        request.include_waveforms = self.waveform;
+        Ok(request)
+    }
+}

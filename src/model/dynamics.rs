@@ -1,0 +1,422 @@
+//! Equations of motion (MODEL.md §3): M Ẍ + C Ẋ + K X = F_unbalance + F_bearings + F_rub − M g ê_y.
+//!
+//! The state is `[X, Ẋ]` with X = (x, y) of every body (nodes, then pedestals). Stiffness and
+//! damping are applied element by element (a chain per rotor plus supports), never as a dense
+//! matrix. The right-hand side allocates nothing and takes one `sin_cos` per rotor and per ball
+//! bearing: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b advance by a fixed rotation.
+//!
+//! The rub limiter's impact speed ṙ⁻ is discrete state outside the ODE state. It is set when the
+//! node's radius r crosses the clearance δ outward, at the crossing located on the dense output
+//! (the step is cut there), and cleared when an accepted step ends with r ≤ δ. A stage that finds
+//! r > δ before the crossing is located uses its own ṙ (floored at v_min) as ṙ⁻, which is the
+//! value the crossing will set.
+
+use super::validate::{GRAVITY, Model};
+use crate::solver::{DenseStep, OdeSystem};
+
+/// Ball bearing data in the form the hot loop wants.
+#[derive(Debug, Clone)]
+struct BallLoop {
+    inner: usize,
+    outer: Option<usize>,
+    contact_stiffness: f64,
+    radial_clearance: f64,
+    balls: usize,
+    cage_speed: f64,
+    /// cos and sin of the angle 2π / N_b between balls.
+    pitch: (f64, f64),
+}
+
+/// Unbalance in the form the hot loop wants.
+#[derive(Debug, Clone)]
+struct UnbalanceLoop {
+    body: usize,
+    rotor: usize,
+    /// m e ω², N.
+    force: f64,
+    cos_phase: f64,
+    sin_phase: f64,
+}
+
+/// A rub limiter with its discrete state and statistics.
+#[derive(Debug, Clone)]
+struct RubLoop {
+    body: usize,
+    clearance: f64,
+    contact_stiffness: f64,
+    /// 3 (1 − c_e²) / 4.
+    dissipation: f64,
+    /// f, signed so that friction opposes the rotor's surface speed.
+    friction: f64,
+    min_impact_speed: f64,
+    /// ṙ⁻ of the contact under way, if any.
+    impact_speed: Option<f64>,
+    stats: RubStatistics,
+}
+
+/// What one rub limiter saw during the recorded window.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RubStatistics {
+    /// Contacts begun.
+    pub impacts: u64,
+    /// Time in contact, s.
+    pub contact_time: f64,
+    /// Largest normal force at an accepted step's end, N.
+    pub max_normal_force: f64,
+}
+
+/// The model at fixed rotor speeds: an [`OdeSystem`] of dimension 4 × bodies.
+#[derive(Debug, Clone)]
+pub struct RotorDynamics<'m> {
+    model: &'m Model,
+    rotor_speeds: Vec<f64>,
+    inverse_mass: Vec<f64>,
+    weight: Vec<f64>,
+    balls: Vec<BallLoop>,
+    unbalances: Vec<UnbalanceLoop>,
+    rubs: Vec<RubLoop>,
+    /// Statistics count from this time on.
+    record_start: f64,
+}
+
+impl<'m> RotorDynamics<'m> {
+    /// The model at rotor speeds in rad/s (ordered as `model.rotor_ids`), counting rub
+    /// statistics from `record_start` on.
+    pub fn new(model: &'m Model, rotor_speeds: &[f64], record_start: f64) -> Self {
+        assert_eq!(
+            rotor_speeds.len(),
+            model.rotor_ids.len(),
+            "one speed per rotor"
+        );
+        let balls = model
+            .ball_bearings
+            .iter()
+            .map(|b| {
+                let pitch = std::f64::consts::TAU / f64::from(b.balls);
+                BallLoop {
+                    inner: b.inner,
+                    outer: b.outer,
+                    contact_stiffness: b.contact_stiffness,
+                    radial_clearance: b.radial_clearance,
+                    balls: b.balls as usize,
+                    cage_speed: b.cage_speed(rotor_speeds),
+                    pitch: (pitch.cos(), pitch.sin()),
+                }
+            })
+            .collect();
+        let unbalances = model
+            .unbalances
+            .iter()
+            .map(|u| UnbalanceLoop {
+                body: u.body,
+                rotor: u.rotor,
+                force: u.mass_eccentricity * rotor_speeds[u.rotor].powi(2),
+                cos_phase: u.phase.cos(),
+                sin_phase: u.phase.sin(),
+            })
+            .collect();
+        let rubs = model
+            .rubs
+            .iter()
+            .map(|r| RubLoop {
+                body: r.body,
+                clearance: r.clearance,
+                contact_stiffness: r.contact_stiffness,
+                dissipation: 0.75 * (1.0 - r.restitution * r.restitution),
+                friction: r.friction_coefficient * rotor_speeds[r.rotor].signum(),
+                min_impact_speed: r.min_impact_speed,
+                impact_speed: None,
+                stats: RubStatistics::default(),
+            })
+            .collect();
+        let g = if model.gravity { GRAVITY } else { 0.0 };
+        Self {
+            model,
+            rotor_speeds: rotor_speeds.to_vec(),
+            inverse_mass: model.mass.iter().map(|m| 1.0 / m).collect(),
+            weight: model.mass.iter().map(|m| m * g).collect(),
+            balls,
+            unbalances,
+            rubs,
+            record_start,
+        }
+    }
+
+    /// Number of degrees of freedom (twice the bodies).
+    pub fn degrees_of_freedom(&self) -> usize {
+        2 * self.model.bodies()
+    }
+
+    /// Rotor speeds, rad/s.
+    pub fn rotor_speeds(&self) -> &[f64] {
+        &self.rotor_speeds
+    }
+
+    /// Statistics of each rub limiter, in the model's order.
+    pub fn rub_statistics(&self) -> Vec<RubStatistics> {
+        self.rubs.iter().map(|r| r.stats).collect()
+    }
+
+    /// Rub normal force F_N, N, of limiter `rub` at position (x, y) and velocity (vx, vy),
+    /// with the given ṙ⁻ (or the provisional one) — and the radius r.
+    #[inline]
+    fn normal_force(rub: &RubLoop, x: f64, y: f64, vx: f64, vy: f64) -> (f64, f64) {
+        let r = (x * x + y * y).sqrt();
+        if r <= rub.clearance {
+            return (0.0, r);
+        }
+        let penetration = r - rub.clearance;
+        let radial_speed = (x * vx + y * vy) / r;
+        let impact_speed = rub
+            .impact_speed
+            .unwrap_or_else(|| radial_speed.max(rub.min_impact_speed));
+        let force = rub.contact_stiffness
+            * penetration
+            * penetration.sqrt()
+            * (1.0 + rub.dissipation * radial_speed / impact_speed);
+        (force.max(0.0), r)
+    }
+
+    /// Radius of rub `k`'s node at fraction `theta` of `step`.
+    fn radius(&self, k: usize, step: &DenseStep, theta: f64) -> f64 {
+        let b = self.rubs[k].body;
+        step.component(2 * b, theta)
+            .hypot(step.component(2 * b + 1, theta))
+    }
+
+    /// Radial speed ṙ of rub `k`'s node at fraction `theta` of `step`.
+    fn radial_speed(&self, k: usize, step: &DenseStep, theta: f64) -> f64 {
+        let b = self.rubs[k].body;
+        let nd = self.degrees_of_freedom();
+        let (x, y) = (
+            step.component(2 * b, theta),
+            step.component(2 * b + 1, theta),
+        );
+        let (vx, vy) = (
+            step.component(nd + 2 * b, theta),
+            step.component(nd + 2 * b + 1, theta),
+        );
+        (x * vx + y * vy) / x.hypot(y).max(f64::MIN_POSITIVE)
+    }
+
+    /// The first θ in (0, 1] where rub `k`'s node passes outward through the clearance, by
+    /// bisection on the dense output to 1e-12 of the step.
+    fn crossing_outward(&self, k: usize, step: &DenseStep) -> Option<f64> {
+        let delta = self.rubs[k].clearance;
+        let outside = |theta: f64| self.radius(k, step, theta) > delta;
+        // Probe inside the step too, so that a short contact within one step is not missed.
+        let probes = [0.25, 0.5, 0.75, 1.0];
+        let mut lo = 0.0;
+        let hi = probes.into_iter().find(|&p| {
+            let found = outside(p);
+            if !found {
+                lo = p;
+            }
+            found
+        })?;
+        let (mut lo, mut hi) = (lo, hi);
+        while hi - lo > 1e-12 {
+            let mid = 0.5 * (lo + hi);
+            if outside(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi)
+    }
+}
+
+impl OdeSystem for RotorDynamics<'_> {
+    fn dimension(&self) -> usize {
+        2 * self.degrees_of_freedom()
+    }
+
+    fn rhs(&self, t: f64, state: &[f64], dydt: &mut [f64]) {
+        let nd = self.degrees_of_freedom();
+        let (pos, vel) = state.split_at(nd);
+        let (dpos, acc) = dydt.split_at_mut(nd);
+        dpos.copy_from_slice(vel);
+
+        // Absolute damping and weight.
+        let damping = &self.model.damping;
+        for b in 0..damping.len() {
+            acc[2 * b] = -damping[b] * vel[2 * b];
+            acc[2 * b + 1] = -damping[b] * vel[2 * b + 1] - self.weight[b];
+        }
+
+        // Shaft segments, linear bearings and pedestal supports.
+        for s in &self.model.springs {
+            let (ax, ay) = (2 * s.a, 2 * s.a + 1);
+            let (mut dx, mut dy) = (pos[ax], pos[ay]);
+            let (mut dvx, mut dvy) = (vel[ax], vel[ay]);
+            if let Some(b) = s.b {
+                dx -= pos[2 * b];
+                dy -= pos[2 * b + 1];
+                dvx -= vel[2 * b];
+                dvy -= vel[2 * b + 1];
+            }
+            let fx = s.stiffness * dx + s.damping * dvx;
+            let fy = s.stiffness * dy + s.damping * dvy;
+            acc[ax] -= fx;
+            acc[ay] -= fy;
+            if let Some(b) = s.b {
+                acc[2 * b] += fx;
+                acc[2 * b + 1] += fy;
+            }
+        }
+
+        // Unbalances: m e ω² (cos, sin)(ω t + φ).
+        let mut phase = [(0.0, 1.0); 4];
+        let rotor_phase: &[(f64, f64)] = if self.rotor_speeds.len() <= phase.len() {
+            for (slot, w) in phase.iter_mut().zip(&self.rotor_speeds) {
+                *slot = (w * t).sin_cos();
+            }
+            &phase[..self.rotor_speeds.len()]
+        } else {
+            &[]
+        };
+        for u in &self.unbalances {
+            let (s, c) = rotor_phase
+                .get(u.rotor)
+                .copied()
+                .unwrap_or_else(|| (self.rotor_speeds[u.rotor] * t).sin_cos());
+            acc[2 * u.body] += u.force * (c * u.cos_phase - s * u.sin_phase);
+            acc[2 * u.body + 1] += u.force * (s * u.cos_phase + c * u.sin_phase);
+        }
+
+        // Ball bearings: Hertzian ball loads with clearance.
+        for bb in &self.balls {
+            let (ix, iy) = (2 * bb.inner, 2 * bb.inner + 1);
+            let (mut u, mut v) = (pos[ix], pos[iy]);
+            if let Some(o) = bb.outer {
+                u -= pos[2 * o];
+                v -= pos[2 * o + 1];
+            }
+            let (mut s, mut c) = (bb.cage_speed * t).sin_cos();
+            let (pc, ps) = bb.pitch;
+            let (mut fx, mut fy) = (0.0, 0.0);
+            for _ in 0..bb.balls {
+                let deflection = u * c + v * s - bb.radial_clearance;
+                if deflection > 0.0 {
+                    let load = deflection * deflection.sqrt();
+                    fx += load * c;
+                    fy += load * s;
+                }
+                (c, s) = (c * pc - s * ps, s * pc + c * ps);
+            }
+            fx *= bb.contact_stiffness;
+            fy *= bb.contact_stiffness;
+            acc[ix] -= fx;
+            acc[iy] -= fy;
+            if let Some(o) = bb.outer {
+                acc[2 * o] += fx;
+                acc[2 * o + 1] += fy;
+            }
+        }
+
+        // Rub limiters: Lankarani–Nikravesh normal force with Coulomb friction.
+        for rub in &self.rubs {
+            let (ix, iy) = (2 * rub.body, 2 * rub.body + 1);
+            let (x, y) = (pos[ix], pos[iy]);
+            let (normal, r) = Self::normal_force(rub, x, y, vel[ix], vel[iy]);
+            if normal > 0.0 {
+                let tangential = rub.friction * normal;
+                acc[ix] -= (normal * x - tangential * y) / r;
+                acc[iy] -= (normal * y + tangential * x) / r;
+            }
+        }
+
+        for (a, inv_m) in acc.chunks_exact_mut(2).zip(&self.inverse_mass) {
+            a[0] *= inv_m;
+            a[1] *= inv_m;
+        }
+    }
+
+    fn locate_event(&self, step: &DenseStep) -> Option<f64> {
+        (0..self.rubs.len())
+            .filter(|&k| self.rubs[k].impact_speed.is_none())
+            .filter_map(|k| self.crossing_outward(k, step))
+            .min_by(f64::total_cmp)
+    }
+
+    fn accept_step(&mut self, step: &DenseStep, theta_end: f64) -> bool {
+        let nd = self.degrees_of_freedom();
+        let mut changed = false;
+        let window_start = ((self.record_start - step.t0) / step.h).max(0.0);
+        for k in 0..self.rubs.len() {
+            let r_end = self.radius(k, step, theta_end);
+            let rub = &self.rubs[k];
+            let counting = step.time(theta_end) >= self.record_start;
+            match rub.impact_speed {
+                None => {
+                    // A contact begins at the step's end: the cut was here, or the step began
+                    // (or a probe missed it) with the node already past the clearance.
+                    if r_end >= rub.clearance * (1.0 - 1e-9) && theta_end < 1.0
+                        || r_end > rub.clearance
+                    {
+                        let speed = self
+                            .radial_speed(k, step, theta_end)
+                            .max(rub.min_impact_speed);
+                        let rub = &mut self.rubs[k];
+                        rub.impact_speed = Some(speed);
+                        if counting {
+                            rub.stats.impacts += 1;
+                        }
+                        changed = true;
+                    }
+                }
+                Some(_) => {
+                    // In contact since the step began: until the located exit or the end.
+                    let exit = if r_end <= rub.clearance {
+                        self.crossing_inward(k, step, theta_end)
+                    } else {
+                        theta_end
+                    };
+                    let inside = (exit - window_start.min(exit)).max(0.0);
+                    let rub = &mut self.rubs[k];
+                    rub.stats.contact_time += inside * step.h;
+                    if r_end <= rub.clearance {
+                        rub.impact_speed = None;
+                        changed = true;
+                    }
+                }
+            }
+            if counting {
+                let b = self.rubs[k].body;
+                let (x, y) = (
+                    step.component(2 * b, theta_end),
+                    step.component(2 * b + 1, theta_end),
+                );
+                let (vx, vy) = (
+                    step.component(nd + 2 * b, theta_end),
+                    step.component(nd + 2 * b + 1, theta_end),
+                );
+                let (normal, _) = Self::normal_force(&self.rubs[k], x, y, vx, vy);
+                let stats = &mut self.rubs[k].stats;
+                stats.max_normal_force = stats.max_normal_force.max(normal);
+            }
+        }
+        changed
+    }
+}
+
+impl RotorDynamics<'_> {
+    /// Where, within [0, theta_end], rub `k`'s node came back inside the clearance.
+    fn crossing_inward(&self, k: usize, step: &DenseStep, theta_end: f64) -> f64 {
+        let delta = self.rubs[k].clearance;
+        let (mut lo, mut hi) = (0.0, theta_end);
+        if self.radius(k, step, lo) <= delta {
+            return 0.0;
+        }
+        while hi - lo > 1e-9 {
+            let mid = 0.5 * (lo + hi);
+            if self.radius(k, step, mid) > delta {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        hi
+    }
+}

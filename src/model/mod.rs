@@ -1,0 +1,15 @@
+//! The rotor system: its JSON description, validation into the simulation's internal form,
+//! presets, and the equations of motion.
+
+mod dynamics;
+mod presets;
+mod system;
+mod validate;
+
+pub use dynamics::{RotorDynamics, RubStatistics};
+pub use presets::{PRESET_NAMES, preset, preset_json};
+pub use system::{
+    Bearing, BearingKind, ContactBody, Node, Pedestal, Rotor, RotorSystem, RubLimiter,
+    ShaftSegment, Support, Unbalance,
+};
+pub use validate::{BallBearing, GRAVITY, Model, ModelError, Rub, Spring, UnbalanceLoad};

@@ -1,0 +1,560 @@
+//! Validation: from the JSON description to the simulation's internal form.
+//!
+//! [`Model::new`] checks every number and every reference of a [`RotorSystem`] and lays the
+//! system out as degrees of freedom: each node and then each pedestal is a *body* with two
+//! degrees of freedom, x at `2 b` and y at `2 b + 1`. Every error names the offending field by
+//! its JSON path (`nodes[3].mass`, `bearings[1].outer`).
+
+use std::collections::{HashMap, HashSet};
+
+use super::system::{BearingKind, ContactBody, RotorSystem, Support};
+
+/// Why a rotor system or its speeds were rejected. `field` is the JSON path of the offending
+/// value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelError {
+    #[error("{field}: must be a finite number, got {value}")]
+    NotFinite { field: String, value: f64 },
+    #[error("{field}: must be positive, got {value}")]
+    NotPositive { field: String, value: f64 },
+    #[error("{field}: must not be negative, got {value}")]
+    Negative { field: String, value: f64 },
+    #[error("{field}: must lie between {min} and {max}, got {value}")]
+    OutOfRange {
+        field: String,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    #[error("{field}: there is no {kind} with id {id}")]
+    UnknownId {
+        field: String,
+        kind: &'static str,
+        id: String,
+    },
+    #[error("{field}: {kind} id {id} is used twice")]
+    DuplicateId {
+        field: String,
+        kind: &'static str,
+        id: String,
+    },
+    #[error("{field}: at least one {kind} is needed")]
+    Empty { field: String, kind: &'static str },
+    #[error("{field}: joins rotor {first} to rotor {second}; a shaft segment stays on one rotor")]
+    SegmentJoinsRotors {
+        field: String,
+        first: String,
+        second: String,
+    },
+    #[error("{field}: joins node {node} to itself")]
+    SegmentJoinsNodeToItself { field: String, node: u32 },
+    #[error(
+        "{field}: both races sit on rotor {rotor}; a bearing joins a rotor to another rotor, a pedestal or ground"
+    )]
+    RacesOnSameRotor { field: String, rotor: String },
+    #[error("{field}: a ball bearing needs at least one ball, got 0")]
+    ZeroBalls { field: String },
+    #[error("speeds_rpm.{rotor}: no speed given for rotor {rotor}")]
+    MissingSpeed { rotor: String },
+    #[error("speeds_rpm.{rotor}: there is no rotor with id {rotor}")]
+    UnknownRotorSpeed { rotor: String },
+}
+
+impl ModelError {
+    /// The JSON path of the value that was rejected.
+    pub fn field(&self) -> String {
+        match self {
+            Self::NotFinite { field, .. }
+            | Self::NotPositive { field, .. }
+            | Self::Negative { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::UnknownId { field, .. }
+            | Self::DuplicateId { field, .. }
+            | Self::Empty { field, .. }
+            | Self::SegmentJoinsRotors { field, .. }
+            | Self::SegmentJoinsNodeToItself { field, .. }
+            | Self::RacesOnSameRotor { field, .. }
+            | Self::ZeroBalls { field } => field.clone(),
+            Self::MissingSpeed { rotor } | Self::UnknownRotorSpeed { rotor } => {
+                format!("speeds_rpm.{rotor}")
+            }
+        }
+    }
+}
+
+/// Standard gravity, m/s².
+pub const GRAVITY: f64 = 9.81;
+
+/// A linear spring-damper between body `a` and body `b` (or ground when `b` is `None`): shaft
+/// segments, linear bearings and pedestal supports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spring {
+    pub a: usize,
+    pub b: Option<usize>,
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+/// A validated ball bearing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BallBearing {
+    pub id: String,
+    /// Body of the inner race.
+    pub inner: usize,
+    /// Body of the outer race; `None` is ground.
+    pub outer: Option<usize>,
+    pub contact_stiffness: f64,
+    pub radial_clearance: f64,
+    pub balls: u32,
+    /// Rotor carrying the inner race.
+    pub inner_rotor: usize,
+    /// Rotor carrying the outer race; `None` for a pedestal or ground.
+    pub outer_rotor: Option<usize>,
+    pub inner_race_radius: f64,
+    pub outer_race_radius: f64,
+}
+
+impl BallBearing {
+    /// Cage speed ω_c = (ω_in R_i + ω_out R_o) / (R_i + R_o), rad/s, for rotor speeds in rad/s.
+    pub fn cage_speed(&self, rotor_speeds: &[f64]) -> f64 {
+        let inner = rotor_speeds[self.inner_rotor];
+        let outer = self.outer_rotor.map_or(0.0, |r| rotor_speeds[r]);
+        (inner * self.inner_race_radius + outer * self.outer_race_radius)
+            / (self.inner_race_radius + self.outer_race_radius)
+    }
+
+    /// The varying-compliance frequency N_b ω_c / 2π, Hz (MODEL.md §2.1).
+    pub fn varying_compliance_hz(&self, rotor_speeds: &[f64]) -> f64 {
+        f64::from(self.balls) * self.cage_speed(rotor_speeds).abs() / std::f64::consts::TAU
+    }
+}
+
+/// A validated unbalance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnbalanceLoad {
+    pub body: usize,
+    pub rotor: usize,
+    /// m e, kg·m.
+    pub mass_eccentricity: f64,
+    pub phase: f64,
+}
+
+/// A validated rub limiter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rub {
+    pub node: u32,
+    pub body: usize,
+    pub rotor: usize,
+    pub clearance: f64,
+    /// k_c, N/m^1.5.
+    pub contact_stiffness: f64,
+    pub restitution: f64,
+    pub friction_coefficient: f64,
+    pub min_impact_speed: f64,
+}
+
+/// A rotor system checked and laid out for simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    /// Rotor ids in the order given; speeds are indexed alike.
+    pub rotor_ids: Vec<String>,
+    /// Node ids in the order given; node `k` is body `k`.
+    pub node_ids: Vec<u32>,
+    /// Rotor index of each node.
+    pub node_rotor: Vec<usize>,
+    /// Pedestal ids; pedestal `k` is body `node_ids.len() + k`.
+    pub pedestal_ids: Vec<String>,
+    /// Mass of each body, kg.
+    pub mass: Vec<f64>,
+    /// Absolute damping of each body (to the inertial frame), N·s/m.
+    pub damping: Vec<f64>,
+    pub springs: Vec<Spring>,
+    pub ball_bearings: Vec<BallBearing>,
+    pub unbalances: Vec<UnbalanceLoad>,
+    pub rubs: Vec<Rub>,
+    pub gravity: bool,
+}
+
+struct Checker;
+
+impl Checker {
+    fn finite(field: impl Fn() -> String, value: f64) -> Result<f64, ModelError> {
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(ModelError::NotFinite {
+                field: field(),
+                value,
+            })
+        }
+    }
+
+    fn positive(field: impl Fn() -> String, value: f64) -> Result<f64, ModelError> {
+        Self::finite(&field, value)?;
+        if value > 0.0 {
+            Ok(value)
+        } else {
+            Err(ModelError::NotPositive {
+                field: field(),
+                value,
+            })
+        }
+    }
+
+    fn non_negative(field: impl Fn() -> String, value: f64) -> Result<f64, ModelError> {
+        Self::finite(&field, value)?;
+        if value >= 0.0 {
+            Ok(value)
+        } else {
+            Err(ModelError::Negative {
+                field: field(),
+                value,
+            })
+        }
+    }
+
+    fn within(
+        field: impl Fn() -> String,
+        value: f64,
+        min: f64,
+        max: f64,
+    ) -> Result<f64, ModelError> {
+        Self::finite(&field, value)?;
+        if (min..=max).contains(&value) {
+            Ok(value)
+        } else {
+            Err(ModelError::OutOfRange {
+                field: field(),
+                value,
+                min,
+                max,
+            })
+        }
+    }
+
+    fn contact_body(path: &str, body: &ContactBody) -> Result<(), ModelError> {
+        Self::positive(|| format!("{path}.elastic_modulus"), body.elastic_modulus)?;
+        // Poisson's ratio of a stable isotropic solid lies in (−1, 0.5].
+        Self::within(
+            || format!("{path}.poisson_ratio"),
+            body.poisson_ratio,
+            -1.0,
+            0.5,
+        )?;
+        Self::positive(|| format!("{path}.radius"), body.radius)?;
+        Ok(())
+    }
+}
+
+/// Rotor and node lookup built once per validation.
+struct Ids {
+    rotors: HashMap<String, usize>,
+    nodes: HashMap<u32, usize>,
+    pedestals: HashMap<String, usize>,
+}
+
+impl Ids {
+    fn node(&self, field: impl Fn() -> String, id: u32) -> Result<usize, ModelError> {
+        self.nodes
+            .get(&id)
+            .copied()
+            .ok_or_else(|| ModelError::UnknownId {
+                field: field(),
+                kind: "node",
+                id: id.to_string(),
+            })
+    }
+}
+
+impl Model {
+    /// Checks `system` and lays it out for simulation.
+    pub fn new(system: &RotorSystem) -> Result<Self, ModelError> {
+        if system.rotors.is_empty() {
+            return Err(ModelError::Empty {
+                field: "rotors".into(),
+                kind: "rotor",
+            });
+        }
+        if system.nodes.is_empty() {
+            return Err(ModelError::Empty {
+                field: "nodes".into(),
+                kind: "node",
+            });
+        }
+        let mut ids = Ids {
+            rotors: HashMap::new(),
+            nodes: HashMap::new(),
+            pedestals: HashMap::new(),
+        };
+        for (k, rotor) in system.rotors.iter().enumerate() {
+            if ids.rotors.insert(rotor.id.clone(), k).is_some() {
+                return Err(ModelError::DuplicateId {
+                    field: format!("rotors[{k}].id"),
+                    kind: "rotor",
+                    id: rotor.id.clone(),
+                });
+            }
+        }
+
+        let n_nodes = system.nodes.len();
+        let mut mass = Vec::with_capacity(n_nodes + system.pedestals.len());
+        let mut damping = Vec::with_capacity(mass.capacity());
+        let mut node_rotor = Vec::with_capacity(n_nodes);
+        for (k, node) in system.nodes.iter().enumerate() {
+            let path = format!("nodes[{k}]");
+            if ids.nodes.insert(node.id, k).is_some() {
+                return Err(ModelError::DuplicateId {
+                    field: format!("{path}.id"),
+                    kind: "node",
+                    id: node.id.to_string(),
+                });
+            }
+            let rotor = *ids
+                .rotors
+                .get(&node.rotor)
+                .ok_or_else(|| ModelError::UnknownId {
+                    field: format!("{path}.rotor"),
+                    kind: "rotor",
+                    id: node.rotor.clone(),
+                })?;
+            node_rotor.push(rotor);
+            mass.push(Checker::positive(|| format!("{path}.mass"), node.mass)?);
+            damping.push(Checker::non_negative(
+                || format!("{path}.damping"),
+                node.damping,
+            )?);
+        }
+
+        let mut springs = Vec::new();
+        for (k, pedestal) in system.pedestals.iter().enumerate() {
+            let path = format!("pedestals[{k}]");
+            let body = n_nodes + k;
+            if ids.pedestals.insert(pedestal.id.clone(), body).is_some() {
+                return Err(ModelError::DuplicateId {
+                    field: format!("{path}.id"),
+                    kind: "pedestal",
+                    id: pedestal.id.clone(),
+                });
+            }
+            mass.push(Checker::positive(|| format!("{path}.mass"), pedestal.mass)?);
+            // A pedestal's damper to ground acts on its absolute velocity.
+            damping.push(Checker::non_negative(
+                || format!("{path}.damping"),
+                pedestal.damping,
+            )?);
+            springs.push(Spring {
+                a: body,
+                b: None,
+                stiffness: Checker::non_negative(
+                    || format!("{path}.stiffness"),
+                    pedestal.stiffness,
+                )?,
+                damping: 0.0,
+            });
+        }
+
+        for (k, segment) in system.shaft_segments.iter().enumerate() {
+            let path = format!("shaft_segments[{k}]");
+            let [first, second] = segment.nodes;
+            let a = ids.node(|| format!("{path}.nodes[0]"), first)?;
+            let b = ids.node(|| format!("{path}.nodes[1]"), second)?;
+            if a == b {
+                return Err(ModelError::SegmentJoinsNodeToItself {
+                    field: format!("{path}.nodes"),
+                    node: first,
+                });
+            }
+            if node_rotor[a] != node_rotor[b] {
+                return Err(ModelError::SegmentJoinsRotors {
+                    field: format!("{path}.nodes"),
+                    first: system.rotors[node_rotor[a]].id.clone(),
+                    second: system.rotors[node_rotor[b]].id.clone(),
+                });
+            }
+            springs.push(Spring {
+                a,
+                b: Some(b),
+                stiffness: Checker::non_negative(
+                    || format!("{path}.stiffness"),
+                    segment.stiffness,
+                )?,
+                damping: 0.0,
+            });
+        }
+
+        let mut unbalances = Vec::with_capacity(system.unbalances.len());
+        for (k, unbalance) in system.unbalances.iter().enumerate() {
+            let path = format!("unbalances[{k}]");
+            let body = ids.node(|| format!("{path}.node"), unbalance.node)?;
+            let eccentricity =
+                Checker::non_negative(|| format!("{path}.eccentricity"), unbalance.eccentricity)?;
+            unbalances.push(UnbalanceLoad {
+                body,
+                rotor: node_rotor[body],
+                mass_eccentricity: mass[body] * eccentricity,
+                phase: Checker::finite(|| format!("{path}.phase"), unbalance.phase)?,
+            });
+        }
+
+        let mut ball_bearings = Vec::new();
+        let mut bearing_ids = HashSet::new();
+        for (k, bearing) in system.bearings.iter().enumerate() {
+            let path = format!("bearings[{k}]");
+            if !bearing_ids.insert(bearing.id.as_str()) {
+                return Err(ModelError::DuplicateId {
+                    field: format!("{path}.id"),
+                    kind: "bearing",
+                    id: bearing.id.clone(),
+                });
+            }
+            let inner = ids.node(|| format!("{path}.inner"), bearing.inner)?;
+            let inner_rotor = node_rotor[inner];
+            let (outer, outer_rotor) = match &bearing.outer {
+                Support::Ground => (None, None),
+                Support::Node(id) => {
+                    let body = ids.node(|| format!("{path}.outer.node"), *id)?;
+                    if node_rotor[body] == inner_rotor {
+                        return Err(ModelError::RacesOnSameRotor {
+                            field: format!("{path}.outer"),
+                            rotor: system.rotors[inner_rotor].id.clone(),
+                        });
+                    }
+                    (Some(body), Some(node_rotor[body]))
+                }
+                Support::Pedestal(id) => {
+                    let body = *ids.pedestals.get(id).ok_or_else(|| ModelError::UnknownId {
+                        field: format!("{path}.outer.pedestal"),
+                        kind: "pedestal",
+                        id: id.clone(),
+                    })?;
+                    (Some(body), None)
+                }
+            };
+            match &bearing.kind {
+                BearingKind::Linear {
+                    stiffness,
+                    damping: bearing_damping,
+                } => springs.push(Spring {
+                    a: inner,
+                    b: outer,
+                    stiffness: Checker::non_negative(|| format!("{path}.stiffness"), *stiffness)?,
+                    damping: Checker::non_negative(|| format!("{path}.damping"), *bearing_damping)?,
+                }),
+                BearingKind::Ball {
+                    contact_stiffness,
+                    radial_clearance,
+                    balls,
+                    inner_race_radius,
+                    outer_race_radius,
+                } => {
+                    if *balls == 0 {
+                        return Err(ModelError::ZeroBalls {
+                            field: format!("{path}.balls"),
+                        });
+                    }
+                    ball_bearings.push(BallBearing {
+                        id: bearing.id.clone(),
+                        inner,
+                        outer,
+                        contact_stiffness: Checker::non_negative(
+                            || format!("{path}.contact_stiffness"),
+                            *contact_stiffness,
+                        )?,
+                        radial_clearance: Checker::non_negative(
+                            || format!("{path}.radial_clearance"),
+                            *radial_clearance,
+                        )?,
+                        balls: *balls,
+                        inner_rotor,
+                        outer_rotor,
+                        inner_race_radius: Checker::positive(
+                            || format!("{path}.inner_race_radius"),
+                            *inner_race_radius,
+                        )?,
+                        outer_race_radius: Checker::positive(
+                            || format!("{path}.outer_race_radius"),
+                            *outer_race_radius,
+                        )?,
+                    });
+                }
+            }
+        }
+
+        let mut rubs = Vec::with_capacity(system.rubs.len());
+        for (k, rub) in system.rubs.iter().enumerate() {
+            let path = format!("rubs[{k}]");
+            let body = ids.node(|| format!("{path}.node"), rub.node)?;
+            Checker::contact_body(&format!("{path}.disk"), &rub.disk)?;
+            Checker::contact_body(&format!("{path}.limiter"), &rub.limiter)?;
+            rubs.push(Rub {
+                node: rub.node,
+                body,
+                rotor: node_rotor[body],
+                clearance: Checker::non_negative(|| format!("{path}.clearance"), rub.clearance)?,
+                contact_stiffness: rub.contact_stiffness(),
+                restitution: Checker::within(
+                    || format!("{path}.restitution"),
+                    rub.restitution,
+                    0.0,
+                    1.0,
+                )?,
+                friction_coefficient: Checker::non_negative(
+                    || format!("{path}.friction_coefficient"),
+                    rub.friction_coefficient,
+                )?,
+                min_impact_speed: Checker::positive(
+                    || format!("{path}.min_impact_speed"),
+                    rub.min_impact_speed,
+                )?,
+            });
+        }
+
+        Ok(Self {
+            rotor_ids: system.rotors.iter().map(|r| r.id.clone()).collect(),
+            node_ids: system.nodes.iter().map(|n| n.id).collect(),
+            node_rotor,
+            pedestal_ids: system.pedestals.iter().map(|p| p.id.clone()).collect(),
+            mass,
+            damping,
+            springs,
+            ball_bearings,
+            unbalances,
+            rubs,
+            gravity: system.gravity,
+        })
+    }
+
+    /// Number of bodies (nodes, then pedestals), each with two degrees of freedom.
+    pub fn bodies(&self) -> usize {
+        self.mass.len()
+    }
+
+    /// Body index of a node id.
+    pub fn node_body(&self, id: u32) -> Option<usize> {
+        self.node_ids.iter().position(|&n| n == id)
+    }
+
+    /// Rotor speeds in rad/s, in the order of `rotor_ids`, from a map of rotor id to rpm.
+    /// Every rotor needs a finite speed and every speed a rotor.
+    pub fn rotor_speeds(
+        &self,
+        speeds_rpm: &std::collections::BTreeMap<String, f64>,
+    ) -> Result<Vec<f64>, ModelError> {
+        if let Some(rotor) = speeds_rpm.keys().find(|id| !self.rotor_ids.contains(id)) {
+            return Err(ModelError::UnknownRotorSpeed {
+                rotor: rotor.clone(),
+            });
+        }
+        self.rotor_ids
+            .iter()
+            .map(|id| {
+                let rpm = *speeds_rpm
+                    .get(id)
+                    .ok_or_else(|| ModelError::MissingSpeed { rotor: id.clone() })?;
+                Checker::finite(|| format!("speeds_rpm.{id}"), rpm)?;
+                Ok(rpm * std::f64::consts::TAU / 60.0)
+            })
+            .collect()
+    }
+}

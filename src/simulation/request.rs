@@ -1,0 +1,268 @@
+//! What a simulation is asked for, what it answers, and the checks on the question.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::signal::Peak;
+use crate::solver::{Method, SolverStatistics};
+
+/// A displacement direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    X,
+    Y,
+}
+
+/// One recorded displacement: a node and a direction, written `7y` on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Channel {
+    pub node: u32,
+    pub direction: Direction,
+}
+
+impl std::str::FromStr for Channel {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let (node, direction) = match text.char_indices().last() {
+            Some((i, 'x' | 'X')) => (&text[..i], Direction::X),
+            Some((i, 'y' | 'Y')) => (&text[..i], Direction::Y),
+            _ => {
+                return Err(format!(
+                    "channel {text:?}: write a node id and x or y, as 7y"
+                ));
+            }
+        };
+        let node = node
+            .parse()
+            .map_err(|_| format!("channel {text:?}: {node:?} is not a node id"))?;
+        Ok(Self { node, direction })
+    }
+}
+
+/// Integrator settings of a request. Defaults: Dormand–Prince, rtol 1e-6, absolute tolerances
+/// 1e-11 m and 1e-8 m/s, largest step 1 ms, RK4 step 5 µs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SolverSettings {
+    pub method: Method,
+    /// Relative tolerance (Dormand–Prince).
+    pub rtol: f64,
+    /// Absolute tolerance on displacements, m.
+    pub atol_displacement: f64,
+    /// Absolute tolerance on velocities, m/s.
+    pub atol_velocity: f64,
+    /// Largest step, s (Dormand–Prince).
+    pub max_step: f64,
+    /// Step of the fixed-step RK4 reference, s.
+    pub fixed_step: f64,
+    /// Largest number of steps before the run is given up.
+    pub max_steps: u64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            method: Method::DormandPrince,
+            rtol: 1e-6,
+            atol_displacement: 1e-11,
+            atol_velocity: 1e-8,
+            max_step: 1e-3,
+            fixed_step: 5e-6,
+            max_steps: 200_000_000,
+        }
+    }
+}
+
+/// A simulation of one rotor system at fixed speeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationRequest {
+    /// Speed of every rotor, rpm, by rotor id: `{"lp": 2000, "hp": 3160}`.
+    pub speeds_rpm: BTreeMap<String, f64>,
+    /// Time simulated and discarded before the record, s (default 2).
+    #[serde(default = "default_transient")]
+    pub transient_time: f64,
+    /// Time recorded, s (default 2).
+    #[serde(default = "default_record")]
+    pub record_time: f64,
+    /// Sample rate of the record, Hz (default 5000).
+    #[serde(default = "default_sample_rate")]
+    pub sample_rate_hz: f64,
+    /// Channels to record; empty means x and y of every node that carries an unbalance.
+    #[serde(default)]
+    pub channels: Vec<Channel>,
+    #[serde(default)]
+    pub solver: SolverSettings,
+    /// Whether each channel's samples are returned.
+    #[serde(default)]
+    pub include_waveforms: bool,
+}
+
+fn default_transient() -> f64 {
+    2.0
+}
+fn default_record() -> f64 {
+    2.0
+}
+fn default_sample_rate() -> f64 {
+    5000.0
+}
+
+impl SimulationRequest {
+    /// The defaults at the given speeds.
+    pub fn at_speeds(speeds_rpm: BTreeMap<String, f64>) -> Self {
+        Self {
+            speeds_rpm,
+            transient_time: default_transient(),
+            record_time: default_record(),
+            sample_rate_hz: default_sample_rate(),
+            channels: Vec::new(),
+            solver: SolverSettings::default(),
+            include_waveforms: false,
+        }
+    }
+}
+
+/// Largest number of samples per channel a request may ask for.
+pub const MAX_SAMPLES_PER_CHANNEL: f64 = 5e7;
+/// Fewest samples per channel that make a spectrum worth its name.
+pub const MIN_SAMPLES_PER_CHANNEL: f64 = 16.0;
+
+/// Why a request (not its rotor system) was rejected. `field` is the JSON path.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RequestError {
+    #[error("{field}: must be a finite number, got {value}")]
+    NotFinite { field: &'static str, value: f64 },
+    #[error("{field}: must be positive, got {value}")]
+    NotPositive { field: &'static str, value: f64 },
+    #[error("{field}: must not be negative, got {value}")]
+    Negative { field: &'static str, value: f64 },
+    #[error(
+        "record_time × sample_rate_hz gives {samples} samples; between {min} and {max} are allowed"
+    )]
+    SampleCount { samples: f64, min: f64, max: f64 },
+    #[error("solver.max_steps: must be at least 1")]
+    NoSteps,
+    #[error("channels[{index}].node: there is no node with id {node}")]
+    UnknownChannelNode { index: usize, node: u32 },
+}
+
+impl RequestError {
+    /// The JSON path of the value that was rejected.
+    pub fn field(&self) -> String {
+        match self {
+            Self::NotFinite { field, .. }
+            | Self::NotPositive { field, .. }
+            | Self::Negative { field, .. } => (*field).to_owned(),
+            Self::SampleCount { .. } => "record_time".to_owned(),
+            Self::NoSteps => "solver.max_steps".to_owned(),
+            Self::UnknownChannelNode { index, .. } => format!("channels[{index}].node"),
+        }
+    }
+}
+
+fn positive(field: &'static str, value: f64) -> Result<(), RequestError> {
+    if !value.is_finite() {
+        Err(RequestError::NotFinite { field, value })
+    } else if value <= 0.0 {
+        Err(RequestError::NotPositive { field, value })
+    } else {
+        Ok(())
+    }
+}
+
+impl SimulationRequest {
+    /// Checks the request's own numbers (speeds and channels are checked against the model).
+    pub fn check(&self) -> Result<(), RequestError> {
+        if !self.transient_time.is_finite() {
+            return Err(RequestError::NotFinite {
+                field: "transient_time",
+                value: self.transient_time,
+            });
+        }
+        if self.transient_time < 0.0 {
+            return Err(RequestError::Negative {
+                field: "transient_time",
+                value: self.transient_time,
+            });
+        }
+        positive("record_time", self.record_time)?;
+        positive("sample_rate_hz", self.sample_rate_hz)?;
+        let samples = (self.record_time * self.sample_rate_hz).round();
+        if !(MIN_SAMPLES_PER_CHANNEL..=MAX_SAMPLES_PER_CHANNEL).contains(&samples) {
+            return Err(RequestError::SampleCount {
+                samples,
+                min: MIN_SAMPLES_PER_CHANNEL,
+                max: MAX_SAMPLES_PER_CHANNEL,
+            });
+        }
+        let s = &self.solver;
+        positive("solver.rtol", s.rtol)?;
+        positive("solver.atol_displacement", s.atol_displacement)?;
+        positive("solver.atol_velocity", s.atol_velocity)?;
+        positive("solver.max_step", s.max_step)?;
+        positive("solver.fixed_step", s.fixed_step)?;
+        if s.max_steps == 0 {
+            return Err(RequestError::NoSteps);
+        }
+        Ok(())
+    }
+
+    /// Number of samples per channel.
+    pub fn sample_count(&self) -> usize {
+        (self.record_time * self.sample_rate_hz).round() as usize
+    }
+}
+
+/// The spectrum of one channel, as MODEL.md §5 describes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpectrumSummary {
+    /// Frequency resolution, Hz.
+    pub resolution_hz: f64,
+    /// Peaks sorted by frequency; amplitudes in m.
+    pub peaks: Vec<Peak>,
+}
+
+/// One recorded channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelResult {
+    pub node: u32,
+    pub direction: Direction,
+    /// Displacement samples, m, when waveforms were asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub samples: Option<Vec<f64>>,
+    pub spectrum: SpectrumSummary,
+}
+
+/// What one rub limiter saw in the recorded window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RubResult {
+    pub node: u32,
+    /// Contacts begun.
+    pub impacts: u64,
+    /// Fraction of the record in contact, 0 to 1.
+    pub contact_fraction: f64,
+    /// Largest normal force, N.
+    pub max_normal_force: f64,
+}
+
+/// The answer to a [`SimulationRequest`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimulationResult {
+    /// The speeds simulated, rpm, by rotor id.
+    pub speeds_rpm: BTreeMap<String, f64>,
+    /// Rotation frequency of each rotor, Hz, by rotor id.
+    pub rotor_frequencies_hz: BTreeMap<String, f64>,
+    pub sample_rate_hz: f64,
+    /// Start and length of the recorded window, s.
+    pub record_start: f64,
+    pub record_time: f64,
+    pub channels: Vec<ChannelResult>,
+    pub rub: Vec<RubResult>,
+    pub solver: SolverStatistics,
+}

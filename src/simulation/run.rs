@@ -1,0 +1,213 @@
+//! Running a simulation: validate, integrate through the transient and the record, sample the
+//! channels, and turn them into spectra and rub statistics.
+
+use std::sync::atomic::AtomicBool;
+
+use super::request::{
+    Channel, ChannelResult, Direction, RequestError, RubResult, SimulationRequest,
+    SimulationResult, SpectrumSummary,
+};
+use crate::model::{Model, ModelError, RotorDynamics, RotorSystem};
+use crate::signal::{PeakOptions, Spectrum, Window, find_peaks};
+use crate::solver::{
+    Hooks, IntegratorOptions, OdeSystem, SampleGrid, SolverError, Tolerances, integrate,
+};
+
+/// Why a simulation did not produce a result.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimulationError {
+    #[error("system.{0}")]
+    Model(#[from] ModelError),
+    #[error("{0}")]
+    Request(#[from] RequestError),
+    #[error("{0}")]
+    Solver(#[from] SolverError),
+}
+
+/// How a running simulation reports progress and learns it is cancelled.
+pub struct Progress<'a> {
+    /// Called with the fraction of simulated time done, 0 to 1.
+    pub report: &'a mut dyn FnMut(f64),
+    /// Checked between steps.
+    pub cancel: &'a AtomicBool,
+}
+
+/// A request checked against its rotor system, ready to run.
+pub struct Prepared {
+    model: Model,
+    rotor_speeds: Vec<f64>,
+    channels: Vec<(Channel, usize)>,
+}
+
+/// Checks `request` against `system` without running anything.
+pub fn prepare(
+    system: &RotorSystem,
+    request: &SimulationRequest,
+) -> Result<Prepared, SimulationError> {
+    request.check()?;
+    let model = Model::new(system)?;
+    let rotor_speeds = model.rotor_speeds(&request.speeds_rpm)?;
+    let channels = if request.channels.is_empty() {
+        default_channels(system)
+    } else {
+        request.channels.clone()
+    };
+    let channels = channels
+        .into_iter()
+        .enumerate()
+        .map(|(index, channel)| {
+            let body = model
+                .node_body(channel.node)
+                .ok_or(RequestError::UnknownChannelNode {
+                    index,
+                    node: channel.node,
+                })?;
+            let dof = 2 * body + usize::from(channel.direction == Direction::Y);
+            Ok((channel, dof))
+        })
+        .collect::<Result<_, RequestError>>()?;
+    Ok(Prepared {
+        model,
+        rotor_speeds,
+        channels,
+    })
+}
+
+/// x and y of every node that carries an unbalance, in node order.
+fn default_channels(system: &RotorSystem) -> Vec<Channel> {
+    system
+        .nodes
+        .iter()
+        .filter(|n| system.unbalances.iter().any(|u| u.node == n.id))
+        .flat_map(|n| {
+            [Direction::X, Direction::Y].map(|direction| Channel {
+                node: n.id,
+                direction,
+            })
+        })
+        .collect()
+}
+
+/// Simulates `request` on `system`.
+pub fn simulate(
+    system: &RotorSystem,
+    request: &SimulationRequest,
+    progress: Progress<'_>,
+) -> Result<SimulationResult, SimulationError> {
+    let prepared = prepare(system, request)?;
+    run(&prepared, request, progress)
+}
+
+/// Runs a prepared simulation.
+pub fn run(
+    prepared: &Prepared,
+    request: &SimulationRequest,
+    progress: Progress<'_>,
+) -> Result<SimulationResult, SimulationError> {
+    let model = &prepared.model;
+    let mut dynamics = RotorDynamics::new(model, &prepared.rotor_speeds, request.transient_time);
+    let n = dynamics.dimension();
+    let dof = dynamics.degrees_of_freedom();
+    let settings = &request.solver;
+    let atol = (0..n)
+        .map(|i| {
+            if i < dof {
+                settings.atol_displacement
+            } else {
+                settings.atol_velocity
+            }
+        })
+        .collect();
+    let options = IntegratorOptions {
+        method: settings.method,
+        tolerances: Tolerances {
+            rtol: settings.rtol,
+            atol,
+        },
+        max_step: settings.max_step,
+        fixed_step: settings.fixed_step,
+        max_steps: settings.max_steps,
+        // A kilometre or a kilometre per second: no rotor gets there without blowing up.
+        divergence_bound: 1e3,
+    };
+    let grid = SampleGrid {
+        start: request.transient_time,
+        rate: request.sample_rate_hz,
+        count: request.sample_count(),
+    };
+    let channels = &prepared.channels;
+    let mut samples = vec![Vec::with_capacity(grid.count); channels.len()];
+    let mut on_sample = |_: usize, step: &crate::solver::DenseStep, theta: f64| {
+        for (record, (_, dof)) in samples.iter_mut().zip(channels) {
+            record.push(step.component(*dof, theta));
+        }
+    };
+    let mut state = vec![0.0; n];
+    // The last sample sits one interval before the end of the record.
+    let t_end = request.transient_time + request.record_time;
+    let solver = integrate(
+        &mut dynamics,
+        0.0,
+        &mut state,
+        t_end,
+        grid,
+        &options,
+        Hooks {
+            on_sample: &mut on_sample,
+            on_progress: progress.report,
+            cancel: progress.cancel,
+        },
+    )?;
+
+    let peak_options = PeakOptions::default();
+    let channels = channels
+        .iter()
+        .zip(samples)
+        .map(|((channel, _), record)| {
+            let spectrum = Spectrum::new(&record, request.sample_rate_hz, Window::Hann);
+            ChannelResult {
+                node: channel.node,
+                direction: channel.direction,
+                spectrum: SpectrumSummary {
+                    resolution_hz: spectrum.resolution_hz,
+                    peaks: find_peaks(&spectrum, &peak_options),
+                },
+                samples: request.include_waveforms.then_some(record),
+            }
+        })
+        .collect();
+    let rub = model
+        .rubs
+        .iter()
+        .zip(dynamics.rub_statistics())
+        .map(|(rub, stats)| RubResult {
+            node: rub.node,
+            impacts: stats.impacts,
+            contact_fraction: stats.contact_time / request.record_time,
+            max_normal_force: stats.max_normal_force,
+        })
+        .collect();
+    Ok(SimulationResult {
+        speeds_rpm: request.speeds_rpm.clone(),
+        rotor_frequencies_hz: model
+            .rotor_ids
+            .iter()
+            .zip(&prepared.rotor_speeds)
+            .map(|(id, w)| (id.clone(), w / std::f64::consts::TAU))
+            .collect(),
+        sample_rate_hz: request.sample_rate_hz,
+        record_start: request.transient_time,
+        record_time: request.record_time,
+        channels,
+        rub,
+        solver,
+    })
+}
+
+impl Prepared {
+    /// The validated model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+}
