@@ -1,1 +1,96 @@
-fn main() {}
+//! Simulation speed: `cargo bench --bench simulate`.
+//!
+//! Reports, for the preset with rub at the paper's point (lp 2000 rpm, hp 3160 rpm, rtol 1e-6,
+//! 2 s transient + 2 s record), the wall time per simulated second (median of 7 runs, one
+//! thread) and the cost of one right-hand-side evaluation of the equations of motion.
+
+use std::hint::black_box;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use rotordiag::model::{Model, RotorDynamics, preset};
+use rotordiag::simulation::{Channel, Direction, Progress, SimulationRequest, simulate};
+use rotordiag::solver::OdeSystem;
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+fn main() {
+    let system = preset("dual-rotor-rig").expect("preset");
+    let mut request = SimulationRequest::at_speeds(
+        [("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into(),
+    );
+    request.channels = [5, 7]
+        .map(|node| Channel {
+            node,
+            direction: Direction::Y,
+        })
+        .to_vec();
+    let simulated = request.transient_time + request.record_time;
+    let cancel = AtomicBool::new(false);
+
+    let mut per_second = Vec::new();
+    let mut last = None;
+    for _ in 0..7 {
+        let started = Instant::now();
+        let result = simulate(
+            &system,
+            &request,
+            Progress {
+                report: &mut |_| {},
+                cancel: &cancel,
+            },
+        )
+        .expect("simulates");
+        per_second.push(started.elapsed().as_secs_f64() * 1e3 / simulated);
+        last = Some(result);
+    }
+    let result = last.expect("ran");
+    let stats = result.solver;
+    println!(
+        "simulate dual-rotor-rig with rub, lp 2000 rpm, hp 3160 rpm, rtol 1e-6, {simulated} s simulated:"
+    );
+    println!(
+        "  {:.1} ms wall per simulated second (median of 7; fastest {:.1})",
+        median(per_second.clone()),
+        per_second.iter().copied().fold(f64::INFINITY, f64::min)
+    );
+    println!(
+        "  {:.0} right-hand-side evaluations, {:.0} accepted and {:.0} rejected steps per simulated second; {} impacts in the record",
+        stats.rhs_evaluations as f64 / simulated,
+        stats.accepted_steps as f64 / simulated,
+        stats.rejected_steps as f64 / simulated,
+        result.rub[0].impacts
+    );
+
+    // One right-hand side on a state in contact with the limiter, at varying times.
+    let model = Model::new(&system).expect("valid");
+    let speeds = model.rotor_speeds(&request.speeds_rpm).expect("speeds");
+    let dynamics = RotorDynamics::new(&model, &speeds, 0.0);
+    let n = dynamics.dimension();
+    let mut state = vec![0.0; n];
+    let b7 = model.node_body(7).expect("node 7");
+    state[2 * b7 + 1] = -7.2e-5; // 2 µm into the limiter
+    state[n / 2 + 2 * b7 + 1] = -0.01;
+    for (k, node) in [1, 3, 5, 9].into_iter().enumerate() {
+        let b = model.node_body(node).expect("node");
+        state[2 * b + 1] = -1e-5 - 1e-6 * k as f64; // bearings loaded past their clearance
+    }
+    let mut dydt = vec![0.0; n];
+    let evaluations = 2_000_000;
+    let mut times = Vec::new();
+    for _ in 0..5 {
+        let started = Instant::now();
+        for k in 0..evaluations {
+            dynamics.rhs(black_box(k as f64 * 1e-7), black_box(&state), &mut dydt);
+            black_box(&dydt);
+        }
+        times.push(started.elapsed().as_secs_f64() * 1e9 / evaluations as f64);
+    }
+    println!(
+        "right-hand side ({n} states, 4 ball bearings of 8 balls, 1 limiter in contact): {:.0} ns per evaluation (median of 5)",
+        median(times)
+    );
+}

@@ -50,7 +50,7 @@ pub enum ModelError {
     #[error("{field}: joins node {node} to itself")]
     SegmentJoinsNodeToItself { field: String, node: u32 },
     #[error(
-        "{field}: both races sit on rotor {rotor}; a bearing joins a rotor to another rotor, a pedestal or ground"
+        "{field}: both races sit on the same rotor, {rotor}; a bearing joins a rotor to another rotor, a pedestal or ground"
     )]
     RacesOnSameRotor { field: String, rotor: String },
     #[error("{field}: a ball bearing needs at least one ball, got 0")]

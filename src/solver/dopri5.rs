@@ -84,11 +84,15 @@ pub(super) fn integrate(
 
     while t < t_end {
         driver.before_step(t)?;
-        let last = t + h >= t_end;
+        // Stretch the step to the end rather than leave a sliver for a last step.
+        let last = t + 1.01 * h >= t_end;
         if last {
             h = t_end - t;
         }
         if h <= 1e-14 * t.abs().max(1.0) {
+            if t_end - t <= 1e-14 * t.abs().max(1.0) {
+                break;
+            }
             return Err(SolverError::StepSizeTooSmall { t, h });
         }
         stages(system, t, y, h, &mut w);

@@ -1,0 +1,215 @@
+//! The command line as a user runs it: the binary, its stdout, stderr and exit status.
+
+use std::process::{Command, Output};
+
+use rotordiag::model::{RotorSystem, preset};
+use rotordiag::simulation::SimulationResult;
+
+fn rotordiag(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rotordiag"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn temp_file(name: &str, contents: &str) -> std::path::PathBuf {
+    let path = std::env::temp_dir().join(format!("rotordiag-cli-{}-{name}", std::process::id()));
+    std::fs::write(&path, contents).unwrap();
+    path
+}
+
+#[test]
+fn preset_prints_the_rig_as_json_that_reads_back() {
+    let output = rotordiag(&["preset", "dual-rotor-rig"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let printed: RotorSystem = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(printed, preset("dual-rotor-rig").unwrap());
+    assert_eq!(
+        printed.nodes.iter().map(|n| n.id).collect::<Vec<_>>(),
+        (1..=9).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn an_edited_preset_simulates_from_a_file() {
+    let mut system = preset("dual-rotor-rig").unwrap();
+    system.rubs.clear();
+    let path = temp_file("healthy.json", &serde_json::to_string(&system).unwrap());
+    let output = rotordiag(&[
+        "simulate",
+        "--system",
+        path.to_str().unwrap(),
+        "--speed",
+        "lp=2000",
+        "--speed",
+        "hp=3160",
+        "--transient",
+        "0.2",
+        "--record",
+        "0.2",
+        "--sample-rate",
+        "2000",
+        "--channel",
+        "7y",
+        "--waveform",
+    ]);
+    std::fs::remove_file(&path).ok();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let result: SimulationResult = serde_json::from_slice(&output.stdout).unwrap();
+    assert!(result.rub.is_empty());
+    assert_eq!(result.channels.len(), 1);
+    assert_eq!(result.channels[0].samples.as_ref().map(Vec::len), Some(400));
+    assert!(result.solver.accepted_steps > 0);
+}
+
+#[test]
+fn default_channels_are_x_and_y_of_the_unbalanced_nodes() {
+    let output = rotordiag(&[
+        "simulate",
+        "--preset",
+        "dual-rotor-rig",
+        "--speed",
+        "lp=2000",
+        "--speed",
+        "hp=3160",
+        "--transient",
+        "0.1",
+        "--record",
+        "0.1",
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let result: SimulationResult = serde_json::from_slice(&output.stdout).unwrap();
+    let channels: Vec<String> = result
+        .channels
+        .iter()
+        .map(|c| format!("{}{:?}", c.node, c.direction))
+        .collect();
+    assert_eq!(channels, ["2X", "2Y", "4X", "4Y", "7X", "7Y", "8X", "8Y"]);
+    assert!(result.channels.iter().all(|c| c.samples.is_none()));
+}
+
+#[test]
+fn bad_command_lines_fail_on_stderr_naming_the_problem() {
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &[
+                "simulate",
+                "--preset",
+                "dual-rotor-rig",
+                "--speed",
+                "lp=2000",
+            ],
+            "speeds_rpm.hp",
+        ),
+        (
+            &[
+                "simulate",
+                "--preset",
+                "dual-rotor-rig",
+                "--speed",
+                "lp=fast",
+                "--speed",
+                "hp=1",
+            ],
+            "not a number of rpm",
+        ),
+        (
+            &[
+                "simulate",
+                "--preset",
+                "dual-rotor-rig",
+                "--speed",
+                "lp=1",
+                "--speed",
+                "hp=1",
+                "--channel",
+                "7q",
+            ],
+            "7q",
+        ),
+        (
+            &[
+                "simulate",
+                "--preset",
+                "dual-rotor-rig",
+                "--speed",
+                "lp=1",
+                "--speed",
+                "hp=1",
+                "--channel",
+                "12y",
+            ],
+            "channels[0].node",
+        ),
+        (
+            &[
+                "simulate",
+                "--preset",
+                "dual-rotor-rig",
+                "--speed",
+                "lp=1",
+                "--speed",
+                "hp=1",
+                "--record=-2",
+            ],
+            "record_time",
+        ),
+        (
+            &["simulate", "--preset", "no-such-rig", "--speed", "lp=1"],
+            "no-such-rig",
+        ),
+        (
+            &[
+                "simulate",
+                "--system",
+                "/nonexistent/rig.json",
+                "--speed",
+                "lp=1",
+            ],
+            "cannot read",
+        ),
+        (&["preset", "nothing"], "nothing"),
+    ];
+    for (args, phrase) in cases {
+        let output = rotordiag(args);
+        assert!(!output.status.success(), "{args:?} succeeded");
+        assert!(output.stdout.is_empty(), "{args:?} printed to stdout");
+        assert!(
+            stderr(&output).contains(phrase),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+    }
+}
+
+#[test]
+fn a_bad_system_file_is_named_with_its_field() {
+    let mut json: serde_json::Value =
+        serde_json::from_str(rotordiag::model::preset_json("dual-rotor-rig").unwrap()).unwrap();
+    json["nodes"][2]["mass"] = (-2.0).into();
+    let negative = temp_file("negative.json", &json.to_string());
+    json["nodes"][2]["mass"] = 2.0.into();
+    json["nodes"][2]["masss"] = 2.0.into();
+    let misspelt = temp_file("misspelt.json", &json.to_string());
+    for (path, phrase) in [
+        (&negative, "system.nodes[2].mass: must be positive"),
+        (&misspelt, "unknown field `masss`"),
+    ] {
+        let output = rotordiag(&[
+            "simulate",
+            "--system",
+            path.to_str().unwrap(),
+            "--speed",
+            "lp=2000",
+            "--speed",
+            "hp=3160",
+        ]);
+        std::fs::remove_file(path).ok();
+        assert!(!output.status.success());
+        assert!(stderr(&output).contains(phrase), "{}", stderr(&output));
+    }
+}

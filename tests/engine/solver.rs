@@ -1,0 +1,268 @@
+//! The integrators on problems with known solutions, their failure modes, and their hooks.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rotordiag::solver::{
+    DenseStep, Hooks, IntegratorOptions, Method, OdeSystem, SampleGrid, SolverError,
+    SolverStatistics, Tolerances, integrate,
+};
+
+/// x'' = −ω² x with x(0) = 1, x'(0) = 0: x = cos ω t.
+struct Oscillator {
+    omega: f64,
+}
+
+impl OdeSystem for Oscillator {
+    fn dimension(&self) -> usize {
+        2
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dydt: &mut [f64]) {
+        dydt[0] = y[1];
+        dydt[1] = -self.omega * self.omega * y[0];
+    }
+}
+
+/// y' = y², y(0) = 1: y = 1 / (1 − t), which blows up at t = 1.
+struct BlowUp;
+
+impl OdeSystem for BlowUp {
+    fn dimension(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dydt: &mut [f64]) {
+        dydt[0] = y[0] * y[0];
+    }
+}
+
+/// y' = 1 from 0, with an event where y crosses 0.5; records where accepted steps end.
+#[derive(Default)]
+struct Ramp {
+    step_ends: Vec<f64>,
+}
+
+impl OdeSystem for Ramp {
+    fn dimension(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _t: f64, _y: &[f64], dydt: &mut [f64]) {
+        dydt[0] = 1.0;
+    }
+    fn locate_event(&self, step: &DenseStep) -> Option<f64> {
+        let (y0, y1) = (step.component(0, 0.0), step.component(0, 1.0));
+        (y0 < 0.5 && y1 > 0.5).then(|| (0.5 - y0) / (y1 - y0))
+    }
+    fn accept_step(&mut self, step: &DenseStep, theta_end: f64) -> bool {
+        self.step_ends.push(step.time(theta_end));
+        false
+    }
+}
+
+fn options(method: Method, rtol: f64) -> IntegratorOptions {
+    IntegratorOptions {
+        method,
+        tolerances: Tolerances {
+            rtol,
+            atol: vec![rtol; 2],
+        },
+        max_step: 0.1,
+        fixed_step: 1e-3,
+        max_steps: 10_000_000,
+        divergence_bound: 1e6,
+    }
+}
+
+/// Runs `system` from `y0` over [0, t_end], sampling `count` points at `rate`; returns the
+/// samples of component 0 and the statistics.
+fn solve(
+    system: &mut dyn OdeSystem,
+    y0: &[f64],
+    t_end: f64,
+    rate: f64,
+    options: &IntegratorOptions,
+    cancel: &AtomicBool,
+) -> (Vec<f64>, Vec<f64>, Result<SolverStatistics, SolverError>) {
+    let mut samples = Vec::new();
+    let mut progress = Vec::new();
+    let mut state = y0.to_vec();
+    let count = (t_end * rate) as usize;
+    let result = integrate(
+        system,
+        0.0,
+        &mut state,
+        t_end,
+        SampleGrid {
+            start: 0.0,
+            rate,
+            count,
+        },
+        options,
+        Hooks {
+            on_sample: &mut |_, step, theta| samples.push(step.component(0, theta)),
+            on_progress: &mut |f| progress.push(f),
+            cancel,
+        },
+    );
+    (samples, progress, result)
+}
+
+#[test]
+fn dense_output_follows_the_exact_oscillation() {
+    let omega = std::f64::consts::TAU * 7.0;
+    for (method, rtol, tolerance) in [
+        (Method::DormandPrince, 1e-6, 2e-5),
+        (Method::DormandPrince, 1e-9, 2e-8),
+        // RK4's global error at h = 1 ms: about T ω⁵ h⁴ / 120 = 2.8e-6.
+        (Method::Rk4, 1.0, 5e-6),
+    ] {
+        let cancel = AtomicBool::new(false);
+        let rate = 997.0;
+        let (samples, _, result) = solve(
+            &mut Oscillator { omega },
+            &[1.0, 0.0],
+            2.0,
+            rate,
+            &options(method, rtol),
+            &cancel,
+        );
+        result.expect("integrates");
+        assert_eq!(samples.len(), 1994);
+        let worst = samples
+            .iter()
+            .enumerate()
+            .map(|(k, x)| (x - (omega * k as f64 / rate).cos()).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < tolerance,
+            "{method:?} rtol {rtol}: worst error {worst:e}"
+        );
+    }
+}
+
+#[test]
+fn rk4_converges_at_fourth_order() {
+    let omega = std::f64::consts::TAU;
+    let error_at = |step: f64| {
+        let mut o = options(Method::Rk4, 1.0);
+        o.fixed_step = step;
+        let cancel = AtomicBool::new(false);
+        let (samples, _, result) = solve(
+            &mut Oscillator { omega },
+            &[1.0, 0.0],
+            1.0,
+            10.0,
+            &o,
+            &cancel,
+        );
+        result.expect("integrates");
+        (samples[7] - (omega * 0.7).cos()).abs()
+    };
+    let ratio = error_at(1e-2) / error_at(5e-3);
+    assert!(
+        (13.0..19.0).contains(&ratio),
+        "error ratio {ratio} for a halved step, 16 expected"
+    );
+}
+
+#[test]
+fn a_blow_up_is_an_error_not_nan() {
+    for method in [Method::DormandPrince, Method::Rk4] {
+        let cancel = AtomicBool::new(false);
+        let (samples, _, result) = solve(
+            &mut BlowUp,
+            &[1.0],
+            2.0,
+            100.0,
+            &options(method, 1e-6),
+            &cancel,
+        );
+        match result {
+            Err(SolverError::Diverged { t, .. } | SolverError::StepSizeTooSmall { t, .. }) => {
+                // The fixed step (1 ms) may pass the singularity by a step.
+                assert!(t < 1.0 + 2e-3, "{method:?} stopped at t = {t}")
+            }
+            other => panic!("{method:?}: expected a blow-up error, got {other:?}"),
+        }
+        assert!(
+            samples.iter().all(|x| x.is_finite()),
+            "{method:?} delivered a NaN"
+        );
+        assert!(samples.len() <= 101, "{method:?} sampled past the blow-up");
+    }
+}
+
+#[test]
+fn a_set_cancel_flag_stops_the_run() {
+    let cancel = AtomicBool::new(true);
+    let (_, _, result) = solve(
+        &mut Oscillator { omega: 1.0 },
+        &[1.0, 0.0],
+        10.0,
+        10.0,
+        &options(Method::DormandPrince, 1e-6),
+        &cancel,
+    );
+    assert_eq!(result, Err(SolverError::Cancelled { t: 0.0 }));
+    cancel.store(false, Ordering::Relaxed);
+}
+
+#[test]
+fn the_step_budget_is_enforced() {
+    let mut o = options(Method::DormandPrince, 1e-10);
+    o.max_steps = 50;
+    let cancel = AtomicBool::new(false);
+    let (_, _, result) = solve(
+        &mut Oscillator { omega: 100.0 },
+        &[1.0, 0.0],
+        10.0,
+        1.0,
+        &o,
+        &cancel,
+    );
+    assert!(
+        matches!(result, Err(SolverError::TooManySteps { steps: 50, .. })),
+        "{result:?}"
+    );
+}
+
+#[test]
+fn progress_rises_to_one() {
+    let cancel = AtomicBool::new(false);
+    let (_, progress, result) = solve(
+        &mut Oscillator { omega: 30.0 },
+        &[1.0, 0.0],
+        3.0,
+        10.0,
+        &options(Method::DormandPrince, 1e-8),
+        &cancel,
+    );
+    let stats = result.expect("integrates");
+    assert!(progress.len() >= 10, "{progress:?}");
+    assert!(progress.windows(2).all(|w| w[0] < w[1]), "{progress:?}");
+    assert_eq!(progress.last(), Some(&1.0));
+    assert!(stats.accepted_steps > 0 && stats.rhs_evaluations > 6 * stats.accepted_steps);
+}
+
+#[test]
+fn a_step_is_cut_at_a_located_event() {
+    for method in [Method::DormandPrince, Method::Rk4] {
+        let mut ramp = Ramp::default();
+        let cancel = AtomicBool::new(false);
+        let mut o = options(method, 1e-6);
+        o.fixed_step = 0.3;
+        let (samples, _, result) = solve(&mut ramp, &[0.0], 1.0, 10.0, &o, &cancel);
+        let stats = result.expect("integrates");
+        assert_eq!(stats.events, 1, "{method:?}");
+        assert!(
+            ramp.step_ends.iter().any(|t| (t - 0.5).abs() < 1e-12),
+            "{method:?}: {:?}",
+            ramp.step_ends
+        );
+        // The samples are untouched by the cut.
+        for (k, y) in samples.iter().enumerate() {
+            assert!(
+                (y - k as f64 / 10.0).abs() < 1e-12,
+                "{method:?}: {samples:?}"
+            );
+        }
+    }
+}
