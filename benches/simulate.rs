@@ -19,9 +19,8 @@ fn median(mut values: Vec<f64>) -> f64 {
 
 fn main() {
     let system = preset("dual-rotor-rig").expect("preset");
-    let mut request = SimulationRequest::at_speeds(
-        [("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into(),
-    );
+    let mut request =
+        SimulationRequest::at_speeds([("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into());
     request.channels = [5, 7]
         .map(|node| Channel {
             node,
