@@ -14,6 +14,7 @@
 //! Data flows one way: [`cli`] → [`simulation`] → [`model`] + [`solver`] → [`signal`].
 
 pub mod cli;
+pub mod diagnosis;
 pub mod model;
 pub mod signal;
 pub mod simulation;

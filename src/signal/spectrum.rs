@@ -52,6 +52,14 @@ impl Window {
         }
     }
 
+    /// Equivalent noise bandwidth, bins: Σ w² N / (Σ w)².
+    pub fn equivalent_noise_bandwidth(self) -> f64 {
+        match self {
+            Self::Hann => 1.5,
+            Self::Rectangular => 1.0,
+        }
+    }
+
     /// Half-width of the main lobe, bins.
     pub fn main_lobe_bins(self) -> f64 {
         match self {
@@ -115,6 +123,13 @@ impl Spectrum {
         }
     }
 
+    /// The signal's variance (mean removed) as the spectrum holds it (Parseval with the
+    /// window's equivalent noise bandwidth), in the signal's units squared.
+    pub fn power(&self) -> f64 {
+        self.amplitudes.iter().map(|a| a * a).sum::<f64>()
+            / (2.0 * self.window.equivalent_noise_bandwidth())
+    }
+
     /// Frequency of bin `k`, Hz.
     pub fn frequency(&self, k: usize) -> f64 {
         k as f64 * self.resolution_hz
@@ -161,6 +176,28 @@ mod tests {
                     max_relative = 1e-9
                 );
             }
+        }
+    }
+
+    #[test]
+    fn parseval_holds_with_the_window() {
+        // White-ish noise: the spectrum's power is the signal's variance within 5%.
+        let mut state = 12345_u64;
+        let samples: Vec<f64> = (0..4096)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+        let variance =
+            samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / samples.len() as f64;
+        let tone = tone(4096, 1000.0, 50.0, 2.0);
+        for (signal, expected) in [(samples, variance), (tone, 2.0)] {
+            let power = Spectrum::new(&signal, 1000.0, Window::Hann).power();
+            assert_relative_eq!(power, expected, max_relative = 0.05);
         }
     }
 

@@ -4,7 +4,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::signal::Peak;
+use crate::diagnosis::Verdict;
+use crate::signal::{BearingLine, LabelledPeak};
 use crate::solver::{Method, SolverStatistics};
 
 /// A displacement direction.
@@ -224,8 +225,12 @@ impl SimulationRequest {
 pub struct SpectrumSummary {
     /// Frequency resolution, Hz.
     pub resolution_hz: f64,
-    /// Peaks sorted by frequency; amplitudes in m.
-    pub peaks: Vec<Peak>,
+    /// Labelled peaks sorted by frequency; amplitudes in m.
+    pub peaks: Vec<LabelledPeak>,
+    /// Fraction of the channel's variance carried by the peaks, 0 to 1 (see
+    /// [`crate::diagnosis::DiagnosisReport::line_power_fraction`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub line_power_fraction: Option<f64>,
 }
 
 /// One recorded channel.
@@ -237,6 +242,9 @@ pub struct ChannelResult {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub samples: Option<Vec<f64>>,
     pub spectrum: SpectrumSummary,
+    /// The rub-impact verdict on this channel without a baseline (for systems of two rotors).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<Verdict>,
 }
 
 /// What one rub limiter saw in the recorded window.
@@ -262,6 +270,8 @@ pub struct SimulationResult {
     /// Start and length of the recorded window, s.
     pub record_start: f64,
     pub record_time: f64,
+    /// Varying-compliance frequency of each ball bearing, Hz.
+    pub bearing_lines: Vec<BearingLine>,
     pub channels: Vec<ChannelResult>,
     pub rub: Vec<RubResult>,
     pub solver: SolverStatistics,

@@ -7,8 +7,9 @@ use super::request::{
     Channel, ChannelResult, Direction, RequestError, RubResult, SimulationRequest,
     SimulationResult, SpectrumSummary,
 };
+use crate::diagnosis::{DiagnosisError, DiagnosisOptions, SpeedSource, diagnose_spectrum};
 use crate::model::{Model, ModelError, RotorDynamics, RotorSystem};
-use crate::signal::{PeakOptions, Spectrum, Window, find_peaks};
+use crate::signal::{BearingLine, LabelledPeak, PeakOptions, Spectrum, Window, find_peaks};
 use crate::solver::{
     Hooks, IntegratorOptions, OdeSystem, SampleGrid, SolverError, Tolerances, integrate,
 };
@@ -23,6 +24,8 @@ pub enum SimulationError {
     Request(#[from] RequestError),
     #[error("{0}")]
     Solver(#[from] SolverError),
+    #[error("{0}")]
+    Diagnosis(#[from] DiagnosisError),
 }
 
 /// How a running simulation reports progress and learns it is cancelled.
@@ -160,23 +163,59 @@ pub fn run(
         },
     )?;
 
-    let peak_options = PeakOptions::default();
+    let bearing_lines: Vec<BearingLine> = model
+        .ball_bearings
+        .iter()
+        .map(|b| BearingLine {
+            bearing: b.id.clone(),
+            vc_hz: b.varying_compliance_hz(&prepared.rotor_speeds),
+        })
+        .collect();
+    // Labels and verdicts need N1 and N2: a system of two turning rotors.
+    let diagnosis = match prepared.rotor_speeds[..] {
+        [lp, hp] if lp != 0.0 && hp != 0.0 => Some(DiagnosisOptions {
+            speeds: SpeedSource::Exact {
+                n1_hz: lp / std::f64::consts::TAU,
+                n2_hz: hp / std::f64::consts::TAU,
+            },
+            bearings: bearing_lines.clone(),
+            ..DiagnosisOptions::default()
+        }),
+        _ => None,
+    };
     let channels = channels
         .iter()
         .zip(samples)
         .map(|((channel, _), record)| {
             let spectrum = Spectrum::new(&record, request.sample_rate_hz, Window::Hann);
-            ChannelResult {
+            let report = diagnosis
+                .as_ref()
+                .map(|options| diagnose_spectrum(&spectrum, None, options))
+                .transpose()?;
+            let summary = match report {
+                Some(ref r) => SpectrumSummary {
+                    resolution_hz: r.resolution_hz,
+                    peaks: r.peaks.clone(),
+                    line_power_fraction: Some(r.line_power_fraction),
+                },
+                None => SpectrumSummary {
+                    resolution_hz: spectrum.resolution_hz,
+                    peaks: find_peaks(&spectrum, &PeakOptions::default())
+                        .iter()
+                        .map(LabelledPeak::unmatched)
+                        .collect(),
+                    line_power_fraction: None,
+                },
+            };
+            Ok(ChannelResult {
                 node: channel.node,
                 direction: channel.direction,
-                spectrum: SpectrumSummary {
-                    resolution_hz: spectrum.resolution_hz,
-                    peaks: find_peaks(&spectrum, &peak_options),
-                },
+                spectrum: summary,
+                verdict: report.map(|r| r.verdict),
                 samples: request.include_waveforms.then_some(record),
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_, SimulationError>>()?;
     let rub = model
         .rubs
         .iter()
@@ -199,6 +238,7 @@ pub fn run(
         sample_rate_hz: request.sample_rate_hz,
         record_start: request.transient_time,
         record_time: request.record_time,
+        bearing_lines,
         channels,
         rub,
         solver,

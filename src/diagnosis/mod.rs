@@ -1,0 +1,232 @@
+//! Rub-impact diagnosis: from a signal (or its spectrum) to shaft speeds, labelled peaks and a
+//! verdict, optionally against a baseline at the same speeds.
+
+mod verdict;
+
+pub use verdict::{
+    BASELINE_THRESHOLD, Basis, Evidence, MARGINAL_FACTOR, RUB_INDEX_THRESHOLD, Verdict, verdict,
+};
+
+use serde::{Deserialize, Serialize};
+
+use crate::signal::{
+    BearingLine, LabelledPeak, PeakOptions, ShaftSpeeds, Spectrum, Window, estimate_speeds,
+    explained_energy, find_peaks, label_peaks, noise_floor, refine_speeds,
+};
+
+/// Where the shaft speeds come from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedSource {
+    /// Known exactly (a simulation): used as they are.
+    Exact { n1_hz: f64, n2_hz: f64 },
+    /// Nominal (a rig's set points): refined within `window`, a fraction of each speed.
+    Nominal { n1_hz: f64, n2_hz: f64, window: f64 },
+    /// Unknown: estimated from the spectrum.
+    Estimate,
+}
+
+/// Default refinement window for nominal speeds: ±2% of each.
+pub const DEFAULT_SPEED_WINDOW: f64 = 0.02;
+/// Default highest |m| and |n| of a combination line.
+pub const DEFAULT_MAX_ORDER: u32 = 4;
+
+/// How a diagnosis is made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiagnosisOptions {
+    pub speeds: SpeedSource,
+    /// Highest |m| and |n| of a combination line (default 4).
+    pub max_order: u32,
+    /// Bearing VC lines, when the bearing geometry is known.
+    pub bearings: Vec<BearingLine>,
+    pub peaks: PeakOptions,
+}
+
+impl Default for DiagnosisOptions {
+    fn default() -> Self {
+        Self {
+            speeds: SpeedSource::Estimate,
+            max_order: DEFAULT_MAX_ORDER,
+            bearings: Vec::new(),
+            peaks: PeakOptions::default(),
+        }
+    }
+}
+
+/// How the speeds of a report were found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeedOrigin {
+    /// Given exactly.
+    Given,
+    /// Given as nominal and refined on the spectrum.
+    Refined,
+    /// Estimated from the spectrum alone.
+    Estimated,
+}
+
+/// The speeds a diagnosis used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SpeedReport {
+    pub n1_hz: f64,
+    pub n2_hz: f64,
+    /// Whether they were estimated from the spectrum (true) or given (false).
+    pub estimated: bool,
+    pub origin: SpeedOrigin,
+    /// Uncertainty of N1 and N2, Hz.
+    pub uncertainty_hz: [f64; 2],
+    /// Fraction of the peaks' energy on the combination grid of these speeds, 0 to 1.
+    pub explained_energy: f64,
+    /// For estimated speeds: 1 − runner-up score / winner score; 1 otherwise.
+    pub margin: f64,
+}
+
+/// A diagnosis: the speeds, the labelled spectrum and the verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosisReport {
+    pub speeds: SpeedReport,
+    /// Frequency resolution of the spectrum, Hz.
+    pub resolution_hz: f64,
+    /// Labelled peaks, by frequency.
+    pub peaks: Vec<LabelledPeak>,
+    /// Fraction of the signal's variance carried by the peaks, 0 to 1. Near 1 the response is
+    /// a sum of lines (periodic or quasi-periodic); well below, much of it is broadband (noise,
+    /// or a non-periodic, possibly chaotic, response whose line amplitudes are not exact).
+    pub line_power_fraction: f64,
+    /// Whether the lines carry at least [`LINE_SPECTRUM_FRACTION`] of the variance.
+    pub line_spectrum: bool,
+    pub verdict: Verdict,
+}
+
+/// Share of the variance the peaks must carry for a spectrum to count as a line spectrum.
+pub const LINE_SPECTRUM_FRACTION: f64 = 0.9;
+
+/// Why no diagnosis could be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DiagnosisError {
+    #[error(
+        "the spectrum has {peaks} peak(s) above its noise floor, too few to estimate two shaft speeds; give n1_rpm and n2_rpm"
+    )]
+    TooFewPeaks { peaks: usize },
+    #[error("{field}: must be a positive, finite speed, got {value}")]
+    BadSpeed { field: &'static str, value: f64 },
+    #[error("max_order: must be between 1 and {max}, got {value}")]
+    BadMaxOrder { value: u32, max: u32 },
+}
+
+impl DiagnosisError {
+    /// The request field the error is about.
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::TooFewPeaks { .. } => "n1_rpm",
+            Self::BadSpeed { field, .. } => field,
+            Self::BadMaxOrder { .. } => "max_order",
+        }
+    }
+}
+
+/// Highest `max_order` allowed: beyond it the combination grid covers every frequency.
+pub const MAX_ORDER_LIMIT: u32 = 10;
+
+fn check_speed(field: &'static str, value: f64) -> Result<(), DiagnosisError> {
+    if value.is_finite() && value != 0.0 {
+        Ok(())
+    } else {
+        Err(DiagnosisError::BadSpeed { field, value })
+    }
+}
+
+/// Diagnoses a signal sampled at `sample_rate_hz`, against a baseline signal if given.
+pub fn diagnose(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    baseline: Option<(&[f64], f64)>,
+    options: &DiagnosisOptions,
+) -> Result<DiagnosisReport, DiagnosisError> {
+    let spectrum = Spectrum::new(samples, sample_rate_hz, Window::Hann);
+    let baseline = baseline.map(|(s, rate)| Spectrum::new(s, rate, Window::Hann));
+    diagnose_spectrum(&spectrum, baseline.as_ref(), options)
+}
+
+/// Diagnoses a spectrum, against a baseline spectrum at the same speeds if given.
+pub fn diagnose_spectrum(
+    spectrum: &Spectrum,
+    baseline: Option<&Spectrum>,
+    options: &DiagnosisOptions,
+) -> Result<DiagnosisReport, DiagnosisError> {
+    if !(1..=MAX_ORDER_LIMIT).contains(&options.max_order) {
+        return Err(DiagnosisError::BadMaxOrder {
+            value: options.max_order,
+            max: MAX_ORDER_LIMIT,
+        });
+    }
+    let resolution = spectrum.resolution_hz;
+    let peaks = find_peaks(spectrum, &options.peaks);
+    let order = options.max_order;
+    let (speeds, origin, explained_energy, margin) = match options.speeds {
+        SpeedSource::Exact { n1_hz, n2_hz } => {
+            check_speed("n1_rpm", n1_hz)?;
+            check_speed("n2_rpm", n2_hz)?;
+            let speeds = ShaftSpeeds {
+                n1_hz,
+                n2_hz,
+                uncertainty_hz: [0.0; 2],
+            };
+            let explained = explained_energy(&peaks, &speeds, resolution, order);
+            (speeds, SpeedOrigin::Given, explained, 1.0)
+        }
+        SpeedSource::Nominal {
+            n1_hz,
+            n2_hz,
+            window,
+        } => {
+            check_speed("n1_rpm", n1_hz)?;
+            check_speed("n2_rpm", n2_hz)?;
+            let e = refine_speeds(&peaks, [n1_hz, n2_hz], window, resolution, order);
+            (e.speeds, SpeedOrigin::Refined, e.explained_energy, e.margin)
+        }
+        SpeedSource::Estimate => {
+            let e = estimate_speeds(&peaks, resolution, order)
+                .ok_or(DiagnosisError::TooFewPeaks { peaks: peaks.len() })?;
+            (
+                e.speeds,
+                SpeedOrigin::Estimated,
+                e.explained_energy,
+                e.margin,
+            )
+        }
+    };
+    let labelled = label_peaks(&peaks, &speeds, resolution, &options.bearings, order);
+    let line_power: f64 = peaks.iter().map(|p| 0.5 * p.amplitude * p.amplitude).sum();
+    let line_power_fraction = (line_power / spectrum.power().max(f64::MIN_POSITIVE)).min(1.0);
+    let baseline = baseline.map(|b| {
+        let lines = find_peaks(b, &options.peaks);
+        let floor = noise_floor(b) * options.peaks.floor_factor;
+        (
+            label_peaks(&lines, &speeds, b.resolution_hz, &options.bearings, order),
+            floor,
+        )
+    });
+    let verdict = verdict(
+        &labelled,
+        baseline
+            .as_ref()
+            .map(|(lines, floor)| (lines.as_slice(), *floor)),
+    );
+    Ok(DiagnosisReport {
+        speeds: SpeedReport {
+            n1_hz: speeds.n1_hz,
+            n2_hz: speeds.n2_hz,
+            estimated: origin == SpeedOrigin::Estimated,
+            origin,
+            uncertainty_hz: speeds.uncertainty_hz,
+            explained_energy,
+            margin,
+        },
+        resolution_hz: resolution,
+        peaks: labelled,
+        line_power_fraction,
+        line_spectrum: line_power_fraction >= LINE_SPECTRUM_FRACTION,
+        verdict,
+    })
+}

@@ -1,0 +1,180 @@
+//! The rub-impact verdict from labelled spectra.
+//!
+//! **Indicator without a baseline**: the rub index I = √(R_lp · H), the geometric mean of
+//! - R_lp = √(Σ A²) / √(Σ A²_fundamental) over the LP-dominant mixed lines m·N1 + n·N2 with
+//!   |m| > |n| (2N1−N2, 3N1−N2, 2N1+N2, …: the family the paper finds whenever rub happens), and
+//! - H = √(Σ A²) / √(Σ A²_fundamental) over the harmonics k·N1, k·N2 (k ≥ 2).
+//!
+//! A healthy machine's own mixed lines, made by the ball bearings' clearance and Hertz contact,
+//! are dominated by HP-heavy combinations (3N2−N1, 4N2−2N1, N1+N2 near a mode) and can match a
+//! rub's in total energy (the all-mixed ratio R, reported beside it, does not separate the
+//! calibration matrix); a rub's impacts, timed by both rotors' phases, clip the orbit and raise
+//! the LP-dominant lines and the harmonics together. Harmonics alone never make a verdict
+//! (MODEL.md §5): without LP-dominant mixed lines I is 0. Bearing lines do not enter.
+//!
+//! **Indicator against a baseline** at the same speeds: the new mixed-line energy
+//! D = √(Σ max(0, A²_mixed − B²_mixed)) / √(Σ A²_fundamental) over every mixed line, where B is
+//! the same line (same m and n) in the baseline, or the baseline's peak threshold where the
+//! baseline has no such peak. Lines that were there before and did not grow add nothing.
+//!
+//! **Decision**: rub when the indicator exceeds its threshold; *marginal* when it lies within
+//! a factor `MARGINAL_FACTOR` of the threshold, either side. `severity` is the indicator
+//! divided by its threshold: 1 at the threshold. Both thresholds were calibrated on simulations
+//! of the preset (the verdict-matrix test, `tests/diagnosis/verdict_matrix.rs`, prints the table):
+//! the largest I of a record without contact was 0.0227 and the smallest with contact 0.0246;
+//! the largest D without contact 0.016, the smallest with contact 0.062.
+
+use serde::{Deserialize, Serialize};
+
+use crate::signal::{LabelledPeak, LineKind};
+
+/// Rub index I above which a spectrum without a baseline is called rubbing.
+pub const RUB_INDEX_THRESHOLD: f64 = 0.0236;
+/// New mixed-line energy D above which a spectrum is called rubbing against its baseline.
+pub const BASELINE_THRESHOLD: f64 = 0.03;
+/// An indicator within this factor of its threshold (either side) is marginal.
+pub const MARGINAL_FACTOR: f64 = 1.25;
+/// How many lines of evidence are reported.
+const EVIDENCE_LINES: usize = 6;
+
+/// What the decision rests on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Basis {
+    Absolute,
+    /// The growth of the mixed lines against a baseline.
+    Baseline,
+}
+
+/// A line that drove the verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evidence {
+    pub label: String,
+    pub m: i32,
+    pub n: i32,
+    pub frequency_hz: f64,
+    pub amplitude: f64,
+    /// The same line's amplitude in the baseline (its peak threshold where it had none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub baseline_amplitude: Option<f64>,
+}
+
+/// The rub-impact verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Verdict {
+    pub rub_impact: bool,
+    /// The indicator is close to its threshold: a graze, or not enough to tell.
+    pub marginal: bool,
+    /// Indicator / threshold: below 1 healthy, above 1 rubbing.
+    pub severity: f64,
+    pub basis: Basis,
+    /// I (absolute) or D (baseline), dimensionless.
+    pub indicator: f64,
+    pub threshold: f64,
+    /// R: all mixed lines against the fundamentals (reported, not decided on).
+    pub mixed_ratio: f64,
+    /// R_lp: LP-dominant mixed lines (|m| > |n|) against the fundamentals.
+    pub lp_mixed_ratio: f64,
+    /// H: harmonics against the fundamentals; support, never a decision on its own.
+    pub harmonic_ratio: f64,
+    /// The lines that weigh most in the indicator, strongest first.
+    pub evidence: Vec<Evidence>,
+}
+
+fn energy_of(peaks: &[LabelledPeak], keep: impl Fn(&LabelledPeak) -> bool) -> f64 {
+    peaks
+        .iter()
+        .filter(|p| keep(p))
+        .map(|p| p.amplitude * p.amplitude)
+        .sum()
+}
+
+fn is_lp_mixed(p: &LabelledPeak) -> bool {
+    p.kind == LineKind::Mixed && p.m.unwrap_or(0).abs() > p.n.unwrap_or(0).abs()
+}
+
+fn evidence_of(p: &LabelledPeak, baseline_amplitude: Option<f64>) -> Evidence {
+    Evidence {
+        label: p.label.clone(),
+        m: p.m.unwrap_or(0),
+        n: p.n.unwrap_or(0),
+        frequency_hz: p.frequency_hz,
+        amplitude: p.amplitude,
+        baseline_amplitude,
+    }
+}
+
+/// The strongest `EVIDENCE_LINES` of (weight, evidence), weight > 0.
+fn strongest(mut lines: Vec<(f64, Evidence)>) -> Vec<Evidence> {
+    lines.sort_by(|a, b| b.0.total_cmp(&a.0));
+    lines
+        .into_iter()
+        .filter(|(w, _)| *w > 0.0)
+        .take(EVIDENCE_LINES)
+        .map(|(_, e)| e)
+        .collect()
+}
+
+/// The verdict on `peaks`, against `baseline` (its labelled peaks and its peak threshold) when
+/// one is given.
+pub fn verdict(peaks: &[LabelledPeak], baseline: Option<(&[LabelledPeak], f64)>) -> Verdict {
+    let fundamental = energy_of(peaks, |p| p.kind == LineKind::Fundamental)
+        .sqrt()
+        .max(f64::MIN_POSITIVE);
+    let ratio = |keep: &dyn Fn(&LabelledPeak) -> bool| energy_of(peaks, keep).sqrt() / fundamental;
+    let mixed_ratio = ratio(&|p| p.kind == LineKind::Mixed);
+    let lp_mixed_ratio = ratio(&is_lp_mixed);
+    let harmonic_ratio = ratio(&|p| p.kind == LineKind::Harmonic);
+
+    let (basis, threshold, indicator, evidence) = match baseline {
+        None => {
+            let lines = peaks
+                .iter()
+                .filter(|p| is_lp_mixed(p) || p.kind == LineKind::Harmonic)
+                .map(|p| (p.amplitude, evidence_of(p, None)))
+                .collect();
+            let index = (lp_mixed_ratio * harmonic_ratio).sqrt();
+            (
+                Basis::Absolute,
+                RUB_INDEX_THRESHOLD,
+                index,
+                strongest(lines),
+            )
+        }
+        Some((before, floor)) => {
+            // Each mixed line's growth in energy against the same line in the baseline.
+            let growth: Vec<(f64, Evidence)> = peaks
+                .iter()
+                .filter(|p| p.kind == LineKind::Mixed)
+                .map(|p| {
+                    let b = before
+                        .iter()
+                        .find(|b| b.m == p.m && b.n == p.n)
+                        .map_or(floor, |b| b.amplitude);
+                    let weight = (p.amplitude * p.amplitude - b * b).max(0.0);
+                    (weight, evidence_of(p, Some(b)))
+                })
+                .collect();
+            let new_energy = growth.iter().map(|(w, _)| w).sum::<f64>().sqrt() / fundamental;
+            (
+                Basis::Baseline,
+                BASELINE_THRESHOLD,
+                new_energy,
+                strongest(growth),
+            )
+        }
+    };
+    let severity = indicator / threshold;
+    Verdict {
+        rub_impact: severity > 1.0,
+        marginal: (1.0 / MARGINAL_FACTOR..=MARGINAL_FACTOR).contains(&severity),
+        severity,
+        basis,
+        indicator,
+        threshold,
+        mixed_ratio,
+        lp_mixed_ratio,
+        harmonic_ratio,
+        evidence,
+    }
+}

@@ -1,0 +1,269 @@
+//! Combination-frequency labels (MODEL.md §5): every peak is matched to f = m·N1 + n·N2, to a
+//! ball bearing's varying-compliance line (VC, VC ± N1, VC ± N2), or reported as unmatched.
+//!
+//! **Tolerance.** A peak matches a line at f(m, n) when |f_peak − f(m, n)| ≤
+//! Δf + |m|·σ1 + |n|·σ2, with Δf the spectral resolution and σ1, σ2 the uncertainties of the
+//! speeds (Hz). The one-bin term covers a line read off a bin (half a bin) and the pull of
+//! neighbouring lines and noise on the interpolation; σ is 0 for exact speeds (a simulation)
+//! and half a bin for speeds read off the spectrum, since an error in N1 is multiplied by m in
+//! m·N1. A bearing line VC ± k·N is held to Δf + k·σ.
+//!
+//! **Choice.** Among matches the lowest order wins (|m| + |n| for combinations; 1 for VC and 2
+//! for its side bands), then combinations before bearing lines, then the smallest error.
+//! Frequencies are matched with |N1| and |N2|, so counter-rotation labels alike.
+
+use serde::{Deserialize, Serialize};
+
+use super::Peak;
+
+/// The shaft speeds a spectrum is labelled with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShaftSpeeds {
+    /// LP rotor speed N1, Hz.
+    pub n1_hz: f64,
+    /// HP rotor speed N2, Hz.
+    pub n2_hz: f64,
+    /// Uncertainty of N1 and N2, Hz (0 when exact).
+    pub uncertainty_hz: [f64; 2],
+}
+
+/// A bearing's varying-compliance frequency.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BearingLine {
+    /// The bearing's id, as in the rotor system (`B1`).
+    pub bearing: String,
+    /// N_b ω_c / 2π, Hz.
+    pub vc_hz: f64,
+}
+
+/// What a spectral line is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LineKind {
+    /// N1 or N2.
+    Fundamental,
+    /// k·N1 or k·N2, k ≥ 2.
+    Harmonic,
+    /// m·N1 + n·N2 with m ≠ 0 and n ≠ 0: the rub-impact evidence.
+    Mixed,
+    /// A bearing's VC line or one of its side bands.
+    Bearing,
+    /// Nothing within tolerance.
+    Unmatched,
+}
+
+/// A peak with its label.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LabelledPeak {
+    /// Interpolated frequency, Hz.
+    pub frequency_hz: f64,
+    /// Interpolated amplitude, in the signal's units.
+    pub amplitude: f64,
+    /// Multiple of N1 (null when not a combination).
+    pub m: Option<i32>,
+    /// Multiple of N2 (null when not a combination).
+    pub n: Option<i32>,
+    /// The label as the paper's tables write it (`2N1-N2`, `VC(B1)+N1`), empty when unmatched.
+    pub label: String,
+    pub kind: LineKind,
+    /// Peak frequency minus the matched line's, Hz (null when unmatched).
+    pub error_hz: Option<f64>,
+    /// The tolerance the match was held to, Hz (null when unmatched).
+    pub tolerance_hz: Option<f64>,
+}
+
+impl LabelledPeak {
+    /// A peak that matches nothing.
+    pub fn unmatched(peak: &Peak) -> Self {
+        Self {
+            frequency_hz: peak.frequency_hz,
+            amplitude: peak.amplitude,
+            m: None,
+            n: None,
+            label: String::new(),
+            kind: LineKind::Unmatched,
+            error_hz: None,
+            tolerance_hz: None,
+        }
+    }
+}
+
+/// The text of m·N1 + n·N2 as the paper writes it, the positive term first: `N1`, `2N1`,
+/// `N2-N1`, `2N1-N2`, `N1+N2`, `2N2-2N1`.
+pub fn combination_label(m: i32, n: i32) -> String {
+    fn term(k: i32, name: &str) -> String {
+        match k.abs() {
+            1 => name.to_owned(),
+            a => format!("{a}{name}"),
+        }
+    }
+    match (m, n) {
+        (0, 0) => String::new(),
+        (m, 0) => term(m, "N1"),
+        (0, n) => term(n, "N2"),
+        (m, n) if m > 0 && n > 0 => format!("{}+{}", term(m, "N1"), term(n, "N2")),
+        (m, n) if m > 0 => format!("{}-{}", term(m, "N1"), term(n, "N2")),
+        (m, n) => format!("{}-{}", term(n, "N2"), term(m, "N1")),
+    }
+}
+
+/// The kind of the combination m·N1 + n·N2.
+pub fn combination_kind(m: i32, n: i32) -> LineKind {
+    match (m.abs(), n.abs()) {
+        (1, 0) | (0, 1) => LineKind::Fundamental,
+        (_, 0) | (0, _) => LineKind::Harmonic,
+        _ => LineKind::Mixed,
+    }
+}
+
+/// A candidate line: where it is, how it is written, and how it ranks.
+struct Line {
+    frequency_hz: f64,
+    tolerance_hz: f64,
+    order: i32,
+    combination: Option<(i32, i32)>,
+    label: String,
+}
+
+/// Every line of the combination grid up to `max_order` in |m| and |n|, and the bearing lines.
+fn lines(
+    speeds: &ShaftSpeeds,
+    resolution_hz: f64,
+    bearings: &[BearingLine],
+    max_order: u32,
+) -> Vec<Line> {
+    let (n1, n2) = (speeds.n1_hz.abs(), speeds.n2_hz.abs());
+    let [s1, s2] = speeds.uncertainty_hz;
+    let k = max_order as i32;
+    let mut lines = Vec::new();
+    for m in -k..=k {
+        for n in -k..=k {
+            let frequency_hz = f64::from(m) * n1 + f64::from(n) * n2;
+            if frequency_hz <= 0.0 {
+                continue;
+            }
+            lines.push(Line {
+                frequency_hz,
+                tolerance_hz: resolution_hz + f64::from(m.abs()) * s1 + f64::from(n.abs()) * s2,
+                order: m.abs() + n.abs(),
+                combination: Some((m, n)),
+                label: combination_label(m, n),
+            });
+        }
+    }
+    for b in bearings {
+        let vc = format!("VC({})", b.bearing);
+        let bands = [
+            (0.0, 0.0, String::new()),
+            (n1, s1, "+N1".to_owned()),
+            (-n1, s1, "-N1".to_owned()),
+            (n2, s2, "+N2".to_owned()),
+            (-n2, s2, "-N2".to_owned()),
+        ];
+        for (offset, sigma, suffix) in bands {
+            let frequency_hz = b.vc_hz + offset;
+            if frequency_hz > 0.0 {
+                lines.push(Line {
+                    frequency_hz,
+                    tolerance_hz: resolution_hz + sigma,
+                    order: if suffix.is_empty() { 1 } else { 2 },
+                    combination: None,
+                    label: format!("{vc}{suffix}"),
+                });
+            }
+        }
+    }
+    lines
+}
+
+/// Labels every peak of a spectrum of resolution `resolution_hz`.
+pub fn label_peaks(
+    peaks: &[Peak],
+    speeds: &ShaftSpeeds,
+    resolution_hz: f64,
+    bearings: &[BearingLine],
+    max_order: u32,
+) -> Vec<LabelledPeak> {
+    let lines = lines(speeds, resolution_hz, bearings, max_order);
+    peaks
+        .iter()
+        .map(|peak| {
+            let best = lines
+                .iter()
+                .map(|line| (line, peak.frequency_hz - line.frequency_hz))
+                .filter(|(line, error)| error.abs() <= line.tolerance_hz)
+                .min_by(|(a, ea), (b, eb)| {
+                    a.order
+                        .cmp(&b.order)
+                        .then(a.combination.is_none().cmp(&b.combination.is_none()))
+                        .then(ea.abs().total_cmp(&eb.abs()))
+                });
+            match best {
+                Some((line, error)) => LabelledPeak {
+                    frequency_hz: peak.frequency_hz,
+                    amplitude: peak.amplitude,
+                    m: line.combination.map(|(m, _)| m),
+                    n: line.combination.map(|(_, n)| n),
+                    label: line.label.clone(),
+                    kind: line
+                        .combination
+                        .map_or(LineKind::Bearing, |(m, n)| combination_kind(m, n)),
+                    error_hz: Some(error),
+                    tolerance_hz: Some(line.tolerance_hz),
+                },
+                None => LabelledPeak::unmatched(peak),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_read_as_the_papers_tables() {
+        let cases = [
+            ((1, 0), "N1"),
+            ((0, 1), "N2"),
+            ((2, 0), "2N1"),
+            ((-1, 1), "N2-N1"),
+            ((2, -1), "2N1-N2"),
+            ((1, 1), "N1+N2"),
+            ((-2, 2), "2N2-2N1"),
+            ((3, -1), "3N1-N2"),
+            ((1, 2), "N1+2N2"),
+        ];
+        for ((m, n), text) in cases {
+            assert_eq!(combination_label(m, n), text);
+        }
+        assert_eq!(combination_kind(0, 3), LineKind::Harmonic);
+        assert_eq!(combination_kind(-1, 1), LineKind::Mixed);
+        assert_eq!(combination_kind(0, 1), LineKind::Fundamental);
+    }
+
+    #[test]
+    fn the_lowest_order_wins_and_bearing_lines_are_recognised() {
+        let speeds = ShaftSpeeds {
+            n1_hz: 10.0,
+            n2_hz: 15.0,
+            uncertainty_hz: [0.0, 0.0],
+        };
+        let bearings = [BearingLine {
+            bearing: "B1".into(),
+            vc_hz: 38.56,
+        }];
+        let peaks = [30.0, 38.6, 48.5, 7.3].map(|frequency_hz| Peak {
+            frequency_hz,
+            amplitude: 1.0,
+        });
+        let labelled = label_peaks(&peaks, &speeds, 0.25, &bearings, 4);
+        // 30 Hz is 3N1 and 2N2: the lower order, 2N2, wins.
+        assert_eq!((labelled[0].m, labelled[0].n), (Some(0), Some(2)));
+        assert_eq!(labelled[1].label, "VC(B1)");
+        assert_eq!(labelled[1].kind, LineKind::Bearing);
+        assert_eq!(labelled[2].label, "VC(B1)+N1");
+        assert_eq!(labelled[3].kind, LineKind::Unmatched);
+        assert_eq!(labelled[3].label, "");
+    }
+}
