@@ -6,8 +6,10 @@ use std::sync::atomic::AtomicBool;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::model::{PRESET_NAMES, RotorSystem, preset, preset_json};
-use crate::simulation::{Channel, Progress, SimulationRequest, simulate};
+use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, SpeedSource, diagnose};
+use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
+use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
+use crate::simulation::{Channel, Progress, SimulationRequest, bearing_geometries, simulate};
 use crate::solver::Method;
 
 /// Rub-impact diagnosis for dual-rotor machines.
@@ -28,6 +30,49 @@ pub enum Command {
     },
     /// Simulate a rotor system at fixed speeds and print the result as JSON.
     Simulate(SimulateArgs),
+    /// Diagnose a measured signal (CSV, WAV or JSON) and print the report as JSON.
+    Diagnose(DiagnoseArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// The signal file: CSV, WAV or JSON (by extension, else by content).
+    pub file: PathBuf,
+    /// The sample rate, Hz, when the file carries none.
+    #[arg(long)]
+    pub sample_rate: Option<f64>,
+    /// Nominal LP speed N1, rpm; refined on the spectrum. Without speeds they are estimated.
+    #[arg(long, requires = "n2_rpm")]
+    pub n1_rpm: Option<f64>,
+    /// Nominal HP speed N2, rpm.
+    #[arg(long, requires = "n1_rpm")]
+    pub n2_rpm: Option<f64>,
+    /// How far from nominal a speed may be refined, as a fraction of it.
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_SPEED_WINDOW)]
+    pub speed_window: f64,
+    /// A healthy measurement at the same speeds to judge against.
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+    /// Highest |m| and |n| of a combination line m·N1 + n·N2.
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_ORDER)]
+    pub max_order: u32,
+    /// The channel: a CSV column name, or an index counting value columns (or WAV channels)
+    /// from 0.
+    #[arg(long)]
+    pub channel: Option<String>,
+    /// The finest frequency resolution needed, Hz: shorter signals are refused.
+    #[arg(long, default_value_t = 1.0)]
+    pub resolution: f64,
+    /// The most samples a signal may have.
+    #[arg(long, default_value_t = crate::signal::readers::DEFAULT_MAX_SAMPLES)]
+    pub max_samples: usize,
+    /// Label the VC lines of this preset's ball bearings.
+    #[arg(long, conflicts_with = "system",
+          value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
+    pub preset: Option<String>,
+    /// Label the VC lines of this rotor system's ball bearings (JSON file).
+    #[arg(long)]
+    pub system: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -96,10 +141,71 @@ pub fn run(cli: Cli) -> Result<(), String> {
                 },
             )
             .map_err(|e| e.to_string())?;
-            let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
-            println!("{json}");
-            Ok(())
+            print_json(&result)
         }
+        Command::Diagnose(args) => print_json(&args.diagnose()?),
+    }
+}
+
+fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
+    let json = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    println!("{json}");
+    Ok(())
+}
+
+/// Reads a signal file, the format from its name or its bytes.
+fn read_signal_file(path: &PathBuf, options: &ReadOptions) -> Result<Signal, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let format = path
+        .to_str()
+        .and_then(Format::from_name)
+        .unwrap_or_else(|| Format::sniff(&bytes));
+    read_signal(&bytes, format, options).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+impl DiagnoseArgs {
+    fn diagnose(&self) -> Result<DiagnosisReport, String> {
+        let read = ReadOptions {
+            sample_rate_hz: self.sample_rate,
+            channel: self.channel.clone(),
+            resolution_hz: Some(self.resolution),
+            max_samples: self.max_samples,
+        };
+        let signal = read_signal_file(&self.file, &read)?;
+        let baseline = match &self.baseline {
+            Some(path) => Some(read_signal_file(path, &read)?),
+            None => None,
+        };
+        let speeds = match (self.n1_rpm, self.n2_rpm) {
+            (Some(n1), Some(n2)) => SpeedSource::Nominal {
+                n1_hz: n1 / 60.0,
+                n2_hz: n2 / 60.0,
+                window: self.speed_window,
+            },
+            _ => SpeedSource::Estimate,
+        };
+        let bearings = if self.preset.is_some() || self.system.is_some() {
+            let system = load_system(self.preset.as_deref(), self.system.as_ref())?;
+            let model = Model::new(&system).map_err(|e| format!("system.{e}"))?;
+            bearing_geometries(&model)
+        } else {
+            Vec::new()
+        };
+        let options = DiagnosisOptions {
+            speeds,
+            max_order: self.max_order,
+            bearings,
+            ..DiagnosisOptions::default()
+        };
+        diagnose(
+            &signal.samples,
+            signal.sample_rate_hz,
+            baseline
+                .as_ref()
+                .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
+            &options,
+        )
+        .map_err(|e| e.to_string())
     }
 }
 

@@ -10,7 +10,7 @@ pub use verdict::{
 use serde::{Deserialize, Serialize};
 
 use crate::signal::{
-    BearingLine, LabelledPeak, PeakOptions, ShaftSpeeds, Spectrum, Window, estimate_speeds,
+    BearingGeometry, LabelledPeak, PeakOptions, ShaftSpeeds, Spectrum, Window, estimate_speeds,
     explained_energy, find_peaks, label_peaks, noise_floor, refine_speeds,
 };
 
@@ -36,8 +36,8 @@ pub struct DiagnosisOptions {
     pub speeds: SpeedSource,
     /// Highest |m| and |n| of a combination line (default 4).
     pub max_order: u32,
-    /// Bearing VC lines, when the bearing geometry is known.
-    pub bearings: Vec<BearingLine>,
+    /// Ball bearings whose VC lines are labelled, when their geometry is known.
+    pub bearings: Vec<BearingGeometry>,
     pub peaks: PeakOptions,
 }
 
@@ -196,14 +196,19 @@ pub fn diagnose_spectrum(
             )
         }
     };
-    let labelled = label_peaks(&peaks, &speeds, resolution, &options.bearings, order);
+    let bearing_lines: Vec<_> = options
+        .bearings
+        .iter()
+        .map(|b| b.line(speeds.n1_hz, speeds.n2_hz))
+        .collect();
+    let labelled = label_peaks(&peaks, &speeds, resolution, &bearing_lines, order);
     let line_power: f64 = peaks.iter().map(|p| 0.5 * p.amplitude * p.amplitude).sum();
     let line_power_fraction = (line_power / spectrum.power().max(f64::MIN_POSITIVE)).min(1.0);
     let baseline = baseline.map(|b| {
         let lines = find_peaks(b, &options.peaks);
         let floor = noise_floor(b) * options.peaks.floor_factor;
         (
-            label_peaks(&lines, &speeds, b.resolution_hz, &options.bearings, order),
+            label_peaks(&lines, &speeds, b.resolution_hz, &bearing_lines, order),
             floor,
         )
     });

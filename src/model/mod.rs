@@ -12,4 +12,6 @@ pub use system::{
     Bearing, BearingKind, ContactBody, Node, Pedestal, Rotor, RotorSystem, RubLimiter,
     ShaftSegment, Support, Unbalance,
 };
-pub use validate::{BallBearing, GRAVITY, Model, ModelError, Rub, Spring, UnbalanceLoad};
+pub use validate::{
+    BallBearing, GRAVITY, Model, ModelError, Rub, Spring, UnbalanceLoad, cage_speed,
+};

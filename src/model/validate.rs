@@ -115,18 +115,22 @@ pub struct BallBearing {
     pub outer_race_radius: f64,
 }
 
-impl BallBearing {
-    /// Cage speed ω_c = (ω_in R_i + ω_out R_o) / (R_i + R_o), rad/s, for rotor speeds in rad/s.
-    pub fn cage_speed(&self, rotor_speeds: &[f64]) -> f64 {
-        let inner = rotor_speeds[self.inner_rotor];
-        let outer = self.outer_rotor.map_or(0.0, |r| rotor_speeds[r]);
-        (inner * self.inner_race_radius + outer * self.outer_race_radius)
-            / (self.inner_race_radius + self.outer_race_radius)
-    }
+/// Cage speed (ω_in R_i + ω_out R_o) / (R_i + R_o) of a ball bearing whose races turn at
+/// `inner` and `outer` (MODEL.md §2.1), in the speeds' unit.
+pub fn cage_speed(inner: f64, outer: f64, inner_race_radius: f64, outer_race_radius: f64) -> f64 {
+    (inner * inner_race_radius + outer * outer_race_radius)
+        / (inner_race_radius + outer_race_radius)
+}
 
-    /// The varying-compliance frequency N_b ω_c / 2π, Hz (MODEL.md §2.1).
-    pub fn varying_compliance_hz(&self, rotor_speeds: &[f64]) -> f64 {
-        f64::from(self.balls) * self.cage_speed(rotor_speeds).abs() / std::f64::consts::TAU
+impl BallBearing {
+    /// Cage speed ω_c, rad/s, for rotor speeds in rad/s.
+    pub fn cage_speed(&self, rotor_speeds: &[f64]) -> f64 {
+        cage_speed(
+            rotor_speeds[self.inner_rotor],
+            self.outer_rotor.map_or(0.0, |r| rotor_speeds[r]),
+            self.inner_race_radius,
+            self.outer_race_radius,
+        )
     }
 }
 

@@ -36,6 +36,39 @@ pub struct BearingLine {
     pub vc_hz: f64,
 }
 
+/// A ball bearing's geometry: enough to place its VC line at any shaft speeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BearingGeometry {
+    /// The bearing's id (`B1`).
+    pub bearing: String,
+    /// Number of balls N_b.
+    pub balls: u32,
+    /// Inner and outer race radii R_i, R_o, m.
+    pub inner_race_radius: f64,
+    pub outer_race_radius: f64,
+    /// Which shaft carries the inner race: 1 (LP, N1) or 2 (HP, N2).
+    pub inner_shaft: u8,
+    /// Which shaft carries the outer race, if any (none for a pedestal or ground).
+    pub outer_shaft: Option<u8>,
+}
+
+impl BearingGeometry {
+    /// The bearing's VC line at speeds N1, N2 (Hz): N_b times the cage speed (MODEL.md §2.1).
+    pub fn line(&self, n1_hz: f64, n2_hz: f64) -> BearingLine {
+        let shaft = |s: u8| if s == 1 { n1_hz } else { n2_hz };
+        let cage = crate::model::cage_speed(
+            shaft(self.inner_shaft),
+            self.outer_shaft.map_or(0.0, shaft),
+            self.inner_race_radius,
+            self.outer_race_radius,
+        );
+        BearingLine {
+            bearing: self.bearing.clone(),
+            vc_hz: f64::from(self.balls) * cage.abs(),
+        }
+    }
+}
+
 /// What a spectral line is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -1,14 +1,15 @@
-//! Signal processing: windows, amplitude spectra, their peaks, combination-frequency labels and
-//! shaft speeds.
+//! Signal processing: windows, amplitude spectra, their peaks, combination-frequency labels,
+//! shaft speeds, and the readers of measured signals.
 
 mod labels;
 mod peaks;
+pub mod readers;
 mod spectrum;
 mod speeds;
 
 pub use labels::{
-    BearingLine, LabelledPeak, LineKind, ShaftSpeeds, combination_kind, combination_label,
-    label_peaks,
+    BearingGeometry, BearingLine, LabelledPeak, LineKind, ShaftSpeeds, combination_kind,
+    combination_label, label_peaks,
 };
 pub use peaks::{Peak, PeakOptions, find_peaks, noise_floor};
 pub use spectrum::{Spectrum, Window};

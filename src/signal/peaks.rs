@@ -7,10 +7,11 @@
 //! - **Refinement**: the offset of the line from its largest bin comes from the ratio of the
 //!   larger neighbour to it, inverted exactly for the window ([`Window::offset_from_ratio`]);
 //!   the amplitude is the bin's divided by the window's response at that offset.
-//! - **Leakage**: a candidate within a main-lobe half-width of a stronger peak, or not above
-//!   twice the sidelobe envelope of some stronger peak, is that peak's leakage and not a line.
-//!   Two tones closer than that are therefore reported as one line. Nothing within a main-lobe
-//!   half-width of 0 Hz is a peak.
+//! - **Leakage**: a candidate within a main-lobe half-width plus one bin of a stronger peak
+//!   (3 bins for Hann: two tones closer than that distort each other's lobes into spurious
+//!   bumps), or not above twice the sidelobe envelope of some stronger peak, is that peak's
+//!   leakage and not a line. Two tones closer than that are reported as one line. Nothing
+//!   within a main-lobe half-width of 0 Hz is a peak.
 
 use serde::{Deserialize, Serialize};
 
@@ -92,7 +93,7 @@ pub fn find_peaks(spectrum: &Spectrum, options: &PeakOptions) -> Vec<Peak> {
         }
         let leakage = lines.iter().any(|line| {
             let offset = (candidate.frequency_hz - line.frequency_hz) / spectrum.resolution_hz;
-            offset.abs() <= window.main_lobe_bins()
+            offset.abs() <= window.main_lobe_bins() + 1.0
                 || candidate.amplitude <= 2.0 * line.amplitude * window.sidelobe_envelope(offset)
         });
         if !leakage {

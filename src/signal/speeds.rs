@@ -2,9 +2,9 @@
 //!
 //! **Estimate.** Every pair of the strongest peaks (N1 the lower) is tried as (N1, N2); each
 //! peak its grid explains (within the label tolerance, [`super::labels`]) adds its energy A²
-//! divided by the square of the order |m| + |n| of its line, so that a pair of strong fundamentals beats the
-//! other bases of the same lattice (N1 and N2 − N1, say). The winner's speeds are then fitted to
-//! all the lines it explains by weighted least squares.
+//! divided by the square of the order |m| + |n| of its line, so that a pair of strong
+//! fundamentals beats the other bases of the same lattice (N1 and N2 − N1, say). The winner's
+//! speeds are then fitted to all the lines it explains by weighted least squares.
 //!
 //! **Refine.** Each nominal speed moves to the strongest peak within `window` (a fraction of
 //! it, default 2%), then both are fitted to every line they explain. A speed with no peak in its

@@ -9,4 +9,4 @@ pub use request::{
     Channel, ChannelResult, Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL,
     RequestError, RubResult, SimulationRequest, SimulationResult, SolverSettings, SpectrumSummary,
 };
-pub use run::{Prepared, Progress, SimulationError, prepare, run, simulate};
+pub use run::{Prepared, Progress, SimulationError, bearing_geometries, prepare, run, simulate};

@@ -8,8 +8,8 @@ use super::request::{
     SimulationResult, SpectrumSummary,
 };
 use crate::diagnosis::{DiagnosisError, DiagnosisOptions, SpeedSource, diagnose_spectrum};
-use crate::model::{Model, ModelError, RotorDynamics, RotorSystem};
-use crate::signal::{BearingLine, LabelledPeak, PeakOptions, Spectrum, Window, find_peaks};
+use crate::model::{BallBearing, Model, ModelError, RotorDynamics, RotorSystem};
+use crate::signal::{BearingGeometry, LabelledPeak, PeakOptions, Spectrum, Window, find_peaks};
 use crate::solver::{
     Hooks, IntegratorOptions, OdeSystem, SampleGrid, SolverError, Tolerances, integrate,
 };
@@ -163,25 +163,20 @@ pub fn run(
         },
     )?;
 
-    let bearing_lines: Vec<BearingLine> = model
-        .ball_bearings
-        .iter()
-        .map(|b| BearingLine {
-            bearing: b.id.clone(),
-            vc_hz: b.varying_compliance_hz(&prepared.rotor_speeds),
-        })
-        .collect();
-    // Labels and verdicts need N1 and N2: a system of two turning rotors.
-    let diagnosis = match prepared.rotor_speeds[..] {
-        [lp, hp] if lp != 0.0 && hp != 0.0 => Some(DiagnosisOptions {
-            speeds: SpeedSource::Exact {
-                n1_hz: lp / std::f64::consts::TAU,
-                n2_hz: hp / std::f64::consts::TAU,
-            },
-            bearings: bearing_lines.clone(),
-            ..DiagnosisOptions::default()
-        }),
-        _ => None,
+    let (diagnosis, bearing_lines) = match prepared.rotor_speeds[..] {
+        // Labels and verdicts need N1 and N2: a system of two turning rotors.
+        [lp, hp] if lp != 0.0 && hp != 0.0 => {
+            let (n1_hz, n2_hz) = (lp / std::f64::consts::TAU, hp / std::f64::consts::TAU);
+            let bearings = bearing_geometries(model);
+            let lines = bearings.iter().map(|b| b.line(n1_hz, n2_hz)).collect();
+            let options = DiagnosisOptions {
+                speeds: SpeedSource::Exact { n1_hz, n2_hz },
+                bearings,
+                ..DiagnosisOptions::default()
+            };
+            (Some(options), lines)
+        }
+        _ => (None, Vec::new()),
     };
     let channels = channels
         .iter()
@@ -249,5 +244,23 @@ impl Prepared {
     /// The validated model.
     pub fn model(&self) -> &Model {
         &self.model
+    }
+}
+
+/// The ball bearings' geometry for the labeller, rotor 0 as shaft 1 (N1) and rotor 1 as
+/// shaft 2 (N2).
+pub fn bearing_geometries(model: &Model) -> Vec<BearingGeometry> {
+    model.ball_bearings.iter().map(geometry).collect()
+}
+
+fn geometry(bearing: &BallBearing) -> BearingGeometry {
+    let shaft = |rotor: usize| if rotor == 0 { 1 } else { 2 };
+    BearingGeometry {
+        bearing: bearing.id.clone(),
+        balls: bearing.balls,
+        inner_race_radius: bearing.inner_race_radius,
+        outer_race_radius: bearing.outer_race_radius,
+        inner_shaft: shaft(bearing.inner_rotor),
+        outer_shaft: bearing.outer_rotor.map(shaft),
     }
 }

@@ -213,3 +213,143 @@ fn a_bad_system_file_is_named_with_its_field() {
         assert!(stderr(&output).contains(phrase), "{}", stderr(&output));
     }
 }
+
+/// Table 2's lines (MODEL.md §6) as a CSV with a time column, 4 s at 1 kHz.
+fn table_2_csv() -> String {
+    let lines = [
+        (15.94, 0.05),
+        (18.0, 0.15),
+        (33.89, 1.0),
+        (51.89, 0.7),
+        (67.78, 0.15),
+        (85.72, 0.05),
+    ];
+    let mut text = String::from("time_s,displacement\n");
+    for n in 0..4000 {
+        let t = n as f64 / 1000.0;
+        let x: f64 = lines
+            .iter()
+            .map(|(f, a)| a * (std::f64::consts::TAU * f * t).cos())
+            .sum();
+        text += &format!("{t:.3},{x:.9}\n");
+    }
+    text
+}
+
+#[test]
+fn diagnose_prints_speeds_labelled_peaks_and_a_verdict() {
+    let path = temp_file("table2.csv", &table_2_csv());
+    let output = rotordiag(&["diagnose", path.to_str().unwrap(), "--max-order", "3"]);
+    let with_speeds = rotordiag(&[
+        "diagnose",
+        path.to_str().unwrap(),
+        "--n1-rpm",
+        "2030",
+        "--n2-rpm",
+        "3110",
+    ]);
+    let against_itself = rotordiag(&[
+        "diagnose",
+        path.to_str().unwrap(),
+        "--baseline",
+        path.to_str().unwrap(),
+    ]);
+    std::fs::remove_file(&path).ok();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(report["speeds"]["estimated"], true);
+    assert!(
+        (report["speeds"]["n1_hz"].as_f64().unwrap() - 33.89).abs() < 0.05,
+        "{report}"
+    );
+    let labels: Vec<&str> = report["peaks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, ["2N1-N2", "N2-N1", "N1", "N2", "2N1", "N1+N2"]);
+    for field in ["frequency_hz", "amplitude", "m", "n", "kind", "error_hz"] {
+        assert!(report["peaks"][0].get(field).is_some(), "{field}");
+    }
+    assert!(report["verdict"]["rub_impact"].is_boolean());
+    assert!(report["verdict"]["severity"].is_number());
+    assert!(report["verdict"]["evidence"].is_array());
+
+    let refined: serde_json::Value = serde_json::from_slice(&with_speeds.stdout).unwrap();
+    assert_eq!(refined["speeds"]["estimated"], false);
+    assert!(
+        (refined["speeds"]["n2_hz"].as_f64().unwrap() - 51.89).abs() < 0.05,
+        "{refined}"
+    );
+
+    let same: serde_json::Value = serde_json::from_slice(&against_itself.stdout).unwrap();
+    assert_eq!(same["verdict"]["basis"], "baseline");
+    assert_eq!(same["verdict"]["rub_impact"], false);
+    assert_eq!(same["verdict"]["indicator"], 0.0);
+}
+
+#[test]
+fn diagnose_refuses_bad_files_on_stderr() {
+    let short = temp_file("short.csv", "1\n2\n3\n");
+    let text = temp_file("text.csv", "a,b\n1,x\n");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["diagnose", short.to_str().unwrap()], "sample_rate_hz"),
+        (
+            vec!["diagnose", short.to_str().unwrap(), "--sample-rate", "1000"],
+            "are needed",
+        ),
+        (vec!["diagnose", text.to_str().unwrap()], "row 2, column 2"),
+        (vec!["diagnose", "/nonexistent.wav"], "cannot read"),
+        (
+            vec!["diagnose", short.to_str().unwrap(), "--n1-rpm", "2000"],
+            "--n2-rpm",
+        ),
+    ];
+    for (args, phrase) in cases {
+        let output = rotordiag(&args);
+        assert!(!output.status.success(), "{args:?}");
+        assert!(
+            stderr(&output).contains(phrase),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+    }
+    std::fs::remove_file(short).ok();
+    std::fs::remove_file(text).ok();
+}
+
+#[test]
+fn simulate_results_carry_labels_and_verdicts() {
+    let output = rotordiag(&[
+        "simulate",
+        "--preset",
+        "dual-rotor-rig",
+        "--speed",
+        "lp=2000",
+        "--speed",
+        "hp=3160",
+        "--channel",
+        "7y",
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let result: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let channel = &result["channels"][0];
+    assert_eq!(
+        channel["verdict"]["rub_impact"], true,
+        "{}",
+        channel["verdict"]
+    );
+    let peaks = channel["spectrum"]["peaks"].as_array().unwrap();
+    assert!(
+        peaks
+            .iter()
+            .any(|p| p["label"] == "N2-N1" && p["kind"] == "mixed")
+    );
+    assert!(
+        peaks
+            .iter()
+            .any(|p| p["label"] == "VC(B1)" && p["kind"] == "bearing")
+    );
+    assert_eq!(result["bearing_lines"].as_array().unwrap().len(), 4);
+}

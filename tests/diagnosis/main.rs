@@ -1,4 +1,8 @@
 //! Integration tests of the diagnosis: the paper's tables, labelling properties, the verdict
 //! matrix, and the signal readers.
 
+mod paper_tables;
+mod properties;
+mod readers;
+mod signals;
 mod verdict_matrix;

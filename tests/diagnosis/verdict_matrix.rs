@@ -9,9 +9,9 @@
 use std::sync::atomic::AtomicBool;
 
 use rotordiag::diagnosis::{DiagnosisOptions, SpeedSource, Verdict, diagnose};
-use rotordiag::model::{RotorSystem, preset};
+use rotordiag::model::{Model, RotorSystem, preset};
 use rotordiag::simulation::{
-    Channel, Direction, Progress, SimulationRequest, SimulationResult, simulate,
+    Channel, Direction, Progress, SimulationRequest, SimulationResult, bearing_geometries, simulate,
 };
 
 /// Contact in under this fraction of the record is a graze.
@@ -62,7 +62,7 @@ fn against_baseline(
             n1_hz: lp_rpm / 60.0,
             n2_hz: kappa * lp_rpm / 60.0,
         },
-        bearings: target.bearing_lines.clone(),
+        bearings: bearing_geometries(&Model::new(&preset("dual-rotor-rig").unwrap()).unwrap()),
         ..DiagnosisOptions::default()
     };
     let rate = target.sample_rate_hz;
