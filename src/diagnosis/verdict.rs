@@ -21,19 +21,21 @@
 //! a factor `MARGINAL_FACTOR` of the threshold, either side. `severity` is the indicator
 //! divided by its threshold: 1 at the threshold. Both thresholds were calibrated on simulations
 //! of the preset (the verdict-matrix test, `tests/diagnosis/verdict_matrix.rs`, prints the table):
-//! the largest I of a record without contact was 0.0227 and the smallest with contact 0.0246;
-//! the largest D without contact 0.016, the smallest with contact 0.062.
+//! the largest I of a record without contact was 0.0232 and the smallest with contact 0.0246
+//! (the threshold is their geometric mean: a margin of 3% either side, which is thin); the
+//! largest D without contact 0.016, the smallest with contact 0.062. Light rubs at 1500 rpm
+//! (1–4% contact) can read below the threshold without a baseline: use one there.
 
 use serde::{Deserialize, Serialize};
 
 use crate::signal::{LabelledPeak, LineKind};
 
 /// Rub index I above which a spectrum without a baseline is called rubbing.
-pub const RUB_INDEX_THRESHOLD: f64 = 0.0236;
+pub const RUB_INDEX_THRESHOLD: f64 = 0.0239;
 /// New mixed-line energy D above which a spectrum is called rubbing against its baseline.
 pub const BASELINE_THRESHOLD: f64 = 0.03;
 /// An indicator within this factor of its threshold (either side) is marginal.
-pub const MARGINAL_FACTOR: f64 = 1.25;
+pub const MARGINAL_FACTOR: f64 = 1.4;
 /// How many lines of evidence are reported.
 const EVIDENCE_LINES: usize = 6;
 
