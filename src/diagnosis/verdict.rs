@@ -24,7 +24,8 @@
 //! the largest I of a record without contact was 0.0232 and the smallest with contact 0.0246
 //! (the threshold is their geometric mean: a margin of 3% either side, which is thin); the
 //! largest D without contact 0.016, the smallest with contact 0.062. Light rubs at 1500 rpm
-//! (1–4% contact) can read below the threshold without a baseline: use one there.
+//! (1–4% contact) can read below the threshold at node 7 without a baseline; against one,
+//! node 5 sees them.
 
 use serde::{Deserialize, Serialize};
 
