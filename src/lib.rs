@@ -13,8 +13,10 @@
 //!
 //! Data flows one way: [`cli`] → [`simulation`] → [`model`] + [`solver`] → [`signal`].
 
+pub mod api;
 pub mod cli;
 pub mod diagnosis;
+pub mod jobs;
 pub mod model;
 pub mod signal;
 pub mod simulation;

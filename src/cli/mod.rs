@@ -6,6 +6,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::{Args, Parser, Subcommand};
 
+use crate::api::{ServiceConfig, init_logging, openapi_json, start};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, SpeedSource, diagnose};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
@@ -32,6 +33,13 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Diagnose a measured signal (CSV, WAV or JSON) and print the report as JSON.
     Diagnose(DiagnoseArgs),
+    /// Run the HTTP service.
+    Serve(ServiceConfig),
+    /// Write the OpenAPI document (to stdout, or to FILE).
+    Openapi {
+        /// Where to write it, for example openapi/openapi.json.
+        file: Option<PathBuf>,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -144,7 +152,29 @@ pub fn run(cli: Cli) -> Result<(), String> {
             print_json(&result)
         }
         Command::Diagnose(args) => print_json(&args.diagnose()?),
+        Command::Serve(config) => serve(config),
+        Command::Openapi { file } => {
+            let json = openapi_json();
+            match file {
+                Some(path) => std::fs::write(&path, json)
+                    .map_err(|e| format!("{}: cannot write: {e}", path.display())),
+                None => {
+                    print!("{json}");
+                    Ok(())
+                }
+            }
+        }
     }
+}
+
+/// Runs the service until SIGINT or SIGTERM.
+fn serve(config: ServiceConfig) -> Result<(), String> {
+    init_logging(config.log_format);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| format!("cannot start the runtime: {e}"))?;
+    runtime.block_on(async move { start(config).await?.finished().await })
 }
 
 fn print_json(value: &impl serde::Serialize) -> Result<(), String> {

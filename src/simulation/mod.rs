@@ -6,7 +6,8 @@ mod request;
 mod run;
 
 pub use request::{
-    Channel, ChannelResult, Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL,
-    RequestError, RubResult, SimulationRequest, SimulationResult, SolverSettings, SpectrumSummary,
+    Channel, ChannelResult, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME,
+    Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL, RequestError, RubResult,
+    SimulationRequest, SimulationResult, SolverSettings, SpectrumSummary,
 };
 pub use run::{Prepared, Progress, SimulationError, bearing_geometries, prepare, run, simulate};

@@ -103,14 +103,21 @@ pub struct SimulationRequest {
     pub include_waveforms: bool,
 }
 
+/// Default time simulated and discarded, s.
+pub const DEFAULT_TRANSIENT_TIME: f64 = 2.0;
+/// Default time recorded, s.
+pub const DEFAULT_RECORD_TIME: f64 = 2.0;
+/// Default sample rate, Hz.
+pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 5000.0;
+
 fn default_transient() -> f64 {
-    2.0
+    DEFAULT_TRANSIENT_TIME
 }
 fn default_record() -> f64 {
-    2.0
+    DEFAULT_RECORD_TIME
 }
 fn default_sample_rate() -> f64 {
-    5000.0
+    DEFAULT_SAMPLE_RATE_HZ
 }
 
 impl SimulationRequest {

@@ -20,6 +20,9 @@ use crate::solver::{
 pub enum SimulationError {
     #[error("system.{0}")]
     Model(#[from] ModelError),
+    /// The speeds do not fit the system's rotors.
+    #[error("{0}")]
+    Speeds(ModelError),
     #[error("{0}")]
     Request(#[from] RequestError),
     #[error("{0}")]
@@ -50,7 +53,9 @@ pub fn prepare(
 ) -> Result<Prepared, SimulationError> {
     request.check()?;
     let model = Model::new(system)?;
-    let rotor_speeds = model.rotor_speeds(&request.speeds_rpm)?;
+    let rotor_speeds = model
+        .rotor_speeds(&request.speeds_rpm)
+        .map_err(SimulationError::Speeds)?;
     let channels = if request.channels.is_empty() {
         default_channels(system)
     } else {
@@ -244,6 +249,11 @@ impl Prepared {
     /// The validated model.
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// Number of channels to record (the defaults when the request named none).
+    pub fn channel_count(&self) -> usize {
+        self.channels.len()
     }
 }
 

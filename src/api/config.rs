@@ -1,0 +1,103 @@
+//! Service settings: each a command-line flag and a `ROTORDIAG_*` environment variable.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+
+/// How log lines are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object per line.
+    Json,
+}
+
+/// Every setting of `rotordiag serve`.
+#[derive(Debug, Clone, PartialEq, Args)]
+pub struct ServiceConfig {
+    /// Address to listen on.
+    #[arg(long, env = "ROTORDIAG_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: SocketAddr,
+    /// The SQLite file that keeps every job.
+    #[arg(long, env = "ROTORDIAG_DATABASE", default_value = "rotordiag.db")]
+    pub database: PathBuf,
+    /// Jobs running at once (default: the number of cores).
+    #[arg(long, env = "ROTORDIAG_MAX_RUNNING")]
+    pub max_running: Option<usize>,
+    /// Jobs waiting to run before submissions are answered 503.
+    #[arg(long, env = "ROTORDIAG_QUEUE_CAPACITY", default_value_t = 64)]
+    pub queue_capacity: usize,
+    /// Largest JSON body, bytes.
+    #[arg(long, env = "ROTORDIAG_JSON_BODY_LIMIT", default_value_t = 4 << 20)]
+    pub json_body_limit: usize,
+    /// Largest multipart upload, bytes.
+    #[arg(long, env = "ROTORDIAG_UPLOAD_BODY_LIMIT", default_value_t = 64 << 20)]
+    pub upload_body_limit: usize,
+    /// Largest simulated time (transient + record) of one job, s.
+    #[arg(long, env = "ROTORDIAG_MAX_SIMULATED_SECONDS", default_value_t = 60.0)]
+    pub max_simulated_seconds: f64,
+    /// Largest number of samples per recorded channel of a simulation.
+    #[arg(
+        long,
+        env = "ROTORDIAG_MAX_SAMPLES_PER_CHANNEL",
+        default_value_t = 1_000_000
+    )]
+    pub max_samples_per_channel: usize,
+    /// Largest number of channels of a simulation.
+    #[arg(long, env = "ROTORDIAG_MAX_CHANNELS", default_value_t = 32)]
+    pub max_channels: usize,
+    /// Largest number of samples of an uploaded signal.
+    #[arg(
+        long,
+        env = "ROTORDIAG_MAX_SIGNAL_SAMPLES",
+        default_value_t = 4_000_000
+    )]
+    pub max_signal_samples: usize,
+    /// Time after which a request is answered 408, s.
+    #[arg(long, env = "ROTORDIAG_REQUEST_TIMEOUT", default_value_t = 60.0)]
+    pub request_timeout: f64,
+    /// Longest `?wait=` a simulation request may ask for, s.
+    #[arg(long, env = "ROTORDIAG_MAX_WAIT", default_value_t = 30.0)]
+    pub max_wait: f64,
+    /// Time running jobs get to stop on shutdown, s.
+    #[arg(long, env = "ROTORDIAG_SHUTDOWN_GRACE", default_value_t = 10.0)]
+    pub shutdown_grace: f64,
+    /// Log format.
+    #[arg(long, env = "ROTORDIAG_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+impl ServiceConfig {
+    /// The defaults, listening on `listen` and keeping jobs in `database`.
+    pub fn new(listen: SocketAddr, database: PathBuf) -> Self {
+        Self {
+            listen,
+            database,
+            max_running: None,
+            queue_capacity: 64,
+            json_body_limit: 4 << 20,
+            upload_body_limit: 64 << 20,
+            max_simulated_seconds: 60.0,
+            max_samples_per_channel: 1_000_000,
+            max_channels: 32,
+            max_signal_samples: 4_000_000,
+            request_timeout: 60.0,
+            max_wait: 30.0,
+            shutdown_grace: 10.0,
+            log_format: LogFormat::Text,
+        }
+    }
+
+    pub fn max_running(&self) -> usize {
+        self.max_running.unwrap_or_else(|| {
+            std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+        })
+    }
+
+    pub fn request_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.request_timeout.max(0.001))
+    }
+}

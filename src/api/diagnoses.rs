@@ -1,0 +1,249 @@
+//! `POST /v1/diagnoses`: a measured signal, as a JSON body or a multipart upload, diagnosed at
+//! once.
+
+use axum::Json;
+use axum::extract::{FromRequest, Multipart, Request, State};
+use serde::Deserialize;
+use utoipa::ToSchema;
+
+use super::AppState;
+use super::error::{ApiError, Problem};
+use super::extract::{body_bytes, is_json, media_type, parse_json};
+use crate::diagnosis::{
+    DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport, SpeedSource,
+    diagnose,
+};
+use crate::model::{Model, preset};
+use crate::signal::readers::{Format, ReadOptions, Signal, read_signal, signal_from_samples};
+use crate::simulation::bearing_geometries;
+
+/// A signal given as numbers.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SignalBody {
+    /// The samples, in the signal's units (m for displacement).
+    pub samples: Vec<f64>,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+}
+
+/// How to diagnose: the fields of a JSON body, or the form fields of an upload.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DiagnosisParameters {
+    /// Nominal LP speed N1, rpm, refined on the spectrum; give both speeds or neither
+    /// (then they are estimated).
+    pub n1_rpm: Option<f64>,
+    /// Nominal HP speed N2, rpm.
+    pub n2_rpm: Option<f64>,
+    /// How far a nominal speed may be refined, as a fraction of it (default 0.02).
+    pub speed_window: Option<f64>,
+    /// Highest |m| and |n| of a combination line m·N1 + n·N2 (default 4, at most 10).
+    pub max_order: Option<u32>,
+    /// The finest frequency resolution needed, Hz (default 1): shorter signals are refused.
+    pub resolution_hz: Option<f64>,
+    /// A preset whose ball bearings' VC lines are to be labelled (`dual-rotor-rig`).
+    pub preset: Option<String>,
+}
+
+/// A diagnosis request as a JSON body. (Unknown fields are refused by the flattened
+/// parameters, which see every field this struct does not take.)
+#[derive(Debug, Deserialize, ToSchema)]
+#[schema(example = json!({"samples": [0.0, 1.2e-6, 2.1e-6, 1.1e-6, -0.4e-6, -1.9e-6, -2.2e-6, -1.0e-6,
+    0.3e-6, 1.8e-6, 2.3e-6, 1.2e-6, -0.2e-6, -1.7e-6, -2.2e-6, -1.3e-6], "sample_rate_hz": 16.0,
+    "resolution_hz": 1.0, "n1_rpm": 120, "n2_rpm": 190}))]
+pub struct DiagnosisJsonRequest {
+    /// The samples, in the signal's units (m for displacement).
+    pub samples: Vec<f64>,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// A healthy signal at the same speeds to judge against.
+    pub baseline: Option<SignalBody>,
+    #[serde(flatten)]
+    pub parameters: DiagnosisParameters,
+}
+
+/// Diagnose a measured signal: its spectrum, shaft speeds, labelled peaks and rub verdict.
+///
+/// Takes `application/json` (`samples`, `sample_rate_hz`, optional `n1_rpm` and `n2_rpm`,
+/// `baseline`, `max_order`, …) or `multipart/form-data` (a `file` part in CSV, WAV or JSON, an
+/// optional `baseline` part, the other parameters as form fields of the same names, and
+/// `channel` to pick a CSV column or WAV channel).
+#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses",
+    request_body(content(
+        (DiagnosisJsonRequest = "application/json"),
+        (Object = "multipart/form-data")),
+        description = "A signal as JSON, or an uploaded file"),
+    responses(
+        (status = 200, description = "The report: `speeds` (Hz), `peaks` (frequency_hz, amplitude in the signal's units, m, n, label, kind, error_hz), `verdict`", body = Object),
+        (status = 400, description = "Malformed JSON or multipart", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body or signal too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Neither JSON nor multipart", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A bad signal or parameter", body = Problem, content_type = "application/problem+json")))]
+pub async fn create_diagnosis(
+    State(state): State<AppState>,
+    request: Request,
+) -> Result<Json<DiagnosisReport>, ApiError> {
+    let config = state.config.clone();
+    let (signal, baseline, parameters) = if is_json(request.headers()) {
+        let bytes = body_bytes(request, &state).await?;
+        if bytes.len() > config.json_body_limit {
+            return Err(ApiError::payload_too_large(config.json_body_limit));
+        }
+        let body: DiagnosisJsonRequest = parse_json(&bytes)?;
+        let read = read_options(&body.parameters, None, config.max_signal_samples);
+        let signal = signal_from_samples(body.samples, Some(body.sample_rate_hz), &read)?;
+        let baseline = body
+            .baseline
+            .map(|b| signal_from_samples(b.samples, Some(b.sample_rate_hz), &read))
+            .transpose()
+            .map_err(|e| ApiError::from(e).with_field("baseline"))?;
+        (signal, baseline, body.parameters)
+    } else if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
+        let multipart = Multipart::from_request(request, &state)
+            .await
+            .map_err(|e| ApiError::bad_request("malformed_multipart", e.body_text()))?;
+        read_upload(multipart, config.max_signal_samples).await?
+    } else {
+        return Err(ApiError::unsupported_media_type(
+            "send the signal as application/json or multipart/form-data",
+        ));
+    };
+    let options = diagnosis_options(&parameters)?;
+    let report = tokio::task::spawn_blocking(move || {
+        diagnose(
+            &signal.samples,
+            signal.sample_rate_hz,
+            baseline
+                .as_ref()
+                .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
+            &options,
+        )
+    })
+    .await
+    .map_err(ApiError::internal)??;
+    Ok(Json(report))
+}
+
+fn read_options(
+    parameters: &DiagnosisParameters,
+    channel: Option<String>,
+    cap: usize,
+) -> ReadOptions {
+    ReadOptions {
+        sample_rate_hz: None,
+        channel,
+        resolution_hz: Some(parameters.resolution_hz.unwrap_or(1.0)),
+        max_samples: cap,
+    }
+}
+
+fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOptions, ApiError> {
+    let speeds = match (parameters.n1_rpm, parameters.n2_rpm) {
+        (Some(n1), Some(n2)) => SpeedSource::Nominal {
+            n1_hz: n1 / 60.0,
+            n2_hz: n2 / 60.0,
+            window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
+        },
+        (None, None) => SpeedSource::Estimate,
+        (Some(_), None) => {
+            return Err(ApiError::unprocessable("n2_rpm: give it with n1_rpm").with_field("n2_rpm"));
+        }
+        (None, Some(_)) => {
+            return Err(ApiError::unprocessable("n1_rpm: give it with n2_rpm").with_field("n1_rpm"));
+        }
+    };
+    if let Some(window) = parameters.speed_window
+        && !(window.is_finite() && (0.0..=0.5).contains(&window))
+    {
+        return Err(ApiError::unprocessable(format!(
+            "speed_window: must be between 0 and 0.5, got {window}"
+        ))
+        .with_field("speed_window"));
+    }
+    let bearings = match &parameters.preset {
+        None => Vec::new(),
+        Some(name) => {
+            let system = preset(name).ok_or_else(|| {
+                ApiError::unprocessable(format!("preset: there is no preset named {name:?}"))
+                    .with_field("preset")
+            })?;
+            bearing_geometries(&Model::new(&system).map_err(ApiError::internal)?)
+        }
+    };
+    Ok(DiagnosisOptions {
+        speeds,
+        max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
+        bearings,
+        ..DiagnosisOptions::default()
+    })
+}
+
+/// A form field as a number.
+fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, ApiError> {
+    text.trim().parse().map_err(|_| {
+        ApiError::unprocessable(format!("{name}: {text:?} is not a number")).with_field(name)
+    })
+}
+
+/// The parts of an upload: the signal, the baseline, the parameters.
+async fn read_upload(
+    mut multipart: Multipart,
+    cap: usize,
+) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
+    let malformed = |e: axum::extract::multipart::MultipartError| {
+        ApiError::bad_request("malformed_multipart", e.body_text())
+    };
+    let mut parameters = DiagnosisParameters::default();
+    let mut files: Vec<(String, Option<String>, axum::body::Bytes)> = Vec::new();
+    let (mut channel, mut sample_rate) = (None, None);
+    while let Some(field) = multipart.next_field().await.map_err(malformed)? {
+        let name = field.name().unwrap_or_default().to_owned();
+        let file_name = field.file_name().map(str::to_owned);
+        let bytes = field.bytes().await.map_err(malformed)?;
+        let text = || String::from_utf8_lossy(&bytes).into_owned();
+        match name.as_str() {
+            "file" | "baseline" => files.push((name, file_name, bytes)),
+            "sample_rate_hz" => sample_rate = Some(number::<f64>(&name, &text())?),
+            "n1_rpm" => parameters.n1_rpm = Some(number(&name, &text())?),
+            "n2_rpm" => parameters.n2_rpm = Some(number(&name, &text())?),
+            "speed_window" => parameters.speed_window = Some(number(&name, &text())?),
+            "max_order" => parameters.max_order = Some(number(&name, &text())?),
+            "resolution_hz" => parameters.resolution_hz = Some(number(&name, &text())?),
+            "preset" => parameters.preset = Some(text()),
+            "channel" => channel = Some(text()),
+            other => {
+                return Err(ApiError::bad_request(
+                    "unknown_part",
+                    format!("{other:?}: not a part this upload takes (file, baseline, sample_rate_hz, n1_rpm, n2_rpm, speed_window, max_order, resolution_hz, preset, channel)"),
+                )
+                .with_field(other.to_owned()));
+            }
+        }
+    }
+    let mut read = read_options(&parameters, channel, cap);
+    read.sample_rate_hz = sample_rate;
+    let parse = |part: &str| -> Result<Option<Signal>, ApiError> {
+        let Some((_, file_name, bytes)) = files.iter().find(|(n, _, _)| n == part) else {
+            return Ok(None);
+        };
+        let format = file_name
+            .as_deref()
+            .and_then(Format::from_name)
+            .unwrap_or_else(|| Format::sniff(bytes));
+        read_signal(bytes, format, &read).map(Some).map_err(|e| {
+            let api = ApiError::from(e);
+            let field = api.field.clone().unwrap_or_else(|| "file".to_owned());
+            api.with_field(if part == "file" {
+                field
+            } else {
+                format!("baseline.{field}")
+            })
+        })
+    };
+    let signal = parse("file")?.ok_or_else(|| {
+        ApiError::unprocessable("file: the upload has no file part").with_field("file")
+    })?;
+    let baseline = parse("baseline")?;
+    Ok((signal, baseline, parameters))
+}

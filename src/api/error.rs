@@ -1,0 +1,194 @@
+//! The one API error type and its `application/problem+json` body (RFC 9457).
+//!
+//! Every core error maps to a status here, in one place; a 5xx body says nothing internal
+//! (the detail goes to the log).
+
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use utoipa::ToSchema;
+
+use crate::diagnosis::DiagnosisError;
+use crate::jobs::{RunnerError, StoreError};
+use crate::signal::readers::ReadError;
+use crate::simulation::SimulationError;
+
+/// A problem report (RFC 9457).
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct Problem {
+    /// A URI naming the kind of problem: `urn:rotordiag:problem:<code>`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// The HTTP status's reason phrase.
+    pub title: String,
+    /// The HTTP status code.
+    pub status: u16,
+    /// What went wrong, for a person.
+    pub detail: String,
+    /// A stable, machine-readable code (`validation_failed`, `queue_full`, …).
+    pub code: String,
+    /// The offending request field, as a JSON path, when there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+}
+
+/// An error answered to a client.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ApiError {
+    pub status: StatusCode,
+    pub code: &'static str,
+    pub detail: String,
+    pub field: Option<String>,
+    /// Seconds to wait before retrying (503).
+    pub retry_after: Option<u64>,
+}
+
+impl ApiError {
+    fn new(status: StatusCode, code: &'static str, detail: impl Into<String>) -> Self {
+        Self {
+            status,
+            code,
+            detail: detail.into(),
+            field: None,
+            retry_after: None,
+        }
+    }
+
+    pub fn with_field(mut self, field: impl Into<String>) -> Self {
+        self.field = Some(field.into());
+        self
+    }
+
+    pub fn bad_request(code: &'static str, detail: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, code, detail)
+    }
+
+    pub fn not_found(detail: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, "not_found", detail)
+    }
+
+    pub fn unprocessable(detail: impl Into<String>) -> Self {
+        Self::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "validation_failed",
+            detail,
+        )
+    }
+
+    pub fn payload_too_large(limit: usize) -> Self {
+        Self::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "payload_too_large",
+            format!("the request body is larger than the {limit}-byte limit for its kind"),
+        )
+    }
+
+    pub fn unsupported_media_type(detail: impl Into<String>) -> Self {
+        Self::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported_media_type",
+            detail,
+        )
+    }
+
+    pub fn unavailable(code: &'static str, detail: impl Into<String>, retry_after: u64) -> Self {
+        Self {
+            retry_after: Some(retry_after),
+            ..Self::new(StatusCode::SERVICE_UNAVAILABLE, code, detail)
+        }
+    }
+
+    /// An internal failure: the client learns only that it happened; the log gets `detail`.
+    pub fn internal(detail: impl std::fmt::Display) -> Self {
+        tracing::error!(error = %detail, "internal error");
+        Self::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "internal_error",
+            "the service failed to answer; the failure is logged",
+        )
+    }
+
+    /// The problem body.
+    pub fn problem(&self) -> Problem {
+        Problem {
+            kind: format!("urn:rotordiag:problem:{}", self.code),
+            title: self.status.canonical_reason().unwrap_or("Error").to_owned(),
+            status: self.status.as_u16(),
+            detail: self.detail.clone(),
+            code: self.code.to_owned(),
+            field: self.field.clone(),
+        }
+    }
+}
+
+/// The media type of problem bodies.
+pub const PROBLEM_JSON: &str = "application/problem+json";
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let body = serde_json::to_vec(&self.problem()).expect("problems serialise");
+        let mut response = (self.status, body).into_response();
+        let headers = response.headers_mut();
+        headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+        if let Some(seconds) = self.retry_after {
+            headers.insert(header::RETRY_AFTER, HeaderValue::from(seconds));
+        }
+        response
+    }
+}
+
+impl From<SimulationError> for ApiError {
+    fn from(error: SimulationError) -> Self {
+        let field = match &error {
+            SimulationError::Model(e) => Some(format!("system.{}", e.field())),
+            SimulationError::Speeds(e) => Some(e.field()),
+            SimulationError::Request(e) => Some(e.field()),
+            SimulationError::Diagnosis(e) => Some(e.field().to_owned()),
+            _ => None,
+        };
+        let api = Self::unprocessable(error.to_string());
+        match field {
+            Some(f) => api.with_field(f),
+            None => api,
+        }
+    }
+}
+
+impl From<ReadError> for ApiError {
+    fn from(error: ReadError) -> Self {
+        match error {
+            ReadError::TooLong { .. } => Self::new(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                "signal_too_long",
+                error.to_string(),
+            ),
+            _ => Self::unprocessable(error.to_string()).with_field(error.field()),
+        }
+    }
+}
+
+impl From<DiagnosisError> for ApiError {
+    fn from(error: DiagnosisError) -> Self {
+        Self::unprocessable(error.to_string()).with_field(error.field())
+    }
+}
+
+impl From<StoreError> for ApiError {
+    fn from(error: StoreError) -> Self {
+        Self::internal(error)
+    }
+}
+
+impl From<RunnerError> for ApiError {
+    fn from(error: RunnerError) -> Self {
+        match error {
+            RunnerError::QueueFull { .. } => Self::unavailable("queue_full", error.to_string(), 5),
+            RunnerError::ShuttingDown => Self::unavailable("shutting_down", error.to_string(), 10),
+            RunnerError::NotFound { .. } => Self::not_found(error.to_string()),
+            RunnerError::AlreadyEnded { .. } => {
+                Self::new(StatusCode::CONFLICT, "job_ended", error.to_string())
+            }
+            other => Self::internal(other),
+        }
+    }
+}

@@ -1,0 +1,87 @@
+//! Request extraction that answers every rejection as a problem: JSON bodies with the path of
+//! the offending field, body limits, media types.
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Request};
+use axum::http::{HeaderMap, StatusCode, header};
+use serde::de::DeserializeOwned;
+
+use super::error::ApiError;
+
+/// A JSON body, parsed with the path of any bad field.
+pub struct ApiJson<T>(pub T);
+
+/// The largest JSON body, set on the router as a request extension.
+#[derive(Debug, Clone, Copy)]
+pub struct JsonLimit(pub usize);
+
+/// Whether the request says its body is JSON.
+pub fn is_json(headers: &HeaderMap) -> bool {
+    media_type(headers).is_some_and(|m| m == "application/json" || m.ends_with("+json"))
+}
+
+/// The request's media type, lower-cased, without parameters.
+pub fn media_type(headers: &HeaderMap) -> Option<String> {
+    let value = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    Some(value.split(';').next()?.trim().to_ascii_lowercase())
+}
+
+/// The body's bytes, a body over the route's limit answered as 413.
+pub async fn body_bytes<S: Send + Sync>(request: Request, state: &S) -> Result<Bytes, ApiError> {
+    Bytes::from_request(request, state)
+        .await
+        .map_err(|rejection| {
+            if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                ApiError {
+                    status: StatusCode::PAYLOAD_TOO_LARGE,
+                    code: "payload_too_large",
+                    detail: "the request body is larger than this route's limit".to_owned(),
+                    field: None,
+                    retry_after: None,
+                }
+            } else {
+                ApiError::bad_request("unreadable_body", rejection.body_text())
+            }
+        })
+}
+
+/// Parses JSON: a syntax error is 400 with its line and column; a well-formed body that does
+/// not fit the type is 422 naming the field.
+pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    let mut deserializer = serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
+        let path = error.path().to_string();
+        let inner = error.into_inner();
+        if inner.is_syntax() || inner.is_eof() {
+            ApiError::bad_request(
+                "malformed_json",
+                format!("the body is not valid JSON: {inner}"),
+            )
+        } else {
+            let api = ApiError::unprocessable(format!("{path}: {inner}"));
+            if path == "." {
+                api
+            } else {
+                api.with_field(path)
+            }
+        }
+    })
+}
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
+        if !is_json(request.headers()) {
+            return Err(ApiError::unsupported_media_type(
+                "the body must be application/json",
+            ));
+        }
+        let limit = request.extensions().get::<JsonLimit>().map(|l| l.0);
+        let bytes = body_bytes(request, state).await?;
+        if let Some(limit) = limit.filter(|&l| bytes.len() > l) {
+            return Err(ApiError::payload_too_large(limit));
+        }
+        parse_json(&bytes).map(ApiJson)
+    }
+}

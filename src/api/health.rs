@@ -1,0 +1,70 @@
+//! `GET /healthz`, `GET /readyz` and `GET /metrics`.
+
+use axum::Json;
+use axum::extract::State;
+use axum::http::{StatusCode, header};
+use axum::response::IntoResponse;
+use serde::Serialize;
+use utoipa::ToSchema;
+
+use super::AppState;
+use super::error::ApiError;
+
+/// A health answer.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Health {
+    /// `ok` (alive) or `ready`.
+    pub status: String,
+    /// Jobs waiting to run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub queue_depth: Option<usize>,
+    /// Jobs running.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub running: Option<usize>,
+}
+
+/// Whether the process is alive.
+#[utoipa::path(get, path = "/healthz", tag = "health",
+    responses((status = 200, description = "Alive", body = Health)))]
+pub async fn healthz() -> Json<Health> {
+    Json(Health {
+        status: "ok".into(),
+        queue_depth: None,
+        running: None,
+    })
+}
+
+/// Whether the service can take work: the job store answers and the runner is up.
+#[utoipa::path(get, path = "/readyz", tag = "health",
+    responses(
+        (status = 200, description = "Ready", body = Health),
+        (status = 503, description = "The job store does not answer", body = super::Problem, content_type = "application/problem+json")))]
+pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, ApiError> {
+    let store = state.runner.store().clone();
+    tokio::task::spawn_blocking(move || store.ping())
+        .await
+        .map_err(ApiError::internal)?
+        .map_err(|e| ApiError::unavailable("store_unavailable", e.to_string(), 5))?;
+    Ok(Json(Health {
+        status: "ready".into(),
+        queue_depth: Some(state.runner.queue_depth()),
+        running: Some(state.runner.running()),
+    }))
+}
+
+/// Prometheus metrics: requests by route and status with latency histograms, jobs by state,
+/// queue depth, simulated seconds computed.
+#[utoipa::path(get, path = "/metrics", tag = "health",
+    responses((status = 200, description = "Prometheus text exposition format", body = String, content_type = "text/plain")))]
+pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
+    let store = state.runner.store().clone();
+    let counts = tokio::task::spawn_blocking(move || store.count_by_state())
+        .await
+        .map_err(ApiError::internal)??;
+    let text = super::metrics::render(&counts, &state.runner);
+    Ok((
+        StatusCode::OK,
+        [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
+        text,
+    ))
+}

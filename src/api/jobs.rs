@@ -1,0 +1,174 @@
+//! `GET /v1/jobs`, `GET /v1/jobs/{id}`, `DELETE /v1/jobs/{id}`.
+
+use axum::Json;
+use axum::extract::{Path, Query, State};
+use axum::http::StatusCode;
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+use super::AppState;
+use super::error::{ApiError, Problem};
+use crate::jobs::{JobRecord, JobState, JobView};
+
+/// A job. Times are seconds since the Unix epoch.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct Job {
+    pub id: String,
+    /// What the job does: `simulation`.
+    pub kind: String,
+    pub state: JobState,
+    /// Fraction of the simulated time done, 0 to 1.
+    pub progress: f64,
+    pub created_at: f64,
+    pub started_at: Option<f64>,
+    pub finished_at: Option<f64>,
+    /// How many times the job has been started (more than 1 after a restart).
+    pub attempts: u32,
+    /// Why the job failed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// The result once succeeded: for a simulation, per channel the labelled spectrum
+    /// (frequencies in Hz, amplitudes in m) and the rub verdict; per limiter the rub statistics
+    /// (impacts, contact fraction 0 to 1, largest normal force in N); the solver statistics.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub result: Option<serde_json::Value>,
+    /// Where to poll the job.
+    pub href: String,
+}
+
+impl Job {
+    pub fn from_record(record: JobRecord, progress: f64) -> Self {
+        Self {
+            href: format!("/v1/jobs/{}", record.id),
+            id: record.id,
+            kind: record.kind,
+            state: record.state,
+            progress,
+            created_at: record.created_at,
+            started_at: record.started_at,
+            finished_at: record.finished_at,
+            attempts: record.attempts,
+            error: record.error,
+            result: record.result,
+        }
+    }
+}
+
+impl From<JobView> for Job {
+    fn from(view: JobView) -> Self {
+        Self::from_record(view.record, view.progress)
+    }
+}
+
+/// A page of jobs, newest first (without their results).
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct JobPage {
+    pub jobs: Vec<Job>,
+    /// Jobs in all.
+    pub total: u64,
+    pub offset: u64,
+    pub limit: u64,
+    /// The next page, when there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub next: Option<String>,
+}
+
+/// Paging of `GET /v1/jobs`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct PageQuery {
+    /// Jobs to skip (default 0).
+    #[serde(default)]
+    pub offset: u64,
+    /// Jobs per page, 1 to 100 (default 20).
+    #[serde(default = "default_limit")]
+    pub limit: u64,
+}
+
+fn default_limit() -> u64 {
+    20
+}
+
+/// Largest page.
+const MAX_LIMIT: u64 = 100;
+
+/// List recent jobs, newest first.
+#[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(PageQuery),
+    responses(
+        (status = 200, description = "A page of jobs", body = JobPage),
+        (status = 400, description = "Bad paging", body = Problem, content_type = "application/problem+json")))]
+pub async fn list_jobs(
+    State(state): State<AppState>,
+    query: Result<Query<PageQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Json<JobPage>, ApiError> {
+    let Query(page) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    if !(1..=MAX_LIMIT).contains(&page.limit) {
+        return Err(ApiError::bad_request(
+            "bad_query",
+            format!(
+                "limit: must be between 1 and {MAX_LIMIT}, got {}",
+                page.limit
+            ),
+        )
+        .with_field("limit"));
+    }
+    let (records, total) = state.runner.list(page.offset, page.limit).await?;
+    let jobs: Vec<Job> = records
+        .into_iter()
+        .map(|r| {
+            let progress = if r.state == JobState::Succeeded {
+                1.0
+            } else {
+                0.0
+            };
+            Job::from_record(r, progress)
+        })
+        .collect();
+    let end = page.offset.saturating_add(jobs.len() as u64);
+    Ok(Json(JobPage {
+        next: (end < total).then(|| format!("/v1/jobs?offset={end}&limit={}", page.limit)),
+        jobs,
+        total,
+        offset: page.offset,
+        limit: page.limit,
+    }))
+}
+
+/// A job: its state, progress while running, and its result or error.
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs",
+    params(("id" = String, Path, description = "The job's id")),
+    responses(
+        (status = 200, description = "The job", body = Job),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json")))]
+pub async fn get_job(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<Job>, ApiError> {
+    state
+        .runner
+        .get(&id)
+        .await?
+        .map(|view| Json(view.into()))
+        .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))
+}
+
+/// Cancel a queued or running job. A queued job ends at once; a running one at its next step.
+#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs",
+    params(("id" = String, Path, description = "The job's id")),
+    responses(
+        (status = 202, description = "Cancellation under way; the job as it stands", body = Job),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has already ended", body = Problem, content_type = "application/problem+json")))]
+pub async fn cancel_job(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<(StatusCode, Json<Job>), ApiError> {
+    state.runner.cancel(&id).await?;
+    let view = state
+        .runner
+        .get(&id)
+        .await?
+        .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))?;
+    Ok((StatusCode::ACCEPTED, Json(view.into())))
+}

@@ -1,0 +1,146 @@
+//! The HTTP service: routes, state, middleware, and the server's life (start, shutdown).
+//!
+//! Handlers stay thin: extract, convert to domain types, call the core (on the blocking pool
+//! for anything that computes), convert back.
+
+mod config;
+mod diagnoses;
+mod error;
+mod extract;
+mod health;
+mod jobs;
+mod metrics;
+mod openapi;
+mod presets;
+mod simulations;
+
+pub use config::{LogFormat, ServiceConfig};
+pub use error::{ApiError, PROBLEM_JSON, Problem};
+pub use openapi::openapi_json;
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Router;
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+
+use crate::jobs::{JobRunner, RunnerConfig, SqliteStore};
+
+/// What every handler shares.
+#[derive(Clone)]
+pub struct AppState {
+    pub runner: Arc<JobRunner>,
+    pub config: Arc<ServiceConfig>,
+}
+
+/// Builds the router with every route, layer and the API documentation.
+pub fn router(state: AppState) -> Router {
+    openapi::routes(state)
+}
+
+/// A server started by [`start`].
+pub struct RunningServer {
+    /// The address it listens on (port 0 in the settings becomes the real port here).
+    pub address: SocketAddr,
+    stop: watch::Sender<bool>,
+    task: tokio::task::JoinHandle<Result<(), String>>,
+}
+
+impl RunningServer {
+    /// Asks the server to stop as on SIGTERM and waits for it.
+    pub async fn stop(self) -> Result<(), String> {
+        self.stop.send_replace(true);
+        self.task.await.map_err(|e| e.to_string())?
+    }
+
+    /// Waits until the server stops on its own (a signal).
+    pub async fn finished(self) -> Result<(), String> {
+        self.task.await.map_err(|e| e.to_string())?
+    }
+}
+
+/// Opens the store, runs the jobs left from a previous run, binds and serves until stopped.
+pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
+    let database = config.database.clone();
+    let store = tokio::task::spawn_blocking(move || SqliteStore::open(&database))
+        .await
+        .map_err(|e| e.to_string())?
+        .map_err(|e| format!("{}: {e}", config.database.display()))?;
+    let runner = JobRunner::new(
+        Arc::new(store),
+        RunnerConfig {
+            max_running: config.max_running(),
+            queue_capacity: config.queue_capacity,
+            max_attempts: 3,
+        },
+    );
+    let recovered = runner.recover().await.map_err(|e| e.to_string())?;
+    if recovered > 0 {
+        tracing::info!(jobs = recovered, "resumed jobs left by the previous run");
+    }
+    let listener = TcpListener::bind(config.listen)
+        .await
+        .map_err(|e| format!("cannot listen on {}: {e}", config.listen))?;
+    let address = listener.local_addr().map_err(|e| e.to_string())?;
+    let grace = Duration::from_secs_f64(config.shutdown_grace.max(0.0));
+    let state = AppState {
+        runner: runner.clone(),
+        config: Arc::new(config),
+    };
+    let app = router(state);
+    let (stop, mut stopped) = watch::channel(false);
+    let task = tokio::spawn(async move {
+        let shutdown = async move {
+            tokio::select! {
+                _ = stopped.wait_for(|s| *s) => {}
+                () = termination() => {}
+            }
+            tracing::info!("shutting down: running jobs go back to the queue for the next start");
+        };
+        axum::serve(listener, app)
+            .with_graceful_shutdown(shutdown)
+            .await
+            .map_err(|e| e.to_string())?;
+        runner.shutdown(grace).await;
+        Ok(())
+    });
+    tracing::info!(%address, "rotordiag listening");
+    Ok(RunningServer {
+        address,
+        stop,
+        task,
+    })
+}
+
+/// SIGINT or SIGTERM.
+async fn termination() {
+    let interrupt = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut terminate =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(signal) => signal,
+                Err(_) => return std::future::pending().await,
+            };
+        tokio::select! {
+            _ = interrupt => {}
+            _ = terminate.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = interrupt.await;
+}
+
+/// Sets up logging as the settings ask: text or JSON lines, level from `RUST_LOG` (default
+/// info).
+pub fn init_logging(format: LogFormat) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter);
+    let _ = match format {
+        LogFormat::Text => builder.try_init(),
+        LogFormat::Json => builder.json().try_init(),
+    };
+}

@@ -1,0 +1,125 @@
+//! The routes, declared with utoipa's `OpenApiRouter` so that the OpenAPI document cannot
+//! drift from the code, the middleware around them, and the document itself.
+
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::http::{HeaderName, StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::{Extension, Router};
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+use utoipa_swagger_ui::SwaggerUi;
+
+use super::error::{ApiError, PROBLEM_JSON};
+use super::extract::JsonLimit;
+use super::{AppState, diagnoses, health, jobs, metrics, presets, simulations};
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "rotordiag",
+        description = "Rub-impact diagnosis for dual-rotor machines: simulations of the dual-rotor model as jobs, diagnoses of measured signals, spectra labelled with combination frequencies m·N1 + n·N2. SI units inside rotor systems; speeds in rpm and frequencies in Hz carry the unit in the field name. Errors are application/problem+json.",
+        license(name = "MIT OR Apache-2.0")
+    ),
+    tags(
+        (name = "simulations", description = "Simulations of a rotor system, run as jobs"),
+        (name = "jobs", description = "The jobs: state, progress, results, cancellation"),
+        (name = "diagnoses", description = "Diagnoses of measured signals"),
+        (name = "presets", description = "Preset rotor systems"),
+        (name = "health", description = "Liveness, readiness, metrics"),
+    )
+)]
+struct ApiDoc;
+
+/// The routes with their OpenAPI description.
+fn documented() -> OpenApiRouter<AppState> {
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
+        .routes(routes!(presets::list_presets))
+        .routes(routes!(presets::get_preset))
+        .routes(routes!(simulations::submit_simulation))
+        .routes(routes!(jobs::list_jobs))
+        .routes(routes!(jobs::get_job, jobs::cancel_job))
+        .routes(routes!(diagnoses::create_diagnosis))
+        .routes(routes!(health::healthz))
+        .routes(routes!(health::readyz))
+        .routes(routes!(health::metrics))
+}
+
+/// The OpenAPI document as pretty JSON (what `openapi/openapi.json` holds).
+pub fn openapi_json() -> String {
+    let (_, api) = documented().split_for_parts();
+    api.to_pretty_json()
+        .expect("the OpenAPI document serialises")
+        + "\n"
+}
+
+/// The request id header.
+const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
+
+pub(super) fn routes(state: AppState) -> Router {
+    let config = state.config.clone();
+    let (router, api) = documented().with_state(state).split_for_parts();
+    // Uploads reach the diagnosis route; the JSON handlers check the smaller JSON limit.
+    let body_limit = config.upload_body_limit.max(config.json_body_limit);
+    router
+        .merge(SwaggerUi::new("/docs").url("/openapi.json", api))
+        .fallback(|| async { ApiError::not_found("no such resource") })
+        .layer(middleware::from_fn(problem_for_bare_errors))
+        .layer(middleware::from_fn(metrics::track))
+        .layer(DefaultBodyLimit::max(body_limit))
+        .layer(Extension(JsonLimit(config.json_body_limit)))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            config.request_timeout(),
+        ))
+        .layer(PropagateRequestIdLayer::new(REQUEST_ID))
+        .layer(
+            TraceLayer::new_for_http().make_span_with(|request: &Request| {
+                let id = request
+                    .headers()
+                    .get(&REQUEST_ID)
+                    .and_then(|v| v.to_str().ok())
+                    .unwrap_or("-");
+                tracing::info_span!("request", id, method = %request.method(), uri = %request.uri())
+            }),
+        )
+        .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
+}
+
+/// Gives an error answered without a problem body (a timeout, a method not allowed, a body
+/// limit hit before a handler ran) the problem body every other error has.
+async fn problem_for_bare_errors(request: Request, next: Next) -> Response {
+    let response = next.run(request).await;
+    let status = response.status();
+    let is_problem = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with(PROBLEM_JSON));
+    if !(status.is_client_error() || status.is_server_error()) || is_problem {
+        return response;
+    }
+    let detail = match status {
+        StatusCode::REQUEST_TIMEOUT => "the request took longer than the service's timeout",
+        StatusCode::METHOD_NOT_ALLOWED => "this resource does not take that method",
+        StatusCode::PAYLOAD_TOO_LARGE => "the request body is larger than this route's limit",
+        _ => "the request could not be answered",
+    };
+    let code = match status {
+        StatusCode::REQUEST_TIMEOUT => "timeout",
+        StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
+        StatusCode::PAYLOAD_TOO_LARGE => "payload_too_large",
+        _ => "error",
+    };
+    let mut error = ApiError::bad_request(code, detail);
+    error.status = status;
+    let mut answer = error.into_response();
+    if let Some(allow) = response.headers().get(header::ALLOW) {
+        answer.headers_mut().insert(header::ALLOW, allow.clone());
+    }
+    answer
+}

@@ -1,0 +1,192 @@
+//! `POST /v1/simulations`: a simulation as a job.
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use axum::Json;
+use axum::extract::{Query, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
+use utoipa::{IntoParams, ToSchema};
+
+use super::AppState;
+use super::error::{ApiError, Problem};
+use super::extract::ApiJson;
+use super::jobs::Job;
+use crate::jobs::JobRequest;
+use crate::model::{RotorSystem, preset};
+use crate::simulation::{
+    Channel, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME,
+    SimulationRequest, SolverSettings, prepare,
+};
+
+fn default_transient() -> f64 {
+    DEFAULT_TRANSIENT_TIME
+}
+fn default_record() -> f64 {
+    DEFAULT_RECORD_TIME
+}
+fn default_sample_rate() -> f64 {
+    DEFAULT_SAMPLE_RATE_HZ
+}
+
+/// A simulation of a rotor system at fixed speeds.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160},
+    "transient_time": 1.0, "record_time": 1.0, "channels": [{"node": 7, "direction": "y"}]}))]
+pub struct SimulationJobRequest {
+    /// A preset's name (`dual-rotor-rig`); give this or `system`.
+    pub preset: Option<String>,
+    /// A rotor system in SI units (m, kg, s, N/m, N·s/m, Pa, rad), as `GET /v1/presets/{name}`
+    /// returns one; give this or `preset`.
+    #[schema(value_type = Option<Object>)]
+    pub system: Option<RotorSystem>,
+    /// Speed of every rotor, rpm, by rotor id.
+    #[schema(example = json!({"lp": 2000, "hp": 3160}))]
+    pub speeds_rpm: BTreeMap<String, f64>,
+    /// Time simulated and discarded before the record, s (default 2).
+    #[serde(default = "default_transient")]
+    pub transient_time: f64,
+    /// Time recorded, s (default 2).
+    #[serde(default = "default_record")]
+    pub record_time: f64,
+    /// Sample rate of the record, Hz (default 5000).
+    #[serde(default = "default_sample_rate")]
+    pub sample_rate_hz: f64,
+    /// Channels to record: `{"node": 7, "direction": "y"}`; empty is x and y of every node
+    /// that carries an unbalance.
+    #[serde(default)]
+    #[schema(value_type = Vec<Object>)]
+    pub channels: Vec<Channel>,
+    /// Integrator settings: `method` (`dormand_prince` or `rk4`), `rtol` (default 1e-6),
+    /// `atol_displacement` m (1e-11), `atol_velocity` m/s (1e-8), `max_step` s (1e-3),
+    /// `fixed_step` s (5e-6, RK4), `max_steps`.
+    #[serde(default)]
+    #[schema(value_type = Object)]
+    pub solver: SolverSettings,
+    /// Whether each channel's samples (m) are returned.
+    #[serde(default)]
+    pub include_waveforms: bool,
+}
+
+/// `?wait=S`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct WaitQuery {
+    /// Wait up to this many seconds (capped by the service) for the job to end; answered 200
+    /// with the ended job if it does, 202 otherwise.
+    pub wait: Option<f64>,
+}
+
+impl SimulationJobRequest {
+    /// The rotor system and the simulation, checked against the service's limits.
+    fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
+        let system = match (self.preset, self.system) {
+            (Some(name), None) => preset(&name).ok_or_else(|| {
+                ApiError::unprocessable(format!("preset: there is no preset named {name:?}"))
+                    .with_field("preset")
+            })?,
+            (None, Some(system)) => system,
+            _ => {
+                return Err(ApiError::unprocessable(
+                    "preset: give exactly one of preset and system",
+                )
+                .with_field("preset"));
+            }
+        };
+        let simulation = SimulationRequest {
+            speeds_rpm: self.speeds_rpm,
+            transient_time: self.transient_time,
+            record_time: self.record_time,
+            sample_rate_hz: self.sample_rate_hz,
+            channels: self.channels,
+            solver: self.solver,
+            include_waveforms: self.include_waveforms,
+        };
+        // The request's own checks first, so that the limits compare sound numbers.
+        let prepared = prepare(&system, &simulation)?;
+        let limits = &state.config;
+        let simulated = simulation.transient_time + simulation.record_time;
+        if simulated > limits.max_simulated_seconds {
+            return Err(ApiError::unprocessable(format!(
+                "record_time: transient_time + record_time is {simulated} s; this service simulates at most {} s per job",
+                limits.max_simulated_seconds
+            ))
+            .with_field("record_time"));
+        }
+        if simulation.sample_count() > limits.max_samples_per_channel {
+            return Err(ApiError::unprocessable(format!(
+                "sample_rate_hz: {} samples per channel; this service records at most {}",
+                simulation.sample_count(),
+                limits.max_samples_per_channel
+            ))
+            .with_field("sample_rate_hz"));
+        }
+        if prepared.channel_count() > limits.max_channels {
+            return Err(ApiError::unprocessable(format!(
+                "channels: {} channels; this service records at most {}",
+                prepared.channel_count(),
+                limits.max_channels
+            ))
+            .with_field("channels"));
+        }
+        Ok(JobRequest::Simulation { system, simulation })
+    }
+}
+
+/// Submit a simulation. Answers `202 Accepted` with the job and its `Location`; with
+/// `?wait=S`, `200` with the ended job if it ends within S seconds.
+#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery),
+    request_body = SimulationJobRequest,
+    responses(
+        (status = 200, description = "The job, ended within the wait", body = Job),
+        (status = 202, description = "The job, accepted", body = Job, headers(("Location" = String, description = "The job's URL"))),
+        (status = 400, description = "Malformed JSON or query", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An invalid system or simulation, or over a limit", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The queue is full", body = Problem, content_type = "application/problem+json", headers(("Retry-After" = u64, description = "Seconds")))))]
+pub async fn submit_simulation(
+    State(state): State<AppState>,
+    query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
+    ApiJson(body): ApiJson<SimulationJobRequest>,
+) -> Result<Response, ApiError> {
+    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    let wait = match query.wait {
+        None => None,
+        Some(s) if s.is_finite() && s >= 0.0 => Some(s.min(state.config.max_wait)),
+        Some(s) => {
+            return Err(ApiError::bad_request(
+                "bad_query",
+                format!("wait: must be a non-negative number of seconds, got {s}"),
+            )
+            .with_field("wait"));
+        }
+    };
+    let request = body.into_job(&state)?;
+    let record = state.runner.submit(request).await?;
+    let mut status = StatusCode::ACCEPTED;
+    let job = match wait {
+        Some(seconds)
+            if state
+                .runner
+                .wait(&record.id, Duration::from_secs_f64(seconds))
+                .await =>
+        {
+            let view = state.runner.get(&record.id).await?;
+            match view {
+                Some(view) if view.record.state.is_final() => {
+                    status = StatusCode::OK;
+                    Job::from(view)
+                }
+                Some(view) => Job::from(view),
+                None => Job::from_record(record, 0.0),
+            }
+        }
+        _ => Job::from_record(record, 0.0),
+    };
+    let location = HeaderValue::from_str(&job.href).map_err(ApiError::internal)?;
+    Ok((status, [(header::LOCATION, location)], Json(job)).into_response())
+}

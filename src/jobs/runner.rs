@@ -1,0 +1,432 @@
+//! The job runner: simulations as jobs on the blocking pool, a bounded number at once, a
+//! bounded queue, progress and cancellation through the engine's hooks, every state change in
+//! the store.
+//!
+//! Lifecycle: `submit` saves the job as queued and starts a task that waits for a run permit,
+//! saves it as running, simulates on the blocking pool and saves the result (succeeded,
+//! failed with the error, or cancelled). On shutdown the running jobs are stopped and saved
+//! back as queued, so that the next start runs them again; a job started
+//! [`RunnerConfig::max_attempts`] times without ending is failed with that reason instead.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+use tokio::sync::{Semaphore, watch};
+
+use super::store::{JobRecord, JobState, JobStore, StoreError};
+use crate::model::RotorSystem;
+use crate::simulation::{Progress, SimulationError, SimulationRequest, simulate};
+use crate::solver::SolverError;
+
+/// What a job does, as stored: everything needed to run it again after a restart.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum JobRequest {
+    /// One simulation at fixed speeds.
+    Simulation {
+        system: RotorSystem,
+        simulation: SimulationRequest,
+    },
+}
+
+impl JobRequest {
+    fn kind(&self) -> &'static str {
+        match self {
+            Self::Simulation { .. } => "simulation",
+        }
+    }
+
+    /// Seconds of machine time the job simulates.
+    pub fn simulated_seconds(&self) -> f64 {
+        match self {
+            Self::Simulation { simulation, .. } => {
+                simulation.transient_time + simulation.record_time
+            }
+        }
+    }
+}
+
+/// Runner settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunnerConfig {
+    /// Jobs running at once.
+    pub max_running: usize,
+    /// Jobs waiting to run before submissions are refused.
+    pub queue_capacity: usize,
+    /// Starts after which an unfinished job (interrupted by restarts) is failed.
+    pub max_attempts: u32,
+}
+
+/// Why the runner refused or failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunnerError {
+    #[error("the job queue is full ({capacity} jobs waiting)")]
+    QueueFull { capacity: usize },
+    #[error("no job with id {id}")]
+    NotFound { id: String },
+    #[error("job {id} has already ended ({state})", state = state.as_str())]
+    AlreadyEnded { id: String, state: JobState },
+    #[error("the service is shutting down")]
+    ShuttingDown,
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("a job task failed: {0}")]
+    Task(String),
+}
+
+/// A job in memory while it is queued or running.
+struct LiveJob {
+    cancel: AtomicBool,
+    /// Set once the job holds a run permit and is about to be saved as running.
+    started: AtomicBool,
+    /// Fraction done, as f64 bits.
+    progress: AtomicU64,
+    done: watch::Sender<bool>,
+}
+
+/// A job with its live progress.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobView {
+    pub record: JobRecord,
+    /// Fraction of simulated time done, 0 to 1 (1 once succeeded).
+    pub progress: f64,
+}
+
+/// Runs jobs; one per service.
+pub struct JobRunner {
+    store: Arc<dyn JobStore>,
+    config: RunnerConfig,
+    permits: Arc<Semaphore>,
+    waiting: AtomicUsize,
+    running: AtomicUsize,
+    live: Mutex<HashMap<String, Arc<LiveJob>>>,
+    shutting_down: AtomicBool,
+    /// Seconds simulated by succeeded jobs since start, as f64 bits.
+    simulated_seconds: AtomicU64,
+    idle: watch::Sender<usize>,
+}
+
+fn now() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// Runs a store call on the blocking pool.
+async fn blocking<T: Send + 'static>(
+    work: impl FnOnce() -> Result<T, StoreError> + Send + 'static,
+) -> Result<T, RunnerError> {
+    tokio::task::spawn_blocking(work)
+        .await
+        .map_err(|e| RunnerError::Task(e.to_string()))?
+        .map_err(RunnerError::from)
+}
+
+impl JobRunner {
+    pub fn new(store: Arc<dyn JobStore>, config: RunnerConfig) -> Arc<Self> {
+        Arc::new(Self {
+            store,
+            permits: Arc::new(Semaphore::new(config.max_running.max(1))),
+            config,
+            waiting: AtomicUsize::new(0),
+            running: AtomicUsize::new(0),
+            live: Mutex::new(HashMap::new()),
+            shutting_down: AtomicBool::new(false),
+            simulated_seconds: AtomicU64::new(0f64.to_bits()),
+            idle: watch::channel(0).0,
+        })
+    }
+
+    fn live(&self) -> std::sync::MutexGuard<'_, HashMap<String, Arc<LiveJob>>> {
+        self.live
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Jobs waiting for a run permit.
+    pub fn queue_depth(&self) -> usize {
+        self.waiting.load(Ordering::Relaxed)
+    }
+
+    /// Jobs running now.
+    pub fn running(&self) -> usize {
+        self.running.load(Ordering::Relaxed)
+    }
+
+    /// Seconds of machine time simulated by jobs that succeeded since the start.
+    pub fn simulated_seconds(&self) -> f64 {
+        f64::from_bits(self.simulated_seconds.load(Ordering::Relaxed))
+    }
+
+    pub fn store(&self) -> &Arc<dyn JobStore> {
+        &self.store
+    }
+
+    /// Accepts a job: saves it as queued and schedules it.
+    pub async fn submit(self: &Arc<Self>, request: JobRequest) -> Result<JobRecord, RunnerError> {
+        if self.shutting_down.load(Ordering::Relaxed) {
+            return Err(RunnerError::ShuttingDown);
+        }
+        // Reserve a queue place first, so that concurrent submissions cannot overfill it.
+        let capacity = self.config.queue_capacity;
+        if self
+            .waiting
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |w| {
+                (w < capacity).then_some(w + 1)
+            })
+            .is_err()
+        {
+            return Err(RunnerError::QueueFull { capacity });
+        }
+        let record = JobRecord {
+            id: uuid::Uuid::new_v4().to_string(),
+            kind: request.kind().to_owned(),
+            state: JobState::Queued,
+            request: serde_json::to_value(&request).expect("job requests serialise"),
+            created_at: now(),
+            started_at: None,
+            finished_at: None,
+            attempts: 0,
+            result: None,
+            error: None,
+        };
+        let store = self.store.clone();
+        let saved = record.clone();
+        if let Err(e) = blocking(move || store.save(&saved)).await {
+            self.waiting.fetch_sub(1, Ordering::AcqRel);
+            return Err(e);
+        }
+        self.schedule(record.clone(), request);
+        Ok(record)
+    }
+
+    /// Schedules every job the store holds as queued or running (after a restart).
+    pub async fn recover(self: &Arc<Self>) -> Result<usize, RunnerError> {
+        let store = self.store.clone();
+        let unfinished = blocking(move || store.unfinished()).await?;
+        let mut scheduled = 0;
+        for mut record in unfinished {
+            let request = serde_json::from_value::<JobRequest>(record.request.clone())
+                .map_err(|e| format!("the stored request cannot be read: {e}"))
+                .and_then(|request| {
+                    if record.attempts >= self.config.max_attempts {
+                        Err(format!(
+                            "interrupted by a restart {} times without finishing",
+                            record.attempts
+                        ))
+                    } else {
+                        Ok(request)
+                    }
+                });
+            match request {
+                Ok(request) => {
+                    self.waiting.fetch_add(1, Ordering::AcqRel);
+                    record.state = JobState::Queued;
+                    self.schedule(record, request);
+                    scheduled += 1;
+                }
+                Err(reason) => {
+                    record.state = JobState::Failed;
+                    record.finished_at = Some(now());
+                    record.error = Some(reason);
+                    self.save(record).await?;
+                }
+            }
+        }
+        Ok(scheduled)
+    }
+
+    /// Starts the task that runs `record` once a permit is free. The caller has counted it
+    /// in `waiting`.
+    fn schedule(self: &Arc<Self>, record: JobRecord, request: JobRequest) {
+        let live = Arc::new(LiveJob {
+            cancel: AtomicBool::new(false),
+            started: AtomicBool::new(false),
+            progress: AtomicU64::new(0f64.to_bits()),
+            done: watch::channel(false).0,
+        });
+        self.live().insert(record.id.clone(), live.clone());
+        self.idle.send_modify(|n| *n += 1);
+        let runner = self.clone();
+        tokio::spawn(async move {
+            let id = record.id.clone();
+            if let Err(e) = runner.run(record, request, &live).await {
+                tracing::error!(job = %id, error = %e, "job could not be run");
+            }
+            live.done.send_replace(true);
+            runner.live().remove(&id);
+            runner.idle.send_modify(|n| *n -= 1);
+        });
+    }
+
+    async fn run(
+        &self,
+        mut record: JobRecord,
+        request: JobRequest,
+        live: &Arc<LiveJob>,
+    ) -> Result<(), RunnerError> {
+        let permit = self.permits.clone().acquire_owned().await;
+        self.waiting.fetch_sub(1, Ordering::AcqRel);
+        let Ok(_permit) = permit else {
+            return Ok(());
+        };
+        if self.shutting_down.load(Ordering::Relaxed) {
+            // Left queued in the store: the next start runs it.
+            return Ok(());
+        }
+        if live.cancel.load(Ordering::SeqCst) {
+            record.state = JobState::Cancelled;
+            record.finished_at = Some(now());
+            return self.save(record).await;
+        }
+        live.started.store(true, Ordering::SeqCst);
+        record.state = JobState::Running;
+        record.started_at = Some(now());
+        record.attempts += 1;
+        self.save(record.clone()).await?;
+        self.running.fetch_add(1, Ordering::AcqRel);
+        let simulated = request.simulated_seconds();
+        let worker = live.clone();
+        let outcome = tokio::task::spawn_blocking(move || execute(&request, &worker)).await;
+        self.running.fetch_sub(1, Ordering::AcqRel);
+        record.finished_at = Some(now());
+        match outcome {
+            Ok(Ok(result)) => {
+                record.state = JobState::Succeeded;
+                record.result = Some(result);
+                live.progress.store(1f64.to_bits(), Ordering::Relaxed);
+                let _ = self.simulated_seconds.fetch_update(
+                    Ordering::AcqRel,
+                    Ordering::Acquire,
+                    |bits| Some((f64::from_bits(bits) + simulated).to_bits()),
+                );
+            }
+            Ok(Err(SimulationError::Solver(SolverError::Cancelled { .. })))
+                if self.shutting_down.load(Ordering::Relaxed) =>
+            {
+                // Stopped by the shutdown, not by a user: queued again for the next start.
+                record.state = JobState::Queued;
+                record.finished_at = None;
+            }
+            Ok(Err(SimulationError::Solver(SolverError::Cancelled { .. }))) => {
+                record.state = JobState::Cancelled;
+            }
+            Ok(Err(error)) => {
+                record.state = JobState::Failed;
+                record.error = Some(error.to_string());
+            }
+            Err(panic) => {
+                tracing::error!(job = %record.id, error = %panic, "job panicked");
+                record.state = JobState::Failed;
+                record.error = Some("internal error while simulating".to_owned());
+            }
+        }
+        self.save(record).await
+    }
+
+    async fn save(&self, record: JobRecord) -> Result<(), RunnerError> {
+        let store = self.store.clone();
+        blocking(move || store.save(&record)).await
+    }
+
+    /// A job with its live progress.
+    pub async fn get(&self, id: &str) -> Result<Option<JobView>, RunnerError> {
+        let store = self.store.clone();
+        let key = id.to_owned();
+        let Some(record) = blocking(move || store.get(&key)).await? else {
+            return Ok(None);
+        };
+        let progress = match record.state {
+            JobState::Succeeded => 1.0,
+            _ => self.live().get(id).map_or(0.0, |live| {
+                f64::from_bits(live.progress.load(Ordering::Relaxed))
+            }),
+        };
+        Ok(Some(JobView { record, progress }))
+    }
+
+    /// Jobs newest first, and the total.
+    pub async fn list(
+        &self,
+        offset: u64,
+        limit: u64,
+    ) -> Result<(Vec<JobRecord>, u64), RunnerError> {
+        let store = self.store.clone();
+        blocking(move || store.list(offset, limit)).await
+    }
+
+    /// Cancels a queued or running job. A queued job ends as cancelled at once; a running one
+    /// stops at its next step.
+    pub async fn cancel(&self, id: &str) -> Result<(), RunnerError> {
+        let live = self.live().get(id).cloned();
+        match live {
+            Some(live) => {
+                live.cancel.store(true, Ordering::SeqCst);
+                if !live.started.load(Ordering::SeqCst) {
+                    // Still waiting for a permit: it ends now; its task will find the flag.
+                    if let Some(view) = self.get(id).await? {
+                        let mut record = view.record;
+                        record.state = JobState::Cancelled;
+                        record.finished_at = Some(now());
+                        self.save(record).await?;
+                    }
+                }
+                Ok(())
+            }
+            None => match self.get(id).await? {
+                None => Err(RunnerError::NotFound { id: id.to_owned() }),
+                Some(view) => Err(RunnerError::AlreadyEnded {
+                    id: id.to_owned(),
+                    state: view.record.state,
+                }),
+            },
+        }
+    }
+
+    /// Waits up to `timeout` for a job to end; whether it did.
+    pub async fn wait(&self, id: &str, timeout: Duration) -> bool {
+        let Some(live) = self.live().get(id).cloned() else {
+            return true;
+        };
+        let mut done = live.done.subscribe();
+        tokio::time::timeout(timeout, done.wait_for(|d| *d))
+            .await
+            .is_ok()
+    }
+
+    /// Stops taking jobs, stops the running ones and waits up to `grace` for their tasks to
+    /// save them back as queued.
+    pub async fn shutdown(&self, grace: Duration) {
+        self.shutting_down.store(true, Ordering::Relaxed);
+        for live in self.live().values() {
+            live.cancel.store(true, Ordering::Relaxed);
+        }
+        self.permits.close();
+        let mut idle = self.idle.subscribe();
+        let _ = tokio::time::timeout(grace, idle.wait_for(|n| *n == 0)).await;
+    }
+}
+
+/// Runs a job's computation; its result as JSON.
+fn execute(request: &JobRequest, live: &LiveJob) -> Result<serde_json::Value, SimulationError> {
+    match request {
+        JobRequest::Simulation { system, simulation } => {
+            let mut report = |fraction: f64| {
+                live.progress.store(fraction.to_bits(), Ordering::Relaxed);
+            };
+            let result = simulate(
+                system,
+                simulation,
+                Progress {
+                    report: &mut report,
+                    cancel: &live.cancel,
+                },
+            )?;
+            Ok(serde_json::to_value(result).expect("results serialise"))
+        }
+    }
+}

@@ -1,0 +1,331 @@
+//! The job store: every accepted job, its request, state, timings and result.
+//!
+//! [`JobStore`] is the seam where a networked database will replace [`SqliteStore`] when the
+//! service scales out. Calls are blocking; the runner makes them on the blocking pool.
+
+use std::path::Path;
+use std::sync::Mutex;
+
+use rusqlite::{Connection, OptionalExtension, params};
+use serde::{Deserialize, Serialize};
+
+/// Where a job is in its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobState {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl JobState {
+    pub const ALL: [Self; 5] = [
+        Self::Queued,
+        Self::Running,
+        Self::Succeeded,
+        Self::Failed,
+        Self::Cancelled,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Queued => "queued",
+            Self::Running => "running",
+            Self::Succeeded => "succeeded",
+            Self::Failed => "failed",
+            Self::Cancelled => "cancelled",
+        }
+    }
+
+    fn parse(text: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.as_str() == text)
+    }
+
+    /// Whether the job has ended.
+    pub fn is_final(self) -> bool {
+        matches!(self, Self::Succeeded | Self::Failed | Self::Cancelled)
+    }
+}
+
+/// A job as the store keeps it. Times are seconds since the Unix epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobRecord {
+    pub id: String,
+    /// What the job does (`simulation`).
+    pub kind: String,
+    pub state: JobState,
+    /// The request, as JSON, with everything needed to run it again.
+    pub request: serde_json::Value,
+    pub created_at: f64,
+    pub started_at: Option<f64>,
+    pub finished_at: Option<f64>,
+    /// How many times it has been started.
+    pub attempts: u32,
+    pub result: Option<serde_json::Value>,
+    pub error: Option<String>,
+}
+
+/// Why the store failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StoreError {
+    #[error("job store: {0}")]
+    Database(#[from] rusqlite::Error),
+    #[error("job store: a stored job is unreadable: {0}")]
+    Corrupt(String),
+}
+
+/// Persistence of jobs.
+pub trait JobStore: Send + Sync {
+    /// Writes a job, new or changed.
+    fn save(&self, job: &JobRecord) -> Result<(), StoreError>;
+    /// One job by id.
+    fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError>;
+    /// Jobs newest first, without their requests and results, and the total count.
+    fn list(&self, offset: u64, limit: u64) -> Result<(Vec<JobRecord>, u64), StoreError>;
+    /// Jobs not yet ended (queued or running), oldest first.
+    fn unfinished(&self) -> Result<Vec<JobRecord>, StoreError>;
+    /// How many jobs are in each state.
+    fn count_by_state(&self) -> Result<Vec<(JobState, u64)>, StoreError>;
+    /// Whether the store answers.
+    fn ping(&self) -> Result<(), StoreError>;
+}
+
+/// Jobs in an SQLite file, in WAL mode.
+pub struct SqliteStore {
+    connection: Mutex<Connection>,
+}
+
+const SCHEMA: &str = "
+CREATE TABLE IF NOT EXISTS jobs (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    kind TEXT NOT NULL,
+    state TEXT NOT NULL,
+    request TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    started_at REAL,
+    finished_at REAL,
+    attempts INTEGER NOT NULL,
+    result TEXT,
+    error TEXT
+);
+CREATE INDEX IF NOT EXISTS jobs_state ON jobs (state);
+";
+
+impl SqliteStore {
+    /// Opens (or creates) the database at `path`.
+    pub fn open(path: &Path) -> Result<Self, StoreError> {
+        let connection = Connection::open(path)?;
+        connection.pragma_update(None, "journal_mode", "WAL")?;
+        connection.pragma_update(None, "synchronous", "NORMAL")?;
+        connection.busy_timeout(std::time::Duration::from_secs(5))?;
+        connection.execute_batch(SCHEMA)?;
+        Ok(Self {
+            connection: Mutex::new(connection),
+        })
+    }
+
+    fn with<T>(
+        &self,
+        work: impl FnOnce(&Connection) -> Result<T, StoreError>,
+    ) -> Result<T, StoreError> {
+        // A panic while holding the lock cannot leave SQLite half-written: use it anyway.
+        let connection = self
+            .connection
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        work(&connection)
+    }
+}
+
+fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, StoreError> {
+    text.map(|t| serde_json::from_str(&t).map_err(|e| StoreError::Corrupt(e.to_string())))
+        .transpose()
+}
+
+/// Columns of a full row, in the order `row_to_job` reads them.
+const COLUMNS: &str =
+    "id, kind, state, request, created_at, started_at, finished_at, attempts, result, error";
+
+fn row_to_job(row: &rusqlite::Row<'_>) -> rusqlite::Result<(JobRecord, String, Option<String>)> {
+    let state: String = row.get(2)?;
+    let request: String = row.get(3)?;
+    let result: Option<String> = row.get(8)?;
+    Ok((
+        JobRecord {
+            id: row.get(0)?,
+            kind: row.get(1)?,
+            state: JobState::parse(&state).unwrap_or(JobState::Failed),
+            request: serde_json::Value::Null,
+            created_at: row.get(4)?,
+            started_at: row.get(5)?,
+            finished_at: row.get(6)?,
+            attempts: row.get(7)?,
+            result: None,
+            error: row.get(9)?,
+        },
+        request,
+        result,
+    ))
+}
+
+fn complete(parts: (JobRecord, String, Option<String>)) -> Result<JobRecord, StoreError> {
+    let (mut job, request, result) = parts;
+    job.request = serde_json::from_str(&request).map_err(|e| StoreError::Corrupt(e.to_string()))?;
+    job.result = parse_json(result)?;
+    Ok(job)
+}
+
+impl JobStore for SqliteStore {
+    fn save(&self, job: &JobRecord) -> Result<(), StoreError> {
+        self.with(|c| {
+            c.execute(
+                "INSERT INTO jobs (id, kind, state, request, created_at, started_at, finished_at, attempts, result, error)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)
+                 ON CONFLICT (id) DO UPDATE SET state = ?3, started_at = ?6, finished_at = ?7,
+                     attempts = ?8, result = ?9, error = ?10",
+                params![
+                    job.id,
+                    job.kind,
+                    job.state.as_str(),
+                    job.request.to_string(),
+                    job.created_at,
+                    job.started_at,
+                    job.finished_at,
+                    job.attempts,
+                    job.result.as_ref().map(|r| r.to_string()),
+                    job.error,
+                ],
+            )?;
+            Ok(())
+        })
+    }
+
+    fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
+        self.with(|c| {
+            c.query_row(
+                &format!("SELECT {COLUMNS} FROM jobs WHERE id = ?1"),
+                [id],
+                row_to_job,
+            )
+            .optional()?
+            .map(complete)
+            .transpose()
+        })
+    }
+
+    fn list(&self, offset: u64, limit: u64) -> Result<(Vec<JobRecord>, u64), StoreError> {
+        self.with(|c| {
+            let total: i64 = c.query_row("SELECT COUNT(*) FROM jobs", [], |r| r.get(0))?;
+            // SQLite integers are i64; page bounds beyond that are clamped.
+            let (limit, offset) = (
+                i64::try_from(limit).unwrap_or(i64::MAX),
+                i64::try_from(offset).unwrap_or(i64::MAX),
+            );
+            let mut statement = c.prepare(
+                "SELECT id, kind, state, 'null', created_at, started_at, finished_at, attempts, NULL, error
+                 FROM jobs ORDER BY seq DESC LIMIT ?1 OFFSET ?2",
+            )?;
+            let jobs = statement
+                .query_map(params![limit, offset], row_to_job)?
+                .map(|row| row.map_err(StoreError::from).and_then(complete))
+                .collect::<Result<_, _>>()?;
+            Ok((jobs, total.unsigned_abs()))
+        })
+    }
+
+    fn unfinished(&self) -> Result<Vec<JobRecord>, StoreError> {
+        self.with(|c| {
+            let mut statement = c.prepare(&format!(
+                "SELECT {COLUMNS} FROM jobs WHERE state IN ('queued', 'running') ORDER BY seq"
+            ))?;
+            statement
+                .query_map([], row_to_job)?
+                .map(|row| row.map_err(StoreError::from).and_then(complete))
+                .collect()
+        })
+    }
+
+    fn count_by_state(&self) -> Result<Vec<(JobState, u64)>, StoreError> {
+        self.with(|c| {
+            let mut statement = c.prepare("SELECT state, COUNT(*) FROM jobs GROUP BY state")?;
+            let counts = statement
+                .query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?)))?
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(JobState::ALL
+                .into_iter()
+                .map(|state| {
+                    let count = counts
+                        .iter()
+                        .find(|(s, _)| s == state.as_str())
+                        .map_or(0, |(_, n)| n.unsigned_abs());
+                    (state, count)
+                })
+                .collect())
+        })
+    }
+
+    fn ping(&self) -> Result<(), StoreError> {
+        self.with(|c| Ok(c.query_row("SELECT 1", [], |_| Ok(()))?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(id: &str, state: JobState) -> JobRecord {
+        JobRecord {
+            id: id.into(),
+            kind: "simulation".into(),
+            state,
+            request: serde_json::json!({"speeds_rpm": {"lp": 2000}}),
+            created_at: 1.0,
+            started_at: None,
+            finished_at: None,
+            attempts: 0,
+            result: None,
+            error: None,
+        }
+    }
+
+    #[test]
+    fn jobs_survive_reopening_and_list_newest_first() {
+        let dir = std::env::temp_dir().join(format!("rotordiag-store-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("jobs.db");
+        {
+            let store = SqliteStore::open(&path).unwrap();
+            store.save(&job("a", JobState::Queued)).unwrap();
+            store.save(&job("b", JobState::Running)).unwrap();
+            let mut done = job("c", JobState::Succeeded);
+            done.result = Some(serde_json::json!({"ok": true}));
+            store.save(&done).unwrap();
+        }
+        let store = SqliteStore::open(&path).unwrap();
+        let (jobs, total) = store.list(0, 10).unwrap();
+        assert_eq!(total, 3);
+        assert_eq!(
+            jobs.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
+            ["c", "b", "a"]
+        );
+        let unfinished = store.unfinished().unwrap();
+        assert_eq!(
+            unfinished.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
+            ["a", "b"]
+        );
+        assert_eq!(unfinished[0].request["speeds_rpm"]["lp"], 2000);
+        let c = store.get("c").unwrap().unwrap();
+        assert_eq!(c.result, Some(serde_json::json!({"ok": true})));
+        assert!(store.get("nope").unwrap().is_none());
+        let counts = store.count_by_state().unwrap();
+        assert!(
+            counts.contains(&(JobState::Running, 1)) && counts.contains(&(JobState::Failed, 0))
+        );
+        drop(store);
+        std::fs::remove_dir_all(dir).ok();
+    }
+}

@@ -1,0 +1,274 @@
+//! Every error status, each with its problem body.
+
+use reqwest::StatusCode;
+use reqwest::multipart::{Form, Part};
+use serde_json::{Value, json};
+
+use super::TestServer;
+
+async fn problem(response: reqwest::Response, status: u16) -> Value {
+    assert_eq!(response.status().as_u16(), status);
+    assert_eq!(
+        response.headers()["content-type"],
+        "application/problem+json"
+    );
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(body["status"], status, "{body}");
+    for field in ["type", "title", "detail", "code"] {
+        assert!(body[field].is_string(), "{field} missing in {body}");
+    }
+    body
+}
+
+#[tokio::test]
+async fn every_error_is_a_problem() {
+    let mut server = TestServer::start("errors", |c| c.json_body_limit = 4096).await;
+    let post = |path: &str| server.client.post(server.url(path));
+
+    // 400: malformed JSON, a bad query, malformed multipart.
+    let body = problem(
+        post("/v1/simulations")
+            .header("content-type", "application/json")
+            .body("{\"preset\": ")
+            .send()
+            .await
+            .unwrap(),
+        400,
+    )
+    .await;
+    assert_eq!(body["code"], "malformed_json");
+    let body = problem(
+        post("/v1/simulations?wait=-1")
+            .json(&super::simulation(1.5))
+            .send()
+            .await
+            .unwrap(),
+        400,
+    )
+    .await;
+    assert_eq!(body["field"], "wait");
+    let body = problem(
+        post("/v1/diagnoses")
+            .header("content-type", "multipart/form-data; boundary=X")
+            .body("--X\r\nnot a part")
+            .send()
+            .await
+            .unwrap(),
+        400,
+    )
+    .await;
+    assert_eq!(body["code"], "malformed_multipart");
+    let form = Form::new().part("signal", Part::bytes(b"1\n2\n".to_vec()));
+    let body = problem(
+        post("/v1/diagnoses").multipart(form).send().await.unwrap(),
+        400,
+    )
+    .await;
+    assert_eq!(body["field"], "signal");
+    problem(
+        server
+            .client
+            .get(server.url("/v1/jobs?limit=1000"))
+            .send()
+            .await
+            .unwrap(),
+        400,
+    )
+    .await;
+
+    // 404: an unknown job, preset, route.
+    problem(
+        server
+            .client
+            .get(server.url("/v1/jobs/nope"))
+            .send()
+            .await
+            .unwrap(),
+        404,
+    )
+    .await;
+    problem(
+        server
+            .client
+            .delete(server.url("/v1/jobs/nope"))
+            .send()
+            .await
+            .unwrap(),
+        404,
+    )
+    .await;
+    problem(
+        server
+            .client
+            .get(server.url("/v1/presets/none"))
+            .send()
+            .await
+            .unwrap(),
+        404,
+    )
+    .await;
+    problem(
+        server
+            .client
+            .get(server.url("/v2/anything"))
+            .send()
+            .await
+            .unwrap(),
+        404,
+    )
+    .await;
+
+    // 405 has a problem body too.
+    problem(
+        server
+            .client
+            .put(server.url("/v1/presets"))
+            .send()
+            .await
+            .unwrap(),
+        405,
+    )
+    .await;
+
+    // 413: a JSON body over the JSON limit.
+    let big = json!({"samples": vec![1.0; 2000], "sample_rate_hz": 100.0});
+    let body = problem(post("/v1/diagnoses").json(&big).send().await.unwrap(), 413).await;
+    assert_eq!(body["code"], "payload_too_large");
+    let mut huge = super::simulation(1.5);
+    huge["system"] = json!({"name": "x".repeat(5000)});
+    problem(
+        post("/v1/simulations").json(&huge).send().await.unwrap(),
+        413,
+    )
+    .await;
+
+    // 415: neither JSON nor multipart.
+    problem(
+        post("/v1/simulations")
+            .header("content-type", "text/plain")
+            .body("{}")
+            .send()
+            .await
+            .unwrap(),
+        415,
+    )
+    .await;
+    problem(
+        post("/v1/diagnoses")
+            .header("content-type", "text/csv")
+            .body("1\n2\n")
+            .send()
+            .await
+            .unwrap(),
+        415,
+    )
+    .await;
+
+    // 422: each names its field.
+    let cases: Vec<(Value, &str)> = vec![
+        (json!({"speeds_rpm": {"lp": 2000, "hp": 3160}}), "preset"),
+        (
+            json!({"preset": "nothing", "speeds_rpm": {"lp": 2000, "hp": 3160}}),
+            "preset",
+        ),
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000}}),
+            "speeds_rpm.hp",
+        ),
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160}, "record_time": -1}),
+            "record_time",
+        ),
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160}, "record_time": 100}),
+            "record_time",
+        ),
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160}, "channels": [{"node": 42, "direction": "y"}]}),
+            "channels[0].node",
+        ),
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160}, "colour": "red"}),
+            "colour",
+        ),
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": "fast", "hp": 3160}}),
+            "speeds_rpm.lp",
+        ),
+    ];
+    for (body, field) in cases {
+        let answer = problem(
+            post("/v1/simulations").json(&body).send().await.unwrap(),
+            422,
+        )
+        .await;
+        assert!(
+            answer["field"]
+                .as_str()
+                .unwrap_or_default()
+                .starts_with(field),
+            "{field}: {answer}"
+        );
+        assert!(
+            answer["detail"].as_str().unwrap().contains(field),
+            "{field}: {answer}"
+        );
+    }
+    let mut system: Value = server.get("/v1/presets/dual-rotor-rig").await.1;
+    system["nodes"][3]["mass"] = json!(-1.0);
+    let body = json!({"system": system, "speeds_rpm": {"lp": 2000, "hp": 3160}});
+    let answer = problem(
+        post("/v1/simulations").json(&body).send().await.unwrap(),
+        422,
+    )
+    .await;
+    assert_eq!(answer["field"], "system.nodes[3].mass");
+    let answer = problem(
+        post("/v1/diagnoses")
+            .json(&json!({"samples": [1.0, 2.0], "sample_rate_hz": 10.0}))
+            .send()
+            .await
+            .unwrap(),
+        422,
+    )
+    .await;
+    assert_eq!(answer["field"], "resolution_hz");
+    let answer = problem(
+        post("/v1/diagnoses")
+            .json(&json!({"samples": [1.0], "sample_rate_hz": 0.0}))
+            .send()
+            .await
+            .unwrap(),
+        422,
+    )
+    .await;
+    assert_eq!(answer["field"], "sample_rate_hz");
+    let form = Form::new().part(
+        "file",
+        Part::bytes(b"t,x\n0,1\n1,abc\n".to_vec()).file_name("a.csv"),
+    );
+    let answer = problem(
+        post("/v1/diagnoses").multipart(form).send().await.unwrap(),
+        422,
+    )
+    .await;
+    assert!(
+        answer["detail"]
+            .as_str()
+            .unwrap()
+            .contains("row 3, column 2"),
+        "{answer}"
+    );
+
+    assert_eq!(
+        server
+            .client
+            .get(server.url("/healthz"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        StatusCode::OK
+    );
+    server.stop().await;
+}

@@ -1,0 +1,215 @@
+//! The HTTP service, started for real on port 0 and driven with reqwest.
+
+mod diagnoses;
+mod errors;
+mod simulations;
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use rotordiag::api::{RunningServer, ServiceConfig, start};
+use serde_json::Value;
+
+/// A server on its own database in a fresh folder.
+pub struct TestServer {
+    pub server: Option<RunningServer>,
+    pub base: String,
+    pub client: reqwest::Client,
+    pub folder: PathBuf,
+}
+
+/// A fresh folder under the temp dir.
+pub fn folder(name: &str) -> PathBuf {
+    let folder = std::env::temp_dir().join(format!(
+        "rotordiag-api-{}-{name}-{}",
+        std::process::id(),
+        uuid_like()
+    ));
+    std::fs::create_dir_all(&folder).unwrap();
+    folder
+}
+
+fn uuid_like() -> u128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos()
+}
+
+/// The default settings on port 0 with the database in `folder`.
+pub fn config(folder: &std::path::Path) -> ServiceConfig {
+    ServiceConfig::new("127.0.0.1:0".parse().unwrap(), folder.join("jobs.db"))
+}
+
+impl TestServer {
+    pub async fn start(name: &str, configure: impl FnOnce(&mut ServiceConfig)) -> Self {
+        let folder = folder(name);
+        let mut settings = config(&folder);
+        configure(&mut settings);
+        Self::on(folder, settings).await
+    }
+
+    pub async fn on(folder: PathBuf, settings: ServiceConfig) -> Self {
+        let server = start(settings).await.expect("the server starts");
+        Self {
+            base: format!("http://{}", server.address),
+            server: Some(server),
+            client: reqwest::Client::new(),
+            folder,
+        }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    pub async fn get(&self, path: &str) -> (reqwest::StatusCode, Value) {
+        let response = self.client.get(self.url(path)).send().await.unwrap();
+        let status = response.status();
+        (status, response.json().await.unwrap_or(Value::Null))
+    }
+
+    pub async fn post_json(&self, path: &str, body: &Value) -> reqwest::Response {
+        self.client
+            .post(self.url(path))
+            .json(body)
+            .send()
+            .await
+            .unwrap()
+    }
+
+    /// Polls a job until `done` holds, failing with what it last saw after `limit`.
+    pub async fn wait_for_job(
+        &self,
+        id: &str,
+        limit: Duration,
+        done: impl Fn(&Value) -> bool,
+    ) -> Value {
+        let started = Instant::now();
+        loop {
+            let (status, job) = self.get(&format!("/v1/jobs/{id}")).await;
+            assert_eq!(status, 200, "{job}");
+            if done(&job) {
+                return job;
+            }
+            assert!(
+                started.elapsed() < limit,
+                "job {id} never got there; last seen: {job}"
+            );
+            tokio::time::sleep(Duration::from_millis(25)).await;
+        }
+    }
+
+    pub async fn stop(&mut self) {
+        if let Some(server) = self.server.take() {
+            server.stop().await.expect("the server stops");
+        }
+    }
+}
+
+/// A simulation of the preset at the paper's point, `simulated` seconds in all.
+pub fn simulation(simulated: f64) -> Value {
+    serde_json::json!({
+        "preset": "dual-rotor-rig",
+        "speeds_rpm": {"lp": 2000, "hp": 3160},
+        "transient_time": simulated - 1.0,
+        "record_time": 1.0,
+        "channels": [{"node": 7, "direction": "y"}],
+    })
+}
+
+/// Submits a simulation and returns the job.
+pub async fn submit(server: &TestServer, body: &Value) -> Value {
+    let response = server.post_json("/v1/simulations", body).await;
+    assert_eq!(response.status(), 202);
+    response.json().await.unwrap()
+}
+
+pub fn is_state(state: &'static str) -> impl Fn(&Value) -> bool {
+    move |job| job["state"] == state
+}
+
+#[tokio::test]
+async fn health_readiness_metrics_and_docs_answer() {
+    let mut server = TestServer::start("health", |_| {}).await;
+    assert_eq!(
+        server.get("/healthz").await,
+        (reqwest::StatusCode::OK, serde_json::json!({"status": "ok"}))
+    );
+    let (status, ready) = server.get("/readyz").await;
+    assert_eq!(status, 200);
+    assert_eq!(ready["status"], "ready");
+    let metrics = server
+        .client
+        .get(server.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    for name in [
+        "rotordiag_http_requests_total",
+        "rotordiag_http_request_duration_seconds_bucket",
+        "rotordiag_jobs{state=\"queued\"}",
+        "rotordiag_queue_depth",
+        "rotordiag_simulated_seconds_total",
+    ] {
+        assert!(metrics.contains(name), "{name} missing from:\n{metrics}");
+    }
+    let docs = server
+        .client
+        .get(server.url("/docs/"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(docs.status(), 200);
+    assert!(
+        docs.text().await.unwrap().contains("swagger"),
+        "the API page is served"
+    );
+    let (status, spec) = server.get("/openapi.json").await;
+    assert_eq!(status, 200);
+    assert_eq!(spec["openapi"], "3.1.0");
+    server.stop().await;
+}
+
+#[test]
+fn the_checked_in_openapi_document_is_current() {
+    let current = rotordiag::api::openapi_json();
+    let checked_in =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi/openapi.json"))
+            .expect("openapi/openapi.json exists");
+    assert!(
+        current == checked_in,
+        "openapi/openapi.json is stale: run `cargo run -- openapi openapi/openapi.json`"
+    );
+}
+
+#[tokio::test]
+async fn responses_carry_a_request_id() {
+    let mut server = TestServer::start("request-id", |_| {}).await;
+    let response = server
+        .client
+        .get(server.url("/healthz"))
+        .send()
+        .await
+        .unwrap();
+    let id = response
+        .headers()
+        .get("x-request-id")
+        .expect("an id")
+        .to_str()
+        .unwrap()
+        .to_owned();
+    assert_eq!(id.len(), 36);
+    let given = server
+        .client
+        .get(server.url("/healthz"))
+        .header("x-request-id", "abc-123")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(given.headers()["x-request-id"], "abc-123");
+    server.stop().await;
+}
