@@ -75,7 +75,7 @@ pub struct DiagnosisJsonRequest {
         (Object = "multipart/form-data")),
         description = "A signal as JSON, or an uploaded file"),
     responses(
-        (status = 200, description = "The report: `speeds` (Hz), `peaks` (frequency_hz, amplitude in the signal's units, m, n, label, kind, error_hz), `verdict`", body = Object),
+        (status = 200, description = "The report: speeds, labelled peaks, verdict", body = DiagnosisReport),
         (status = 400, description = "Malformed JSON or multipart", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body or signal too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Neither JSON nor multipart", body = Problem, content_type = "application/problem+json"),

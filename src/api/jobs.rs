@@ -31,7 +31,7 @@ pub struct Job {
     /// (frequencies in Hz, amplitudes in m) and the rub verdict; per limiter the rub statistics
     /// (impacts, contact fraction 0 to 1, largest normal force in N); the solver statistics.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Object>)]
+    #[schema(value_type = Option<crate::simulation::SimulationResult>)]
     pub result: Option<serde_json::Value>,
     /// Where to poll the job.
     pub href: String,

@@ -12,6 +12,7 @@ mod jobs;
 mod metrics;
 mod openapi;
 mod presets;
+mod schemas;
 mod simulations;
 
 pub use config::{LogFormat, ServiceConfig};

@@ -15,7 +15,6 @@ pub struct PresetEntry {
     pub name: String,
     /// The rotor system, in SI units (m, kg, s, N/m, N·s/m, Pa, rad): edit it and send it back
     /// as `system`.
-    #[schema(value_type = Object)]
     pub system: crate::model::RotorSystem,
 }
 
@@ -40,7 +39,7 @@ pub async fn list_presets() -> Json<Vec<PresetEntry>> {
 #[utoipa::path(get, path = "/v1/presets/{name}", tag = "presets",
     params(("name" = String, Path, description = "The preset's name", example = "dual-rotor-rig")),
     responses(
-        (status = 200, description = "The rotor system (SI units)", body = Object),
+        (status = 200, description = "The rotor system (SI units)", body = crate::model::RotorSystem),
         (status = 404, description = "No such preset", body = super::Problem, content_type = "application/problem+json")))]
 pub async fn get_preset(
     Path(name): Path<String>,

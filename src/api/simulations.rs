@@ -41,7 +41,6 @@ pub struct SimulationJobRequest {
     pub preset: Option<String>,
     /// A rotor system in SI units (m, kg, s, N/m, N·s/m, Pa, rad), as `GET /v1/presets/{name}`
     /// returns one; give this or `preset`.
-    #[schema(value_type = Option<Object>)]
     pub system: Option<RotorSystem>,
     /// Speed of every rotor, rpm, by rotor id.
     #[schema(example = json!({"lp": 2000, "hp": 3160}))]
@@ -58,13 +57,9 @@ pub struct SimulationJobRequest {
     /// Channels to record: `{"node": 7, "direction": "y"}`; empty is x and y of every node
     /// that carries an unbalance.
     #[serde(default)]
-    #[schema(value_type = Vec<Object>)]
     pub channels: Vec<Channel>,
-    /// Integrator settings: `method` (`dormand_prince` or `rk4`), `rtol` (default 1e-6),
-    /// `atol_displacement` m (1e-11), `atol_velocity` m/s (1e-8), `max_step` s (1e-3),
-    /// `fixed_step` s (5e-6, RK4), `max_steps`.
+    /// Integrator settings (defaults: Dormand–Prince, rtol 1e-6).
     #[serde(default)]
-    #[schema(value_type = Object)]
     pub solver: SolverSettings,
     /// Whether each channel's samples (m) are returned.
     #[serde(default)]

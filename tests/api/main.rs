@@ -2,6 +2,7 @@
 
 mod diagnoses;
 mod errors;
+mod schema;
 mod simulations;
 
 use std::path::PathBuf;
