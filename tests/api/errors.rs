@@ -195,6 +195,15 @@ async fn every_error_is_a_problem() {
             json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": "fast", "hp": 3160}}),
             "speeds_rpm.lp",
         ),
+        // The service's limits: samples per channel and channels per job.
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160}, "record_time": 2, "sample_rate_hz": 600000}),
+            "sample_rate_hz",
+        ),
+        (
+            json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160}, "channels": vec![json!({"node": 7, "direction": "y"}); 33]}),
+            "channels",
+        ),
     ];
     for (body, field) in cases {
         let answer = problem(
