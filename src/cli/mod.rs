@@ -1,5 +1,7 @@
 //! The command line: subcommands that call the same core as the service.
 
+mod healthcheck;
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -35,6 +37,15 @@ pub enum Command {
     Diagnose(DiagnoseArgs),
     /// Run the HTTP service.
     Serve(ServiceConfig),
+    /// Check that a running service answers /healthz (for container health checks).
+    Healthcheck {
+        /// The address the service listens on (0.0.0.0 means this host).
+        #[arg(long, env = "ROTORDIAG_LISTEN", default_value = "127.0.0.1:8080")]
+        listen: std::net::SocketAddr,
+        /// Seconds to wait for the answer.
+        #[arg(long, default_value_t = 3.0)]
+        timeout: f64,
+    },
     /// Write the OpenAPI document (to stdout, or to FILE).
     Openapi {
         /// Where to write it, for example openapi/openapi.json.
@@ -153,6 +164,9 @@ pub fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Diagnose(args) => print_json(&args.diagnose()?),
         Command::Serve(config) => serve(config),
+        Command::Healthcheck { listen, timeout } => {
+            healthcheck::check(listen, std::time::Duration::from_secs_f64(timeout.max(0.001)))
+        }
         Command::Openapi { file } => {
             let json = openapi_json();
             match file {

@@ -1,0 +1,34 @@
+# rotordiag: multi-stage build. The base images are build arguments so that the image also
+# builds where no registry can be reached (docker/smoke-test.sh makes local ones).
+ARG BUILDER_IMAGE=rust:1.95-slim-bookworm
+ARG RUNTIME_IMAGE=debian:bookworm-slim
+
+FROM ${BUILDER_IMAGE} AS builder
+WORKDIR /build
+# Dependencies first, in a layer of their own: a change to the sources does not rebuild them.
+COPY Cargo.toml Cargo.lock ./
+RUN mkdir -p src benches \
+    && echo 'fn main() {}' > src/main.rs \
+    && touch src/lib.rs \
+    && echo 'fn main() {}' > benches/simulate.rs \
+    && echo 'fn main() {}' > benches/diagnose.rs \
+    && cargo build --release --locked \
+    && rm -rf src benches
+COPY src ./src
+COPY benches ./benches
+RUN touch src/main.rs src/lib.rs && cargo build --release --locked
+
+FROM ${RUNTIME_IMAGE}
+RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/rotordiag --create-home rotordiag
+COPY --from=builder /build/target/release/rotordiag /usr/local/bin/rotordiag
+# Inside the container the service listens on every interface; the database is on a volume.
+ENV ROTORDIAG_LISTEN=0.0.0.0:8080 \
+    ROTORDIAG_DATABASE=/var/lib/rotordiag/rotordiag.db
+VOLUME ["/var/lib/rotordiag"]
+USER rotordiag
+WORKDIR /var/lib/rotordiag
+EXPOSE 8080
+HEALTHCHECK --interval=10s --timeout=5s --start-period=5s --retries=3 \
+    CMD ["rotordiag", "healthcheck", "--timeout", "3"]
+ENTRYPOINT ["rotordiag"]
+CMD ["serve"]

@@ -1,0 +1,110 @@
+#!/usr/bin/env bash
+# Builds and runs the image here, with podman and local base images (no registry is reachable
+# and there is no Docker engine), then checks /healthz, one simulation job and one diagnosis
+# through the published port, and removes what it started.
+#
+#   bash docker/smoke-test.sh
+#
+# Needs root, and Debian's podman, runc and debootstrap (installed when missing). The base
+# images are made once (debootstrap, ~2 minutes each) and kept as localhost/* images; the
+# image build compiles the service in release (~5 minutes on 2 cores).
+set -euo pipefail
+top=$(cd "$(dirname "$0")/.." && pwd)
+cd "$top"
+export CONTAINERS_CONF="$top/docker/containers.conf"
+port=${SMOKE_PORT:-18080}
+image=localhost/rotordiag:smoke
+container=rotordiag-smoke
+volume=rotordiag-smoke-data
+cache=${SMOKE_CACHE:-/var/cache/rotordiag-smoke}
+mirror=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
+
+step() { printf '\n== %s (%s)\n' "$*" "$(date +%T)"; }
+
+if ! command -v podman >/dev/null || ! command -v runc >/dev/null || ! command -v debootstrap >/dev/null; then
+    step "installing podman, runc, debootstrap"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq podman runc debootstrap >/dev/null
+fi
+
+cleanup() {
+    podman rm -f "$container" >/dev/null 2>&1 || true
+    podman volume rm -f "$volume" >/dev/null 2>&1 || true
+    podman rmi -f "$image" >/dev/null 2>&1 || true
+}
+trap cleanup EXIT
+cleanup
+
+# A Debian bookworm root of the given packages, imported as an image, unless it exists.
+base_image() {
+    local name=$1 include=$2 change=${3:-}
+    if podman image exists "$name"; then
+        echo "$name: present"
+        return
+    fi
+    local root="$cache/$(echo "$name" | tr '/:' '__')"
+    rm -rf "$root"
+    mkdir -p "$root"
+    debootstrap --variant=minbase ${include:+--include="$include"} bookworm "$root" "$mirror" >/dev/null
+    if [ -n "$change" ]; then "$change" "$root"; fi
+    rm -rf "$root"/var/cache/apt/archives/*.deb
+    tar -C "$root" -c . | podman import ${IMPORT_CHANGES:-} - "$name" >/dev/null
+    rm -rf "$root"
+    echo "$name: made"
+}
+
+# The builder gets this machine's Rust toolchain (the project's, 1.95): nothing can fetch one.
+add_rust() {
+    local root=$1 sysroot
+    sysroot=$(rustc --print sysroot)
+    mkdir -p "$root/usr/local/rust"
+    cp -a "$sysroot/." "$root/usr/local/rust/"
+}
+
+step "base images"
+base_image localhost/debian:bookworm-slim ""
+IMPORT_CHANGES="--change ENV=PATH=/usr/local/rust/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin --change ENV=CARGO_HOME=/usr/local/cargo" \
+    base_image localhost/rust:1.95-slim-bookworm "gcc,libc6-dev,ca-certificates" add_rust
+
+step "building $image"
+podman build --quiet \
+    --build-arg BUILDER_IMAGE=localhost/rust:1.95-slim-bookworm \
+    --build-arg RUNTIME_IMAGE=localhost/debian:bookworm-slim \
+    -t "$image" . >/dev/null
+podman image inspect "$image" --format 'size: {{.Size}} bytes, user: {{.Config.User}}, exposed: {{.Config.ExposedPorts}}'
+
+step "running it on port $port"
+podman volume create "$volume" >/dev/null
+podman run -d --name "$container" -p "127.0.0.1:$port:8080" -v "$volume:/var/lib/rotordiag" "$image" >/dev/null
+for _ in $(seq 100); do
+    curl -sf "localhost:$port/healthz" >/dev/null && break
+    sleep 0.2
+done
+echo "GET /healthz: $(curl -sf "localhost:$port/healthz")"
+podman exec "$container" rotordiag healthcheck && echo "rotordiag healthcheck inside the container: ok"
+
+step "one simulation job"
+job=$(curl -sf -X POST "localhost:$port/v1/simulations?wait=60" -H 'content-type: application/json' \
+    -d '{"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160}, "channels": [{"node": 7, "direction": "y"}]}')
+echo "$job" | python3 -c '
+import json, sys
+job = json.load(sys.stdin)
+assert job["state"] == "succeeded", job
+channel = job["result"]["channels"][0]
+labels = [p["label"] for p in channel["spectrum"]["peaks"] if p["kind"] == "mixed"][:6]
+print("job", job["id"], job["state"], "- mixed lines at node 7 y:", labels, "- rub verdict:", channel["verdict"]["rub_impact"])'
+
+step "one diagnosis"
+curl -sf -X POST "localhost:$port/v1/diagnoses" -F file=@docs/examples/rig-node7y.csv -F n1_rpm=2000 -F n2_rpm=3160 \
+    | python3 -c '
+import json, sys
+report = json.load(sys.stdin)
+speeds = report["speeds"]
+print("speeds N1 %.2f Hz, N2 %.2f Hz; %d peaks; rub verdict: %s" % (speeds["n1_hz"], speeds["n2_hz"], len(report["peaks"]), report["verdict"]["rub_impact"]))'
+
+step "the job survives in the volume"
+podman restart "$container" >/dev/null
+for _ in $(seq 100); do curl -sf "localhost:$port/healthz" >/dev/null && break; sleep 0.2; done
+curl -sf "localhost:$port/v1/jobs" | python3 -c 'import json, sys; print("jobs after a restart:", json.load(sys.stdin)["total"])'
+
+step "done: removing the container, its volume and the image"
