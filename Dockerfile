@@ -25,7 +25,7 @@ COPY --from=builder /build/target/release/rotordiag /usr/local/bin/rotordiag
 ENV ROTORDIAG_LISTEN=0.0.0.0:8080 \
     ROTORDIAG_DATABASE=/var/lib/rotordiag/rotordiag.db
 VOLUME ["/var/lib/rotordiag"]
-USER rotordiag
+USER 10001:10001
 WORKDIR /var/lib/rotordiag
 EXPOSE 8080
 HEALTHCHECK --interval=10s --timeout=5s --start-period=5s --retries=3 \

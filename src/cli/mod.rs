@@ -164,9 +164,10 @@ pub fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Diagnose(args) => print_json(&args.diagnose()?),
         Command::Serve(config) => serve(config),
-        Command::Healthcheck { listen, timeout } => {
-            healthcheck::check(listen, std::time::Duration::from_secs_f64(timeout.max(0.001)))
-        }
+        Command::Healthcheck { listen, timeout } => healthcheck::check(
+            listen,
+            std::time::Duration::from_secs_f64(timeout.max(0.001)),
+        ),
         Command::Openapi { file } => {
             let json = openapi_json();
             match file {
