@@ -54,11 +54,14 @@ base_image() {
 }
 
 # The builder gets this machine's Rust toolchain (the project's, 1.95): nothing can fetch one.
+# It also trusts what this machine trusts, so that cargo reaches crates.io through a
+# TLS-inspecting proxy when there is one.
 add_rust() {
     local root=$1 sysroot
     sysroot=$(rustc --print sysroot)
     mkdir -p "$root/usr/local/rust"
     cp -a "$sysroot/." "$root/usr/local/rust/"
+    cp "${SSL_CERT_FILE:-/etc/ssl/certs/ca-certificates.crt}" "$root/etc/ssl/certs/ca-certificates.crt"
 }
 
 step "base images"
