@@ -116,9 +116,7 @@ async fn problem_for_bare_errors(request: Request, next: Next) -> Response {
         StatusCode::PAYLOAD_TOO_LARGE => "payload_too_large",
         _ => "error",
     };
-    let mut error = ApiError::bad_request(code, detail);
-    error.status = status;
-    let mut answer = error.into_response();
+    let mut answer = ApiError::new(status, code, detail).into_response();
     if let Some(allow) = response.headers().get(header::ALLOW) {
         answer.headers_mut().insert(header::ALLOW, allow.clone());
     }
