@@ -19,7 +19,7 @@ COPY benches ./benches
 RUN touch src/main.rs src/lib.rs && cargo build --release --locked
 
 FROM ${RUNTIME_IMAGE}
-RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/rotordiag --create-home rotordiag
+RUN useradd --uid 10001 --user-group --home-dir /var/lib/rotordiag --create-home --shell /usr/sbin/nologin rotordiag
 COPY --from=builder /build/target/release/rotordiag /usr/local/bin/rotordiag
 # Inside the container the service listens on every interface; the database is on a volume.
 ENV ROTORDIAG_LISTEN=0.0.0.0:8080 \

@@ -70,21 +70,30 @@ IMPORT_CHANGES="--change ENV=PATH=/usr/local/rust/bin:/usr/local/sbin:/usr/local
     base_image localhost/rust:1.95-slim-bookworm "gcc,libc6-dev,ca-certificates" add_rust
 
 step "building $image"
-podman build --quiet \
+mkdir -p "$cache"
+# Docker format: OCI images have no HEALTHCHECK.
+if ! podman build --format docker \
     --build-arg BUILDER_IMAGE=localhost/rust:1.95-slim-bookworm \
     --build-arg RUNTIME_IMAGE=localhost/debian:bookworm-slim \
-    -t "$image" . >/dev/null
-podman image inspect "$image" --format 'size: {{.Size}} bytes, user: {{.Config.User}}, exposed: {{.Config.ExposedPorts}}'
+    -t "$image" . >"$cache/build.log" 2>&1; then
+    tail -n 40 "$cache/build.log"
+    exit 1
+fi
+grep -E 'Finished|STEP' "$cache/build.log" | sed 's/^/  /'
+podman image inspect "$image" --format 'size: {{.Size}} bytes, user: {{.Config.User}}, exposed: {{.Config.ExposedPorts}}, healthcheck: {{.Config.Healthcheck.Test}}'
 
 step "running it on port $port"
 podman volume create "$volume" >/dev/null
-podman run -d --name "$container" -p "127.0.0.1:$port:8080" -v "$volume:/var/lib/rotordiag" "$image" >/dev/null
+# No systemd here to time podman's periodic health checks: they are run by hand below.
+podman run -d --name "$container" --health-interval disable -p "127.0.0.1:$port:8080" \
+    -v "$volume:/var/lib/rotordiag" "$image" >/dev/null
 for _ in $(seq 100); do
     curl -sf "localhost:$port/healthz" >/dev/null && break
     sleep 0.2
 done
 echo "GET /healthz: $(curl -sf "localhost:$port/healthz")"
 podman exec "$container" rotordiag healthcheck && echo "rotordiag healthcheck inside the container: ok"
+podman healthcheck run "$container" && echo "podman healthcheck run (the image's HEALTHCHECK): healthy"
 
 step "one simulation job"
 job=$(curl -sf -X POST "localhost:$port/v1/simulations?wait=60" -H 'content-type: application/json' \
