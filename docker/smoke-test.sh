@@ -85,8 +85,10 @@ podman image inspect "$image" --format 'size: {{.Size}} bytes, user: {{.Config.U
 step "running it on port $port"
 podman volume create "$volume" >/dev/null
 # No systemd here to time podman's periodic health checks: they are run by hand below.
+# (podman still complains of the missing systemd; its messages go to run.log.)
 podman run -d --name "$container" --health-interval disable -p "127.0.0.1:$port:8080" \
-    -v "$volume:/var/lib/rotordiag" "$image" >/dev/null
+    -v "$volume:/var/lib/rotordiag" "$image" >/dev/null 2>"$cache/run.log" \
+    || { cat "$cache/run.log"; exit 1; }
 for _ in $(seq 100); do
     curl -sf "localhost:$port/healthz" >/dev/null && break
     sleep 0.2
@@ -115,7 +117,7 @@ speeds = report["speeds"]
 print("speeds N1 %.2f Hz, N2 %.2f Hz; %d peaks; rub verdict: %s" % (speeds["n1_hz"], speeds["n2_hz"], len(report["peaks"]), report["verdict"]["rub_impact"]))'
 
 step "the job survives in the volume"
-podman restart "$container" >/dev/null
+podman restart "$container" >/dev/null 2>>"$cache/run.log" || { cat "$cache/run.log"; exit 1; }
 for _ in $(seq 100); do curl -sf "localhost:$port/healthz" >/dev/null && break; sleep 0.2; done
 curl -sf "localhost:$port/v1/jobs" | python3 -c 'import json, sys; print("jobs after a restart:", json.load(sys.stdin)["total"])'
 
