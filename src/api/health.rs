@@ -38,8 +38,15 @@ pub async fn healthz() -> Json<Health> {
 #[utoipa::path(get, path = "/readyz", tag = "health",
     responses(
         (status = 200, description = "Ready", body = Health),
-        (status = 503, description = "The job store does not answer", body = super::Problem, content_type = "application/problem+json")))]
+        (status = 503, description = "The job store does not answer, or the service is shutting down", body = super::Problem, content_type = "application/problem+json")))]
 pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, ApiError> {
+    if state.runner.is_shutting_down() {
+        return Err(ApiError::unavailable(
+            "shutting_down",
+            "the service is shutting down",
+            10,
+        ));
+    }
     let store = state.runner.store().clone();
     tokio::task::spawn_blocking(move || store.ping())
         .await

@@ -113,18 +113,8 @@ pub async fn list_jobs(
         )
         .with_field("limit"));
     }
-    let (records, total) = state.runner.list(page.offset, page.limit).await?;
-    let jobs: Vec<Job> = records
-        .into_iter()
-        .map(|r| {
-            let progress = if r.state == JobState::Succeeded {
-                1.0
-            } else {
-                0.0
-            };
-            Job::from_record(r, progress)
-        })
-        .collect();
+    let (views, total) = state.runner.list(page.offset, page.limit).await?;
+    let jobs: Vec<Job> = views.into_iter().map(Job::from).collect();
     let end = page.offset.saturating_add(jobs.len() as u64);
     Ok(Json(JobPage {
         next: (end < total).then(|| format!("/v1/jobs?offset={end}&limit={}", page.limit)),

@@ -333,30 +333,35 @@ impl JobRunner {
         blocking(move || store.save(&record)).await
     }
 
+    /// Whether the runner has stopped taking jobs.
+    pub fn is_shutting_down(&self) -> bool {
+        self.shutting_down.load(Ordering::Relaxed)
+    }
+
+    /// A record with its live progress: 1 once succeeded, the engine's fraction while running.
+    fn view(&self, record: JobRecord) -> JobView {
+        let progress = match record.state {
+            JobState::Succeeded => 1.0,
+            _ => self.live().get(&record.id).map_or(0.0, |live| {
+                f64::from_bits(live.progress.load(Ordering::Relaxed))
+            }),
+        };
+        JobView { record, progress }
+    }
+
     /// A job with its live progress.
     pub async fn get(&self, id: &str) -> Result<Option<JobView>, RunnerError> {
         let store = self.store.clone();
         let key = id.to_owned();
-        let Some(record) = blocking(move || store.get(&key)).await? else {
-            return Ok(None);
-        };
-        let progress = match record.state {
-            JobState::Succeeded => 1.0,
-            _ => self.live().get(id).map_or(0.0, |live| {
-                f64::from_bits(live.progress.load(Ordering::Relaxed))
-            }),
-        };
-        Ok(Some(JobView { record, progress }))
+        let record = blocking(move || store.get(&key)).await?;
+        Ok(record.map(|r| self.view(r)))
     }
 
-    /// Jobs newest first, and the total.
-    pub async fn list(
-        &self,
-        offset: u64,
-        limit: u64,
-    ) -> Result<(Vec<JobRecord>, u64), RunnerError> {
+    /// Jobs newest first (without requests and results), and the total.
+    pub async fn list(&self, offset: u64, limit: u64) -> Result<(Vec<JobView>, u64), RunnerError> {
         let store = self.store.clone();
-        blocking(move || store.list(offset, limit)).await
+        let (records, total) = blocking(move || store.list(offset, limit)).await?;
+        Ok((records.into_iter().map(|r| self.view(r)).collect(), total))
     }
 
     /// Cancels a queued or running job. A queued job ends as cancelled at once; a running one
