@@ -68,6 +68,15 @@ pub struct ServiceConfig {
     /// Log format.
     #[arg(long, env = "ROTORDIAG_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+    /// A file of bearer tokens, one per line; with tokens, `/v1/*` needs one.
+    #[arg(long, env = "ROTORDIAG_AUTH_TOKENS_FILE")]
+    pub auth_tokens_file: Option<PathBuf>,
+    /// Bearer tokens, comma-separated (beside or instead of the file).
+    #[arg(long, env = "ROTORDIAG_AUTH_TOKENS", hide_env_values = true)]
+    pub auth_tokens: Option<String>,
+    /// Origins allowed to call from a browser, comma-separated, `*` for any; none by default.
+    #[arg(long, env = "ROTORDIAG_CORS_ORIGINS")]
+    pub cors_origins: Option<String>,
 }
 
 impl ServiceConfig {
@@ -88,6 +97,9 @@ impl ServiceConfig {
             max_wait: 30.0,
             shutdown_grace: 10.0,
             log_format: LogFormat::Text,
+            auth_tokens_file: None,
+            auth_tokens: None,
+            cors_origins: None,
         }
     }
 

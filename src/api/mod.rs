@@ -3,6 +3,7 @@
 //! Handlers stay thin: extract, convert to domain types, call the core (on the blocking pool
 //! for anything that computes), convert back.
 
+mod auth;
 mod config;
 mod diagnoses;
 mod error;
@@ -37,7 +38,7 @@ pub struct AppState {
 }
 
 /// Builds the router with every route, layer and the API documentation.
-pub fn router(state: AppState) -> Router {
+pub fn router(state: AppState) -> Result<Router, String> {
     openapi::routes(state)
 }
 
@@ -90,7 +91,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         runner: runner.clone(),
         config: Arc::new(config),
     };
-    let app = router(state);
+    let app = router(state)?;
     let (stop, mut stopped) = watch::channel(false);
     let task = tokio::spawn(async move {
         let shutdown = async move {

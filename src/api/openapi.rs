@@ -14,6 +14,7 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 use utoipa_swagger_ui::SwaggerUi;
 
+use super::auth::{Tokens, cors, require_token};
 use super::error::{ApiError, PROBLEM_JSON};
 use super::extract::JsonLimit;
 use super::{AppState, diagnoses, health, jobs, metrics, presets, simulations};
@@ -60,14 +61,19 @@ pub fn openapi_json() -> String {
 /// The request id header.
 const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
-pub(super) fn routes(state: AppState) -> Router {
+pub(super) fn routes(state: AppState) -> Result<Router, String> {
     let config = state.config.clone();
+    let tokens = Tokens::from_config(&config)?;
+    let cors = cors(&config)?;
     let (router, api) = documented().with_state(state).split_for_parts();
     // Uploads reach the diagnosis route; the JSON handlers check the smaller JSON limit.
     let body_limit = config.upload_body_limit.max(config.json_body_limit);
-    router
+    let router = router
         .merge(SwaggerUi::new("/docs").url("/openapi.json", api))
         .fallback(|| async { ApiError::not_found("no such resource") })
+        .layer(middleware::from_fn(move |request, next| {
+            require_token(tokens.clone(), request, next)
+        }))
         .layer(middleware::from_fn(problem_for_bare_errors))
         .layer(middleware::from_fn(metrics::track))
         .layer(DefaultBodyLimit::max(body_limit))
@@ -88,7 +94,11 @@ pub(super) fn routes(state: AppState) -> Router {
             })
             .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
         )
-        .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
+        .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid));
+    Ok(match cors {
+        Some(layer) => router.layer(layer),
+        None => router,
+    })
 }
 
 /// Gives an error answered without a problem body (a timeout, a method not allowed, a body

@@ -1,7 +1,9 @@
 //! The HTTP service, started for real on port 0 and driven with reqwest.
 
+mod access;
 mod diagnoses;
 mod errors;
+mod faults;
 mod schema;
 mod simulations;
 
