@@ -49,6 +49,13 @@ pub struct ServiceConfig {
     /// Largest number of channels of a simulation.
     #[arg(long, env = "ROTORDIAG_MAX_CHANNELS", default_value_t = 32)]
     pub max_channels: usize,
+    /// Largest memory a simulation job may need for its records, bytes (estimated as
+    /// channels × samples × 24: the samples, the FFT buffer, the spectrum).
+    #[arg(long, env = "ROTORDIAG_MAX_JOB_MEMORY", default_value_t = 1 << 30)]
+    pub max_job_memory: usize,
+    /// Requests to /v1/* handled at once; more are answered 503 with Retry-After.
+    #[arg(long, env = "ROTORDIAG_MAX_CONCURRENT_REQUESTS", default_value_t = 64)]
+    pub max_concurrent_requests: usize,
     /// Largest number of samples of an uploaded signal.
     #[arg(
         long,
@@ -92,6 +99,8 @@ impl ServiceConfig {
             max_simulated_seconds: 60.0,
             max_samples_per_channel: 1_000_000,
             max_channels: 32,
+            max_job_memory: 1 << 30,
+            max_concurrent_requests: 64,
             max_signal_samples: 4_000_000,
             request_timeout: 60.0,
             max_wait: 30.0,

@@ -5,7 +5,10 @@ use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::{HeaderName, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
+use std::sync::Arc;
+
 use axum::{Extension, Router};
+use tokio::sync::Semaphore;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
@@ -64,6 +67,7 @@ const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 pub(super) fn routes(state: AppState) -> Result<Router, String> {
     let config = state.config.clone();
     let tokens = Tokens::from_config(&config)?;
+    let in_flight = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
     let cors = cors(&config)?;
     let (router, api) = documented().with_state(state).split_for_parts();
     // Uploads reach the diagnosis route; the JSON handlers check the smaller JSON limit.
@@ -74,14 +78,18 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
         .layer(middleware::from_fn(move |request, next| {
             require_token(tokens.clone(), request, next)
         }))
-        .layer(middleware::from_fn(problem_for_bare_errors))
-        .layer(middleware::from_fn(metrics::track))
+        .layer(middleware::from_fn(move |request, next| {
+            bound_concurrency(in_flight.clone(), request, next)
+        }))
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(Extension(JsonLimit(config.json_body_limit)))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
             config.request_timeout(),
         ))
+        // Outside the timeout, so that its 408 gets a problem body and is counted.
+        .layer(middleware::from_fn(problem_for_bare_errors))
+        .layer(middleware::from_fn(metrics::track))
         .layer(PropagateRequestIdLayer::new(REQUEST_ID))
         .layer(
             TraceLayer::new_for_http().make_span_with(|request: &Request| {
@@ -99,6 +107,22 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
         Some(layer) => router.layer(layer),
         None => router,
     })
+}
+
+/// Answers `/v1/*` requests over the concurrency bound with 503 rather than queueing them.
+async fn bound_concurrency(in_flight: Arc<Semaphore>, request: Request, next: Next) -> Response {
+    if !request.uri().path().starts_with("/v1/") {
+        return next.run(request).await;
+    }
+    match in_flight.try_acquire_owned() {
+        Ok(_permit) => next.run(request).await,
+        Err(_) => ApiError::unavailable(
+            "too_many_requests",
+            "the service is handling as many requests as it takes at once",
+            1,
+        )
+        .into_response(),
+    }
 }
 
 /// Gives an error answered without a problem body (a timeout, a method not allowed, a body

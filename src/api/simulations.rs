@@ -127,6 +127,21 @@ impl SimulationJobRequest {
             ))
             .with_field("channels"));
         }
+        // Bytes per recorded sample: the sample, its FFT buffer slot, its spectrum bin.
+        const BYTES_PER_SAMPLE: usize = 24;
+        let memory = prepared
+            .channel_count()
+            .saturating_mul(simulation.sample_count())
+            .saturating_mul(BYTES_PER_SAMPLE);
+        if memory > limits.max_job_memory {
+            return Err(ApiError::unprocessable(format!(
+                "channels: {} channels of {} samples need about {memory} bytes; this service allows {} per job",
+                prepared.channel_count(),
+                simulation.sample_count(),
+                limits.max_job_memory
+            ))
+            .with_field("channels"));
+        }
         Ok(JobRequest::Simulation { system, simulation })
     }
 }

@@ -1,6 +1,7 @@
 //! The HTTP service, started for real on port 0 and driven with reqwest.
 
 mod access;
+mod bounds;
 mod diagnoses;
 mod errors;
 mod faults;
