@@ -28,9 +28,29 @@ pub struct SignalBody {
 }
 
 /// How to diagnose: the fields of a JSON body, or the form fields of an upload.
-#[derive(Debug, Default, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Default)]
 pub struct DiagnosisParameters {
+    pub n1_rpm: Option<f64>,
+    pub n2_rpm: Option<f64>,
+    pub speed_window: Option<f64>,
+    pub max_order: Option<u32>,
+    pub resolution_hz: Option<f64>,
+    pub preset: Option<String>,
+}
+
+/// A diagnosis request as a JSON body (the form fields of an upload have the same names).
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"samples": [0.0, 1.2e-6, 2.1e-6, 1.1e-6, -0.4e-6, -1.9e-6, -2.2e-6, -1.0e-6,
+    0.3e-6, 1.8e-6, 2.3e-6, 1.2e-6, -0.2e-6, -1.7e-6, -2.2e-6, -1.3e-6], "sample_rate_hz": 16.0,
+    "resolution_hz": 1.0, "n1_rpm": 120, "n2_rpm": 190}))]
+pub struct DiagnosisJsonRequest {
+    /// The samples, in the signal's units (m for displacement).
+    pub samples: Vec<f64>,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// A healthy signal at the same speeds to judge against.
+    pub baseline: Option<SignalBody>,
     /// Nominal LP speed N1, rpm, refined on the spectrum; give both speeds or neither
     /// (then they are estimated).
     pub n1_rpm: Option<f64>,
@@ -46,21 +66,17 @@ pub struct DiagnosisParameters {
     pub preset: Option<String>,
 }
 
-/// A diagnosis request as a JSON body. (Unknown fields are refused by the flattened
-/// parameters, which see every field this struct does not take.)
-#[derive(Debug, Deserialize, ToSchema)]
-#[schema(example = json!({"samples": [0.0, 1.2e-6, 2.1e-6, 1.1e-6, -0.4e-6, -1.9e-6, -2.2e-6, -1.0e-6,
-    0.3e-6, 1.8e-6, 2.3e-6, 1.2e-6, -0.2e-6, -1.7e-6, -2.2e-6, -1.3e-6], "sample_rate_hz": 16.0,
-    "resolution_hz": 1.0, "n1_rpm": 120, "n2_rpm": 190}))]
-pub struct DiagnosisJsonRequest {
-    /// The samples, in the signal's units (m for displacement).
-    pub samples: Vec<f64>,
-    /// Sample rate, Hz.
-    pub sample_rate_hz: f64,
-    /// A healthy signal at the same speeds to judge against.
-    pub baseline: Option<SignalBody>,
-    #[serde(flatten)]
-    pub parameters: DiagnosisParameters,
+impl DiagnosisJsonRequest {
+    fn parameters(&self) -> DiagnosisParameters {
+        DiagnosisParameters {
+            n1_rpm: self.n1_rpm,
+            n2_rpm: self.n2_rpm,
+            speed_window: self.speed_window,
+            max_order: self.max_order,
+            resolution_hz: self.resolution_hz,
+            preset: self.preset.clone(),
+        }
+    }
 }
 
 /// Diagnose a measured signal: its spectrum, shaft speeds, labelled peaks and rub verdict.
@@ -91,14 +107,15 @@ pub async fn create_diagnosis(
             return Err(ApiError::payload_too_large(config.json_body_limit));
         }
         let body: DiagnosisJsonRequest = parse_json(&bytes)?;
-        let read = read_options(&body.parameters, None, config.max_signal_samples);
+        let parameters = body.parameters();
+        let read = read_options(&parameters, None, config.max_signal_samples);
         let signal = signal_from_samples(body.samples, Some(body.sample_rate_hz), &read)?;
         let baseline = body
             .baseline
             .map(|b| signal_from_samples(b.samples, Some(b.sample_rate_hz), &read))
             .transpose()
             .map_err(|e| ApiError::from(e).with_field("baseline"))?;
-        (signal, baseline, body.parameters)
+        (signal, baseline, parameters)
     } else if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
         let multipart = Multipart::from_request(request, &state)
             .await
