@@ -281,3 +281,52 @@ async fn every_error_is_a_problem() {
     );
     server.stop().await;
 }
+
+/// A seeded stream of bytes (SplitMix64).
+fn bytes(seed: u64, count: usize) -> Vec<u8> {
+    let mut state = seed;
+    (0..count)
+        .map(|_| {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            (z ^ (z >> 31)) as u8
+        })
+        .collect()
+}
+
+#[tokio::test]
+async fn arbitrary_and_mutated_multipart_bodies_never_get_a_5xx() {
+    let mut server = TestServer::start("multipart-fuzz", |_| {}).await;
+    let valid = b"--X\r\nContent-Disposition: form-data; name=\"file\"; filename=\"a.csv\"\r\n\r\nt,x\n0,1\n0.001,2\n0.002,3\n\r\n--X\r\nContent-Disposition: form-data; name=\"n1_rpm\"\r\n\r\n2000\r\n--X--\r\n".to_vec();
+    for seed in 0..300u64 {
+        let body = if seed % 2 == 0 {
+            bytes(seed, (seed as usize * 7) % 600)
+        } else {
+            let mut body = valid.clone();
+            let noise = bytes(seed, 8);
+            for pair in noise.chunks(2) {
+                let at = usize::from(pair[0]) * body.len() / 256;
+                body[at] = pair[1];
+            }
+            body
+        };
+        let response = server
+            .client
+            .post(server.url("/v1/diagnoses"))
+            .header("content-type", "multipart/form-data; boundary=X")
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        let status = response.status();
+        assert!(status.is_client_error(), "seed {seed}: {status}");
+        assert_eq!(
+            response.headers()["content-type"],
+            "application/problem+json",
+            "seed {seed}"
+        );
+    }
+    server.stop().await;
+}
