@@ -175,7 +175,13 @@ impl From<DiagnosisError> for ApiError {
 
 impl From<StoreError> for ApiError {
     fn from(error: StoreError) -> Self {
-        Self::internal(error)
+        // The client learns that the store refused (a full disk, say), not its internals.
+        tracing::error!(%error, "job store failure");
+        Self::unavailable(
+            "store_unavailable",
+            "the job store cannot take the request now (its database may be full or unwritable)",
+            30,
+        )
     }
 }
 
@@ -188,6 +194,7 @@ impl From<RunnerError> for ApiError {
             RunnerError::AlreadyEnded { .. } => {
                 Self::new(StatusCode::CONFLICT, "job_ended", error.to_string())
             }
+            RunnerError::Store(e) => e.into(),
             other => Self::internal(other),
         }
     }

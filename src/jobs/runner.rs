@@ -325,12 +325,32 @@ impl JobRunner {
                 record.error = Some("internal error while simulating".to_owned());
             }
         }
-        self.save(record).await
+        self.save_final(record).await
     }
 
     async fn save(&self, record: JobRecord) -> Result<(), RunnerError> {
         let store = self.store.clone();
         blocking(move || store.save(&record)).await
+    }
+
+    /// Saves an ended job; when the store refuses it (a full disk refuses a large result
+    /// first), saves it as failed with the reason instead, so that it does not stay running.
+    async fn save_final(&self, record: JobRecord) -> Result<(), RunnerError> {
+        let attempt = record.clone();
+        match self.save(attempt).await {
+            Ok(()) => Ok(()),
+            Err(error) if record.state != JobState::Queued => {
+                tracing::error!(job = %record.id, %error, "the job's end could not be saved");
+                let failed = JobRecord {
+                    state: JobState::Failed,
+                    result: None,
+                    error: Some(format!("the result could not be saved: {error}")),
+                    ..record
+                };
+                self.save(failed).await
+            }
+            Err(error) => Err(error),
+        }
     }
 
     /// Whether the runner has stopped taking jobs.
@@ -433,5 +453,76 @@ fn execute(request: &JobRequest, live: &LiveJob) -> Result<serde_json::Value, Si
             )?;
             Ok(serde_json::to_value(result).expect("results serialise"))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::jobs::store::SqliteStore;
+
+    /// A store that refuses any job carrying a result, as a full disk refuses the largest
+    /// write first.
+    struct FullDisk(SqliteStore);
+
+    impl JobStore for FullDisk {
+        fn save(&self, job: &JobRecord) -> Result<(), StoreError> {
+            if job.result.is_some() {
+                return Err(StoreError::Database(rusqlite::Error::SqliteFailure(
+                    rusqlite::ffi::Error::new(rusqlite::ffi::SQLITE_FULL),
+                    Some("database or disk is full".into()),
+                )));
+            }
+            self.0.save(job)
+        }
+        fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
+            self.0.get(id)
+        }
+        fn list(&self, offset: u64, limit: u64) -> Result<(Vec<JobRecord>, u64), StoreError> {
+            self.0.list(offset, limit)
+        }
+        fn unfinished(&self) -> Result<Vec<JobRecord>, StoreError> {
+            self.0.unfinished()
+        }
+        fn count_by_state(&self) -> Result<Vec<(JobState, u64)>, StoreError> {
+            self.0.count_by_state()
+        }
+        fn ping(&self) -> Result<(), StoreError> {
+            self.0.ping()
+        }
+    }
+
+    #[tokio::test]
+    async fn a_result_the_store_cannot_take_fails_the_job_with_the_reason() {
+        let dir = std::env::temp_dir().join(format!("rotordiag-full-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let store = FullDisk(SqliteStore::open(&dir.join("jobs.db")).unwrap());
+        let runner = JobRunner::new(
+            Arc::new(store),
+            RunnerConfig {
+                max_running: 1,
+                queue_capacity: 4,
+                max_attempts: 3,
+            },
+        );
+        let mut simulation = SimulationRequest::at_speeds(
+            [("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into(),
+        );
+        simulation.transient_time = 0.1;
+        simulation.record_time = 0.1;
+        let system = crate::model::preset("dual-rotor-rig").unwrap();
+        let record = runner
+            .submit(JobRequest::Simulation { system, simulation })
+            .await
+            .unwrap();
+        assert!(runner.wait(&record.id, Duration::from_secs(60)).await);
+        let job = runner.get(&record.id).await.unwrap().unwrap().record;
+        assert_eq!(job.state, JobState::Failed, "{job:?}");
+        let reason = job.error.unwrap();
+        assert!(
+            reason.contains("could not be saved") && reason.contains("full"),
+            "{reason}"
+        );
+        std::fs::remove_dir_all(dir).ok();
     }
 }

@@ -119,6 +119,23 @@ async fn an_unusable_database_path_is_a_clear_start_up_error() {
         .unwrap();
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("/dev/null/jobs.db"));
+    // A full disk at the start: /dev/full refuses every write.
+    let output = Command::new(env!("CARGO_BIN_EXE_rotordiag"))
+        .args([
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--database",
+            "/dev/full",
+        ])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("/dev/full") && stderr.contains("full"),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(folder).ok();
 }
 
