@@ -209,7 +209,11 @@ async fn read_upload(
     cap: usize,
 ) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
     let malformed = |e: axum::extract::multipart::MultipartError| {
-        ApiError::bad_request("malformed_multipart", e.body_text())
+        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::new(e.status(), "payload_too_large", e.body_text())
+        } else {
+            ApiError::bad_request("malformed_multipart", e.body_text())
+        }
     };
     let mut parameters = DiagnosisParameters::default();
     let mut files: Vec<(String, Option<String>, axum::body::Bytes)> = Vec::new();

@@ -70,8 +70,8 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
     let in_flight = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
     let cors = cors(&config)?;
     let (router, api) = documented().with_state(state).split_for_parts();
-    // Uploads reach the diagnosis route; the JSON handlers check the smaller JSON limit.
-    let body_limit = config.upload_body_limit.max(config.json_body_limit);
+    // No body may exceed the upload limit; JSON bodies are held to the JSON limit besides.
+    let body_limit = config.upload_body_limit;
     let router = router
         .merge(SwaggerUi::new("/docs").url("/openapi.json", api))
         .fallback(|| async { ApiError::not_found("no such resource") })

@@ -123,3 +123,54 @@ async fn a_slow_client_is_cut_off_at_the_request_timeout() {
     assert!(text.contains("application/problem+json"), "{text}");
     server.stop().await;
 }
+
+#[tokio::test]
+async fn many_concurrent_large_uploads_stay_within_the_body_limit_and_the_bound() {
+    let mut server = TestServer::start("uploads", |c| {
+        c.upload_body_limit = 2 << 20;
+        c.max_concurrent_requests = 4;
+    })
+    .await;
+    // About 1 MB of CSV: 60 000 samples at 1 kHz of two shaft lines.
+    let tau = std::f64::consts::TAU;
+    let csv: String = std::iter::once("t,x\n".to_owned())
+        .chain((0..60_000).map(|n| {
+            let t = n as f64 / 1000.0;
+            let x = (tau * 33.3 * t).sin() + 0.7 * (tau * 52.7 * t).sin();
+            format!("{t:.3},{x:.9}\n")
+        }))
+        .collect();
+    let upload = |body: String| {
+        let client = server.client.clone();
+        let url = server.url("/v1/diagnoses");
+        tokio::spawn(async move {
+            let form = reqwest::multipart::Form::new().part(
+                "file",
+                reqwest::multipart::Part::bytes(body.into_bytes()).file_name("big.csv"),
+            );
+            let response = client.post(url).multipart(form).send().await.unwrap();
+            response.status().as_u16()
+        })
+    };
+    let tasks: Vec<_> = (0..24).map(|_| upload(csv.clone())).collect();
+    let mut counts = std::collections::BTreeMap::new();
+    for task in tasks {
+        *counts.entry(task.await.unwrap()).or_insert(0) += 1;
+    }
+    assert!(counts.keys().all(|s| *s == 200 || *s == 503), "{counts:?}");
+    assert!(counts.get(&200).copied().unwrap_or(0) >= 4, "{counts:?}");
+    // Over the upload limit: 413, not read to the end.
+    let too_big = upload(csv.repeat(3)).await.unwrap();
+    assert_eq!(too_big, 413);
+    assert_eq!(
+        server
+            .client
+            .get(server.url("/healthz"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
+    server.stop().await;
+}
