@@ -156,20 +156,11 @@ fn read_options(
 }
 
 fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOptions, ApiError> {
-    let speeds = match (parameters.n1_rpm, parameters.n2_rpm) {
-        (Some(n1), Some(n2)) => SpeedSource::Nominal {
-            n1_hz: n1 / 60.0,
-            n2_hz: n2 / 60.0,
-            window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
-        },
-        (None, None) => SpeedSource::Estimate,
-        (Some(_), None) => {
-            return Err(ApiError::unprocessable("n2_rpm: give it with n1_rpm").with_field("n2_rpm"));
-        }
-        (None, Some(_)) => {
-            return Err(ApiError::unprocessable("n1_rpm: give it with n2_rpm").with_field("n1_rpm"));
-        }
-    };
+    let speeds = SpeedSource::from_nominal_rpm(
+        parameters.n1_rpm,
+        parameters.n2_rpm,
+        parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
+    )?;
     if let Some(window) = parameters.speed_window
         && !(window.is_finite() && (0.0..=0.5).contains(&window))
     {

@@ -221,14 +221,8 @@ impl DiagnoseArgs {
             Some(path) => Some(read_signal_file(path, &read)?),
             None => None,
         };
-        let speeds = match (self.n1_rpm, self.n2_rpm) {
-            (Some(n1), Some(n2)) => SpeedSource::Nominal {
-                n1_hz: n1 / 60.0,
-                n2_hz: n2 / 60.0,
-                window: self.speed_window,
-            },
-            _ => SpeedSource::Estimate,
-        };
+        let speeds = SpeedSource::from_nominal_rpm(self.n1_rpm, self.n2_rpm, self.speed_window)
+            .map_err(|e| e.to_string())?;
         let bearings = if self.preset.is_some() || self.system.is_some() {
             let system = load_system(self.preset.as_deref(), self.system.as_ref())?;
             let model = Model::new(&system).map_err(|e| format!("system.{e}"))?;

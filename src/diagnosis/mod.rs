@@ -25,6 +25,32 @@ pub enum SpeedSource {
     Estimate,
 }
 
+impl SpeedSource {
+    /// Nominal speeds from rpm when both are given, estimation when neither is.
+    pub fn from_nominal_rpm(
+        n1_rpm: Option<f64>,
+        n2_rpm: Option<f64>,
+        window: f64,
+    ) -> Result<Self, DiagnosisError> {
+        match (n1_rpm, n2_rpm) {
+            (Some(n1), Some(n2)) => Ok(Self::Nominal {
+                n1_hz: n1 / 60.0,
+                n2_hz: n2 / 60.0,
+                window,
+            }),
+            (None, None) => Ok(Self::Estimate),
+            (Some(_), None) => Err(DiagnosisError::LoneSpeed {
+                field: "n2_rpm",
+                with: "n1_rpm",
+            }),
+            (None, Some(_)) => Err(DiagnosisError::LoneSpeed {
+                field: "n1_rpm",
+                with: "n2_rpm",
+            }),
+        }
+    }
+}
+
 /// Default refinement window for nominal speeds: ±2% of each.
 pub const DEFAULT_SPEED_WINDOW: f64 = 0.02;
 /// Default highest |m| and |n| of a combination line.
@@ -112,6 +138,11 @@ pub enum DiagnosisError {
     BadSpeed { field: &'static str, value: f64 },
     #[error("max_order: must be between 1 and {max}, got {value}")]
     BadMaxOrder { value: u32, max: u32 },
+    #[error("{field}: give it with {with}, or give neither")]
+    LoneSpeed {
+        field: &'static str,
+        with: &'static str,
+    },
 }
 
 impl DiagnosisError {
@@ -119,7 +150,7 @@ impl DiagnosisError {
     pub fn field(&self) -> &'static str {
         match self {
             Self::TooFewPeaks { .. } => "n1_rpm",
-            Self::BadSpeed { field, .. } => field,
+            Self::BadSpeed { field, .. } | Self::LoneSpeed { field, .. } => field,
             Self::BadMaxOrder { .. } => "max_order",
         }
     }
