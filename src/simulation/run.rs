@@ -246,11 +246,6 @@ pub fn run(
 }
 
 impl Prepared {
-    /// The validated model.
-    pub fn model(&self) -> &Model {
-        &self.model
-    }
-
     /// Number of channels to record (the defaults when the request named none).
     pub fn channel_count(&self) -> usize {
         self.channels.len()
