@@ -139,13 +139,7 @@ impl IntoResponse for ApiError {
 
 impl From<SimulationError> for ApiError {
     fn from(error: SimulationError) -> Self {
-        let field = match &error {
-            SimulationError::Model(e) => Some(format!("system.{}", e.field())),
-            SimulationError::Speeds(e) => Some(e.field()),
-            SimulationError::Request(e) => Some(e.field()),
-            SimulationError::Diagnosis(e) => Some(e.field().to_owned()),
-            _ => None,
-        };
+        let field = error.field();
         let api = Self::unprocessable(error.to_string());
         match field {
             Some(f) => api.with_field(f),

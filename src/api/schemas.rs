@@ -48,6 +48,7 @@ described! {
     crate::model::RotorSystem => "RotorSystem",
     crate::simulation::Channel => "Channel",
     crate::simulation::SolverSettings => "SolverSettings",
+    crate::simulation::Start => "Start",
     crate::simulation::SimulationResult => "SimulationResult",
     crate::diagnosis::DiagnosisReport => "DiagnosisReport",
 }

@@ -18,7 +18,7 @@ use crate::jobs::JobRequest;
 use crate::model::{RotorSystem, preset};
 use crate::simulation::{
     Channel, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME,
-    SimulationRequest, SolverSettings, prepare,
+    SimulationRequest, SolverSettings, Start, prepare,
 };
 
 fn default_transient() -> f64 {
@@ -58,6 +58,10 @@ pub struct SimulationJobRequest {
     /// that carries an unbalance.
     #[serde(default)]
     pub channels: Vec<Channel>,
+    /// Where the integration starts: `rest` at X = 0 (the default) or `static_equilibrium`
+    /// under gravity.
+    #[serde(default)]
+    pub start: Start,
     /// Integrator settings (defaults: Dormand–Prince, rtol 1e-6).
     #[serde(default)]
     pub solver: SolverSettings,
@@ -97,6 +101,7 @@ impl SimulationJobRequest {
             record_time: self.record_time,
             sample_rate_hz: self.sample_rate_hz,
             channels: self.channels,
+            start: self.start,
             solver: self.solver,
             include_waveforms: self.include_waveforms,
         };

@@ -3,6 +3,7 @@
 mod healthcheck;
 
 use std::collections::BTreeMap;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
@@ -12,7 +13,10 @@ use crate::api::{ServiceConfig, init_logging, openapi_json, start};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, SpeedSource, diagnose};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
-use crate::simulation::{Channel, Progress, SimulationRequest, bearing_geometries, simulate};
+use crate::simulation::{
+    CascadeRequest, Channel, Progress, SimulationRequest, SolverSettings, SpeedSweep, Start,
+    bearing_geometries, cascade, simulate,
+};
 use crate::solver::Method;
 
 /// Rub-impact diagnosis for dual-rotor machines.
@@ -33,6 +37,9 @@ pub enum Command {
     },
     /// Simulate a rotor system at fixed speeds and print the result as JSON.
     Simulate(SimulateArgs),
+    /// Simulate a rotor system over a range of speeds, in parallel, and print the spectrum
+    /// cascade as JSON.
+    Cascade(CascadeArgs),
     /// Diagnose a measured signal (CSV, WAV or JSON) and print the report as JSON.
     Diagnose(DiagnoseArgs),
     /// Run the HTTP service.
@@ -127,6 +134,64 @@ pub struct SimulateArgs {
     /// Include each channel's samples (m) in the output.
     #[arg(long)]
     pub waveform: bool,
+    /// Start at the static equilibrium under gravity instead of at rest at X = 0.
+    #[arg(long)]
+    pub static_start: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CascadeArgs {
+    /// A preset rotor system.
+    #[arg(long, conflicts_with = "system", required_unless_present = "system",
+          value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
+    pub preset: Option<String>,
+    /// A rotor system as a JSON file.
+    #[arg(long)]
+    pub system: Option<PathBuf>,
+    /// The first (LP) rotor's speed range, rpm, as START:STOP (for example 1000:3200).
+    #[arg(long, value_parser = parse_range)]
+    pub lp_rpm: (f64, f64),
+    /// Number of speeds, both ends included.
+    #[arg(long)]
+    pub steps: usize,
+    /// The second (HP) rotor's speed over the first's, κ.
+    #[arg(long)]
+    pub speed_ratio: f64,
+    /// A channel to record, as NODE and direction (5y); default x and y of every unbalanced node.
+    #[arg(long = "channel")]
+    pub channels: Vec<Channel>,
+    /// Time simulated and discarded before each record, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub transient: f64,
+    /// Time recorded at each speed, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub record: f64,
+    /// Sample rate of each record, Hz.
+    #[arg(long, default_value_t = 5000.0)]
+    pub sample_rate: f64,
+    /// Highest frequency kept, Hz.
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_MAX_FREQUENCY_HZ)]
+    pub max_frequency: f64,
+    /// Relative tolerance of the adaptive integrator.
+    #[arg(long, default_value_t = 1e-6)]
+    pub rtol: f64,
+    /// Start each speed at the static equilibrium under gravity instead of at rest at X = 0.
+    #[arg(long)]
+    pub static_start: bool,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+fn parse_range(text: &str) -> Result<(f64, f64), String> {
+    let (start, stop) = text
+        .split_once(':')
+        .ok_or_else(|| format!("{text:?}: write START:STOP, as 1000:3200"))?;
+    let number = |s: &str| {
+        s.parse::<f64>()
+            .map_err(|_| format!("{text:?}: {s:?} is not a number of rpm"))
+    };
+    Ok((number(start)?, number(stop)?))
 }
 
 fn parse_speed(text: &str) -> Result<(String, f64), String> {
@@ -156,6 +221,41 @@ pub fn run(cli: Cli) -> Result<(), String> {
                 &request,
                 Progress {
                     report: &mut |_| {},
+                    cancel: &cancel,
+                },
+            )
+            .map_err(|e| e.to_string())?;
+            print_json(&result)
+        }
+        Command::Cascade(args) => {
+            let system = load_system(args.preset.as_deref(), args.system.as_ref())?;
+            let request = args.request();
+            let threads = args.threads.unwrap_or_else(available_cores);
+            if threads == 0 {
+                return Err("--threads: must be at least 1".to_owned());
+            }
+            let cancel = AtomicBool::new(false);
+            let total = match &request.speeds {
+                SpeedSweep::Range { steps, .. } => *steps,
+                SpeedSweep::Points(points) => points.len(),
+            };
+            // Progress on a terminal only: a log or a pipe wants the JSON alone.
+            let terminal = std::io::stderr().is_terminal();
+            let mut report = |fraction: f64| {
+                if terminal {
+                    let done = (fraction * total as f64).round();
+                    eprint!("\r{done} of {total} speeds done");
+                    if done as usize == total {
+                        eprintln!();
+                    }
+                }
+            };
+            let result = cascade(
+                &system,
+                &request,
+                threads,
+                Progress {
+                    report: &mut report,
                     cancel: &cancel,
                 },
             )
@@ -261,6 +361,39 @@ fn load_system(preset_name: Option<&str>, path: Option<&PathBuf>) -> Result<Roto
     }
 }
 
+/// Cores this process may use.
+fn available_cores() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+}
+
+impl CascadeArgs {
+    fn request(&self) -> CascadeRequest {
+        let (lp_rpm_start, lp_rpm_stop) = self.lp_rpm;
+        CascadeRequest {
+            speeds: SpeedSweep::Range {
+                lp_rpm_start,
+                lp_rpm_stop,
+                steps: self.steps,
+                speed_ratio: self.speed_ratio,
+            },
+            transient_time: self.transient,
+            record_time: self.record,
+            sample_rate_hz: self.sample_rate,
+            max_frequency_hz: self.max_frequency,
+            channels: self.channels.clone(),
+            start: if self.static_start {
+                Start::StaticEquilibrium
+            } else {
+                Start::Rest
+            },
+            solver: SolverSettings {
+                rtol: self.rtol,
+                ..SolverSettings::default()
+            },
+        }
+    }
+}
+
 impl SimulateArgs {
     fn request(&self) -> Result<SimulationRequest, String> {
         let mut speeds_rpm = BTreeMap::new();
@@ -280,6 +413,9 @@ impl SimulateArgs {
             request.solver.fixed_step = step;
         }
         request.include_waveforms = self.waveform;
+        if self.static_start {
+            request.start = Start::StaticEquilibrium;
+        }
         Ok(request)
     }
 }

@@ -2,11 +2,13 @@
 //! presets, and the equations of motion.
 
 mod dynamics;
+mod equilibrium;
 mod presets;
 mod system;
 mod validate;
 
 pub use dynamics::{RotorDynamics, RubStatistics};
+pub use equilibrium::{Equilibrium, EquilibriumError, static_equilibrium};
 pub use presets::{PRESET_NAMES, preset, preset_json};
 pub use system::{
     Bearing, BearingKind, ContactBody, Node, Pedestal, Rotor, RotorSystem, RubLimiter,

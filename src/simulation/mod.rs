@@ -2,12 +2,18 @@
 //! result (waveforms, spectra, rub and solver statistics). Used alike by the command line and,
 //! later, by the job runner.
 
+mod cascade;
 mod request;
 mod run;
 
+pub use cascade::{
+    CascadeChannel, CascadeError, CascadePoint, CascadeRequest, CascadeResult, ComponentTrack,
+    DEFAULT_MAX_FREQUENCY_HZ, FrequencyGrid, MAX_CASCADE_POINTS, PreparedCascade, SpeedSweep,
+    cascade, prepare_cascade, run_cascade,
+};
 pub use request::{
     Channel, ChannelResult, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME,
     Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL, RequestError, RubResult,
-    SimulationRequest, SimulationResult, SolverSettings, SpectrumSummary,
+    SimulationRequest, SimulationResult, SolverSettings, SpectrumSummary, Start,
 };
 pub use run::{Prepared, Progress, SimulationError, bearing_geometries, prepare, run, simulate};

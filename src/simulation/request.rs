@@ -78,6 +78,18 @@ impl Default for SolverSettings {
     }
 }
 
+/// Where the integration starts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Start {
+    /// At rest at X = 0, the rotors on the axis (MODEL.md §2).
+    #[default]
+    Rest,
+    /// At rest at the static equilibrium under gravity, found by Newton's method through the
+    /// nonlinear bearings.
+    StaticEquilibrium,
+}
+
 /// A simulation of one rotor system at fixed speeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -96,6 +108,9 @@ pub struct SimulationRequest {
     /// Channels to record; empty means x and y of every node that carries an unbalance.
     #[serde(default)]
     pub channels: Vec<Channel>,
+    /// Where the integration starts (default `rest`).
+    #[serde(default)]
+    pub start: Start,
     #[serde(default)]
     pub solver: SolverSettings,
     /// Whether each channel's samples are returned.
@@ -129,6 +144,7 @@ impl SimulationRequest {
             record_time: default_record(),
             sample_rate_hz: default_sample_rate(),
             channels: Vec::new(),
+            start: Start::Rest,
             solver: SolverSettings::default(),
             include_waveforms: false,
         }

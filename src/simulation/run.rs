@@ -5,10 +5,13 @@ use std::sync::atomic::AtomicBool;
 
 use super::request::{
     Channel, ChannelResult, Direction, RequestError, RubResult, SimulationRequest,
-    SimulationResult, SpectrumSummary,
+    SimulationResult, SpectrumSummary, Start,
 };
 use crate::diagnosis::{DiagnosisError, DiagnosisOptions, SpeedSource, diagnose_spectrum};
-use crate::model::{BallBearing, Model, ModelError, RotorDynamics, RotorSystem};
+use crate::model::{
+    BallBearing, EquilibriumError, Model, ModelError, RotorDynamics, RotorSystem,
+    static_equilibrium,
+};
 use crate::signal::{BearingGeometry, LabelledPeak, PeakOptions, Spectrum, Window, find_peaks};
 use crate::solver::{
     Hooks, IntegratorOptions, OdeSystem, SampleGrid, SolverError, Tolerances, integrate,
@@ -29,6 +32,22 @@ pub enum SimulationError {
     Solver(#[from] SolverError),
     #[error("{0}")]
     Diagnosis(#[from] DiagnosisError),
+    #[error("start: {0}")]
+    Equilibrium(#[from] EquilibriumError),
+}
+
+impl SimulationError {
+    /// The JSON path of the value that was rejected, when the error is about one.
+    pub fn field(&self) -> Option<String> {
+        match self {
+            Self::Model(e) => Some(format!("system.{}", e.field())),
+            Self::Speeds(e) => Some(e.field()),
+            Self::Request(e) => Some(e.field()),
+            Self::Diagnosis(e) => Some(e.field().to_owned()),
+            Self::Equilibrium(_) => Some("start".to_owned()),
+            Self::Solver(_) => None,
+        }
+    }
 }
 
 /// How a running simulation reports progress and learns it is cancelled.
@@ -41,9 +60,11 @@ pub struct Progress<'a> {
 
 /// A request checked against its rotor system, ready to run.
 pub struct Prepared {
-    model: Model,
-    rotor_speeds: Vec<f64>,
-    channels: Vec<(Channel, usize)>,
+    pub(super) model: Model,
+    pub(super) rotor_speeds: Vec<f64>,
+    pub(super) channels: Vec<(Channel, usize)>,
+    /// Positions at t = 0, m: the static equilibrium when asked for, else none (X = 0).
+    pub(super) initial_positions: Option<Vec<f64>>,
 }
 
 /// Checks `request` against `system` without running anything.
@@ -75,10 +96,15 @@ pub fn prepare(
             Ok((channel, dof))
         })
         .collect::<Result<_, RequestError>>()?;
+    let initial_positions = match request.start {
+        Start::Rest => None,
+        Start::StaticEquilibrium => Some(static_equilibrium(&model)?.positions),
+    };
     Ok(Prepared {
         model,
         rotor_speeds,
         channels,
+        initial_positions,
     })
 }
 
@@ -113,8 +139,19 @@ pub fn run(
     request: &SimulationRequest,
     progress: Progress<'_>,
 ) -> Result<SimulationResult, SimulationError> {
+    run_at(prepared, &prepared.rotor_speeds, request, progress).map(|(result, _)| result)
+}
+
+/// Runs a prepared simulation at `rotor_speeds` (rad/s, in the model's rotor order; the
+/// request's `speeds_rpm` are only reported): the result and each channel's spectrum.
+pub(super) fn run_at(
+    prepared: &Prepared,
+    rotor_speeds: &[f64],
+    request: &SimulationRequest,
+    progress: Progress<'_>,
+) -> Result<(SimulationResult, Vec<Spectrum>), SimulationError> {
     let model = &prepared.model;
-    let mut dynamics = RotorDynamics::new(model, &prepared.rotor_speeds, request.transient_time);
+    let mut dynamics = RotorDynamics::new(model, rotor_speeds, request.transient_time);
     let n = dynamics.dimension();
     let dof = dynamics.degrees_of_freedom();
     let settings = &request.solver;
@@ -152,6 +189,9 @@ pub fn run(
         }
     };
     let mut state = vec![0.0; n];
+    if let Some(positions) = &prepared.initial_positions {
+        state[..dof].copy_from_slice(positions);
+    }
     // The last sample sits one interval before the end of the record.
     let t_end = request.transient_time + request.record_time;
     let solver = integrate(
@@ -168,7 +208,7 @@ pub fn run(
         },
     )?;
 
-    let (diagnosis, bearing_lines) = match prepared.rotor_speeds[..] {
+    let (diagnosis, bearing_lines) = match rotor_speeds[..] {
         // Labels and verdicts need N1 and N2: a system of two turning rotors.
         [lp, hp] if lp != 0.0 && hp != 0.0 => {
             let (n1_hz, n2_hz) = (lp / std::f64::consts::TAU, hp / std::f64::consts::TAU);
@@ -183,6 +223,7 @@ pub fn run(
         }
         _ => (None, Vec::new()),
     };
+    let mut spectra = Vec::with_capacity(channels.len());
     let channels = channels
         .iter()
         .zip(samples)
@@ -207,6 +248,7 @@ pub fn run(
                     line_power_fraction: None,
                 },
             };
+            spectra.push(spectrum);
             Ok(ChannelResult {
                 node: channel.node,
                 direction: channel.direction,
@@ -227,12 +269,12 @@ pub fn run(
             max_normal_force: stats.max_normal_force,
         })
         .collect();
-    Ok(SimulationResult {
+    let result = SimulationResult {
         speeds_rpm: request.speeds_rpm.clone(),
         rotor_frequencies_hz: model
             .rotor_ids
             .iter()
-            .zip(&prepared.rotor_speeds)
+            .zip(rotor_speeds)
             .map(|(id, w)| (id.clone(), w / std::f64::consts::TAU))
             .collect(),
         sample_rate_hz: request.sample_rate_hz,
@@ -242,7 +284,8 @@ pub fn run(
         channels,
         rub,
         solver,
-    })
+    };
+    Ok((result, spectra))
 }
 
 impl Prepared {

@@ -3,6 +3,7 @@
 
 mod closed_form;
 mod convergence;
+mod equilibrium;
 mod rub_signature;
 mod solver;
 mod validation;
