@@ -5,7 +5,7 @@
 //! (X = 0) and at the static equilibrium, and compares the response of nodes 5 and 7 (x and y)
 //! with a reference started at rest 12 s earlier (t = −12 s), which is on the steady response
 //! by t = 0 since the forcing is locked to t. Reports when each run's error falls for good
-//! below 10%, 1% and 0.1% of the steady response's peak-to-peak amplitude: the transient needed
+//! below 10%, 1%, 0.1% and 0.01% of the steady response's largest peak-to-peak amplitude: the transient needed
 //! for that accuracy.
 
 use std::sync::atomic::AtomicBool;
@@ -68,22 +68,23 @@ fn response(model: &Model, speeds: &[f64], t0: f64, positions: &[f64]) -> Vec<[f
     out
 }
 
-/// The time after which `run` stays within `fraction` of each channel's peak-to-peak amplitude
-/// of `reference`.
+/// The time after which `run` stays within `fraction` of the largest peak-to-peak amplitude
+/// of `reference` over the four channels.
 fn settled_after(run: &[[f64; 4]], reference: &[[f64; 4]], fraction: f64) -> f64 {
-    let mut range = [0.0; 4];
-    for c in 0..4 {
-        let (lo, hi) = reference
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
-                (lo.min(s[c]), hi.max(s[c]))
-            });
-        range[c] = hi - lo;
-    }
+    let range = (0..4)
+        .map(|c| {
+            let (lo, hi) = reference
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
+                    (lo.min(s[c]), hi.max(s[c]))
+                });
+            hi - lo
+        })
+        .fold(0.0, f64::max);
     let last_bad = run
         .iter()
         .zip(reference)
-        .rposition(|(a, b)| (0..4).any(|c| (a[c] - b[c]).abs() > fraction * range[c]));
+        .rposition(|(a, b)| (0..4).any(|c| (a[c] - b[c]).abs() > fraction * range));
     last_bad.map_or(0.0, |k| (k + 1) as f64 / RATE_HZ)
 }
 
@@ -105,7 +106,7 @@ fn main() {
             "lp {lp} rpm, hp {hp} rpm ({what}): transient needed, s (error below a fraction of the peak-to-peak response at nodes 5 and 7)"
         );
         println!("  accuracy   from rest   from equilibrium   saved");
-        for fraction in [0.1, 0.01, 0.001] {
+        for fraction in [0.1, 0.01, 0.001, 1e-4] {
             let a = settled_after(&from_rest, &reference, fraction);
             let b = settled_after(&from_equilibrium, &reference, fraction);
             let show = |t: f64| {

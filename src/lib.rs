@@ -18,6 +18,7 @@ pub mod cli;
 pub mod diagnosis;
 pub mod jobs;
 pub mod model;
+pub mod plot;
 pub mod signal;
 pub mod simulation;
 pub mod solver;

@@ -10,8 +10,13 @@ use std::sync::atomic::AtomicBool;
 use clap::{Args, Parser, Subcommand};
 
 use crate::api::{ServiceConfig, init_logging, openapi_json, start};
-use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, SpeedSource, diagnose};
+use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, SpeedSource, diagnose_keeping_spectrum};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
+use crate::plot::{
+    AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_diagnosis,
+    plot_simulation,
+};
+use crate::signal::Spectrum;
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
 use crate::simulation::{
     CascadeRequest, Channel, Progress, SimulationRequest, SolverSettings, SpeedSweep, Start,
@@ -99,6 +104,8 @@ pub struct DiagnoseArgs {
     /// Label the VC lines of this rotor system's ball bearings (JSON file).
     #[arg(long)]
     pub system: Option<PathBuf>,
+    #[command(flatten)]
+    pub plot: PlotArgs,
 }
 
 #[derive(Debug, Args)]
@@ -137,6 +144,8 @@ pub struct SimulateArgs {
     /// Start at the static equilibrium under gravity instead of at rest at X = 0.
     #[arg(long)]
     pub static_start: bool,
+    #[command(flatten)]
+    pub plot: PlotArgs,
 }
 
 #[derive(Debug, Args)]
@@ -181,6 +190,69 @@ pub struct CascadeArgs {
     /// Worker threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub plot: PlotArgs,
+}
+
+/// Drawing a result as SVG.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Also draw the result as SVG into this file.
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+    /// What to draw: spectrum, cascade, tracks, orbit or waveform (default: cascade for a
+    /// cascade, else spectrum).
+    #[arg(long, requires = "plot", value_parser = |s: &str| s.parse::<PlotKind>().map_err(|e| e.to_string()))]
+    pub plot_kind: Option<PlotKind>,
+    /// The channel drawn, as 7y (an orbit takes the node); default the first recorded.
+    #[arg(long, requires = "plot")]
+    pub plot_channel: Option<Channel>,
+    /// Amplitude axis of a spectrum: linear or log.
+    #[arg(long, requires = "plot", default_value = "linear",
+          value_parser = |s: &str| s.parse::<AmplitudeScale>().map_err(|e| e.to_string()))]
+    pub plot_scale: AmplitudeScale,
+    /// A cascade as a waterfall of lines or a heatmap.
+    #[arg(long, requires = "plot", default_value = "waterfall",
+          value_parser = |s: &str| s.parse::<CascadeStyle>().map_err(|e| e.to_string()))]
+    pub plot_style: CascadeStyle,
+    /// The cascade point whose spectrum is drawn (from 0; default the middle one).
+    #[arg(long, requires = "plot")]
+    pub plot_point: Option<usize>,
+}
+
+impl PlotArgs {
+    fn options(&self) -> PlotOptions {
+        PlotOptions {
+            channel: self.plot_channel,
+            node: None,
+            scale: self.plot_scale,
+            style: self.plot_style,
+            point: self.plot_point,
+        }
+    }
+
+    /// Draws with `draw` into the file, if one was given.
+    fn write(
+        &self,
+        default: PlotKind,
+        draw: impl FnOnce(PlotKind, &PlotOptions) -> Result<String, PlotError>,
+    ) -> Result<(), String> {
+        let Some(path) = &self.plot else {
+            return Ok(());
+        };
+        let svg = draw(self.plot_kind.unwrap_or(default), &self.options())
+            .map_err(|e| format!("--plot: {e}"))?;
+        std::fs::write(path, svg).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    }
+
+    /// Whether the drawing needs the samples of a simulation.
+    fn needs_samples(&self) -> bool {
+        self.plot.is_some()
+            && matches!(
+                self.plot_kind.unwrap_or(PlotKind::Spectrum),
+                PlotKind::Spectrum | PlotKind::Orbit | PlotKind::Waveform
+            )
+    }
 }
 
 fn parse_range(text: &str) -> Result<(f64, f64), String> {
@@ -214,9 +286,10 @@ pub fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Simulate(args) => {
             let system = load_system(args.preset.as_deref(), args.system.as_ref())?;
-            let request = args.request()?;
+            let mut request = args.request()?;
+            request.include_waveforms |= args.plot.needs_samples();
             let cancel = AtomicBool::new(false);
-            let result = simulate(
+            let mut result = simulate(
                 &system,
                 &request,
                 Progress {
@@ -225,6 +298,14 @@ pub fn run(cli: Cli) -> Result<(), String> {
                 },
             )
             .map_err(|e| e.to_string())?;
+            args.plot.write(PlotKind::Spectrum, |kind, options| {
+                plot_simulation(&result, Some(&system), kind, options)
+            })?;
+            if !args.waveform {
+                for channel in &mut result.channels {
+                    channel.samples = None;
+                }
+            }
             print_json(&result)
         }
         Command::Cascade(args) => {
@@ -260,9 +341,24 @@ pub fn run(cli: Cli) -> Result<(), String> {
                 },
             )
             .map_err(|e| e.to_string())?;
+            args.plot.write(PlotKind::Cascade, |kind, options| {
+                plot_cascade(&result, kind, options)
+            })?;
             print_json(&result)
         }
-        Command::Diagnose(args) => print_json(&args.diagnose()?),
+        Command::Diagnose(args) => {
+            let (report, spectrum) = args.diagnose()?;
+            args.plot
+                .write(PlotKind::Spectrum, |kind, options| match kind {
+                    PlotKind::Spectrum => plot_diagnosis(&report, &spectrum, options.scale),
+                    _ => Err(PlotError::WrongResult {
+                        kind: kind.as_str(),
+                        needs: "a simulation or a cascade",
+                        from: "a diagnosis",
+                    }),
+                })?;
+            print_json(&report)
+        }
         Command::Serve(config) => serve(config),
         Command::Healthcheck { listen, timeout } => healthcheck::check(
             listen,
@@ -309,7 +405,7 @@ fn read_signal_file(path: &PathBuf, options: &ReadOptions) -> Result<Signal, Str
 }
 
 impl DiagnoseArgs {
-    fn diagnose(&self) -> Result<DiagnosisReport, String> {
+    fn diagnose(&self) -> Result<(DiagnosisReport, Spectrum), String> {
         let read = ReadOptions {
             sample_rate_hz: self.sample_rate,
             channel: self.channel.clone(),
@@ -336,7 +432,7 @@ impl DiagnoseArgs {
             bearings,
             ..DiagnosisOptions::default()
         };
-        diagnose(
+        diagnose_keeping_spectrum(
             &signal.samples,
             signal.sample_rate_hz,
             baseline

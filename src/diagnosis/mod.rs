@@ -174,9 +174,20 @@ pub fn diagnose(
     baseline: Option<(&[f64], f64)>,
     options: &DiagnosisOptions,
 ) -> Result<DiagnosisReport, DiagnosisError> {
+    diagnose_keeping_spectrum(samples, sample_rate_hz, baseline, options).map(|(report, _)| report)
+}
+
+/// [`diagnose`], and the signal's spectrum (to draw it).
+pub fn diagnose_keeping_spectrum(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    baseline: Option<(&[f64], f64)>,
+    options: &DiagnosisOptions,
+) -> Result<(DiagnosisReport, Spectrum), DiagnosisError> {
     let spectrum = Spectrum::new(samples, sample_rate_hz, Window::Hann);
     let baseline = baseline.map(|(s, rate)| Spectrum::new(s, rate, Window::Hann));
-    diagnose_spectrum(&spectrum, baseline.as_ref(), options)
+    let report = diagnose_spectrum(&spectrum, baseline.as_ref(), options)?;
+    Ok((report, spectrum))
 }
 
 /// Diagnoses a spectrum, against a baseline spectrum at the same speeds if given.

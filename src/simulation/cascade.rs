@@ -260,6 +260,8 @@ pub struct ComponentTrack {
 /// The answer to a [`CascadeRequest`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CascadeResult {
+    /// Rotor ids in the system's order: the first turns at N1, the second at N2.
+    pub rotors: Vec<String>,
     pub frequencies: FrequencyGrid,
     /// Points in the sweep's order.
     pub points: Vec<CascadePoint>,
@@ -416,6 +418,7 @@ pub fn run_cascade(
         .map(|p| p.expect("every point ran"))
         .collect();
     Ok(CascadeResult {
+        rotors: prepared.prepared.model.rotor_ids.clone(),
         frequencies: prepared.grid,
         components: tracks(&points),
         points,

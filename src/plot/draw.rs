@@ -1,0 +1,780 @@
+//! The drawing: plotters charts on an SVG string.
+
+use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use super::{AmplitudeScale, CascadeStyle, PlotError};
+use crate::signal::{LabelledPeak, LineKind};
+use crate::simulation::{CascadeResult, ComponentTrack, Direction};
+
+const SIZE: (u32, u32) = (960, 560);
+const FONT: &str = "sans-serif";
+/// Most points a drawn line keeps; beyond it, the extremes of each bucket.
+const MAX_LINE_POINTS: usize = 4000;
+/// Most peaks that get a text label on a spectrum.
+const MAX_PEAK_LABELS: usize = 16;
+/// Range of a log-scaled waterfall, dB.
+const WATERFALL_DB: f64 = 60.0;
+
+fn draw_error(error: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(error.to_string())
+}
+
+/// The unit amplitudes are drawn in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unit {
+    /// Displacements in m, drawn in µm.
+    Metre,
+    /// A measured signal in whatever unit it was recorded.
+    Signal,
+}
+
+impl Unit {
+    fn factor(self) -> f64 {
+        match self {
+            Self::Metre => 1e6,
+            Self::Signal => 1.0,
+        }
+    }
+
+    fn amplitude_axis(self) -> &'static str {
+        match self {
+            Self::Metre => "Amplitude (µm)",
+            Self::Signal => "Amplitude (signal units)",
+        }
+    }
+}
+
+/// A spectrum to draw.
+pub struct SpectrumView<'a> {
+    pub title: String,
+    pub unit: Unit,
+    pub resolution_hz: f64,
+    /// The amplitude spectrum from 0 Hz; without it only the peaks are drawn, as stems.
+    pub amplitudes: Option<&'a [f64]>,
+    pub peaks: &'a [LabelledPeak],
+    pub max_frequency_hz: f64,
+    pub scale: AmplitudeScale,
+}
+
+fn kind_colour(kind: LineKind) -> RGBColor {
+    match kind {
+        LineKind::Fundamental => RGBColor(31, 92, 190),
+        LineKind::Harmonic => RGBColor(46, 139, 87),
+        LineKind::Mixed => RGBColor(204, 30, 30),
+        LineKind::Bearing => RGBColor(230, 130, 0),
+        LineKind::Unmatched => RGBColor(150, 150, 150),
+    }
+}
+
+fn kind_name(kind: LineKind) -> &'static str {
+    match kind {
+        LineKind::Fundamental => "N1, N2",
+        LineKind::Harmonic => "harmonic k·N",
+        LineKind::Mixed => "mixed m·N1 + n·N2 (rub evidence)",
+        LineKind::Bearing => "bearing VC line",
+        LineKind::Unmatched => "unmatched",
+    }
+}
+
+/// At most [`MAX_LINE_POINTS`] of `points` (sorted by x): each bucket's smallest and largest y.
+fn thin(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    if points.len() <= MAX_LINE_POINTS {
+        return points;
+    }
+    let bucket = points.len().div_ceil(MAX_LINE_POINTS / 2);
+    points
+        .chunks(bucket)
+        .flat_map(|chunk| {
+            let lo = chunk.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1));
+            let hi = chunk.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
+            let (lo, hi) = (lo.expect("non-empty"), hi.expect("non-empty"));
+            if lo.0 <= hi.0 { [lo, hi] } else { [hi, lo] }
+        })
+        .collect()
+}
+
+/// A labelled spectrum: the amplitude line, a stem at every peak coloured by its kind, the
+/// strongest labelled peaks named.
+pub fn spectrum_svg(view: &SpectrumView<'_>) -> Result<String, PlotError> {
+    let k = view.unit.factor();
+    let f_max = view.max_frequency_hz.max(view.resolution_hz);
+    let line: Vec<(f64, f64)> = view
+        .amplitudes
+        .map(|a| {
+            a.iter()
+                .enumerate()
+                .map(|(i, v)| (i as f64 * view.resolution_hz, v * k))
+                .take_while(|(f, _)| *f <= f_max)
+                .collect()
+        })
+        .unwrap_or_default();
+    let line = thin(line);
+    let peaks: Vec<&LabelledPeak> = view
+        .peaks
+        .iter()
+        .filter(|p| p.frequency_hz <= f_max && p.amplitude > 0.0)
+        .collect();
+    let top = line
+        .iter()
+        .map(|p| p.1)
+        .chain(peaks.iter().map(|p| p.amplitude * k))
+        .fold(0.0f64, f64::max);
+    let top = if top > 0.0 { top } else { 1.0 };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_error)?;
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(&view.title, (FONT, 22))
+            .margin(14)
+            .x_label_area_size(50)
+            .y_label_area_size(80);
+        let x_axis = format!(
+            "Frequency (Hz); resolution {:.3} Hz, Hann window",
+            view.resolution_hz
+        );
+        match view.scale {
+            AmplitudeScale::Linear => {
+                let mut chart = builder
+                    .build_cartesian_2d(0.0..f_max, 0.0..top * 1.18)
+                    .map_err(draw_error)?;
+                spectrum_on(&mut chart, view, &line, &peaks, 0.0, &x_axis)?;
+            }
+            AmplitudeScale::Log => {
+                let positive = line
+                    .iter()
+                    .map(|p| p.1)
+                    .chain(peaks.iter().map(|p| p.amplitude * k))
+                    .filter(|v| *v > 0.0)
+                    .fold(f64::INFINITY, f64::min);
+                let bottom = positive.max(top * 1e-6).min(top * 1e-2);
+                let mut chart = builder
+                    .build_cartesian_2d(0.0..f_max, (bottom..top * 4.0).log_scale())
+                    .map_err(draw_error)?;
+                let line: Vec<(f64, f64)> =
+                    line.into_iter().map(|(f, a)| (f, a.max(bottom))).collect();
+                spectrum_on(&mut chart, view, &line, &peaks, bottom, &x_axis)?;
+            }
+        }
+        root.present().map_err(draw_error)?;
+    }
+    Ok(svg)
+}
+
+fn spectrum_on<'a, Y>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<RangedCoordf64, Y>>,
+    view: &SpectrumView<'_>,
+    line: &[(f64, f64)],
+    peaks: &[&LabelledPeak],
+    floor: f64,
+    x_axis: &str,
+) -> Result<(), PlotError>
+where
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let k = view.unit.factor();
+    chart
+        .configure_mesh()
+        .x_desc(x_axis)
+        .y_desc(view.unit.amplitude_axis())
+        .axis_desc_style((FONT, 16))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(draw_error)?;
+    if !line.is_empty() {
+        chart
+            .draw_series(LineSeries::new(line.iter().copied(), BLACK.mix(0.75)))
+            .map_err(draw_error)?;
+    }
+    let kinds = [
+        LineKind::Fundamental,
+        LineKind::Mixed,
+        LineKind::Harmonic,
+        LineKind::Bearing,
+        LineKind::Unmatched,
+    ];
+    for kind in kinds {
+        let colour = kind_colour(kind);
+        let stems: Vec<_> = peaks.iter().filter(|p| p.kind == kind).collect();
+        if stems.is_empty() {
+            continue;
+        }
+        chart
+            .draw_series(stems.iter().map(|p| {
+                let f = p.frequency_hz;
+                PathElement::new(
+                    vec![(f, floor), (f, p.amplitude * k)],
+                    colour.stroke_width(2),
+                )
+            }))
+            .map_err(draw_error)?
+            .label(kind_name(kind))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
+            });
+    }
+    // Name the strongest labelled peaks, skipping one that would sit on a named neighbour.
+    let mut named: Vec<&LabelledPeak> = peaks
+        .iter()
+        .copied()
+        .filter(|p| p.kind != LineKind::Unmatched && !p.label.is_empty())
+        .collect();
+    named.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));
+    let spacing = view.max_frequency_hz / 40.0;
+    let mut placed: Vec<f64> = Vec::new();
+    for p in named {
+        if placed.len() >= MAX_PEAK_LABELS {
+            break;
+        }
+        if placed.iter().any(|f| (f - p.frequency_hz).abs() < spacing) {
+            continue;
+        }
+        placed.push(p.frequency_hz);
+        let colour = kind_colour(p.kind);
+        let style = TextStyle::from((FONT, 13).into_font()).color(&colour).pos(
+            plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Bottom,
+            ),
+        );
+        chart
+            .draw_series(std::iter::once(Text::new(
+                p.label.clone(),
+                (p.frequency_hz, p.amplitude * k),
+                style,
+            )))
+            .map_err(draw_error)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(draw_error)?;
+    Ok(())
+}
+
+/// The first rotor's speed at each point, rpm, and N1 and N2 there, Hz.
+fn sweep_axis(result: &CascadeResult) -> Vec<(f64, f64, f64)> {
+    let first = result.rotors.first();
+    let second = result.rotors.get(1);
+    result
+        .points
+        .iter()
+        .map(|p| {
+            let get = |id: Option<&String>, map: &std::collections::BTreeMap<String, f64>| {
+                id.and_then(|id| map.get(id)).copied().unwrap_or(0.0)
+            };
+            (
+                get(first, &p.speeds_rpm),
+                get(first, &p.rotor_frequencies_hz),
+                get(second, &p.rotor_frequencies_hz),
+            )
+        })
+        .collect()
+}
+
+fn speed_axis_title(result: &CascadeResult) -> String {
+    match result.rotors.first() {
+        Some(id) => format!("Speed of rotor {id}, N1 (rpm)"),
+        None => "Speed (rpm)".to_owned(),
+    }
+}
+
+/// The tracks of one channel that make good guides: labelled at a fifth of the points or more,
+/// lowest order first, at most `limit`.
+fn guide_tracks(
+    result: &CascadeResult,
+    node: u32,
+    direction: Direction,
+    limit: usize,
+) -> Vec<&ComponentTrack> {
+    let points = result.points.len().max(1);
+    let mut tracks: Vec<&ComponentTrack> = result
+        .components
+        .iter()
+        .filter(|t| t.node == node && t.direction == direction)
+        .filter(|t| t.amplitudes.iter().flatten().count() * 5 >= points)
+        .collect();
+    tracks.sort_by_key(|t| (t.m.unsigned_abs() + t.n.unsigned_abs(), -t.m, -t.n));
+    tracks.truncate(limit);
+    tracks
+}
+
+fn channel_title(node: u32, direction: Direction) -> String {
+    let d = match direction {
+        Direction::X => "x",
+        Direction::Y => "y",
+    };
+    format!("node {node} {d}")
+}
+
+/// A spectrum cascade of one channel, with the order lines of the common components as guides.
+pub fn cascade_svg(
+    result: &CascadeResult,
+    node: u32,
+    direction: Direction,
+    style: CascadeStyle,
+    scale: AmplitudeScale,
+) -> Result<String, PlotError> {
+    let axis = sweep_axis(result);
+    let grid = result.frequencies;
+    let f_max = grid.max_frequency_hz.max(grid.resolution_hz);
+    let spectra: Vec<Option<&Vec<f64>>> = result
+        .points
+        .iter()
+        .map(|p| {
+            p.channels
+                .iter()
+                .find(|c| c.node == node && c.direction == direction)
+                .map(|c| &c.amplitudes)
+        })
+        .collect();
+    let largest = spectra
+        .iter()
+        .flatten()
+        .flat_map(|a| a.iter().skip(1))
+        .fold(0.0f64, |m, v| m.max(*v));
+    let largest = if largest > 0.0 { largest } else { 1.0 };
+    let (lo, hi) = axis
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.0), hi.max(p.0))
+        });
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 50.0, lo + 50.0)
+    };
+    let spacing = (hi - lo) / (axis.len().max(2) - 1) as f64;
+    let guides = guide_tracks(result, node, direction, 10);
+    let title = format!(
+        "Spectrum cascade, {}{}",
+        channel_title(node, direction),
+        match style {
+            CascadeStyle::Waterfall => "",
+            CascadeStyle::Heatmap => " (dB below the largest line)",
+        }
+    );
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (960, 680)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_error)?;
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(&title, (FONT, 22))
+            .margin(14)
+            .x_label_area_size(50)
+            .y_label_area_size(80);
+        match style {
+            CascadeStyle::Waterfall => {
+                // Each spectrum stands on its speed; the largest line rises three spacings, and
+                // on the log scale 60 dB below it is the baseline.
+                let rise = 3.0 * spacing;
+                let height = |a: f64| match scale {
+                    AmplitudeScale::Linear => a / largest,
+                    AmplitudeScale::Log => {
+                        ((20.0 * (a / largest).max(1e-12).log10() + WATERFALL_DB) / WATERFALL_DB)
+                            .max(0.0)
+                    }
+                };
+                let heights = match scale {
+                    AmplitudeScale::Linear => format!(
+                        "line heights: the largest, {:.2} µm, rises {rise:.0} rpm",
+                        largest * 1e6
+                    ),
+                    AmplitudeScale::Log => format!(
+                        "line heights in dB: the largest, {:.2} µm, rises {rise:.0} rpm, {WATERFALL_DB:.0} dB below it 0",
+                        largest * 1e6
+                    ),
+                };
+                let mut chart = builder
+                    .build_cartesian_2d(0.0..f_max, lo - spacing..hi + rise + spacing)
+                    .map_err(draw_error)?;
+                chart
+                    .configure_mesh()
+                    .x_desc(format!("Frequency (Hz); {heights}"))
+                    .y_desc(speed_axis_title(result))
+                    .axis_desc_style((FONT, 16))
+                    .light_line_style(WHITE.mix(0.0))
+                    .draw()
+                    .map_err(draw_error)?;
+                for guide in &guides {
+                    let path: Vec<(f64, f64)> = axis
+                        .iter()
+                        .map(|&(rpm, n1, n2)| {
+                            (f64::from(guide.m) * n1 + f64::from(guide.n) * n2, rpm)
+                        })
+                        .filter(|(f, _)| (0.0..=f_max).contains(f))
+                        .collect();
+                    draw_guide(&mut chart, &path, &guide.label)?;
+                }
+                let count = spectra.len().max(1);
+                for (k, (spectrum, &(rpm, _, _))) in spectra.iter().zip(&axis).enumerate().rev() {
+                    let Some(amplitudes) = spectrum else { continue };
+                    let colour = ViridisRGB.get_color_normalized(k as f32, 0.0, count as f32);
+                    let line: Vec<(f64, f64)> = amplitudes
+                        .iter()
+                        .enumerate()
+                        .map(|(i, a)| (i as f64 * grid.resolution_hz, rpm + rise * height(*a)))
+                        .collect();
+                    chart
+                        .draw_series(LineSeries::new(line, colour.stroke_width(1)))
+                        .map_err(draw_error)?;
+                }
+            }
+            CascadeStyle::Heatmap => {
+                let mut chart = builder
+                    .build_cartesian_2d(lo - spacing / 2.0..hi + spacing / 2.0, 0.0..f_max)
+                    .map_err(draw_error)?;
+                chart
+                    .configure_mesh()
+                    .x_desc(speed_axis_title(result))
+                    .y_desc("Frequency (Hz)")
+                    .axis_desc_style((FONT, 16))
+                    .light_line_style(WHITE.mix(0.0))
+                    .draw()
+                    .map_err(draw_error)?;
+                const FLOOR_DB: f64 = -60.0;
+                for (spectrum, &(rpm, _, _)) in spectra.iter().zip(&axis) {
+                    let Some(amplitudes) = spectrum else { continue };
+                    chart
+                        .draw_series(amplitudes.iter().enumerate().map(|(i, a)| {
+                            let db = (20.0 * (a / largest).max(1e-12).log10()).max(FLOOR_DB);
+                            let colour = ViridisRGB.get_color_normalized(
+                                (db - FLOOR_DB) as f32,
+                                0.0,
+                                -FLOOR_DB as f32,
+                            );
+                            let f = i as f64 * grid.resolution_hz;
+                            Rectangle::new(
+                                [
+                                    (rpm - spacing / 2.0, f - grid.resolution_hz / 2.0),
+                                    (rpm + spacing / 2.0, f + grid.resolution_hz / 2.0),
+                                ],
+                                colour.filled(),
+                            )
+                        }))
+                        .map_err(draw_error)?;
+                }
+                for guide in &guides {
+                    let path: Vec<(f64, f64)> = axis
+                        .iter()
+                        .map(|&(rpm, n1, n2)| {
+                            (rpm, f64::from(guide.m) * n1 + f64::from(guide.n) * n2)
+                        })
+                        .filter(|(_, f)| (0.0..=f_max).contains(f))
+                        .collect();
+                    if let Some(&end) = path.last() {
+                        chart
+                            .draw_series(std::iter::once(PathElement::new(
+                                path.clone(),
+                                WHITE.mix(0.6).stroke_width(1),
+                            )))
+                            .map_err(draw_error)?;
+                        chart
+                            .draw_series(std::iter::once(Text::new(
+                                guide.label.clone(),
+                                end,
+                                TextStyle::from((FONT, 12).into_font()).color(&WHITE).pos(
+                                    plotters::style::text_anchor::Pos::new(
+                                        plotters::style::text_anchor::HPos::Right,
+                                        plotters::style::text_anchor::VPos::Bottom,
+                                    ),
+                                ),
+                            )))
+                            .map_err(draw_error)?;
+                    }
+                }
+            }
+        }
+        root.present().map_err(draw_error)?;
+    }
+    Ok(svg)
+}
+
+fn draw_guide<'a>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    path: &[(f64, f64)],
+    label: &str,
+) -> Result<(), PlotError> {
+    let Some(&end) = path.last() else {
+        return Ok(());
+    };
+    let grey = RGBColor(120, 120, 120);
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            path.to_vec(),
+            grey.mix(0.6).stroke_width(1),
+        )))
+        .map_err(draw_error)?;
+    let style = TextStyle::from((FONT, 12).into_font()).color(&grey).pos(
+        plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Bottom,
+        ),
+    );
+    chart
+        .draw_series(std::iter::once(Text::new(label.to_owned(), end, style)))
+        .map_err(draw_error)?;
+    Ok(())
+}
+
+/// N1, N2 and the strongest mixed lines of one channel against speed, log amplitude.
+pub fn tracks_svg(
+    result: &CascadeResult,
+    node: u32,
+    direction: Direction,
+) -> Result<String, PlotError> {
+    let axis = sweep_axis(result);
+    let peak = |t: &ComponentTrack| t.amplitudes.iter().flatten().fold(0.0f64, |m, a| m.max(*a));
+    let channel: Vec<&ComponentTrack> = result
+        .components
+        .iter()
+        .filter(|t| t.node == node && t.direction == direction)
+        .collect();
+    let mut shown: Vec<&ComponentTrack> = channel
+        .iter()
+        .copied()
+        .filter(|t| (t.m == 0) != (t.n == 0) && t.m.abs() + t.n.abs() == 1)
+        .collect();
+    let mut mixed: Vec<&ComponentTrack> = channel
+        .iter()
+        .copied()
+        .filter(|t| t.m != 0 && t.n != 0)
+        .collect();
+    mixed.sort_by(|a, b| peak(b).total_cmp(&peak(a)));
+    shown.extend(mixed.into_iter().take(8));
+    let values = shown
+        .iter()
+        .flat_map(|t| t.amplitudes.iter().flatten())
+        .map(|a| a * 1e6);
+    let (bottom, top) = values.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    let (bottom, top) = if top > 0.0 {
+        (bottom.max(top * 1e-5) * 0.7, top * 1.6)
+    } else {
+        (1e-3, 1.0)
+    };
+    let (lo, hi) = axis
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.0), hi.max(p.0))
+        });
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 50.0, lo + 50.0)
+    };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "Tracked lines against speed, {}",
+                    channel_title(node, direction)
+                ),
+                (FONT, 22),
+            )
+            .margin(14)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(lo..hi + (hi - lo) * 0.22, (bottom..top).log_scale())
+            .map_err(draw_error)?;
+        chart
+            .configure_mesh()
+            .x_desc(speed_axis_title(result))
+            .y_desc("Amplitude of the labelled peak (µm)")
+            .axis_desc_style((FONT, 16))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(draw_error)?;
+        for (i, track) in shown.iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            // Segments between gaps (speeds where the line was not found).
+            let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for (a, &(rpm, _, _)) in track.amplitudes.iter().zip(&axis) {
+                match a {
+                    Some(a) => segments.last_mut().expect("one").push((rpm, a * 1e6)),
+                    None if !segments.last().expect("one").is_empty() => segments.push(Vec::new()),
+                    None => {}
+                }
+            }
+            let width = if track.m == 0 || track.n == 0 { 3 } else { 2 };
+            let mut first = true;
+            for segment in segments.into_iter().filter(|s| !s.is_empty()) {
+                let series = chart
+                    .draw_series(LineSeries::new(segment.clone(), colour.stroke_width(width)))
+                    .map_err(draw_error)?;
+                if first {
+                    series.label(track.label.clone()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
+                    });
+                    first = false;
+                }
+                chart
+                    .draw_series(
+                        segment
+                            .into_iter()
+                            .map(|p| Circle::new(p, 2, colour.filled())),
+                    )
+                    .map_err(draw_error)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font((FONT, 13))
+            .draw()
+            .map_err(draw_error)?;
+        root.present().map_err(draw_error)?;
+    }
+    Ok(svg)
+}
+
+/// An orbit, y against x in µm on equal axes, with the rub clearance circle if there is one.
+pub fn orbit_svg(
+    title: &str,
+    x: &[f64],
+    y: &[f64],
+    clearance: Option<f64>,
+) -> Result<String, PlotError> {
+    let stride = x.len().div_ceil(MAX_LINE_POINTS).max(1);
+    let path: Vec<(f64, f64)> = x
+        .iter()
+        .zip(y)
+        .step_by(stride)
+        .map(|(a, b)| (a * 1e6, b * 1e6))
+        .collect();
+    let reach = path
+        .iter()
+        .map(|(a, b)| a.abs().max(b.abs()))
+        .chain(clearance.map(|c| c * 1e6))
+        .fold(0.0f64, f64::max);
+    let reach = if reach > 0.0 { reach * 1.12 } else { 1.0 };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 720)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, (FONT, 20))
+            .margin(14)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-reach..reach, -reach..reach)
+            .map_err(draw_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("x, horizontal (µm)")
+            .y_desc("y, vertical (µm)")
+            .axis_desc_style((FONT, 16))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(draw_error)?;
+        chart
+            .draw_series(LineSeries::new(path, RGBColor(31, 92, 190).stroke_width(1)))
+            .map_err(draw_error)?
+            .label("orbit")
+            .legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 18, y)],
+                    RGBColor(31, 92, 190).stroke_width(3),
+                )
+            });
+        if let Some(c) = clearance {
+            let r = c * 1e6;
+            let circle: Vec<(f64, f64)> = (0..=360)
+                .map(|d| {
+                    let a = f64::from(d).to_radians();
+                    (r * a.cos(), r * a.sin())
+                })
+                .collect();
+            chart
+                .draw_series(LineSeries::new(
+                    circle,
+                    RGBColor(204, 30, 30).stroke_width(2),
+                ))
+                .map_err(draw_error)?
+                .label(format!("rub clearance δ = {r:.0} µm"))
+                .legend(|(x, y)| {
+                    PathElement::new(
+                        vec![(x, y), (x + 18, y)],
+                        RGBColor(204, 30, 30).stroke_width(3),
+                    )
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font((FONT, 13))
+            .draw()
+            .map_err(draw_error)?;
+        root.present().map_err(draw_error)?;
+    }
+    Ok(svg)
+}
+
+/// A waveform: displacement (µm) against time (s).
+pub fn waveform_svg(
+    title: &str,
+    samples: &[f64],
+    sample_rate_hz: f64,
+    start: f64,
+) -> Result<String, PlotError> {
+    let line = thin(
+        samples
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (start + i as f64 / sample_rate_hz, v * 1e6))
+            .collect(),
+    );
+    let (lo, hi) = line
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.1), hi.max(p.1))
+        });
+    let (lo, hi) = if hi > lo {
+        let pad = 0.08 * (hi - lo);
+        (lo - pad, hi + pad)
+    } else {
+        (lo - 1.0, lo + 1.0)
+    };
+    let end = start + samples.len().max(2) as f64 / sample_rate_hz;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, (FONT, 22))
+            .margin(14)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(start..end, lo..hi)
+            .map_err(draw_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("Time (s)")
+            .y_desc("Displacement (µm)")
+            .axis_desc_style((FONT, 16))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(draw_error)?;
+        chart
+            .draw_series(LineSeries::new(line, RGBColor(31, 92, 190).stroke_width(1)))
+            .map_err(draw_error)?;
+        root.present().map_err(draw_error)?;
+    }
+    Ok(svg)
+}
