@@ -53,6 +53,9 @@ pub struct ServiceConfig {
     /// channels × samples × 24: the samples, the FFT buffer, the spectrum).
     #[arg(long, env = "ROTORDIAG_MAX_JOB_MEMORY", default_value_t = 1 << 30)]
     pub max_job_memory: usize,
+    /// Largest number of speeds of one cascade.
+    #[arg(long, env = "ROTORDIAG_MAX_CASCADE_POINTS", default_value_t = 200)]
+    pub max_cascade_points: usize,
     /// Requests to /v1/* handled at once; more are answered 503 with Retry-After.
     #[arg(long, env = "ROTORDIAG_MAX_CONCURRENT_REQUESTS", default_value_t = 64)]
     pub max_concurrent_requests: usize,
@@ -100,6 +103,7 @@ impl ServiceConfig {
             max_samples_per_channel: 1_000_000,
             max_channels: 32,
             max_job_memory: 1 << 30,
+            max_cascade_points: 200,
             max_concurrent_requests: 64,
             max_signal_samples: 4_000_000,
             request_timeout: 60.0,

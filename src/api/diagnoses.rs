@@ -2,18 +2,22 @@
 //! once.
 
 use axum::Json;
-use axum::extract::{FromRequest, Multipart, Request, State};
+use axum::extract::{FromRequest, Multipart, Query, Request, State};
+use axum::http::{HeaderMap, HeaderValue, header};
+use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
-use utoipa::ToSchema;
+use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::error::{ApiError, Problem};
 use super::extract::{body_bytes, is_json, media_type, parse_json};
+use super::plots::SVG;
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport, SpeedSource,
-    diagnose,
+    diagnose_keeping_spectrum,
 };
 use crate::model::{Model, preset};
+use crate::plot::{AmplitudeScale, plot_diagnosis};
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal, signal_from_samples};
 use crate::simulation::bearing_geometries;
 
@@ -85,21 +89,26 @@ impl DiagnosisJsonRequest {
 /// `baseline`, `max_order`, …) or `multipart/form-data` (a `file` part in CSV, WAV or JSON, an
 /// optional `baseline` part, the other parameters as form fields of the same names, and
 /// `channel` to pick a CSV column or WAV channel).
-#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses",
+#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
         (Object = "multipart/form-data")),
         description = "A signal as JSON, or an uploaded file"),
     responses(
-        (status = 200, description = "The report: speeds, labelled peaks, verdict", body = DiagnosisReport),
+        (status = 200, description = "The report: speeds, labelled peaks, verdict; or, when the request's Accept prefers image/svg+xml, the labelled spectrum drawn as SVG (add ?scale=log for a log amplitude axis)",
+            content((DiagnosisReport = "application/json"), (String = "image/svg+xml"))),
         (status = 400, description = "Malformed JSON or multipart", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body or signal too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Neither JSON nor multipart", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "A bad signal or parameter", body = Problem, content_type = "application/problem+json")))]
 pub async fn create_diagnosis(
     State(state): State<AppState>,
+    query: Result<Query<DiagnosisPlotQuery>, axum::extract::rejection::QueryRejection>,
     request: Request,
-) -> Result<Json<DiagnosisReport>, ApiError> {
+) -> Result<Response, ApiError> {
+    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    let scale: AmplitudeScale = query.scale.as_deref().unwrap_or("linear").parse()?;
+    let svg = prefers_svg(request.headers());
     let config = state.config.clone();
     let (signal, baseline, parameters) = if is_json(request.headers()) {
         let bytes = body_bytes(request, &state).await?;
@@ -127,19 +136,59 @@ pub async fn create_diagnosis(
         ));
     };
     let options = diagnosis_options(&parameters)?;
-    let report = tokio::task::spawn_blocking(move || {
-        diagnose(
+    let answer = tokio::task::spawn_blocking(move || -> Result<Response, ApiError> {
+        let (report, spectrum) = diagnose_keeping_spectrum(
             &signal.samples,
             signal.sample_rate_hz,
             baseline
                 .as_ref()
                 .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
             &options,
-        )
+        )?;
+        if svg {
+            let drawing = plot_diagnosis(&report, &spectrum, scale)?;
+            Ok((
+                [(header::CONTENT_TYPE, HeaderValue::from_static(SVG))],
+                drawing,
+            )
+                .into_response())
+        } else {
+            Ok(Json(report).into_response())
+        }
     })
     .await
     .map_err(ApiError::internal)??;
-    Ok(Json(report))
+    Ok(answer)
+}
+
+/// `?scale=` of an SVG answer.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct DiagnosisPlotQuery {
+    /// Amplitude axis of the SVG spectrum: `linear` (default) or `log`.
+    pub scale: Option<String>,
+}
+
+/// Whether `Accept` ranks image/svg+xml above application/json (a tie, or neither, is JSON).
+fn prefers_svg(headers: &HeaderMap) -> bool {
+    let Some(accept) = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok()) else {
+        return false;
+    };
+    let (mut json, mut svg) = (-1.0f64, -1.0f64);
+    for range in accept.split(',') {
+        let mut parts = range.split(';');
+        let media = parts.next().unwrap_or("").trim().to_ascii_lowercase();
+        let q = parts
+            .filter_map(|p| p.trim().strip_prefix("q="))
+            .find_map(|q| q.trim().parse::<f64>().ok())
+            .unwrap_or(1.0);
+        match media.as_str() {
+            "image/svg+xml" | "image/*" => svg = svg.max(q),
+            "application/json" | "application/*" | "*/*" => json = json.max(q),
+            _ => {}
+        }
+    }
+    svg > 0.0 && svg > json
 }
 
 fn read_options(

@@ -10,8 +10,9 @@ use utoipa::ToSchema;
 
 use crate::diagnosis::DiagnosisError;
 use crate::jobs::{RunnerError, StoreError};
+use crate::plot::PlotError;
 use crate::signal::readers::ReadError;
-use crate::simulation::SimulationError;
+use crate::simulation::{CascadeError, SimulationError};
 
 /// A problem report (RFC 9457).
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
@@ -145,6 +146,37 @@ impl From<SimulationError> for ApiError {
             Some(f) => api.with_field(f),
             None => api,
         }
+    }
+}
+
+impl From<CascadeError> for ApiError {
+    fn from(error: CascadeError) -> Self {
+        match error {
+            CascadeError::Simulation(e) => e.into(),
+            other => {
+                let field = other.field();
+                let api = Self::unprocessable(other.to_string());
+                match field {
+                    Some(f) => api.with_field(f),
+                    None => api,
+                }
+            }
+        }
+    }
+}
+
+impl From<PlotError> for ApiError {
+    fn from(error: PlotError) -> Self {
+        let status = match error {
+            PlotError::UnknownKind { .. } | PlotError::BadOption { .. } => StatusCode::BAD_REQUEST,
+            PlotError::UnknownChannel { .. }
+            | PlotError::NoOrbit { .. }
+            | PlotError::NoSuchPoint { .. }
+            | PlotError::FailedPoint { .. } => StatusCode::NOT_FOUND,
+            PlotError::WrongResult { .. } | PlotError::NoWaveforms { .. } => StatusCode::CONFLICT,
+            _ => return Self::internal(error),
+        };
+        Self::new(status, "plot_unavailable", error.to_string()).with_field(error.field())
     }
 }
 

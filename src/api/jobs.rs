@@ -14,7 +14,7 @@ use crate::jobs::{JobRecord, JobState, JobView};
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct Job {
     pub id: String,
-    /// What the job does: `simulation`.
+    /// What the job does: `simulation` or `cascade`.
     pub kind: String,
     pub state: JobState,
     /// Fraction of the simulated time done, 0 to 1.
@@ -27,11 +27,13 @@ pub struct Job {
     /// Why the job failed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
-    /// The result once succeeded: for a simulation, per channel the labelled spectrum
+    /// The result once succeeded. For a simulation: per channel the labelled spectrum
     /// (frequencies in Hz, amplitudes in m) and the rub verdict; per limiter the rub statistics
     /// (impacts, contact fraction 0 to 1, largest normal force in N); the solver statistics.
+    /// For a cascade: per speed each channel's spectrum on a common grid, and each labelled
+    /// line's amplitude against speed.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<crate::simulation::SimulationResult>)]
+    #[schema(value_type = Option<super::schemas::JobResult>)]
     pub result: Option<serde_json::Value>,
     /// Where to poll the job.
     pub href: String,

@@ -4,6 +4,7 @@
 //! for anything that computes), convert back.
 
 mod auth;
+mod cascades;
 mod config;
 mod diagnoses;
 mod error;
@@ -12,6 +13,7 @@ mod health;
 mod jobs;
 mod metrics;
 mod openapi;
+mod plots;
 mod presets;
 mod schemas;
 mod simulations;

@@ -20,7 +20,7 @@ use utoipa_swagger_ui::SwaggerUi;
 use super::auth::{Tokens, cors, require_token};
 use super::error::{ApiError, PROBLEM_JSON};
 use super::extract::JsonLimit;
-use super::{AppState, diagnoses, health, jobs, metrics, presets, simulations};
+use super::{AppState, cascades, diagnoses, health, jobs, metrics, plots, presets, simulations};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -30,7 +30,7 @@ use super::{AppState, diagnoses, health, jobs, metrics, presets, simulations};
         license(name = "MIT OR Apache-2.0")
     ),
     tags(
-        (name = "simulations", description = "Simulations of a rotor system, run as jobs"),
+        (name = "simulations", description = "Simulations of a rotor system, at fixed speeds or as spectrum cascades over speed, run as jobs"),
         (name = "jobs", description = "The jobs: state, progress, results, cancellation"),
         (name = "diagnoses", description = "Diagnoses of measured signals"),
         (name = "presets", description = "Preset rotor systems"),
@@ -45,8 +45,10 @@ fn documented() -> OpenApiRouter<AppState> {
         .routes(routes!(presets::list_presets))
         .routes(routes!(presets::get_preset))
         .routes(routes!(simulations::submit_simulation))
+        .routes(routes!(cascades::submit_cascade))
         .routes(routes!(jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::cancel_job))
+        .routes(routes!(plots::get_plot))
         .routes(routes!(diagnoses::create_diagnosis))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))

@@ -51,7 +51,12 @@ described! {
     crate::simulation::Start => "Start",
     crate::simulation::SimulationResult => "SimulationResult",
     crate::diagnosis::DiagnosisReport => "DiagnosisReport",
+    crate::simulation::SpeedSweep => "SpeedSweep",
+    JobResult => "JobResult",
 }
+
+/// A job's result, as the document describes it: a simulation's or a cascade's.
+pub struct JobResult;
 
 #[cfg(test)]
 mod tests {

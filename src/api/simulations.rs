@@ -79,22 +79,82 @@ pub struct WaitQuery {
     pub wait: Option<f64>,
 }
 
+/// The rotor system of a job request: a preset by name, or the system given.
+pub(super) fn resolve_system(
+    preset_name: Option<String>,
+    system: Option<RotorSystem>,
+) -> Result<RotorSystem, ApiError> {
+    match (preset_name, system) {
+        (Some(name), None) => preset(&name).ok_or_else(|| {
+            ApiError::unprocessable(format!("preset: there is no preset named {name:?}"))
+                .with_field("preset")
+        }),
+        (None, Some(system)) => Ok(system),
+        _ => Err(
+            ApiError::unprocessable("preset: give exactly one of preset and system")
+                .with_field("preset"),
+        ),
+    }
+}
+
+/// Checks one simulation against the service's limits; `parallel` simulations of it may run
+/// at once (a cascade's worker threads).
+pub(super) fn check_limits(
+    state: &AppState,
+    simulation: &SimulationRequest,
+    channels: usize,
+    parallel: usize,
+) -> Result<(), ApiError> {
+    let limits = &state.config;
+    let simulated = simulation.transient_time + simulation.record_time;
+    if simulated > limits.max_simulated_seconds {
+        return Err(ApiError::unprocessable(format!(
+            "record_time: transient_time + record_time is {simulated} s; this service simulates at most {} s per job (per speed, in a cascade)",
+            limits.max_simulated_seconds
+        ))
+        .with_field("record_time"));
+    }
+    if simulation.sample_count() > limits.max_samples_per_channel {
+        return Err(ApiError::unprocessable(format!(
+            "sample_rate_hz: {} samples per channel; this service records at most {}",
+            simulation.sample_count(),
+            limits.max_samples_per_channel
+        ))
+        .with_field("sample_rate_hz"));
+    }
+    if channels > limits.max_channels {
+        return Err(ApiError::unprocessable(format!(
+            "channels: {channels} channels; this service records at most {}",
+            limits.max_channels
+        ))
+        .with_field("channels"));
+    }
+    // Bytes per recorded sample: the sample, its FFT buffer slot, its spectrum bin.
+    const BYTES_PER_SAMPLE: usize = 24;
+    let memory = channels
+        .saturating_mul(simulation.sample_count())
+        .saturating_mul(BYTES_PER_SAMPLE)
+        .saturating_mul(parallel.max(1));
+    if memory > limits.max_job_memory {
+        return Err(ApiError::unprocessable(format!(
+            "channels: {channels} channels of {} samples{} need about {memory} bytes; this service allows {} per job",
+            simulation.sample_count(),
+            if parallel > 1 {
+                format!(" on {parallel} threads")
+            } else {
+                String::new()
+            },
+            limits.max_job_memory
+        ))
+        .with_field("channels"));
+    }
+    Ok(())
+}
+
 impl SimulationJobRequest {
     /// The rotor system and the simulation, checked against the service's limits.
     fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
-        let system = match (self.preset, self.system) {
-            (Some(name), None) => preset(&name).ok_or_else(|| {
-                ApiError::unprocessable(format!("preset: there is no preset named {name:?}"))
-                    .with_field("preset")
-            })?,
-            (None, Some(system)) => system,
-            _ => {
-                return Err(ApiError::unprocessable(
-                    "preset: give exactly one of preset and system",
-                )
-                .with_field("preset"));
-            }
-        };
+        let system = resolve_system(self.preset, self.system)?;
         let simulation = SimulationRequest {
             speeds_rpm: self.speeds_rpm,
             transient_time: self.transient_time,
@@ -107,46 +167,7 @@ impl SimulationJobRequest {
         };
         // The request's own checks first, so that the limits compare sound numbers.
         let prepared = prepare(&system, &simulation)?;
-        let limits = &state.config;
-        let simulated = simulation.transient_time + simulation.record_time;
-        if simulated > limits.max_simulated_seconds {
-            return Err(ApiError::unprocessable(format!(
-                "record_time: transient_time + record_time is {simulated} s; this service simulates at most {} s per job",
-                limits.max_simulated_seconds
-            ))
-            .with_field("record_time"));
-        }
-        if simulation.sample_count() > limits.max_samples_per_channel {
-            return Err(ApiError::unprocessable(format!(
-                "sample_rate_hz: {} samples per channel; this service records at most {}",
-                simulation.sample_count(),
-                limits.max_samples_per_channel
-            ))
-            .with_field("sample_rate_hz"));
-        }
-        if prepared.channel_count() > limits.max_channels {
-            return Err(ApiError::unprocessable(format!(
-                "channels: {} channels; this service records at most {}",
-                prepared.channel_count(),
-                limits.max_channels
-            ))
-            .with_field("channels"));
-        }
-        // Bytes per recorded sample: the sample, its FFT buffer slot, its spectrum bin.
-        const BYTES_PER_SAMPLE: usize = 24;
-        let memory = prepared
-            .channel_count()
-            .saturating_mul(simulation.sample_count())
-            .saturating_mul(BYTES_PER_SAMPLE);
-        if memory > limits.max_job_memory {
-            return Err(ApiError::unprocessable(format!(
-                "channels: {} channels of {} samples need about {memory} bytes; this service allows {} per job",
-                prepared.channel_count(),
-                simulation.sample_count(),
-                limits.max_job_memory
-            ))
-            .with_field("channels"));
-        }
+        check_limits(state, &simulation, prepared.channel_count(), 1)?;
         Ok(JobRequest::Simulation { system, simulation })
     }
 }
@@ -168,19 +189,34 @@ pub async fn submit_simulation(
     query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
     ApiJson(body): ApiJson<SimulationJobRequest>,
 ) -> Result<Response, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
-    let wait = match query.wait {
-        None => None,
-        Some(s) if s.is_finite() && s >= 0.0 => Some(s.min(state.config.max_wait)),
-        Some(s) => {
-            return Err(ApiError::bad_request(
-                "bad_query",
-                format!("wait: must be a non-negative number of seconds, got {s}"),
-            )
-            .with_field("wait"));
-        }
-    };
+    let wait = parse_wait(&state, query)?;
     let request = body.into_job(&state)?;
+    submit(&state, request, wait).await
+}
+
+/// The `?wait=` seconds, capped by the service.
+pub(super) fn parse_wait(
+    state: &AppState,
+    query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Option<f64>, ApiError> {
+    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    match query.wait {
+        None => Ok(None),
+        Some(s) if s.is_finite() && s >= 0.0 => Ok(Some(s.min(state.config.max_wait))),
+        Some(s) => Err(ApiError::bad_request(
+            "bad_query",
+            format!("wait: must be a non-negative number of seconds, got {s}"),
+        )
+        .with_field("wait")),
+    }
+}
+
+/// Submits a job and answers 202 with it, or 200 once it has ended within `wait` seconds.
+pub(super) async fn submit(
+    state: &AppState,
+    request: JobRequest,
+    wait: Option<f64>,
+) -> Result<Response, ApiError> {
     let record = state.runner.submit(request).await?;
     let mut status = StatusCode::ACCEPTED;
     let job = match wait {

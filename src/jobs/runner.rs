@@ -18,7 +18,9 @@ use tokio::sync::{Semaphore, watch};
 
 use super::store::{JobRecord, JobState, JobStore, StoreError};
 use crate::model::RotorSystem;
-use crate::simulation::{Progress, SimulationError, SimulationRequest, simulate};
+use crate::simulation::{
+    CascadeError, CascadeRequest, Progress, SimulationError, SimulationRequest, cascade, simulate,
+};
 use crate::solver::SolverError;
 
 /// What a job does, as stored: everything needed to run it again after a restart.
@@ -30,12 +32,26 @@ pub enum JobRequest {
         system: RotorSystem,
         simulation: SimulationRequest,
     },
+    /// A spectrum cascade: one simulation per speed, run in parallel.
+    Cascade {
+        system: RotorSystem,
+        cascade: CascadeRequest,
+    },
 }
 
 impl JobRequest {
     fn kind(&self) -> &'static str {
         match self {
             Self::Simulation { .. } => "simulation",
+            Self::Cascade { .. } => "cascade",
+        }
+    }
+
+    /// Speeds simulated one after another or side by side: 1, or a cascade's points.
+    fn points(&self) -> usize {
+        match self {
+            Self::Simulation { .. } => 1,
+            Self::Cascade { system, cascade } => cascade.points(system).map_or(1, |p| p.len()),
         }
     }
 
@@ -44,6 +60,9 @@ impl JobRequest {
         match self {
             Self::Simulation { simulation, .. } => {
                 simulation.transient_time + simulation.record_time
+            }
+            Self::Cascade { cascade, .. } => {
+                self.points() as f64 * (cascade.transient_time + cascade.record_time)
             }
         }
     }
@@ -269,7 +288,13 @@ impl JobRunner {
         request: JobRequest,
         live: &Arc<LiveJob>,
     ) -> Result<(), RunnerError> {
-        let permit = self.permits.clone().acquire_owned().await;
+        // A cascade takes a run permit per worker thread, up to the runner's limit.
+        let threads = request.points().clamp(1, self.config.max_running.max(1));
+        let permit = self
+            .permits
+            .clone()
+            .acquire_many_owned(threads as u32)
+            .await;
         self.waiting.fetch_sub(1, Ordering::AcqRel);
         let Ok(_permit) = permit else {
             return Ok(());
@@ -291,7 +316,8 @@ impl JobRunner {
         self.running.fetch_add(1, Ordering::AcqRel);
         let simulated = request.simulated_seconds();
         let worker = live.clone();
-        let outcome = tokio::task::spawn_blocking(move || execute(&request, &worker)).await;
+        let outcome =
+            tokio::task::spawn_blocking(move || execute(&request, &worker, threads)).await;
         self.running.fetch_sub(1, Ordering::AcqRel);
         record.finished_at = Some(now());
         match outcome {
@@ -305,19 +331,17 @@ impl JobRunner {
                     |bits| Some((f64::from_bits(bits) + simulated).to_bits()),
                 );
             }
-            Ok(Err(SimulationError::Solver(SolverError::Cancelled { .. })))
-                if self.shutting_down.load(Ordering::Relaxed) =>
-            {
+            Ok(Err(Failure::Cancelled)) if self.shutting_down.load(Ordering::Relaxed) => {
                 // Stopped by the shutdown, not by a user: queued again for the next start.
                 record.state = JobState::Queued;
                 record.finished_at = None;
             }
-            Ok(Err(SimulationError::Solver(SolverError::Cancelled { .. }))) => {
+            Ok(Err(Failure::Cancelled)) => {
                 record.state = JobState::Cancelled;
             }
-            Ok(Err(error)) => {
+            Ok(Err(Failure::Error(reason))) => {
                 record.state = JobState::Failed;
-                record.error = Some(error.to_string());
+                record.error = Some(reason);
             }
             Err(panic) => {
                 tracing::error!(job = %record.id, error = %panic, "job panicked");
@@ -436,24 +460,52 @@ impl JobRunner {
     }
 }
 
-/// Runs a job's computation; its result as JSON.
-fn execute(request: &JobRequest, live: &LiveJob) -> Result<serde_json::Value, SimulationError> {
-    match request {
-        JobRequest::Simulation { system, simulation } => {
-            let mut report = |fraction: f64| {
-                live.progress.store(fraction.to_bits(), Ordering::Relaxed);
-            };
-            let result = simulate(
-                system,
-                simulation,
-                Progress {
-                    report: &mut report,
-                    cancel: &live.cancel,
-                },
-            )?;
-            Ok(serde_json::to_value(result).expect("results serialise"))
+/// How a job's computation ended without a result.
+enum Failure {
+    Cancelled,
+    Error(String),
+}
+
+impl From<SimulationError> for Failure {
+    fn from(error: SimulationError) -> Self {
+        match error {
+            SimulationError::Solver(SolverError::Cancelled { .. }) => Self::Cancelled,
+            other => Self::Error(other.to_string()),
         }
     }
+}
+
+impl From<CascadeError> for Failure {
+    fn from(error: CascadeError) -> Self {
+        match error {
+            CascadeError::Simulation(e) => e.into(),
+            other => Self::Error(other.to_string()),
+        }
+    }
+}
+
+/// Runs a job's computation on `threads` threads; its result as JSON.
+fn execute(
+    request: &JobRequest,
+    live: &LiveJob,
+    threads: usize,
+) -> Result<serde_json::Value, Failure> {
+    let mut report = |fraction: f64| {
+        live.progress.store(fraction.to_bits(), Ordering::Relaxed);
+    };
+    let progress = Progress {
+        report: &mut report,
+        cancel: &live.cancel,
+    };
+    let result = match request {
+        JobRequest::Simulation { system, simulation } => {
+            serde_json::to_value(simulate(system, simulation, progress)?)
+        }
+        JobRequest::Cascade { system, cascade: c } => {
+            serde_json::to_value(cascade(system, c, threads, progress)?)
+        }
+    };
+    Ok(result.expect("results serialise"))
 }
 
 #[cfg(test)]

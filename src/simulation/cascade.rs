@@ -289,6 +289,9 @@ impl PreparedCascade {
     pub fn channel_count(&self) -> usize {
         self.prepared.channel_count()
     }
+    pub fn frequency_grid(&self) -> FrequencyGrid {
+        self.grid
+    }
 }
 
 /// Checks `request` against `system`: every point's speeds, the times and the grid.

@@ -1,0 +1,140 @@
+//! `POST /v1/cascades`: a spectrum cascade over speed as a job.
+
+use axum::extract::{Query, State};
+use axum::response::Response;
+use serde::Deserialize;
+use utoipa::ToSchema;
+
+use super::AppState;
+use super::error::{ApiError, Problem};
+use super::extract::ApiJson;
+use super::jobs::Job;
+use super::simulations::{WaitQuery, check_limits, parse_wait, resolve_system, submit};
+use crate::jobs::JobRequest;
+use crate::model::RotorSystem;
+use crate::simulation::{
+    CascadeRequest, Channel, DEFAULT_MAX_FREQUENCY_HZ, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ,
+    DEFAULT_TRANSIENT_TIME, SolverSettings, SpeedSweep, Start, prepare_cascade,
+};
+
+fn default_transient() -> f64 {
+    DEFAULT_TRANSIENT_TIME
+}
+fn default_record() -> f64 {
+    DEFAULT_RECORD_TIME
+}
+fn default_sample_rate() -> f64 {
+    DEFAULT_SAMPLE_RATE_HZ
+}
+fn default_max_frequency() -> f64 {
+    DEFAULT_MAX_FREQUENCY_HZ
+}
+
+/// A spectrum cascade: the rotor system simulated at every speed of a sweep.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"preset": "dual-rotor-rig",
+    "speeds": {"range": {"lp_rpm_start": 1000, "lp_rpm_stop": 3200, "steps": 12, "speed_ratio": 1.58}},
+    "transient_time": 1.0, "record_time": 1.0, "channels": [{"node": 5, "direction": "y"}]}))]
+pub struct CascadeJobRequest {
+    /// A preset's name (`dual-rotor-rig`); give this or `system`.
+    pub preset: Option<String>,
+    /// A rotor system in SI units, as `GET /v1/presets/{name}` returns one; give this or
+    /// `preset`.
+    pub system: Option<RotorSystem>,
+    /// The speeds: `{"range": {"lp_rpm_start", "lp_rpm_stop", "steps", "speed_ratio"}}` (the
+    /// first rotor from start to stop, the second at speed_ratio × the first) or
+    /// `{"points": [{"lp": 2000, "hp": 3160}, …]}` (rpm by rotor id).
+    pub speeds: SpeedSweep,
+    /// Time simulated and discarded before each record, s (default 2).
+    #[serde(default = "default_transient")]
+    pub transient_time: f64,
+    /// Time recorded at each speed, s (default 2).
+    #[serde(default = "default_record")]
+    pub record_time: f64,
+    /// Sample rate of each record, Hz (default 5000).
+    #[serde(default = "default_sample_rate")]
+    pub sample_rate_hz: f64,
+    /// Highest frequency kept in the spectra, Hz (default 250; at most half the sample rate).
+    #[serde(default = "default_max_frequency")]
+    pub max_frequency_hz: f64,
+    /// Channels to record; empty is x and y of every node that carries an unbalance.
+    #[serde(default)]
+    pub channels: Vec<Channel>,
+    /// Where each speed's integration starts: `rest` (default) or `static_equilibrium`.
+    #[serde(default)]
+    pub start: Start,
+    /// Integrator settings (defaults: Dormand–Prince, rtol 1e-6).
+    #[serde(default)]
+    pub solver: SolverSettings,
+}
+
+impl CascadeJobRequest {
+    fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
+        let system = resolve_system(self.preset, self.system)?;
+        let cascade = CascadeRequest {
+            speeds: self.speeds,
+            transient_time: self.transient_time,
+            record_time: self.record_time,
+            sample_rate_hz: self.sample_rate_hz,
+            max_frequency_hz: self.max_frequency_hz,
+            channels: self.channels,
+            start: self.start,
+            solver: self.solver,
+        };
+        let prepared = prepare_cascade(&system, &cascade)?;
+        let points = prepared.point_count();
+        let limit = state.config.max_cascade_points;
+        if points > limit {
+            return Err(ApiError::unprocessable(format!(
+                "speeds: {points} points; this service simulates at most {limit} per cascade"
+            ))
+            .with_field("speeds"));
+        }
+        let threads = points.min(state.config.max_running());
+        let first = cascade.points(&system)?.swap_remove(0);
+        let channels = prepared.channel_count();
+        check_limits(state, &cascade.simulation(first), channels, threads)?;
+        // The result: every point's spectra, about 24 bytes per number as JSON.
+        const BYTES_PER_VALUE: usize = 24;
+        let bins = prepared.frequency_grid().bins;
+        let result = points
+            .saturating_mul(channels)
+            .saturating_mul(bins)
+            .saturating_mul(BYTES_PER_VALUE);
+        if result > state.config.max_job_memory {
+            return Err(ApiError::unprocessable(format!(
+                "max_frequency_hz: {points} speeds × {channels} channels × {bins} frequency bins make a result of about {result} bytes; this service allows {} per job (lower max_frequency_hz or record_time, or split the sweep)",
+                state.config.max_job_memory
+            ))
+            .with_field("max_frequency_hz"));
+        }
+        Ok(JobRequest::Cascade { system, cascade })
+    }
+}
+
+/// Submit a spectrum cascade. Every speed is simulated independently, in parallel on up to
+/// the service's running-job limit of threads; the job's progress counts finished speeds.
+/// Answers `202 Accepted` with the job and its `Location`; with `?wait=S`, `200` with the
+/// ended job if it ends within S seconds. The result holds, per speed, each channel's
+/// amplitude spectrum (m) on a common frequency grid, its labelled peaks and verdict; and per
+/// labelled component (N1, N2, N2-N1, …) its amplitude against speed.
+#[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery),
+    request_body = CascadeJobRequest,
+    responses(
+        (status = 200, description = "The job, ended within the wait", body = Job),
+        (status = 202, description = "The job, accepted", body = Job, headers(("Location" = String, description = "The job's URL"))),
+        (status = 400, description = "Malformed JSON or query", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An invalid system or sweep, or over a limit", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The queue is full", body = Problem, content_type = "application/problem+json", headers(("Retry-After" = u64, description = "Seconds")))))]
+pub async fn submit_cascade(
+    State(state): State<AppState>,
+    query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
+    ApiJson(body): ApiJson<CascadeJobRequest>,
+) -> Result<Response, ApiError> {
+    let wait = parse_wait(&state, query)?;
+    let request = body.into_job(&state)?;
+    submit(&state, request, wait).await
+}

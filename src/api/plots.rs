@@ -1,0 +1,128 @@
+//! `GET /v1/jobs/{id}/plots/{kind}.svg`: a succeeded job's result drawn as SVG.
+
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
+use utoipa::IntoParams;
+
+use super::AppState;
+use super::error::{ApiError, Problem};
+use crate::jobs::{JobRequest, JobState};
+use crate::plot::{PlotKind, PlotOptions, plot_cascade, plot_simulation};
+use crate::simulation::{CascadeResult, Channel, SimulationResult};
+
+/// The media type of the plots.
+pub(super) const SVG: &str = "image/svg+xml";
+
+/// How to draw.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct PlotQuery {
+    /// The channel, as `7y`; for an orbit the node (`7`, or `7x`/`7y`). Default: the first
+    /// recorded (for an orbit, the rubbing node).
+    pub channel: Option<String>,
+    /// Amplitude axis of a spectrum or a waterfall cascade: `linear` (default) or `log`.
+    pub scale: Option<String>,
+    /// A cascade as `waterfall` (default: a spectrum line per speed) or `heatmap` (speed ×
+    /// frequency, dB as colour).
+    pub style: Option<String>,
+    /// The cascade point whose spectrum is drawn, from 0 (default: the middle one).
+    pub point: Option<usize>,
+}
+
+impl PlotQuery {
+    fn options(self) -> Result<PlotOptions, ApiError> {
+        let mut options = PlotOptions::default();
+        if let Some(text) = self.channel {
+            match text.parse::<u32>() {
+                Ok(node) => options.node = Some(node),
+                Err(_) => {
+                    options.channel = Some(text.parse::<Channel>().map_err(|reason| {
+                        ApiError::bad_request("bad_query", reason).with_field("channel")
+                    })?);
+                }
+            }
+        }
+        if let Some(scale) = self.scale {
+            options.scale = scale.parse()?;
+        }
+        if let Some(style) = self.style {
+            options.style = style.parse()?;
+        }
+        options.point = self.point;
+        Ok(options)
+    }
+}
+
+/// A succeeded job drawn as SVG: `spectrum` (labelled peaks; the full spectrum line needs a
+/// simulation run with `include_waveforms`), `orbit` and `waveform` (a simulation with
+/// `include_waveforms`), `cascade` and `tracks` (a cascade; `spectrum` of a cascade draws one
+/// point). Amplitudes in µm, frequencies in Hz, speeds in rpm.
+#[utoipa::path(get, path = "/v1/jobs/{id}/plots/{file}", tag = "jobs",
+    params(
+        ("id" = String, Path, description = "The job's id"),
+        ("file" = String, Path, description = "The plot: spectrum.svg, cascade.svg, tracks.svg, orbit.svg or waveform.svg"),
+        PlotQuery),
+    responses(
+        (status = 200, description = "The plot", content_type = "image/svg+xml", body = String),
+        (status = 400, description = "An unknown plot or option", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "No such job, channel or point", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has not succeeded, or this plot is not drawn from its kind", body = Problem, content_type = "application/problem+json")))]
+pub async fn get_plot(
+    State(state): State<AppState>,
+    Path((id, file)): Path<(String, String)>,
+    query: Result<Query<PlotQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Response, ApiError> {
+    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    let kind = file
+        .strip_suffix(".svg")
+        .ok_or_else(|| {
+            ApiError::bad_request(
+                "bad_plot",
+                format!("file: plots are SVG, named KIND.svg (spectrum.svg, …); got {file:?}"),
+            )
+            .with_field("file")
+        })?
+        .parse::<PlotKind>()
+        .map_err(|e| ApiError::bad_request("bad_plot", e.to_string()).with_field("file"))?;
+    let options = query.options()?;
+    let view = state
+        .runner
+        .get(&id)
+        .await?
+        .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))?;
+    let record = view.record;
+    if record.state != JobState::Succeeded {
+        return Err(ApiError::new(
+            StatusCode::CONFLICT,
+            "job_not_succeeded",
+            format!(
+                "job {id} is {}; its plots exist once it has succeeded",
+                record.state.as_str()
+            ),
+        ));
+    }
+    let svg = tokio::task::spawn_blocking(move || -> Result<String, ApiError> {
+        let result = record
+            .result
+            .ok_or_else(|| ApiError::internal("a succeeded job without a result"))?;
+        let request: JobRequest =
+            serde_json::from_value(record.request).map_err(ApiError::internal)?;
+        match request {
+            JobRequest::Simulation { system, .. } => {
+                let result: SimulationResult =
+                    serde_json::from_value(result).map_err(ApiError::internal)?;
+                Ok(plot_simulation(&result, Some(&system), kind, &options)?)
+            }
+            JobRequest::Cascade { .. } => {
+                let result: CascadeResult =
+                    serde_json::from_value(result).map_err(ApiError::internal)?;
+                Ok(plot_cascade(&result, kind, &options)?)
+            }
+        }
+    })
+    .await
+    .map_err(ApiError::internal)??;
+    Ok(([(header::CONTENT_TYPE, HeaderValue::from_static(SVG))], svg).into_response())
+}
