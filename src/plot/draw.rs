@@ -95,6 +95,17 @@ fn thin(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// A tick label: plain for ordinary numbers, `1e-6` for the decades of a log axis.
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-2..1e4).contains(&a) {
+        let text = format!("{v:.4}");
+        text.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        format!("{v:.0e}")
+    }
+}
+
 /// A labelled spectrum: the amplitude line, a stem at every peak coloured by its kind, the
 /// strongest labelled peaks named.
 pub fn spectrum_svg(view: &SpectrumView<'_>) -> Result<String, PlotError> {
@@ -152,7 +163,7 @@ pub fn spectrum_svg(view: &SpectrumView<'_>) -> Result<String, PlotError> {
                     .fold(f64::INFINITY, f64::min);
                 let bottom = positive.max(top * 1e-6).min(top * 1e-2);
                 let mut chart = builder
-                    .build_cartesian_2d(0.0..f_max, (bottom..top * 4.0).log_scale())
+                    .build_cartesian_2d(0.0..f_max, (bottom..top * 40.0).log_scale())
                     .map_err(draw_error)?;
                 let line: Vec<(f64, f64)> =
                     line.into_iter().map(|(f, a)| (f, a.max(bottom))).collect();
@@ -180,6 +191,7 @@ where
         .configure_mesh()
         .x_desc(x_axis)
         .y_desc(view.unit.amplitude_axis())
+        .y_label_formatter(&|v| tick(*v))
         .axis_desc_style((FONT, 16))
         .light_line_style(WHITE.mix(0.0))
         .draw()
@@ -216,23 +228,37 @@ where
                 PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
             });
     }
-    // Name the strongest labelled peaks, skipping one that would sit on a named neighbour.
+    // Name the strongest labelled peaks. A label goes just above its peak, or a row higher
+    // while it would overlap one already placed; past the last row it is left out.
     let mut named: Vec<&LabelledPeak> = peaks
         .iter()
         .copied()
         .filter(|p| p.kind != LineKind::Unmatched && !p.label.is_empty())
         .collect();
     named.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));
-    let spacing = view.max_frequency_hz / 40.0;
-    let mut placed: Vec<f64> = Vec::new();
+    const ROWS: i32 = 5;
+    const ROW_PX: i32 = 15;
+    const CHAR_PX: i32 = 7;
+    // Placed label boxes in pixels: left, top, right, bottom.
+    let mut placed: Vec<(i32, i32, i32, i32)> = Vec::new();
     for p in named {
         if placed.len() >= MAX_PEAK_LABELS {
             break;
         }
-        if placed.iter().any(|f| (f - p.frequency_hz).abs() < spacing) {
+        let (x, y) = chart.backend_coord(&(p.frequency_hz, p.amplitude * k));
+        let half = CHAR_PX * p.label.chars().count() as i32 / 2 + 2;
+        let fits = |row: i32| {
+            let bottom = y - 2 - ROW_PX * row;
+            let the_box = (x - half, bottom - ROW_PX, x + half, bottom);
+            let clear = placed
+                .iter()
+                .all(|b| the_box.2 < b.0 || b.2 < the_box.0 || the_box.3 < b.1 || b.3 < the_box.1);
+            clear.then_some(the_box)
+        };
+        let Some((row, the_box)) = (0..ROWS).find_map(|row| fits(row).map(|b| (row, b))) else {
             continue;
-        }
-        placed.push(p.frequency_hz);
+        };
+        placed.push(the_box);
         let colour = kind_colour(p.kind);
         let style = TextStyle::from((FONT, 13).into_font()).color(&colour).pos(
             plotters::style::text_anchor::Pos::new(
@@ -241,11 +267,10 @@ where
             ),
         );
         chart
-            .draw_series(std::iter::once(Text::new(
-                p.label.clone(),
-                (p.frequency_hz, p.amplitude * k),
-                style,
-            )))
+            .draw_series(std::iter::once(
+                EmptyElement::at((p.frequency_hz, p.amplitude * k))
+                    + Text::new(p.label.clone(), (0, -2 - ROW_PX * row), style),
+            ))
             .map_err(draw_error)?;
     }
     chart
@@ -593,6 +618,7 @@ pub fn tracks_svg(
             .configure_mesh()
             .x_desc(speed_axis_title(result))
             .y_desc("Amplitude of the labelled peak (µm)")
+            .y_label_formatter(&|v| tick(*v))
             .axis_desc_style((FONT, 16))
             .light_line_style(WHITE.mix(0.0))
             .draw()

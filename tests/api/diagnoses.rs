@@ -78,6 +78,71 @@ async fn a_json_body_is_diagnosed() {
 }
 
 #[tokio::test]
+async fn a_diagnosis_answers_its_labelled_spectrum_as_svg_when_asked() {
+    let mut server = TestServer::start("diagnose-svg", |_| {}).await;
+    let body = json!({"samples": rig_signal(), "sample_rate_hz": RATE});
+    for (accept, svg) in [
+        ("image/svg+xml", true),
+        ("application/json;q=0.5, image/svg+xml", true),
+        ("application/json, image/svg+xml;q=0.9", false),
+        ("*/*", false),
+        ("text/html", false),
+    ] {
+        let response = server
+            .client
+            .post(server.url("/v1/diagnoses?scale=log"))
+            .header("accept", accept)
+            .json(&body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), 200, "{accept}");
+        let kind = response.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .to_owned();
+        let text = response.text().await.unwrap();
+        if svg {
+            assert_eq!(kind, "image/svg+xml", "{accept}");
+            let document = roxmltree::Document::parse(&text).unwrap();
+            let words: String = document
+                .descendants()
+                .filter(|n| n.has_tag_name("text"))
+                .filter_map(|n| n.text())
+                .map(str::trim)
+                .collect::<Vec<_>>()
+                .join("|");
+            for label in [
+                "N1",
+                "N2",
+                "N2-N1",
+                "2N1-N2",
+                "Frequency (Hz)",
+                "Amplitude (signal units)",
+            ] {
+                assert!(
+                    words.split('|').any(|w| w.starts_with(label)),
+                    "{label} in {words}"
+                );
+            }
+        } else {
+            assert_eq!(kind, "application/json", "{accept}");
+        }
+    }
+    let response = server
+        .client
+        .post(server.url("/v1/diagnoses?scale=cubic"))
+        .header("accept", "image/svg+xml")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    let problem = super::errors::problem(response, 400).await;
+    assert_eq!(problem["field"], "scale");
+    server.stop().await;
+}
+
+#[tokio::test]
 async fn a_multipart_csv_is_diagnosed() {
     let mut server = TestServer::start("diagnose-csv", |_| {}).await;
     let csv: String = std::iter::once("time,probe\n".to_owned())

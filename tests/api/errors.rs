@@ -6,7 +6,7 @@ use serde_json::{Value, json};
 
 use super::TestServer;
 
-async fn problem(response: reqwest::Response, status: u16) -> Value {
+pub async fn problem(response: reqwest::Response, status: u16) -> Value {
     assert_eq!(response.status().as_u16(), status);
     assert_eq!(
         response.headers()["content-type"],

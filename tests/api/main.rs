@@ -2,6 +2,7 @@
 
 mod access;
 mod bounds;
+mod cascades;
 mod diagnoses;
 mod errors;
 mod faults;

@@ -181,7 +181,31 @@ async fn answers_and_examples_match_the_published_schemas() {
         .check(&schema("Problem"), &problem, "problem")
         .unwrap();
 
+    let cascade = json!({"preset": "dual-rotor-rig",
+        "speeds": {"points": [{"lp": 1900, "hp": 3000}, {"lp": 2000, "hp": 3160}]},
+        "transient_time": 0.2, "record_time": 0.4, "start": "static_equilibrium",
+        "channels": [{"node": 7, "direction": "y"}]});
+    validator
+        .check(&schema("CascadeJobRequest"), &cascade, "cascade request")
+        .unwrap();
+    let job: Value = server
+        .post_json("/v1/cascades?wait=30", &cascade)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(job["state"], "succeeded", "{job}");
+    validator
+        .check(&schema("Job"), &job, "cascade job")
+        .unwrap();
+    validator
+        .check(&schema("CascadeResult"), &job["result"], "cascade result")
+        .unwrap();
+
     // The documented examples are requests the service takes.
+    let example = &spec["components"]["schemas"]["CascadeJobRequest"]["example"];
+    let response = server.post_json("/v1/cascades?wait=30", example).await;
+    assert_eq!(response.status(), 200, "{example}");
     let example = &spec["components"]["schemas"]["SimulationJobRequest"]["example"];
     let response = server.post_json("/v1/simulations?wait=30", example).await;
     assert_eq!(response.status(), 200, "{example}");

@@ -1,6 +1,7 @@
 //! Integration tests of the simulation engine: the model against closed forms and references,
 //! the rub signature of MODEL.md §4, and every rejection of a bad rotor system.
 
+mod cascade;
 mod closed_form;
 mod convergence;
 mod equilibrium;
