@@ -14,6 +14,7 @@ fn cascade() -> Value {
         "speeds": {"range": {"lp_rpm_start": 1800, "lp_rpm_stop": 2200, "steps": 3, "speed_ratio": 1.58}},
         "transient_time": 0.3,
         "record_time": 0.5,
+        "max_frequency_hz": 250,
         "channels": [{"node": 7, "direction": "x"}, {"node": 7, "direction": "y"}],
     })
 }
@@ -161,46 +162,35 @@ async fn a_cascade_counts_finished_speeds_as_progress() {
 #[tokio::test]
 async fn bad_cascades_are_refused_naming_the_field() {
     let mut server = TestServer::start("cascade-errors", |c| c.max_cascade_points = 50).await;
-    let cases: Vec<(Box<dyn Fn(&mut Value)>, &str)> = vec![
+    // (where, what, the field named)
+    let cases = [
+        ("/speeds/range/steps", json!(0), "speeds.range.steps"),
+        ("/speeds/range/steps", json!(51), "speeds"),
         (
-            Box::new(|b| b["speeds"]["range"]["steps"] = json!(0)),
-            "speeds.range.steps",
-        ),
-        (
-            Box::new(|b| b["speeds"]["range"]["steps"] = json!(51)),
-            "speeds",
-        ),
-        (
-            Box::new(|b| b["speeds"]["range"]["speed_ratio"] = json!(0)),
+            "/speeds/range/speed_ratio",
+            json!(0),
             "speeds.range.speed_ratio",
         ),
+        ("/max_frequency_hz", json!(2600), "max_frequency_hz"),
+        ("/max_frequency_hz", json!(-1), "max_frequency_hz"),
+        ("/speeds", json!({"points": []}), "speeds.points"),
         (
-            Box::new(|b| b["max_frequency_hz"] = json!(2600)),
-            "max_frequency_hz",
-        ),
-        (
-            Box::new(|b| b["max_frequency_hz"] = json!(-1)),
-            "max_frequency_hz",
-        ),
-        (
-            Box::new(|b| b["speeds"] = json!({"points": []})),
-            "speeds.points",
-        ),
-        (
-            Box::new(|b| b["speeds"] = json!({"points": [{"lp": 1000, "hp": 1580}, {"lp": 1000}]})),
+            "/speeds",
+            json!({"points": [{"lp": 1000, "hp": 1580}, {"lp": 1000}]}),
             "speeds.points[1]",
         ),
-        (Box::new(|b| b["record_time"] = json!(70)), "record_time"),
-        (Box::new(|b| b["record_time"] = json!(0)), "record_time"),
+        ("/record_time", json!(70), "record_time"),
+        ("/record_time", json!(0), "record_time"),
         (
-            Box::new(|b| b["channels"] = json!([{"node": 99, "direction": "y"}])),
+            "/channels",
+            json!([{"node": 99, "direction": "y"}]),
             "channels[0].node",
         ),
-        (Box::new(|b| b["preset"] = json!("no-such-rig")), "preset"),
+        ("/preset", json!("no-such-rig"), "preset"),
     ];
-    for (change, field) in cases {
+    for (pointer, value, field) in cases {
         let mut body = cascade();
-        change(&mut body);
+        *body.pointer_mut(pointer).expect("the field is there") = value;
         let response = server.post_json("/v1/cascades", &body).await;
         let problem = problem(response, 422).await;
         assert_eq!(problem["field"], field, "{body}: {problem}");
