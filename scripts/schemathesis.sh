@@ -15,7 +15,7 @@ work=$(mktemp -d)
 trap 'kill "$server" 2>/dev/null; rm -rf "$work"' EXIT
 # Short jobs, so that generated simulations end quickly.
 ./target/debug/rotordiag serve --listen 127.0.0.1:8182 --database "$work/jobs.db" \
-    --max-simulated-seconds 5 >"$work/log" 2>&1 &
+    --max-simulated-seconds 5 --max-cascade-points 20 >"$work/log" 2>&1 &
 server=$!
 for _ in $(seq 50); do curl -sf localhost:8182/healthz >/dev/null && break; sleep 0.1; done
 

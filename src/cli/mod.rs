@@ -19,8 +19,8 @@ use crate::plot::{
 use crate::signal::Spectrum;
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
 use crate::simulation::{
-    CascadeRequest, Channel, Progress, SimulationRequest, SolverSettings, SpeedSweep, Start,
-    bearing_geometries, cascade, simulate,
+    CascadeRequest, CascadeResult, Channel, Progress, SimulationRequest, SimulationResult,
+    SolverSettings, SpeedSweep, Start, bearing_geometries, cascade, simulate,
 };
 use crate::solver::Method;
 
@@ -47,6 +47,8 @@ pub enum Command {
     Cascade(CascadeArgs),
     /// Diagnose a measured signal (CSV, WAV or JSON) and print the report as JSON.
     Diagnose(DiagnoseArgs),
+    /// Draw a saved result (the JSON that simulate or cascade printed, or a job's result) as SVG.
+    Plot(PlotFileArgs),
     /// Run the HTTP service.
     Serve(ServiceConfig),
     /// Check that a running service answers /healthz (for container health checks).
@@ -255,6 +257,52 @@ impl PlotArgs {
     }
 }
 
+#[derive(Debug, Args)]
+pub struct PlotFileArgs {
+    /// The result: JSON from `rotordiag simulate --waveform` or `rotordiag cascade`.
+    pub result: PathBuf,
+    /// The rotor system simulated, for the rub clearance on an orbit.
+    #[arg(long, conflicts_with = "system",
+          value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
+    pub preset: Option<String>,
+    /// The rotor system simulated, as a JSON file.
+    #[arg(long)]
+    pub system: Option<PathBuf>,
+    #[command(flatten)]
+    pub plot: PlotArgs,
+}
+
+impl PlotFileArgs {
+    fn draw(&self) -> Result<(), String> {
+        if self.plot.plot.is_none() {
+            return Err("give --plot FILE.svg".to_owned());
+        }
+        let path = &self.result;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        // A cascade has points; a simulation has channels.
+        if value.get("points").is_some() {
+            let result: CascadeResult = serde_json::from_value(value)
+                .map_err(|e| format!("{}: not a cascade result: {e}", path.display()))?;
+            self.plot.write(PlotKind::Cascade, |kind, options| {
+                plot_cascade(&result, kind, options)
+            })
+        } else {
+            let result: SimulationResult = serde_json::from_value(value)
+                .map_err(|e| format!("{}: not a simulation result: {e}", path.display()))?;
+            let system = match (&self.preset, &self.system) {
+                (None, None) => None,
+                (name, file) => Some(load_system(name.as_deref(), file.as_ref())?),
+            };
+            self.plot.write(PlotKind::Spectrum, |kind, options| {
+                plot_simulation(&result, system.as_ref(), kind, options)
+            })
+        }
+    }
+}
+
 fn parse_range(text: &str) -> Result<(f64, f64), String> {
     let (start, stop) = text
         .split_once(':')
@@ -359,6 +407,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
                 })?;
             print_json(&report)
         }
+        Command::Plot(args) => args.draw(),
         Command::Serve(config) => serve(config),
         Command::Healthcheck { listen, timeout } => healthcheck::check(
             listen,

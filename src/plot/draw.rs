@@ -95,14 +95,17 @@ fn thin(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// A tick label: plain for ordinary numbers, `1e-6` for the decades of a log axis.
+/// A tick label: plain for ordinary numbers, `1.5e-6` for small and large ones, to at most
+/// three significant digits and without trailing zeros.
 fn tick(v: f64) -> String {
+    let trim = |m: &str| m.trim_end_matches('0').trim_end_matches('.').to_owned();
     let a = v.abs();
     if a == 0.0 || (1e-2..1e4).contains(&a) {
-        let text = format!("{v:.4}");
-        text.trim_end_matches('0').trim_end_matches('.').to_owned()
+        trim(&format!("{v:.4}"))
     } else {
-        format!("{v:.0e}")
+        let text = format!("{v:.2e}");
+        let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+        format!("{}e{exponent}", trim(mantissa))
     }
 }
 
@@ -189,9 +192,10 @@ where
     let k = view.unit.factor();
     chart
         .configure_mesh()
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
         .x_desc(x_axis)
         .y_desc(view.unit.amplitude_axis())
-        .y_label_formatter(&|v| tick(*v))
         .axis_desc_style((FONT, 16))
         .light_line_style(WHITE.mix(0.0))
         .draw()
@@ -423,6 +427,8 @@ pub fn cascade_svg(
                     .map_err(draw_error)?;
                 chart
                     .configure_mesh()
+                    .x_label_formatter(&|v| tick(*v))
+                    .y_label_formatter(&|v| tick(*v))
                     .x_desc(format!("Frequency (Hz); {heights}"))
                     .y_desc(speed_axis_title(result))
                     .axis_desc_style((FONT, 16))
@@ -459,6 +465,8 @@ pub fn cascade_svg(
                     .map_err(draw_error)?;
                 chart
                     .configure_mesh()
+                    .x_label_formatter(&|v| tick(*v))
+                    .y_label_formatter(&|v| tick(*v))
                     .x_desc(speed_axis_title(result))
                     .y_desc("Frequency (Hz)")
                     .axis_desc_style((FONT, 16))
@@ -616,9 +624,10 @@ pub fn tracks_svg(
             .map_err(draw_error)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
             .x_desc(speed_axis_title(result))
             .y_desc("Amplitude of the labelled peak (µm)")
-            .y_label_formatter(&|v| tick(*v))
             .axis_desc_style((FONT, 16))
             .light_line_style(WHITE.mix(0.0))
             .draw()
@@ -701,6 +710,8 @@ pub fn orbit_svg(
             .map_err(draw_error)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
             .x_desc("x, horizontal (µm)")
             .y_desc("y, vertical (µm)")
             .axis_desc_style((FONT, 16))
@@ -791,6 +802,8 @@ pub fn waveform_svg(
             .map_err(draw_error)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
             .x_desc("Time (s)")
             .y_desc("Displacement (µm)")
             .axis_desc_style((FONT, 16))
@@ -803,4 +816,19 @@ pub fn waveform_svg(
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn ticks_read_as_numbers() {
+        assert_eq!(tick(0.0), "0");
+        assert_eq!(tick(25.0), "25");
+        assert_eq!(tick(0.30000000000000004), "0.3");
+        assert_eq!(tick(1.5e-5), "1.5e-5");
+        assert_eq!(tick(1e-6), "1e-6");
+        assert_eq!(tick(2.25e5), "2.25e5");
+    }
 }
