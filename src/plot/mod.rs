@@ -139,7 +139,7 @@ pub enum PlotError {
         value: String,
         allowed: &'static str,
     },
-    #[error("kind: a {kind} plot is drawn from {needs}, not from {from}")]
+    #[error("kind: {kind} plots are drawn from {needs}, not from {from}")]
     WrongResult {
         kind: &'static str,
         needs: &'static str,

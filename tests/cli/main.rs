@@ -353,3 +353,115 @@ fn simulate_results_carry_labels_and_verdicts() {
     );
     assert_eq!(result["bearing_lines"].as_array().unwrap().len(), 4);
 }
+
+#[test]
+fn cascade_prints_the_sweep_and_draws_it_and_plot_draws_the_saved_result() {
+    let svg =
+        std::env::temp_dir().join(format!("rotordiag-cli-{}-cascade.svg", std::process::id()));
+    let output = rotordiag(&[
+        "cascade",
+        "--preset",
+        "dual-rotor-rig",
+        "--lp-rpm",
+        "1800:2200",
+        "--steps",
+        "3",
+        "--speed-ratio",
+        "1.58",
+        "--channel",
+        "7y",
+        "--transient",
+        "0.3",
+        "--record",
+        "0.5",
+        "--threads",
+        "2",
+        "--static-start",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let result: rotordiag::simulation::CascadeResult =
+        serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(result.points.len(), 3);
+    assert_eq!(result.threads, 2);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    roxmltree::Document::parse(&text).expect("the plot is XML");
+    assert!(text.contains("Spectrum cascade, node 7 y"));
+
+    // The saved result drawn again, as its tracked lines.
+    let saved = temp_file("cascade.json", &String::from_utf8_lossy(&output.stdout));
+    let tracks =
+        std::env::temp_dir().join(format!("rotordiag-cli-{}-tracks.svg", std::process::id()));
+    let output = rotordiag(&[
+        "plot",
+        saved.to_str().unwrap(),
+        "--plot",
+        tracks.to_str().unwrap(),
+        "--plot-kind",
+        "tracks",
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert!(
+        std::fs::read_to_string(&tracks)
+            .unwrap()
+            .contains("Tracked lines against speed")
+    );
+    // An orbit is not drawn from a cascade; the reason names the option.
+    let output = rotordiag(&[
+        "plot",
+        saved.to_str().unwrap(),
+        "--plot",
+        tracks.to_str().unwrap(),
+        "--plot-kind",
+        "orbit",
+    ]);
+    assert!(!output.status.success());
+    assert!(
+        stderr(&output).contains("--plot: kind: orbit plots are drawn from a simulation"),
+        "{}",
+        stderr(&output)
+    );
+    for path in [svg, tracks, saved] {
+        std::fs::remove_file(path).ok();
+    }
+}
+
+#[test]
+fn bad_cascade_arguments_are_refused_by_name() {
+    let base = [
+        "cascade",
+        "--preset",
+        "dual-rotor-rig",
+        "--steps",
+        "3",
+        "--speed-ratio",
+        "1.58",
+    ];
+    for (extra, says) in [
+        (&["--lp-rpm", "1800-2200"][..], "write START:STOP"),
+        (&["--lp-rpm", "1800:fast"][..], "\"fast\" is not a number"),
+        (
+            &["--lp-rpm", "1800:2200", "--threads", "0"][..],
+            "--threads: must be at least 1",
+        ),
+        (
+            &["--lp-rpm", "1800:2200", "--max-frequency", "9000"][..],
+            "max_frequency_hz",
+        ),
+        (
+            &["--lp-rpm", "1800:2200", "--plot-kind", "orbit"][..],
+            "--plot",
+        ),
+    ] {
+        let mut args = base.to_vec();
+        args.extend_from_slice(extra);
+        let output = rotordiag(&args);
+        assert!(!output.status.success(), "{args:?}");
+        assert!(
+            stderr(&output).contains(says),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+    }
+}
