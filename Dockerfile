@@ -6,12 +6,12 @@ ARG RUNTIME_IMAGE=debian:bookworm-slim
 FROM ${BUILDER_IMAGE} AS builder
 WORKDIR /build
 # Dependencies first, in a layer of their own: a change to the sources does not rebuild them.
+# Every [[bench]] of Cargo.toml gets an empty stand-in, so that the manifest parses.
 COPY Cargo.toml Cargo.lock ./
 RUN mkdir -p src benches \
     && echo 'fn main() {}' > src/main.rs \
     && touch src/lib.rs \
-    && echo 'fn main() {}' > benches/simulate.rs \
-    && echo 'fn main() {}' > benches/diagnose.rs \
+    && awk '/^\[\[bench\]\]/ { getline; gsub(/"/, "", $3); print "fn main() {}" > ("benches/" $3 ".rs") }' Cargo.toml \
     && cargo build --release --locked \
     && rm -rf src benches
 COPY src ./src

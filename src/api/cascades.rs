@@ -13,22 +13,8 @@ use super::simulations::{WaitQuery, check_limits, parse_wait, resolve_system, su
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
 use crate::simulation::{
-    CascadeRequest, Channel, DEFAULT_MAX_FREQUENCY_HZ, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ,
-    DEFAULT_TRANSIENT_TIME, SolverSettings, SpeedSweep, Start, prepare_cascade,
+    CascadeRequest, Channel, SolverSettings, SpeedSweep, Start, prepare_cascade,
 };
-
-fn default_transient() -> f64 {
-    DEFAULT_TRANSIENT_TIME
-}
-fn default_record() -> f64 {
-    DEFAULT_RECORD_TIME
-}
-fn default_sample_rate() -> f64 {
-    DEFAULT_SAMPLE_RATE_HZ
-}
-fn default_max_frequency() -> f64 {
-    DEFAULT_MAX_FREQUENCY_HZ
-}
 
 /// A spectrum cascade: the rotor system simulated at every speed of a sweep.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -47,16 +33,16 @@ pub struct CascadeJobRequest {
     /// `{"points": [{"lp": 2000, "hp": 3160}, …]}` (rpm by rotor id).
     pub speeds: SpeedSweep,
     /// Time simulated and discarded before each record, s (default 2).
-    #[serde(default = "default_transient")]
+    #[serde(default = "crate::simulation::defaults::transient_time")]
     pub transient_time: f64,
     /// Time recorded at each speed, s (default 2).
-    #[serde(default = "default_record")]
+    #[serde(default = "crate::simulation::defaults::record_time")]
     pub record_time: f64,
     /// Sample rate of each record, Hz (default 5000).
-    #[serde(default = "default_sample_rate")]
+    #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
     pub sample_rate_hz: f64,
     /// Highest frequency kept in the spectra, Hz (default 250; at most half the sample rate).
-    #[serde(default = "default_max_frequency")]
+    #[serde(default = "crate::simulation::defaults::max_frequency_hz")]
     pub max_frequency_hz: f64,
     /// Channels to record; empty is x and y of every node that carries an unbalance.
     #[serde(default)]

@@ -16,20 +16,7 @@ use super::extract::ApiJson;
 use super::jobs::Job;
 use crate::jobs::JobRequest;
 use crate::model::{RotorSystem, preset};
-use crate::simulation::{
-    Channel, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME,
-    SimulationRequest, SolverSettings, Start, prepare,
-};
-
-fn default_transient() -> f64 {
-    DEFAULT_TRANSIENT_TIME
-}
-fn default_record() -> f64 {
-    DEFAULT_RECORD_TIME
-}
-fn default_sample_rate() -> f64 {
-    DEFAULT_SAMPLE_RATE_HZ
-}
+use crate::simulation::{Channel, SimulationRequest, SolverSettings, Start, prepare};
 
 /// A simulation of a rotor system at fixed speeds.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -46,13 +33,13 @@ pub struct SimulationJobRequest {
     #[schema(example = json!({"lp": 2000, "hp": 3160}))]
     pub speeds_rpm: BTreeMap<String, f64>,
     /// Time simulated and discarded before the record, s (default 2).
-    #[serde(default = "default_transient")]
+    #[serde(default = "crate::simulation::defaults::transient_time")]
     pub transient_time: f64,
     /// Time recorded, s (default 2).
-    #[serde(default = "default_record")]
+    #[serde(default = "crate::simulation::defaults::record_time")]
     pub record_time: f64,
     /// Sample rate of the record, Hz (default 5000).
-    #[serde(default = "default_sample_rate")]
+    #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
     pub sample_rate_hz: f64,
     /// Channels to record: `{"node": 7, "direction": "y"}`; empty is x and y of every node
     /// that carries an unbalance.

@@ -110,8 +110,9 @@ pub struct DiagnoseArgs {
     pub plot: PlotArgs,
 }
 
+/// The rotor system of a run: a preset or a file.
 #[derive(Debug, Args)]
-pub struct SimulateArgs {
+pub struct SystemArgs {
     /// A preset rotor system.
     #[arg(long, conflicts_with = "system", required_unless_present = "system",
           value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
@@ -119,46 +120,70 @@ pub struct SimulateArgs {
     /// A rotor system as a JSON file.
     #[arg(long)]
     pub system: Option<PathBuf>,
-    /// A rotor's speed, rpm, as ROTOR=RPM; once per rotor (for example lp=2000 hp=3160).
-    #[arg(long = "speed", value_parser = parse_speed, required = true)]
-    pub speeds: Vec<(String, f64)>,
-    /// Time simulated and discarded before the record, s.
-    #[arg(long, default_value_t = 2.0)]
-    pub transient: f64,
-    /// Time recorded, s.
-    #[arg(long, default_value_t = 2.0)]
-    pub record: f64,
-    /// Sample rate of the record, Hz.
-    #[arg(long, default_value_t = 5000.0)]
-    pub sample_rate: f64,
+}
+
+impl SystemArgs {
+    fn load(&self) -> Result<RotorSystem, String> {
+        load_system(self.preset.as_deref(), self.system.as_ref())
+    }
+}
+
+/// What every simulation at a speed records, and how.
+#[derive(Debug, Args)]
+pub struct RecordArgs {
     /// A channel to record, as NODE and direction (7y); default x and y of every unbalanced node.
     #[arg(long = "channel")]
     pub channels: Vec<Channel>,
+    /// Time simulated and discarded before the record, s.
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_TRANSIENT_TIME)]
+    pub transient: f64,
+    /// Time recorded, s.
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_RECORD_TIME)]
+    pub record: f64,
+    /// Sample rate of the record, Hz.
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_SAMPLE_RATE_HZ)]
+    pub sample_rate: f64,
     /// Relative tolerance of the adaptive integrator.
     #[arg(long, default_value_t = 1e-6)]
     pub rtol: f64,
+    /// Start at the static equilibrium under gravity instead of at rest at X = 0.
+    #[arg(long)]
+    pub static_start: bool,
+}
+
+impl RecordArgs {
+    fn start(&self) -> Start {
+        if self.static_start {
+            Start::StaticEquilibrium
+        } else {
+            Start::Rest
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub system: SystemArgs,
+    /// A rotor's speed, rpm, as ROTOR=RPM; once per rotor (for example lp=2000 hp=3160).
+    #[arg(long = "speed", value_parser = parse_speed, required = true)]
+    pub speeds: Vec<(String, f64)>,
+    #[command(flatten)]
+    pub record: RecordArgs,
     /// Use the fixed-step RK4 reference with this step, s, instead of the adaptive integrator.
     #[arg(long)]
     pub rk4_step: Option<f64>,
     /// Include each channel's samples (m) in the output.
     #[arg(long)]
     pub waveform: bool,
-    /// Start at the static equilibrium under gravity instead of at rest at X = 0.
-    #[arg(long)]
-    pub static_start: bool,
     #[command(flatten)]
     pub plot: PlotArgs,
 }
 
 #[derive(Debug, Args)]
 pub struct CascadeArgs {
-    /// A preset rotor system.
-    #[arg(long, conflicts_with = "system", required_unless_present = "system",
-          value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
-    pub preset: Option<String>,
-    /// A rotor system as a JSON file.
-    #[arg(long)]
-    pub system: Option<PathBuf>,
+    #[command(flatten)]
+    pub system: SystemArgs,
     /// The first (LP) rotor's speed range, rpm, as START:STOP (for example 1000:3200).
     #[arg(long, value_parser = parse_range)]
     pub lp_rpm: (f64, f64),
@@ -168,27 +193,11 @@ pub struct CascadeArgs {
     /// The second (HP) rotor's speed over the first's, κ.
     #[arg(long)]
     pub speed_ratio: f64,
-    /// A channel to record, as NODE and direction (5y); default x and y of every unbalanced node.
-    #[arg(long = "channel")]
-    pub channels: Vec<Channel>,
-    /// Time simulated and discarded before each record, s.
-    #[arg(long, default_value_t = 2.0)]
-    pub transient: f64,
-    /// Time recorded at each speed, s.
-    #[arg(long, default_value_t = 2.0)]
-    pub record: f64,
-    /// Sample rate of each record, Hz.
-    #[arg(long, default_value_t = 5000.0)]
-    pub sample_rate: f64,
+    #[command(flatten)]
+    pub record: RecordArgs,
     /// Highest frequency kept, Hz.
     #[arg(long, default_value_t = crate::simulation::DEFAULT_MAX_FREQUENCY_HZ)]
     pub max_frequency: f64,
-    /// Relative tolerance of the adaptive integrator.
-    #[arg(long, default_value_t = 1e-6)]
-    pub rtol: f64,
-    /// Start each speed at the static equilibrium under gravity instead of at rest at X = 0.
-    #[arg(long)]
-    pub static_start: bool,
     /// Worker threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -333,7 +342,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
             Ok(())
         }
         Command::Simulate(args) => {
-            let system = load_system(args.preset.as_deref(), args.system.as_ref())?;
+            let system = args.system.load()?;
             let mut request = args.request()?;
             request.include_waveforms |= args.plot.needs_samples();
             let cancel = AtomicBool::new(false);
@@ -357,7 +366,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
             print_json(&result)
         }
         Command::Cascade(args) => {
-            let system = load_system(args.preset.as_deref(), args.system.as_ref())?;
+            let system = args.system.load()?;
             let request = args.request();
             let threads = args.threads.unwrap_or_else(available_cores);
             if threads == 0 {
@@ -521,18 +530,14 @@ impl CascadeArgs {
                 steps: self.steps,
                 speed_ratio: self.speed_ratio,
             },
-            transient_time: self.transient,
-            record_time: self.record,
-            sample_rate_hz: self.sample_rate,
+            transient_time: self.record.transient,
+            record_time: self.record.record,
+            sample_rate_hz: self.record.sample_rate,
             max_frequency_hz: self.max_frequency,
-            channels: self.channels.clone(),
-            start: if self.static_start {
-                Start::StaticEquilibrium
-            } else {
-                Start::Rest
-            },
+            channels: self.record.channels.clone(),
+            start: self.record.start(),
             solver: SolverSettings {
-                rtol: self.rtol,
+                rtol: self.record.rtol,
                 ..SolverSettings::default()
             },
         }
@@ -548,19 +553,18 @@ impl SimulateArgs {
             }
         }
         let mut request = SimulationRequest::at_speeds(speeds_rpm);
-        request.transient_time = self.transient;
-        request.record_time = self.record;
-        request.sample_rate_hz = self.sample_rate;
-        request.channels = self.channels.clone();
-        request.solver.rtol = self.rtol;
+        let record = &self.record;
+        request.transient_time = record.transient;
+        request.record_time = record.record;
+        request.sample_rate_hz = record.sample_rate;
+        request.channels = record.channels.clone();
+        request.solver.rtol = record.rtol;
+        request.start = record.start();
         if let Some(step) = self.rk4_step {
             request.solver.method = Method::Rk4;
             request.solver.fixed_step = step;
         }
         request.include_waveforms = self.waveform;
-        if self.static_start {
-            request.start = Start::StaticEquilibrium;
-        }
         Ok(request)
     }
 }

@@ -1,5 +1,6 @@
 //! The drawing: plotters charts on an SVG string.
 
+use plotters::coord::CoordTranslate;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -277,14 +278,7 @@ where
             ))
             .map_err(draw_error)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(draw_error)?;
+    legend(chart)?;
     Ok(())
 }
 
@@ -531,6 +525,20 @@ pub fn cascade_svg(
     Ok(svg)
 }
 
+/// The series' legend, top right.
+fn legend<'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(draw_error)
+}
+
 fn draw_guide<'a>(
     chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     path: &[(f64, f64)],
@@ -664,14 +672,7 @@ pub fn tracks_svg(
                     .map_err(draw_error)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(draw_error)?;
+        legend(&mut chart)?;
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
@@ -750,14 +751,7 @@ pub fn orbit_svg(
                     )
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(draw_error)?;
+        legend(&mut chart)?;
         root.present().map_err(draw_error)?;
     }
     Ok(svg)

@@ -12,10 +12,7 @@ use std::sync::mpsc;
 
 use serde::{Deserialize, Serialize};
 
-use super::request::{
-    Channel, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME, RubResult,
-    SimulationRequest, SolverSettings, Start,
-};
+use super::request::{Channel, RubResult, SimulationRequest, SolverSettings, Start};
 use super::run::{Progress, SimulationError, prepare, run_at};
 use crate::diagnosis::Verdict;
 use crate::model::RotorSystem;
@@ -44,16 +41,16 @@ pub enum SpeedSweep {
 pub struct CascadeRequest {
     pub speeds: SpeedSweep,
     /// Time simulated and discarded before each record, s (default 2).
-    #[serde(default = "default_transient")]
+    #[serde(default = "crate::simulation::defaults::transient_time")]
     pub transient_time: f64,
     /// Time recorded at each speed, s (default 2).
-    #[serde(default = "default_record")]
+    #[serde(default = "crate::simulation::defaults::record_time")]
     pub record_time: f64,
     /// Sample rate of each record, Hz (default 5000).
-    #[serde(default = "default_sample_rate")]
+    #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
     pub sample_rate_hz: f64,
     /// Highest frequency kept in the cascade's spectra, Hz (default 250).
-    #[serde(default = "default_max_frequency")]
+    #[serde(default = "crate::simulation::defaults::max_frequency_hz")]
     pub max_frequency_hz: f64,
     /// Channels to record; empty means x and y of every node that carries an unbalance.
     #[serde(default)]
@@ -68,19 +65,6 @@ pub struct CascadeRequest {
 pub const DEFAULT_MAX_FREQUENCY_HZ: f64 = 250.0;
 /// Most points a cascade may have.
 pub const MAX_CASCADE_POINTS: usize = 1000;
-
-fn default_transient() -> f64 {
-    DEFAULT_TRANSIENT_TIME
-}
-fn default_record() -> f64 {
-    DEFAULT_RECORD_TIME
-}
-fn default_sample_rate() -> f64 {
-    DEFAULT_SAMPLE_RATE_HZ
-}
-fn default_max_frequency() -> f64 {
-    DEFAULT_MAX_FREQUENCY_HZ
-}
 
 /// Why a cascade was rejected before it ran. `field` is the JSON path.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -11,6 +11,7 @@ pub use cascade::{
     DEFAULT_MAX_FREQUENCY_HZ, FrequencyGrid, MAX_CASCADE_POINTS, PreparedCascade, SpeedSweep,
     cascade, prepare_cascade, run_cascade,
 };
+pub(crate) use request::defaults;
 pub use request::{
     Channel, ChannelResult, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME,
     Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL, RequestError, RubResult,

@@ -97,13 +97,13 @@ pub struct SimulationRequest {
     /// Speed of every rotor, rpm, by rotor id: `{"lp": 2000, "hp": 3160}`.
     pub speeds_rpm: BTreeMap<String, f64>,
     /// Time simulated and discarded before the record, s (default 2).
-    #[serde(default = "default_transient")]
+    #[serde(default = "crate::simulation::defaults::transient_time")]
     pub transient_time: f64,
     /// Time recorded, s (default 2).
-    #[serde(default = "default_record")]
+    #[serde(default = "crate::simulation::defaults::record_time")]
     pub record_time: f64,
     /// Sample rate of the record, Hz (default 5000).
-    #[serde(default = "default_sample_rate")]
+    #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
     pub sample_rate_hz: f64,
     /// Channels to record; empty means x and y of every node that carries an unbalance.
     #[serde(default)]
@@ -125,14 +125,20 @@ pub const DEFAULT_RECORD_TIME: f64 = 2.0;
 /// Default sample rate, Hz.
 pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 5000.0;
 
-fn default_transient() -> f64 {
-    DEFAULT_TRANSIENT_TIME
-}
-fn default_record() -> f64 {
-    DEFAULT_RECORD_TIME
-}
-fn default_sample_rate() -> f64 {
-    DEFAULT_SAMPLE_RATE_HZ
+/// The defaults as serde wants them, for every request type of the crate.
+pub(crate) mod defaults {
+    pub fn transient_time() -> f64 {
+        super::DEFAULT_TRANSIENT_TIME
+    }
+    pub fn record_time() -> f64 {
+        super::DEFAULT_RECORD_TIME
+    }
+    pub fn sample_rate_hz() -> f64 {
+        super::DEFAULT_SAMPLE_RATE_HZ
+    }
+    pub fn max_frequency_hz() -> f64 {
+        crate::simulation::DEFAULT_MAX_FREQUENCY_HZ
+    }
 }
 
 impl SimulationRequest {
@@ -140,9 +146,9 @@ impl SimulationRequest {
     pub fn at_speeds(speeds_rpm: BTreeMap<String, f64>) -> Self {
         Self {
             speeds_rpm,
-            transient_time: default_transient(),
-            record_time: default_record(),
-            sample_rate_hz: default_sample_rate(),
+            transient_time: DEFAULT_TRANSIENT_TIME,
+            record_time: DEFAULT_RECORD_TIME,
+            sample_rate_hz: DEFAULT_SAMPLE_RATE_HZ,
             channels: Vec::new(),
             start: Start::Rest,
             solver: SolverSettings::default(),
