@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds and runs the image here, with podman and local base images (no registry is reachable
-# and there is no Docker engine), then checks /healthz, one simulation job and one diagnosis
-# through the published port, and removes what it started.
+# and there is no Docker engine), then checks /healthz, one simulation job, one cascade and its
+# plot, and one diagnosis through the published port, and removes what it started.
 #
 #   bash docker/smoke-test.sh
 #
@@ -107,6 +107,30 @@ assert job["state"] == "succeeded", job
 channel = job["result"]["channels"][0]
 labels = [p["label"] for p in channel["spectrum"]["peaks"] if p["kind"] == "mixed"][:6]
 print("job", job["id"], job["state"], "- mixed lines at node 7 y:", labels, "- rub verdict:", channel["verdict"]["rub_impact"])'
+
+step "one cascade and its plot"
+cascade=$(curl -sf -X POST "localhost:$port/v1/cascades?wait=60" -H 'content-type: application/json' \
+    -d '{"preset": "dual-rotor-rig", "speeds": {"range": {"lp_rpm_start": 1000, "lp_rpm_stop": 3200, "steps": 12, "speed_ratio": 1.58}}, "transient_time": 1, "record_time": 1, "channels": [{"node": 5, "direction": "y"}]}')
+summary=$(echo "$cascade" | python3 -c '
+import json, sys
+job = json.load(sys.stdin)
+assert job["state"] == "succeeded", job
+result = job["result"]
+tracked = [t["label"] for t in result["components"]][:6]
+print(job["id"])
+print("cascade", job["id"], "-", len(result["points"]), "speeds on", result["threads"], "threads - tracked at node 5 y:", tracked)')
+cascade_id=${summary%%$'\n'*}
+echo "${summary#*$'\n'}"
+plot=$(mktemp --suffix=.svg)
+curl -sf "localhost:$port/v1/jobs/$cascade_id/plots/cascade.svg" -o "$plot" \
+    -w 'cascade.svg: %{http_code} %{content_type}, %{size_download} bytes\n'
+python3 -c '
+import sys, xml.etree.ElementTree as tree
+root = tree.parse(sys.argv[1]).getroot()
+texts = [t.text.strip() for t in root.iter("{http://www.w3.org/2000/svg}text") if t.text]
+assert any(t.startswith("Frequency (Hz)") for t in texts), texts
+print("it parses as XML, titled", repr(texts[0]))' "$plot"
+rm -f "$plot"
 
 step "one diagnosis"
 curl -sf -X POST "localhost:$port/v1/diagnoses" -F file=@docs/examples/rig-node7y.csv -F n1_rpm=2000 -F n2_rpm=3160 \

@@ -27,7 +27,9 @@ $rd simulate --preset dual-rotor-rig --speed lp=2000 --speed hp=3160 --channel 7
     --waveform >"$work/simulation.json"
 $rd plot "$work/simulation.json" --plot "$out/spectrum-7y.svg" --plot-kind spectrum --plot-channel 7y --plot-scale log
 $rd plot "$work/simulation.json" --preset dual-rotor-rig --plot "$out/orbit-7.svg" --plot-kind orbit --plot-channel 7y
-$rd plot "$work/simulation.json" --plot "$out/waveform-7y.svg" --plot-kind waveform --plot-channel 7y
+# A quarter of a second of the record, to see the cycles.
+$rd simulate --preset dual-rotor-rig --speed lp=2000 --speed hp=3160 --channel 7y --record 0.25 \
+    --plot "$out/waveform-7y.svg" --plot-kind waveform >/dev/null
 
 # A measured signal's diagnosis: the example CSV.
 $rd diagnose docs/examples/rig-node7y.csv --preset dual-rotor-rig --plot "$out/diagnosis-rig-node7y.svg" >/dev/null
