@@ -191,16 +191,7 @@ where
     Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
     let k = view.unit.factor();
-    chart
-        .configure_mesh()
-        .x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
-        .x_desc(x_axis)
-        .y_desc(view.unit.amplitude_axis())
-        .axis_desc_style((FONT, 16))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(draw_error)?;
+    axes(chart, x_axis, view.unit.amplitude_axis())?;
     if !line.is_empty() {
         chart
             .draw_series(LineSeries::new(line.iter().copied(), BLACK.mix(0.75)))
@@ -419,16 +410,11 @@ pub fn cascade_svg(
                 let mut chart = builder
                     .build_cartesian_2d(0.0..f_max, lo - spacing..hi + rise + spacing)
                     .map_err(draw_error)?;
-                chart
-                    .configure_mesh()
-                    .x_label_formatter(&|v| tick(*v))
-                    .y_label_formatter(&|v| tick(*v))
-                    .x_desc(format!("Frequency (Hz); {heights}"))
-                    .y_desc(speed_axis_title(result))
-                    .axis_desc_style((FONT, 16))
-                    .light_line_style(WHITE.mix(0.0))
-                    .draw()
-                    .map_err(draw_error)?;
+                axes(
+                    &mut chart,
+                    format!("Frequency (Hz); {heights}"),
+                    speed_axis_title(result),
+                )?;
                 for guide in &guides {
                     let path: Vec<(f64, f64)> = axis
                         .iter()
@@ -457,16 +443,7 @@ pub fn cascade_svg(
                 let mut chart = builder
                     .build_cartesian_2d(lo - spacing / 2.0..hi + spacing / 2.0, 0.0..f_max)
                     .map_err(draw_error)?;
-                chart
-                    .configure_mesh()
-                    .x_label_formatter(&|v| tick(*v))
-                    .y_label_formatter(&|v| tick(*v))
-                    .x_desc(speed_axis_title(result))
-                    .y_desc("Frequency (Hz)")
-                    .axis_desc_style((FONT, 16))
-                    .light_line_style(WHITE.mix(0.0))
-                    .draw()
-                    .map_err(draw_error)?;
+                axes(&mut chart, speed_axis_title(result), "Frequency (Hz)")?;
                 const FLOOR_DB: f64 = -60.0;
                 for (spectrum, &(rpm, _, _)) in spectra.iter().zip(&axis) {
                     let Some(amplitudes) = spectrum else { continue };
@@ -523,6 +500,28 @@ pub fn cascade_svg(
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
+}
+
+/// Axis titles, tick labels as [`tick`] writes them, and the major grid only.
+fn axes<'a, X, Y>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<X, Y>>,
+    x_title: impl Into<String>,
+    y_title: impl Into<String>,
+) -> Result<(), PlotError>
+where
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
+        .x_desc(x_title)
+        .y_desc(y_title)
+        .axis_desc_style((FONT, 16))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(draw_error)
 }
 
 /// The series' legend, top right.
@@ -630,16 +629,11 @@ pub fn tracks_svg(
             .y_label_area_size(80)
             .build_cartesian_2d(lo..hi + (hi - lo) * 0.22, (bottom..top).log_scale())
             .map_err(draw_error)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .x_desc(speed_axis_title(result))
-            .y_desc("Amplitude of the labelled peak (µm)")
-            .axis_desc_style((FONT, 16))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(draw_error)?;
+        axes(
+            &mut chart,
+            speed_axis_title(result),
+            "Amplitude of the labelled peak (µm)",
+        )?;
         for (i, track) in shown.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
             // Segments between gaps (speeds where the line was not found).
@@ -709,16 +703,7 @@ pub fn orbit_svg(
             .y_label_area_size(70)
             .build_cartesian_2d(-reach..reach, -reach..reach)
             .map_err(draw_error)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .x_desc("x, horizontal (µm)")
-            .y_desc("y, vertical (µm)")
-            .axis_desc_style((FONT, 16))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(draw_error)?;
+        axes(&mut chart, "x, horizontal (µm)", "y, vertical (µm)")?;
         chart
             .draw_series(LineSeries::new(path, RGBColor(31, 92, 190).stroke_width(1)))
             .map_err(draw_error)?
@@ -794,16 +779,7 @@ pub fn waveform_svg(
             .y_label_area_size(80)
             .build_cartesian_2d(start..end, lo..hi)
             .map_err(draw_error)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .x_desc("Time (s)")
-            .y_desc("Displacement (µm)")
-            .axis_desc_style((FONT, 16))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(draw_error)?;
+        axes(&mut chart, "Time (s)", "Displacement (µm)")?;
         chart
             .draw_series(LineSeries::new(line, RGBColor(31, 92, 190).stroke_width(1)))
             .map_err(draw_error)?;
