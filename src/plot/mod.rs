@@ -222,7 +222,7 @@ pub fn plot_simulation(
         .iter()
         .map(|c| (c.node, c.direction))
         .collect();
-    let speeds = speeds_caption(&result.speeds_rpm);
+    let speeds = speeds_caption(&result.rotors, &result.speeds_rpm);
     match kind {
         PlotKind::Spectrum => {
             let index = pick(&channels, options.channel)?;
@@ -340,7 +340,7 @@ pub fn plot_cascade(
                 title: format!(
                     "Spectrum, node {node} {}, {}",
                     direction_name(direction),
-                    speeds_caption(&p.speeds_rpm)
+                    speeds_caption(&result.rotors, &p.speeds_rpm)
                 ),
                 unit: Unit::Metre,
                 resolution_hz: result.frequencies.resolution_hz,
@@ -390,10 +390,11 @@ fn direction_name(direction: Direction) -> &'static str {
     }
 }
 
-fn speeds_caption(speeds: &std::collections::BTreeMap<String, f64>) -> String {
-    speeds
+/// The speeds in the system's rotor order: `lp 2000 rpm, hp 3160 rpm`.
+fn speeds_caption(rotors: &[String], speeds: &std::collections::BTreeMap<String, f64>) -> String {
+    rotors
         .iter()
-        .map(|(id, rpm)| format!("{id} {rpm:.0} rpm"))
+        .filter_map(|id| speeds.get(id).map(|rpm| format!("{id} {rpm:.0} rpm")))
         .collect::<Vec<_>>()
         .join(", ")
 }

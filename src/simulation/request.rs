@@ -291,6 +291,8 @@ pub struct RubResult {
 /// The answer to a [`SimulationRequest`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimulationResult {
+    /// Rotor ids in the system's order: the first turns at N1, the second at N2.
+    pub rotors: Vec<String>,
     /// The speeds simulated, rpm, by rotor id.
     pub speeds_rpm: BTreeMap<String, f64>,
     /// Rotation frequency of each rotor, Hz, by rotor id.

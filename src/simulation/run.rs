@@ -270,6 +270,7 @@ pub(super) fn run_at(
         })
         .collect();
     let result = SimulationResult {
+        rotors: model.rotor_ids.clone(),
         speeds_rpm: request.speeds_rpm.clone(),
         rotor_frequencies_hz: model
             .rotor_ids

@@ -225,7 +225,7 @@ fn every_plot_of_a_cascade_names_its_axes_and_order_lines() {
         },
     );
     assert!(
-        has(&spectrum, "Spectrum, node 7 x, hp 3792 rpm, lp 2400 rpm"),
+        has(&spectrum, "Spectrum, node 7 x, lp 2400 rpm, hp 3792 rpm"),
         "{spectrum:?}"
     );
     let error = plot_cascade(
