@@ -78,9 +78,9 @@ impl CascadeJobRequest {
             .with_field("speeds"));
         }
         let threads = points.min(state.config.max_running());
-        let first = cascade.points(&system)?.swap_remove(0);
         let channels = prepared.channel_count();
-        check_limits(state, &cascade.simulation(first), channels, threads)?;
+        let first = cascade.simulation(prepared.first_point().clone());
+        check_limits(state, &first, channels, threads)?;
         // The result: every point's spectra, about 24 bytes per number as JSON.
         const BYTES_PER_VALUE: usize = 24;
         let bins = prepared.frequency_grid().bins;

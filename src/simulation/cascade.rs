@@ -13,7 +13,7 @@ use std::sync::mpsc;
 use serde::{Deserialize, Serialize};
 
 use super::request::{Channel, RubResult, SimulationRequest, SolverSettings, Start};
-use super::run::{Progress, SimulationError, prepare, run_at};
+use super::run::{Progress, SimulationError, prepare, rotor_frequencies_hz, run_at};
 use crate::diagnosis::Verdict;
 use crate::model::RotorSystem;
 use crate::signal::{LabelledPeak, LineKind};
@@ -276,6 +276,10 @@ impl PreparedCascade {
     pub fn frequency_grid(&self) -> FrequencyGrid {
         self.grid
     }
+    /// The speeds of the first point, rpm by rotor id.
+    pub fn first_point(&self) -> &BTreeMap<String, f64> {
+        &self.points[0]
+    }
 }
 
 /// Checks `request` against `system`: every point's speeds, the times and the grid.
@@ -284,7 +288,8 @@ pub fn prepare_cascade(
     request: &CascadeRequest,
 ) -> Result<PreparedCascade, CascadeError> {
     let points = request.points(system)?;
-    let prepared = prepare(system, &request.simulation(points[0].clone()))?;
+    let first = request.simulation(points[0].clone());
+    let prepared = prepare(system, &first)?;
     let rotor_speeds = points
         .iter()
         .enumerate()
@@ -306,7 +311,7 @@ pub fn prepare_cascade(
             nyquist_hz,
         });
     }
-    let samples = request.simulation(points[0].clone()).sample_count();
+    let samples = first.sample_count();
     let resolution_hz = request.sample_rate_hz / samples as f64;
     let bins = ((f_max / resolution_hz).floor() as usize + 1).min(samples / 2 + 1);
     Ok(PreparedCascade {
@@ -463,14 +468,10 @@ fn run_point(
 fn failed_point(prepared: &PreparedCascade, k: usize, error: &SimulationError) -> CascadePoint {
     CascadePoint {
         speeds_rpm: prepared.points[k].clone(),
-        rotor_frequencies_hz: prepared
-            .prepared
-            .model
-            .rotor_ids
-            .iter()
-            .zip(&prepared.rotor_speeds[k])
-            .map(|(id, w)| (id.clone(), w / std::f64::consts::TAU))
-            .collect(),
+        rotor_frequencies_hz: rotor_frequencies_hz(
+            &prepared.prepared.model,
+            &prepared.rotor_speeds[k],
+        ),
         channels: Vec::new(),
         rub: Vec::new(),
         error: Some(error.to_string()),

@@ -272,12 +272,7 @@ pub(super) fn run_at(
     let result = SimulationResult {
         rotors: model.rotor_ids.clone(),
         speeds_rpm: request.speeds_rpm.clone(),
-        rotor_frequencies_hz: model
-            .rotor_ids
-            .iter()
-            .zip(rotor_speeds)
-            .map(|(id, w)| (id.clone(), w / std::f64::consts::TAU))
-            .collect(),
+        rotor_frequencies_hz: rotor_frequencies_hz(model, rotor_speeds),
         sample_rate_hz: request.sample_rate_hz,
         record_start: request.transient_time,
         record_time: request.record_time,
@@ -287,6 +282,20 @@ pub(super) fn run_at(
         solver,
     };
     Ok((result, spectra))
+}
+
+/// Rotation frequency of each rotor, Hz, by rotor id, at `rotor_speeds` (rad/s, in the
+/// model's rotor order).
+pub(super) fn rotor_frequencies_hz(
+    model: &Model,
+    rotor_speeds: &[f64],
+) -> std::collections::BTreeMap<String, f64> {
+    model
+        .rotor_ids
+        .iter()
+        .zip(rotor_speeds)
+        .map(|(id, w)| (id.clone(), w / std::f64::consts::TAU))
+        .collect()
 }
 
 impl Prepared {

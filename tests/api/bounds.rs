@@ -68,16 +68,7 @@ async fn requests_over_the_concurrency_bound_are_shed_with_503() {
         "too_many_requests"
     );
     // Health stays answerable meanwhile.
-    assert_eq!(
-        server
-            .client
-            .get(server.url("/healthz"))
-            .send()
-            .await
-            .unwrap()
-            .status(),
-        200
-    );
+    assert_eq!(server.get("/healthz").await.0, 200);
     assert_eq!(slow.await.unwrap(), 200);
     assert_eq!(
         server
@@ -162,15 +153,6 @@ async fn many_concurrent_large_uploads_stay_within_the_body_limit_and_the_bound(
     // Over the upload limit: 413, not read to the end.
     let too_big = upload(csv.repeat(3)).await.unwrap();
     assert_eq!(too_big, 413);
-    assert_eq!(
-        server
-            .client
-            .get(server.url("/healthz"))
-            .send()
-            .await
-            .unwrap()
-            .status(),
-        200
-    );
+    assert_eq!(server.get("/healthz").await.0, 200);
     server.stop().await;
 }

@@ -1,6 +1,5 @@
 //! Every error status, each with its problem body.
 
-use reqwest::StatusCode;
 use reqwest::multipart::{Form, Part};
 use serde_json::{Value, json};
 
@@ -76,59 +75,17 @@ async fn every_error_is_a_problem() {
     )
     .await;
 
-    // 404: an unknown job, preset, route.
-    problem(
-        server
-            .client
-            .get(server.url("/v1/jobs/nope"))
-            .send()
-            .await
-            .unwrap(),
-        404,
-    )
-    .await;
-    problem(
-        server
-            .client
-            .delete(server.url("/v1/jobs/nope"))
-            .send()
-            .await
-            .unwrap(),
-        404,
-    )
-    .await;
-    problem(
-        server
-            .client
-            .get(server.url("/v1/presets/none"))
-            .send()
-            .await
-            .unwrap(),
-        404,
-    )
-    .await;
-    problem(
-        server
-            .client
-            .get(server.url("/v2/anything"))
-            .send()
-            .await
-            .unwrap(),
-        404,
-    )
-    .await;
-
-    // 405 has a problem body too.
-    problem(
-        server
-            .client
-            .put(server.url("/v1/presets"))
-            .send()
-            .await
-            .unwrap(),
-        405,
-    )
-    .await;
+    // 404: an unknown job, preset, route; 405 has a problem body too.
+    let client = &server.client;
+    for (request, status) in [
+        (client.get(server.url("/v1/jobs/nope")), 404),
+        (client.delete(server.url("/v1/jobs/nope")), 404),
+        (client.get(server.url("/v1/presets/none")), 404),
+        (client.get(server.url("/v2/anything")), 404),
+        (client.put(server.url("/v1/presets")), 405),
+    ] {
+        problem(request.send().await.unwrap(), status).await;
+    }
 
     // 413: a JSON body over the JSON limit.
     let big = json!({"samples": vec![1.0; 2000], "sample_rate_hz": 100.0});
@@ -269,16 +226,7 @@ async fn every_error_is_a_problem() {
         "{answer}"
     );
 
-    assert_eq!(
-        server
-            .client
-            .get(server.url("/healthz"))
-            .send()
-            .await
-            .unwrap()
-            .status(),
-        StatusCode::OK
-    );
+    assert_eq!(server.get("/healthz").await.0, 200);
     server.stop().await;
 }
 

@@ -83,6 +83,10 @@ impl TestServer {
             .unwrap()
     }
 
+    pub async fn delete(&self, path: &str) -> reqwest::Response {
+        self.client.delete(self.url(path)).send().await.unwrap()
+    }
+
     /// Polls a job until `done` holds, failing with what it last saw after `limit`.
     pub async fn wait_for_job(
         &self,

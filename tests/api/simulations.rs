@@ -76,11 +76,8 @@ async fn a_short_run_answers_in_one_call_with_wait() {
     assert_eq!(response.status(), 202);
     let job: Value = response.json().await.unwrap();
     server
-        .client
-        .delete(server.url(&format!("/v1/jobs/{}", job["id"].as_str().unwrap())))
-        .send()
-        .await
-        .unwrap();
+        .delete(&format!("/v1/jobs/{}", job["id"].as_str().unwrap()))
+        .await;
     server.stop().await;
 }
 
@@ -95,21 +92,11 @@ async fn a_running_job_is_cancelled_and_an_ended_one_is_a_conflict() {
         })
         .await;
     assert!(running["progress"].as_f64().unwrap() < 1.0);
-    let response = server
-        .client
-        .delete(server.url(&format!("/v1/jobs/{id}")))
-        .send()
-        .await
-        .unwrap();
+    let response = server.delete(&format!("/v1/jobs/{id}")).await;
     assert_eq!(response.status(), 202);
     let cancelled = server.wait_for_job(id, LIMIT, is_state("cancelled")).await;
     assert!(cancelled["result"].is_null());
-    let again = server
-        .client
-        .delete(server.url(&format!("/v1/jobs/{id}")))
-        .send()
-        .await
-        .unwrap();
+    let again = server.delete(&format!("/v1/jobs/{id}")).await;
     assert_eq!(again.status(), 409);
     assert_eq!(again.headers()["content-type"], "application/problem+json");
     let problem: Value = again.json().await.unwrap();
@@ -138,21 +125,13 @@ async fn a_full_queue_answers_503_with_retry_after() {
 
     // A queued job is cancelled at once, without waiting for a run permit.
     let id = queued["id"].as_str().unwrap();
-    let response = server
-        .client
-        .delete(server.url(&format!("/v1/jobs/{id}")))
-        .send()
-        .await
-        .unwrap();
+    let response = server.delete(&format!("/v1/jobs/{id}")).await;
     assert_eq!(response.status(), 202);
     let (_, job) = server.get(&format!("/v1/jobs/{id}")).await;
     assert_eq!(job["state"], "cancelled", "{job}");
     server
-        .client
-        .delete(server.url(&format!("/v1/jobs/{}", running["id"].as_str().unwrap())))
-        .send()
-        .await
-        .unwrap();
+        .delete(&format!("/v1/jobs/{}", running["id"].as_str().unwrap()))
+        .await;
     server.stop().await;
 }
 
