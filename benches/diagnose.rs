@@ -18,7 +18,7 @@ fn median(mut values: Vec<f64>) -> f64 {
     values[values.len() / 2]
 }
 
-/// Table 2's lines (MODEL.md §6) with a little deterministic noise.
+/// Table 2's lines (docs/model.md §6) with a little deterministic noise.
 fn signal() -> Vec<f64> {
     let lines = [
         (15.94, 0.05),

@@ -15,7 +15,7 @@ trap 'kill "$server" 2>/dev/null; rm -rf "$work"' EXIT
 server=$!
 for _ in $(seq 50); do curl -sf localhost:8181/healthz >/dev/null && break; sleep 0.1; done
 
-# Table 2's lines (MODEL.md §6), 2 s at 5 kHz: 10 000 samples.
+# Table 2's lines (docs/model.md §6), 2 s at 5 kHz: 10 000 samples.
 python3 - "$work/body.json" <<'PY'
 import json, math, sys
 lines = [(15.94, .05), (18, .15), (33.89, 1), (51.89, .7), (67.78, .15), (85.72, .05)]

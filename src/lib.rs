@@ -1,6 +1,6 @@
 //! rotordiag: rub-impact fault diagnosis for dual-rotor machines.
 //!
-//! The crate simulates the dual-rotor model of `shared/MODEL.md` (lumped masses, Hertzian ball
+//! The crate simulates the dual-rotor model of `docs/model.md` (lumped masses, Hertzian ball
 //! bearings with clearance, an inter-shaft bearing, unbalance, gravity, a Lankarani–Nikravesh
 //! rub-impact contact with Coulomb friction) and turns responses into amplitude spectra.
 //!

@@ -10,7 +10,7 @@
 //! rub's in total energy (the all-mixed ratio R, reported beside it, does not separate the
 //! calibration matrix); a rub's impacts, timed by both rotors' phases, clip the orbit and raise
 //! the LP-dominant lines and the harmonics together. Harmonics alone never make a verdict
-//! (MODEL.md §5): without LP-dominant mixed lines I is 0. Bearing lines do not enter.
+//! (docs/model.md §5): without LP-dominant mixed lines I is 0. Bearing lines do not enter.
 //!
 //! **Indicator against a baseline** at the same speeds: the new mixed-line energy
 //! D = √(Σ max(0, A²_mixed − B²_mixed)) / √(Σ A²_fundamental) over every mixed line, where B is
@@ -20,7 +20,7 @@
 //! **Decision**: rub when the indicator exceeds its threshold; *marginal* when it lies within
 //! a factor `MARGINAL_FACTOR` of the threshold, either side. `severity` is the indicator
 //! divided by its threshold: 1 at the threshold. Both thresholds were calibrated on simulations
-//! of the preset (the verdict-matrix test, `tests/diagnosis/verdict_matrix.rs`, prints the table):
+//! of the preset (the verdict-matrix test, `tests/it/diagnosis/verdict_matrix.rs`, prints the table):
 //! the largest I of a record without contact was 0.0232 and the smallest with contact 0.0246
 //! (the threshold is their geometric mean: a margin of 3% either side, which is thin); the
 //! largest D without contact 0.016, the smallest with contact 0.062. Light rubs at 1500 rpm

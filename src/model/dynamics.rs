@@ -1,4 +1,4 @@
-//! Equations of motion (MODEL.md §3): M Ẍ + C Ẋ + K X = F_unbalance + F_bearings + F_rub − M g ê_y.
+//! Equations of motion (docs/model.md §3): M Ẍ + C Ẋ + K X = F_unbalance + F_bearings + F_rub − M g ê_y.
 //!
 //! The state is `[X, Ẋ]` with X = (x, y) of every body (nodes, then pedestals). Stiffness and
 //! damping are applied element by element (a chain per rotor plus supports), never as a dense

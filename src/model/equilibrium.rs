@@ -1,4 +1,4 @@
-//! Static equilibrium under gravity (MODEL.md §2: "start from rest at X = 0 unless a static
+//! Static equilibrium under gravity (docs/model.md §2: "start from rest at X = 0 unless a static
 //! equilibrium start is asked for"): the positions X where K X + F_bearings(X) + F_rub(X) = −M g ê_y
 //! with the rotors at rest, the unbalance off and the balls at their angles at t = 0.
 //!

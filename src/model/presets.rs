@@ -8,7 +8,7 @@ pub const PRESET_NAMES: &[&str] = &["dual-rotor-rig"];
 /// The JSON text of a preset.
 pub fn preset_json(name: &str) -> Option<&'static str> {
     match name {
-        // MODEL.md §4: the paper's dual-rotor test rig, node ids as the paper numbers them.
+        // docs/model.md §4: the paper's dual-rotor test rig, node ids as the paper numbers them.
         "dual-rotor-rig" => Some(include_str!("presets/dual-rotor-rig.json")),
         _ => None,
     }

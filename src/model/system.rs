@@ -1,4 +1,4 @@
-//! The JSON form of a rotor system (MODEL.md §2).
+//! The JSON form of a rotor system (docs/model.md §2).
 //!
 //! These types are what a user writes and reads back: every number is in SI units (m, kg, s,
 //! N, N/m, N·s/m, Pa, rad). They are not checked here; [`crate::model::Model::new`] validates
@@ -133,7 +133,7 @@ pub struct Bearing {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum BearingKind {
-    /// Deep-groove ball bearing: Hertzian ball contacts with radial clearance (MODEL.md §2.1).
+    /// Deep-groove ball bearing: Hertzian ball contacts with radial clearance (docs/model.md §2.1).
     Ball {
         /// Hertzian contact stiffness C_b, N/m^1.5.
         contact_stiffness: f64,
@@ -167,7 +167,7 @@ pub struct ContactBody {
     pub radius: f64,
 }
 
-/// A fixed rub limiter centred on the undeflected axis of a node (MODEL.md §2.2).
+/// A fixed rub limiter centred on the undeflected axis of a node (docs/model.md §2.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RubLimiter {
@@ -193,7 +193,7 @@ fn default_min_impact_speed() -> f64 {
 }
 
 impl RubLimiter {
-    /// The Hertzian contact stiffness k_c of MODEL.md §2.2, N/m^1.5.
+    /// The Hertzian contact stiffness k_c of docs/model.md §2.2, N/m^1.5.
     pub fn contact_stiffness(&self) -> f64 {
         let (d, l) = (&self.disk, &self.limiter);
         let compliance = (1.0 - d.poisson_ratio.powi(2)) / d.elastic_modulus

@@ -116,7 +116,7 @@ pub struct BallBearing {
 }
 
 /// Cage speed (ω_in R_i + ω_out R_o) / (R_i + R_o) of a ball bearing whose races turn at
-/// `inner` and `outer` (MODEL.md §2.1), in the speeds' unit.
+/// `inner` and `outer` (docs/model.md §2.1), in the speeds' unit.
 pub fn cage_speed(inner: f64, outer: f64, inner_race_radius: f64, outer_race_radius: f64) -> f64 {
     (inner * inner_race_radius + outer * outer_race_radius)
         / (inner_race_radius + outer_race_radius)

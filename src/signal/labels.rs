@@ -1,4 +1,4 @@
-//! Combination-frequency labels (MODEL.md §5): every peak is matched to f = m·N1 + n·N2, to a
+//! Combination-frequency labels (docs/model.md §5): every peak is matched to f = m·N1 + n·N2, to a
 //! ball bearing's varying-compliance line (VC, VC ± N1, VC ± N2), or reported as unmatched.
 //!
 //! **Tolerance.** A peak matches a line at f(m, n) when |f_peak − f(m, n)| ≤
@@ -53,7 +53,7 @@ pub struct BearingGeometry {
 }
 
 impl BearingGeometry {
-    /// The bearing's VC line at speeds N1, N2 (Hz): N_b times the cage speed (MODEL.md §2.1).
+    /// The bearing's VC line at speeds N1, N2 (Hz): N_b times the cage speed (docs/model.md §2.1).
     pub fn line(&self, n1_hz: f64, n2_hz: f64) -> BearingLine {
         let shaft = |s: u8| if s == 1 { n1_hz } else { n2_hz };
         let cage = crate::model::cage_speed(

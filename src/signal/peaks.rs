@@ -1,4 +1,4 @@
-//! Spectral peaks (MODEL.md §5): local maxima above a noise floor estimated from the spectrum
+//! Spectral peaks (docs/model.md §5): local maxima above a noise floor estimated from the spectrum
 //! itself, refined between bins, with window leakage recognised as such.
 //!
 //! - **Floor**: the median amplitude of the spectrum (0 Hz excluded) times `floor_factor`.

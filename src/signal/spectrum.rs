@@ -1,4 +1,4 @@
-//! Amplitude spectra (MODEL.md §5).
+//! Amplitude spectra (docs/model.md §5).
 //!
 //! Conventions: the mean is removed, the signal is windowed (periodic Hann by default) and
 //! transformed with a real FFT; the single-sided amplitude is scaled by 2 / Σw, so that a sine

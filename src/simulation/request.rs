@@ -82,7 +82,7 @@ impl Default for SolverSettings {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Start {
-    /// At rest at X = 0, the rotors on the axis (MODEL.md §2).
+    /// At rest at X = 0, the rotors on the axis (docs/model.md §2).
     #[default]
     Rest,
     /// At rest at the static equilibrium under gravity, found by Newton's method through the
@@ -249,7 +249,7 @@ impl SimulationRequest {
     }
 }
 
-/// The spectrum of one channel, as MODEL.md §5 describes it.
+/// The spectrum of one channel, as docs/model.md §5 describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpectrumSummary {
     /// Frequency resolution, Hz.

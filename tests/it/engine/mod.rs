@@ -1,5 +1,5 @@
 //! Integration tests of the simulation engine: the model against closed forms and references,
-//! the rub signature of MODEL.md §4, and every rejection of a bad rotor system.
+//! the rub signature of docs/model.md §4, and every rejection of a bad rotor system.
 
 mod cascade;
 mod closed_form;

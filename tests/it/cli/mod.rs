@@ -214,7 +214,7 @@ fn a_bad_system_file_is_named_with_its_field() {
     }
 }
 
-/// Table 2's lines (MODEL.md §6) as a CSV with a time column, 4 s at 1 kHz.
+/// Table 2's lines (docs/model.md §6) as a CSV with a time column, 4 s at 1 kHz.
 fn table_2_csv() -> String {
     let lines = [
         (15.94, 0.05),

@@ -9,7 +9,7 @@ use super::TestServer;
 
 const RATE: f64 = 1000.0;
 
-/// Table 2's strongest lines (MODEL.md §6), 4 s at 1 kHz.
+/// Table 2's strongest lines (docs/model.md §6), 4 s at 1 kHz.
 fn rig_signal() -> Vec<f64> {
     let lines = [
         (15.94, 0.05),

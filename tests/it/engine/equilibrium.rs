@@ -55,7 +55,7 @@ fn the_newton_equilibrium_is_where_the_resting_rig_settles() {
             channel.direction
         );
     }
-    // MODEL.md §4: node 7 hangs about 52 µm below the axis.
+    // docs/model.md §4: node 7 hangs about 52 µm below the axis.
     let node7 = model.node_body(7).unwrap();
     let y7 = equilibrium.positions[2 * node7 + 1];
     assert!((-60e-6..-45e-6).contains(&y7), "node 7 sags {y7:e} m");

@@ -1,4 +1,4 @@
-//! The rub signature of MODEL.md §4 at the paper's point: with the limiter at δ = 70 µm node 7
+//! The rub signature of docs/model.md §4 at the paper's point: with the limiter at δ = 70 µm node 7
 //! rubs partially (a few hundred impacts in 4 s, in contact about a quarter of the time) and
 //! N2 − N1 at node 7 (y) grows at least fivefold against the machine without a limiter.
 
@@ -21,10 +21,10 @@ fn the_limiter_multiplies_the_mixed_lines_at_node_7() {
     assert!(healthy.rub.is_empty());
     let rub = &rubbing.rub[0];
     assert_eq!(rub.node, 7);
-    // The 2 s record is half of MODEL.md's 4 s: "a few hundred" there is 50 to 250 here.
+    // The 2 s record is half of docs/model.md's 4 s: "a few hundred" there is 50 to 250 here.
     assert!((50..=250).contains(&rub.impacts), "{rub:?}");
     assert!((0.15..=0.35).contains(&rub.contact_fraction), "{rub:?}");
-    // MODEL.md gives the peak force only as "of order 200 N"; this engine finds about 45 N,
+    // docs/model.md gives the peak force only as "of order 200 N"; this engine finds about 45 N,
     // which the RK4 reference reproduces. Order of magnitude only, then.
     assert!((20.0..=2000.0).contains(&rub.max_normal_force), "{rub:?}");
 
@@ -54,7 +54,7 @@ fn node_7_hangs_below_the_axis_and_its_free_orbit_reaches_the_clearance() {
     let (r_min, r_max) = radius.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), r| {
         (lo.min(*r), hi.max(*r))
     });
-    // MODEL.md §4: sag about 52 µm, radius between about 21 and 81 µm.
+    // docs/model.md §4: sag about 52 µm, radius between about 21 and 81 µm.
     assert!((-56e-6..=-48e-6).contains(&sag), "sag {sag:e} m");
     assert!((18e-6..=24e-6).contains(&r_min), "r_min {r_min:e} m");
     assert!((77e-6..=85e-6).contains(&r_max), "r_max {r_max:e} m");

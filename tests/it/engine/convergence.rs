@@ -1,6 +1,6 @@
 //! At the paper's point (lp 2000 rpm, κ = 1.58, with rub) the line amplitudes converge: a
 //! tenfold tighter tolerance moves them by less than 0.5%, and the fixed-step RK4 reference
-//! (5 µs, the step of MODEL.md §4's check) agrees within 1%.
+//! (5 µs, the step of docs/model.md §4's check) agrees within 1%.
 
 use rotordiag::simulation::{Channel, Direction, SimulationRequest, SimulationResult};
 use rotordiag::solver::Method;

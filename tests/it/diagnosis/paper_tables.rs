@@ -1,4 +1,4 @@
-//! The paper's tables (MODEL.md §6) rebuilt as synthetic signals and read back.
+//! The paper's tables (docs/model.md §6) rebuilt as synthetic signals and read back.
 
 use rotordiag::diagnosis::{DiagnosisOptions, SpeedOrigin, SpeedSource, diagnose};
 use rotordiag::signal::LineKind;
