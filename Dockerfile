@@ -6,10 +6,12 @@ ARG RUNTIME_IMAGE=debian:bookworm-slim
 FROM ${BUILDER_IMAGE} AS builder
 WORKDIR /build
 # Dependencies first, in a layer of their own: a change to the sources does not rebuild them.
-# Every [[bench]] of Cargo.toml gets an empty stand-in, so that the manifest parses.
+# Every [[bench]] of Cargo.toml, and the test binary, gets an empty stand-in, so that the
+# manifest parses (the tests stay out of the image).
 COPY Cargo.toml Cargo.lock ./
-RUN mkdir -p src benches \
+RUN mkdir -p src benches tests/it \
     && echo 'fn main() {}' > src/main.rs \
+    && echo 'fn main() {}' > tests/it/main.rs \
     && touch src/lib.rs \
     && awk '/^\[\[bench\]\]/ { getline; gsub(/"/, "", $3); print "fn main() {}" > ("benches/" $3 ".rs") }' Cargo.toml \
     && cargo build --release --locked \

@@ -13,7 +13,9 @@
 //!
 //! Data flows one way: [`cli`] → [`simulation`] → [`model`] + [`solver`] → [`signal`].
 
+#[cfg(feature = "openapi")]
 pub mod api;
+#[cfg(feature = "openapi")]
 pub mod cli;
 pub mod diagnosis;
 pub mod jobs;

@@ -13,14 +13,19 @@ use crate::jobs::{JobRecord, JobState, JobView};
 /// A job. Times are seconds since the Unix epoch.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct Job {
+    /// The job's id, a UUID.
     pub id: String,
     /// What the job does: `simulation` or `cascade`.
     pub kind: String,
+    /// Where the job is in its life.
     pub state: JobState,
     /// Fraction of the simulated time done, 0 to 1.
     pub progress: f64,
+    /// When the job was submitted, s since the Unix epoch.
     pub created_at: f64,
+    /// When it last started running, s since the Unix epoch.
     pub started_at: Option<f64>,
+    /// When it ended, s since the Unix epoch.
     pub finished_at: Option<f64>,
     /// How many times the job has been started (more than 1 after a restart).
     pub attempts: u32,
@@ -33,10 +38,20 @@ pub struct Job {
     /// For a cascade: per speed each channel's spectrum on a common grid, and each labelled
     /// line's amplitude against speed.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<super::schemas::JobResult>)]
+    #[schema(value_type = Option<JobResult>)]
     pub result: Option<serde_json::Value>,
     /// Where to poll the job.
     pub href: String,
+}
+
+/// A job's result, as the job's `kind` says: a simulation's or a cascade's.
+// It describes `Job::result`, which the store keeps as the JSON the core wrote.
+#[derive(Serialize, ToSchema)]
+#[serde(untagged)]
+#[allow(dead_code)] // Never built: the document is what it is for.
+pub enum JobResult {
+    Simulation(crate::simulation::SimulationResult),
+    Cascade(crate::simulation::CascadeResult),
 }
 
 impl Job {
@@ -66,10 +81,13 @@ impl From<JobView> for Job {
 /// A page of jobs, newest first (without their results).
 #[derive(Debug, Serialize, Deserialize, ToSchema)]
 pub struct JobPage {
+    /// This page's jobs.
     pub jobs: Vec<Job>,
     /// Jobs in all.
     pub total: u64,
+    /// Jobs skipped before this page.
     pub offset: u64,
+    /// Jobs per page.
     pub limit: u64,
     /// The next page, when there is one.
     #[serde(skip_serializing_if = "Option::is_none")]

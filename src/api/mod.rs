@@ -15,7 +15,6 @@ mod metrics;
 mod openapi;
 mod plots;
 mod presets;
-mod schemas;
 mod simulations;
 
 pub use config::{LogFormat, ServiceConfig};

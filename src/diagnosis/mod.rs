@@ -80,6 +80,7 @@ impl Default for DiagnosisOptions {
 
 /// How the speeds of a report were found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum SpeedOrigin {
     /// Given exactly.
@@ -92,13 +93,18 @@ pub enum SpeedOrigin {
 
 /// The speeds a diagnosis used.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SpeedReport {
+    /// LP speed N1, Hz.
     pub n1_hz: f64,
+    /// HP speed N2, Hz.
     pub n2_hz: f64,
     /// Whether they were estimated from the spectrum (true) or given (false).
     pub estimated: bool,
+    /// How the speeds were found.
     pub origin: SpeedOrigin,
     /// Uncertainty of N1 and N2, Hz.
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 2))]
     pub uncertainty_hz: [f64; 2],
     /// Fraction of the peaks' energy on the combination grid of these speeds, 0 to 1.
     pub explained_energy: f64,
@@ -108,7 +114,9 @@ pub struct SpeedReport {
 
 /// A diagnosis: the speeds, the labelled spectrum and the verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct DiagnosisReport {
+    /// The shaft speeds the labels use, and how they were found.
     pub speeds: SpeedReport,
     /// Frequency resolution of the spectrum, Hz.
     pub resolution_hz: f64,
@@ -118,8 +126,9 @@ pub struct DiagnosisReport {
     /// a sum of lines (periodic or quasi-periodic); well below, much of it is broadband (noise,
     /// or a non-periodic, possibly chaotic, response whose line amplitudes are not exact).
     pub line_power_fraction: f64,
-    /// Whether the lines carry at least [`LINE_SPECTRUM_FRACTION`] of the variance.
+    /// Whether the lines carry at least 90% of the variance (`LINE_SPECTRUM_FRACTION`).
     pub line_spectrum: bool,
+    /// The rub-impact verdict and its evidence.
     pub verdict: Verdict,
 }
 

@@ -42,6 +42,7 @@ const EVIDENCE_LINES: usize = 6;
 
 /// What the decision rests on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Basis {
     Absolute,
@@ -51,11 +52,17 @@ pub enum Basis {
 
 /// A line that drove the verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Evidence {
+    /// The line's label, as the paper's tables write it (`N2-N1`).
     pub label: String,
+    /// Multiple of N1.
     pub m: i32,
+    /// Multiple of N2.
     pub n: i32,
+    /// The line's frequency, Hz.
     pub frequency_hz: f64,
+    /// The line's amplitude, in the signal's units (m for displacement).
     pub amplitude: f64,
     /// The same line's amplitude in the baseline (its peak threshold where it had none).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -64,15 +71,19 @@ pub struct Evidence {
 
 /// The rub-impact verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Verdict {
+    /// Whether the spectrum reads as rub-impact.
     pub rub_impact: bool,
     /// The indicator is close to its threshold: a graze, or not enough to tell.
     pub marginal: bool,
     /// Indicator / threshold: below 1 healthy, above 1 rubbing.
     pub severity: f64,
+    /// `absolute`: the index against a fixed threshold; `baseline`: growth against a healthy baseline.
     pub basis: Basis,
     /// I (absolute) or D (baseline), dimensionless.
     pub indicator: f64,
+    /// The indicator's threshold for a rub verdict.
     pub threshold: f64,
     /// R: all mixed lines against the fundamentals (reported, not decided on).
     pub mixed_ratio: f64,

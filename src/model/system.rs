@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 /// A complete rotor system: rotors, their lumped-mass nodes, the shafts joining them, the
 /// bearings and pedestals holding them, unbalances and rub limiters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct RotorSystem {
     /// Free text naming the system.
@@ -41,16 +42,19 @@ pub struct RotorSystem {
 
 /// A rotor: a shaft turning at one speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Rotor {
     /// The rotor's id, used in `speeds_rpm` and by nodes (for example `lp`, `hp`).
     pub id: String,
+    /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
 }
 
 /// A lumped mass on a rotor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Node {
     /// The node's id (the paper numbers its nodes 1 to 9).
@@ -61,15 +65,18 @@ pub struct Node {
     pub mass: f64,
     /// Absolute viscous damping to the inertial frame, N·s/m.
     pub damping: f64,
+    /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
 }
 
 /// A massless linear shaft segment between two nodes of one rotor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ShaftSegment {
     /// The two node ids it joins.
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 2))]
     pub nodes: [u32; 2],
     /// Lateral stiffness, N/m, the same in x and y.
     pub stiffness: f64,
@@ -77,6 +84,7 @@ pub struct ShaftSegment {
 
 /// A bearing pedestal: mass on a spring and damper to ground.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Pedestal {
     /// The pedestal's id (the paper calls its two `w` and `b`).
@@ -91,6 +99,7 @@ pub struct Pedestal {
 
 /// A mass unbalance: force m e ω² at angle ω t + φ on its node.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Unbalance {
     /// The node carrying the unbalance; its mass is the m in m e ω².
@@ -104,6 +113,7 @@ pub struct Unbalance {
 
 /// Where a bearing's outer race sits.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Support {
     /// On a node of another rotor (an inter-shaft bearing): `{"node": 6}`.
@@ -114,9 +124,11 @@ pub enum Support {
     Ground,
 }
 
-/// A bearing between an inner-race node and its outer support. (`deny_unknown_fields` lives on
-/// the flattened [`BearingKind`], which sees every field the bearing itself does not take.)
+/// A bearing between an inner-race node and its outer support.
+// `deny_unknown_fields` lives on the flattened `BearingKind`, which sees every field the
+// bearing itself does not take.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Bearing {
     /// The bearing's id (for example `B1`).
     pub id: String,
@@ -131,6 +143,7 @@ pub struct Bearing {
 
 /// A bearing's force law.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum BearingKind {
     /// Deep-groove ball bearing: Hertzian ball contacts with radial clearance (docs/model.md §2.1).
@@ -157,6 +170,7 @@ pub enum BearingKind {
 
 /// Elastic properties of one body in a Hertzian contact.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ContactBody {
     /// Young's modulus E, Pa.
@@ -169,6 +183,7 @@ pub struct ContactBody {
 
 /// A fixed rub limiter centred on the undeflected axis of a node (docs/model.md §2.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct RubLimiter {
     /// The node that rubs.

@@ -18,6 +18,7 @@ use super::Peak;
 
 /// The shaft speeds a spectrum is labelled with.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ShaftSpeeds {
     /// LP rotor speed N1, Hz.
     pub n1_hz: f64,
@@ -29,6 +30,7 @@ pub struct ShaftSpeeds {
 
 /// A bearing's varying-compliance frequency.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct BearingLine {
     /// The bearing's id, as in the rotor system (`B1`).
     pub bearing: String,
@@ -38,6 +40,7 @@ pub struct BearingLine {
 
 /// A ball bearing's geometry: enough to place its VC line at any shaft speeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct BearingGeometry {
     /// The bearing's id (`B1`).
     pub bearing: String,
@@ -71,6 +74,7 @@ impl BearingGeometry {
 
 /// What a spectral line is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum LineKind {
     /// N1 or N2.
@@ -87,6 +91,7 @@ pub enum LineKind {
 
 /// A peak with its label.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LabelledPeak {
     /// Interpolated frequency, Hz.
     pub frequency_hz: f64,
@@ -98,6 +103,7 @@ pub struct LabelledPeak {
     pub n: Option<i32>,
     /// The label as the paper's tables write it (`2N1-N2`, `VC(B1)+N1`), empty when unmatched.
     pub label: String,
+    /// What the line is: a fundamental, a harmonic, a mixed line, a bearing line, or unlabelled.
     pub kind: LineKind,
     /// Peak frequency minus the matched line's, Hz (null when unmatched).
     pub error_hz: Option<f64>,

@@ -19,6 +19,7 @@ use super::spectrum::Spectrum;
 
 /// A spectral line.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Peak {
     /// Interpolated frequency, Hz.
     pub frequency_hz: f64,

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 /// The analysis window.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Window {
     /// Periodic Hann, w[n] = 0.5 − 0.5 cos(2π n / N): sidelobes −31 dB, falling 18 dB/octave.

@@ -24,6 +24,7 @@ const CANDIDATES: usize = 8;
 
 /// Speeds found in a spectrum, and how sure the finding is.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SpeedEstimate {
     pub speeds: ShaftSpeeds,
     /// Fraction of the peaks' energy on the speeds' combination grid, 0 to 1.

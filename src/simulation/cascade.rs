@@ -21,6 +21,7 @@ use crate::solver::SolverError;
 
 /// The speeds of a cascade.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum SpeedSweep {
     /// The first rotor (LP) from `lp_rpm_start` to `lp_rpm_stop` in `steps` evenly spaced
@@ -37,6 +38,7 @@ pub enum SpeedSweep {
 
 /// A spectrum cascade of one rotor system over speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct CascadeRequest {
     pub speeds: SpeedSweep,
@@ -189,9 +191,11 @@ impl CascadeRequest {
 
 /// The common frequency grid: bin k is at k × `resolution_hz`, k = 0 … `bins` − 1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FrequencyGrid {
     /// Bin spacing, Hz (1 / record_time).
     pub resolution_hz: f64,
+    /// Number of bins, from 0 Hz.
     pub bins: usize,
     /// Frequency of the last bin, Hz.
     pub max_frequency_hz: f64,
@@ -199,8 +203,11 @@ pub struct FrequencyGrid {
 
 /// One channel at one speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CascadeChannel {
+    /// The node's id.
     pub node: u32,
+    /// x horizontal, y vertical (up).
     pub direction: crate::simulation::Direction,
     /// Amplitude spectrum on the cascade's grid, m.
     pub amplitudes: Vec<f64>,
@@ -209,12 +216,14 @@ pub struct CascadeChannel {
     /// Fraction of the variance carried by all the peaks, 0 to 1.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub line_power_fraction: Option<f64>,
+    /// The rub-impact verdict on this channel at this speed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub verdict: Option<Verdict>,
 }
 
 /// One speed of a cascade.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CascadePoint {
     /// Speed of every rotor, rpm, by rotor id.
     pub speeds_rpm: BTreeMap<String, f64>,
@@ -222,6 +231,7 @@ pub struct CascadePoint {
     pub rotor_frequencies_hz: BTreeMap<String, f64>,
     /// Empty when the point failed.
     pub channels: Vec<CascadeChannel>,
+    /// What each rub limiter saw at this speed.
     pub rub: Vec<RubResult>,
     /// Why the point failed (the integrator diverged, say); the other points still count.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -230,22 +240,29 @@ pub struct CascadePoint {
 
 /// One combination line m·N1 + n·N2 at one channel, against speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ComponentTrack {
     /// As the paper's tables write it: `N2-N1`.
     pub label: String,
+    /// Multiple of N1.
     pub m: i32,
+    /// Multiple of N2.
     pub n: i32,
+    /// The node's id.
     pub node: u32,
+    /// x horizontal, y vertical (up).
     pub direction: crate::simulation::Direction,
     /// Amplitude of the labelled peak at each point, m; null where the line was not found.
     pub amplitudes: Vec<Option<f64>>,
 }
 
-/// The answer to a [`CascadeRequest`].
+/// The result of a cascade.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CascadeResult {
     /// Rotor ids in the system's order: the first turns at N1, the second at N2.
     pub rotors: Vec<String>,
+    /// The frequency grid every spectrum of the cascade is on.
     pub frequencies: FrequencyGrid,
     /// Points in the sweep's order.
     pub points: Vec<CascadePoint>,

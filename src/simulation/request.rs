@@ -10,6 +10,7 @@ use crate::solver::{Method, SolverStatistics};
 
 /// A displacement direction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
     X,
@@ -18,9 +19,12 @@ pub enum Direction {
 
 /// One recorded displacement: a node and a direction, written `7y` on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Channel {
+    /// The node's id.
     pub node: u32,
+    /// x horizontal, y vertical (up).
     pub direction: Direction,
 }
 
@@ -47,8 +51,10 @@ impl std::str::FromStr for Channel {
 /// Integrator settings of a request. Defaults: Dormand–Prince, rtol 1e-6, absolute tolerances
 /// 1e-11 m and 1e-8 m/s, largest step 1 ms, RK4 step 5 µs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverSettings {
+    /// The integrator: `dormand_prince` (adaptive, the default) or `rk4` (fixed step, the reference).
     pub method: Method,
     /// Relative tolerance (Dormand–Prince).
     pub rtol: f64,
@@ -80,6 +86,7 @@ impl Default for SolverSettings {
 
 /// Where the integration starts.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Start {
     /// At rest at X = 0, the rotors on the axis (docs/model.md §2).
@@ -92,6 +99,7 @@ pub enum Start {
 
 /// A simulation of one rotor system at fixed speeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SimulationRequest {
     /// Speed of every rotor, rpm, by rotor id: `{"lp": 2000, "hp": 3160}`.
@@ -251,25 +259,29 @@ impl SimulationRequest {
 
 /// The spectrum of one channel, as docs/model.md §5 describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SpectrumSummary {
     /// Frequency resolution, Hz.
     pub resolution_hz: f64,
     /// Labelled peaks sorted by frequency; amplitudes in m.
     pub peaks: Vec<LabelledPeak>,
-    /// Fraction of the channel's variance carried by the peaks, 0 to 1 (see
-    /// [`crate::diagnosis::DiagnosisReport::line_power_fraction`]).
+    /// Fraction of the channel's variance carried by the peaks, 0 to 1, as in a diagnosis.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub line_power_fraction: Option<f64>,
 }
 
 /// One recorded channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ChannelResult {
+    /// The node's id.
     pub node: u32,
+    /// x horizontal, y vertical (up).
     pub direction: Direction,
     /// Displacement samples, m, when waveforms were asked for.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub samples: Option<Vec<f64>>,
+    /// The channel's amplitude spectrum, labelled.
     pub spectrum: SpectrumSummary,
     /// The rub-impact verdict on this channel without a baseline (for systems of two rotors).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -278,7 +290,9 @@ pub struct ChannelResult {
 
 /// What one rub limiter saw in the recorded window.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RubResult {
+    /// The node the limiter is at.
     pub node: u32,
     /// Contacts begun.
     pub impacts: u64,
@@ -288,8 +302,9 @@ pub struct RubResult {
     pub max_normal_force: f64,
 }
 
-/// The answer to a [`SimulationRequest`].
+/// The result of a simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SimulationResult {
     /// Rotor ids in the system's order: the first turns at N1, the second at N2.
     pub rotors: Vec<String>,
@@ -297,13 +312,18 @@ pub struct SimulationResult {
     pub speeds_rpm: BTreeMap<String, f64>,
     /// Rotation frequency of each rotor, Hz, by rotor id.
     pub rotor_frequencies_hz: BTreeMap<String, f64>,
+    /// Sample rate of the record, Hz.
     pub sample_rate_hz: f64,
     /// Start and length of the recorded window, s.
     pub record_start: f64,
+    /// Length of the record, s.
     pub record_time: f64,
     /// Varying-compliance frequency of each ball bearing, Hz.
     pub bearing_lines: Vec<BearingLine>,
+    /// The recorded channels, in the request's order.
     pub channels: Vec<ChannelResult>,
+    /// What each rub limiter saw in the record.
     pub rub: Vec<RubResult>,
+    /// What the integrator did.
     pub solver: SolverStatistics,
 }

@@ -105,6 +105,7 @@ impl DenseStep {
 
 /// Which integration method to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Adaptive Dormand–Prince 5(4) with dense output.
@@ -155,12 +156,17 @@ impl SampleGrid {
 
 /// What the integrator did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SolverStatistics {
+    /// Steps accepted.
     pub accepted_steps: u64,
+    /// Steps rejected by the error control and tried again smaller.
     pub rejected_steps: u64,
+    /// Right-hand-side evaluations.
     pub rhs_evaluations: u64,
     /// Steps cut short at a located event.
     pub events: u64,
+    /// Wall time of the integration, s.
     pub wall_seconds: f64,
 }
 

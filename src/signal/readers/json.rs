@@ -6,6 +6,7 @@ use serde::Deserialize;
 use super::{ReadError, ReadOptions, check_finite};
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(untagged)]
 enum JsonSignal {
     Array(Vec<f64>),

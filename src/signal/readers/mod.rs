@@ -20,6 +20,7 @@ pub const DEFAULT_MAX_SAMPLES: usize = 20_000_000;
 
 /// A signal file's format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "lowercase")]
 pub enum Format {
     Csv,

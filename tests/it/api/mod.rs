@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use rotordiag::api::{RunningServer, ServiceConfig, start};
 use serde_json::Value;
 
-/// A server on its own database in a fresh folder.
+/// A server on its own database in a fresh folder, which goes when the server does.
 pub struct TestServer {
     pub server: Option<RunningServer>,
     pub base: String,
@@ -113,6 +113,12 @@ impl TestServer {
         if let Some(server) = self.server.take() {
             server.stop().await.expect("the server stops");
         }
+    }
+}
+
+impl Drop for TestServer {
+    fn drop(&mut self) {
+        std::fs::remove_dir_all(&self.folder).ok();
     }
 }
 

@@ -1,35 +1,112 @@
-//! Real answers checked against the published OpenAPI document, so that the hand-written
-//! schemas of the core's types (src/api/schemas.json) cannot drift from the types.
+//! Real answers checked against the published OpenAPI document. The core's schemas are derived
+//! from its types; this checks that the derivation says what serde really writes.
 
 use serde_json::{Value, json};
 
 use super::{TestServer, simulation};
 
 /// A validator for the JSON Schema the document uses: $ref, type (with null), properties,
-/// required, additionalProperties, items, enum, oneOf, minItems, maxItems.
+/// required, additionalProperties, items, enum, oneOf, allOf, minItems, maxItems, minimum,
+/// maximum. An object may carry only the keys its schema names, even where the document does
+/// not say `additionalProperties: false`: that is how an answer's drift from its schema shows.
 struct Validator<'a> {
     components: &'a Value,
 }
 
 impl Validator<'_> {
+    fn resolve<'s>(&'s self, schema: &'s Value, path: &str) -> Result<&'s Value, String> {
+        match schema.get("$ref").and_then(Value::as_str) {
+            Some(reference) => {
+                let name = reference.trim_start_matches("#/components/schemas/");
+                let target = self
+                    .components
+                    .get(name)
+                    .ok_or(format!("{path}: unknown schema {name}"))?;
+                self.resolve(target, path)
+            }
+            None => Ok(schema),
+        }
+    }
+
+    /// The object keys a schema declares for `value`: its properties, those of every part of
+    /// an allOf, and those of the oneOf branch that matches.
+    fn declared(&self, schema: &Value, value: &Value, keys: &mut Vec<String>) {
+        let Ok(schema) = self.resolve(schema, "") else {
+            return;
+        };
+        if let Some(properties) = schema.get("properties").and_then(Value::as_object) {
+            keys.extend(properties.keys().cloned());
+        }
+        for part in schema
+            .get("allOf")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+        {
+            self.declared(part, value, keys);
+        }
+        for branch in schema
+            .get("oneOf")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+        {
+            if self.check_loosely(branch, value, "").is_ok() {
+                self.declared(branch, value, keys);
+            }
+        }
+    }
+
     fn check(&self, schema: &Value, value: &Value, path: &str) -> Result<(), String> {
-        if let Some(reference) = schema.get("$ref").and_then(Value::as_str) {
-            let name = reference.trim_start_matches("#/components/schemas/");
-            let target = self
-                .components
-                .get(name)
-                .ok_or(format!("{path}: unknown schema {name}"))?;
-            return self.check(target, value, path);
+        self.check_with(schema, value, path, true)
+    }
+
+    fn check_loosely(&self, schema: &Value, value: &Value, path: &str) -> Result<(), String> {
+        self.check_with(schema, value, path, false)
+    }
+
+    fn check_with(
+        &self,
+        schema: &Value,
+        value: &Value,
+        path: &str,
+        strict: bool,
+    ) -> Result<(), String> {
+        let schema = self.resolve(schema, path)?;
+        if let Some(parts) = schema.get("allOf").and_then(Value::as_array) {
+            for part in parts {
+                self.check_loosely(part, value, path)?;
+            }
+            if let (true, Some(object)) = (strict, value.as_object()) {
+                let mut keys = Vec::new();
+                self.declared(schema, value, &mut keys);
+                if let Some(key) = object.keys().find(|k| !keys.contains(k)) {
+                    return Err(format!("{path}.{key}: not in the schema"));
+                }
+            }
+        }
+        if let Some(number) = value.as_f64() {
+            let below = schema
+                .get("minimum")
+                .and_then(Value::as_f64)
+                .is_some_and(|m| number < m);
+            let above = schema
+                .get("maximum")
+                .and_then(Value::as_f64)
+                .is_some_and(|m| number > m);
+            if below || above {
+                return Err(format!("{path}: {number} is out of the schema's bounds"));
+            }
         }
         if let Some(options) = schema.get("oneOf").and_then(Value::as_array) {
             let matches = options
                 .iter()
-                .filter(|o| self.check(o, value, path).is_ok())
+                .filter(|o| self.check_with(o, value, path, strict).is_ok())
                 .count();
             if matches != 1 {
                 let reasons: Vec<String> = options
                     .iter()
-                    .filter_map(|o| self.check(o, value, path).err())
+                    .filter_map(|o| self.check_with(o, value, path, strict).err())
                     .collect();
                 return Err(format!(
                     "{path}: {matches} of the oneOf match {value}: {reasons:?}"
@@ -84,7 +161,7 @@ impl Validator<'_> {
                         Some(extra @ Value::Object(_)) => {
                             self.check(extra, item, &format!("{path}.{key}"))?
                         }
-                        _ if properties.is_some() => {
+                        _ if strict && properties.is_some() => {
                             return Err(format!("{path}.{key}: not in the schema"));
                         }
                         _ => {}
@@ -126,6 +203,20 @@ async fn answers_and_examples_match_the_published_schemas() {
     validator
         .check(&schema("RotorSystem"), &system, "system")
         .unwrap();
+    // The validator can fail: through the flattened bearing kind, a missing field, a stray
+    // one, and a value of the wrong type are all seen.
+    let bearing = |change: &dyn Fn(&mut serde_json::Map<String, Value>)| {
+        let mut broken = system.clone();
+        change(broken["bearings"][0].as_object_mut().unwrap());
+        validator
+            .check(&schema("RotorSystem"), &broken, "s")
+            .is_err()
+    };
+    assert!(bearing(&|b| drop(b.remove("balls"))));
+    assert!(bearing(&|b| drop(b.insert("ball_count".into(), json!(8)))));
+    assert!(bearing(&|b| drop(
+        b.insert("outer".into(), json!({"rotor": "hp"}))
+    )));
     let (_, presets) = server.get("/v1/presets").await;
     validator
         .check(&schema("PresetEntry"), &presets[0], "preset")
