@@ -8,7 +8,7 @@ use axum::body::Body;
 use axum::http::Request;
 use libfuzzer_sys::fuzz_target;
 use rotordiag::api::{AppState, ServiceConfig, router};
-use rotordiag::jobs::{JobRunner, RunnerConfig, SqliteStore};
+use rotordiag::jobs::{JobRunner, Retention, RunnerConfig, SqliteStore};
 use tower::ServiceExt;
 
 static RUNTIME: LazyLock<tokio::runtime::Runtime> = LazyLock::new(|| {
@@ -25,7 +25,7 @@ static APP: LazyLock<axum::Router> = LazyLock::new(|| {
     let store = SqliteStore::open(&config.database).expect("a store");
     let runner = JobRunner::new(
         Arc::new(store),
-        RunnerConfig { max_running: 1, queue_capacity: 1, max_attempts: 1 },
+        RunnerConfig { max_running: 1, queue_capacity: 1, max_attempts: 1, retention: Retention::DEFAULT },
     );
     let _guard = RUNTIME.enter();
     router(AppState { runner, config: Arc::new(config) }).expect("a router")

@@ -6,6 +6,8 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 
+use crate::jobs::Retention;
+
 /// How log lines are written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum LogFormat {
@@ -87,6 +89,12 @@ pub struct ServiceConfig {
     /// Origins allowed to call from a browser, comma-separated, `*` for any; none by default.
     #[arg(long, env = "ROTORDIAG_CORS_ORIGINS")]
     pub cors_origins: Option<String>,
+    /// Days an ended job (and its result) is kept before it is removed.
+    #[arg(long, env = "ROTORDIAG_RETENTION_DAYS", default_value_t = 30.0)]
+    pub retention_days: f64,
+    /// Ended jobs kept at most; past that the oldest are removed.
+    #[arg(long, env = "ROTORDIAG_RETENTION_JOBS", default_value_t = 10_000)]
+    pub retention_jobs: u64,
 }
 
 impl ServiceConfig {
@@ -113,7 +121,26 @@ impl ServiceConfig {
             auth_tokens_file: None,
             auth_tokens: None,
             cors_origins: None,
+            retention_days: 30.0,
+            retention_jobs: 10_000,
         }
+    }
+
+    /// The job retention, or why the settings do not make one.
+    pub fn retention(&self) -> Result<Retention, String> {
+        if !(self.retention_days > 0.0 && self.retention_days.is_finite()) {
+            return Err(format!(
+                "--retention-days: must be a positive number of days, got {}",
+                self.retention_days
+            ));
+        }
+        if self.retention_jobs == 0 {
+            return Err("--retention-jobs: must keep at least 1 job, got 0".to_owned());
+        }
+        Ok(Retention {
+            max_age: self.retention_days * 86_400.0,
+            max_count: self.retention_jobs,
+        })
     }
 
     pub fn max_running(&self) -> usize {

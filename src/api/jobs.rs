@@ -1,7 +1,9 @@
-//! `GET /v1/jobs`, `GET /v1/jobs/{id}`, `DELETE /v1/jobs/{id}`.
+//! `GET /v1/jobs`, `GET /v1/jobs/{id}`, `POST /v1/jobs/{id}/cancel`, `DELETE /v1/jobs/{id}`.
 
 use axum::Json;
 use axum::extract::{Path, Query, State};
+use std::time::Duration;
+
 use axum::http::StatusCode;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
@@ -163,8 +165,10 @@ pub async fn get_job(
         .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))
 }
 
-/// Cancel a queued or running job. A queued job ends at once; a running one at its next step.
-#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs",
+/// Cancel a queued or running job, and keep it. A queued job ends at once; a running one at
+/// its next step. The job stays, as `cancelled`, until it is deleted or the retention removes
+/// it.
+#[utoipa::path(post, path = "/v1/jobs/{id}/cancel", tag = "jobs",
     params(("id" = String, Path, description = "The job's id")),
     responses(
         (status = 202, description = "Cancellation under way; the job as it stands", body = Job),
@@ -181,4 +185,24 @@ pub async fn cancel_job(
         .await?
         .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))?;
     Ok((StatusCode::ACCEPTED, Json(view.into())))
+}
+
+/// How long a delete waits for a running job to stop before it removes the job anyway.
+const DELETE_GRACE: Duration = Duration::from_secs(5);
+
+/// Delete a job and its result, cancelling it first if it is queued or running. Afterwards
+/// the job answers 404.
+#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs",
+    params(("id" = String, Path, description = "The job's id")),
+    responses(
+        (status = 204, description = "The job and its result are gone"),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json")))]
+pub async fn delete_job(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<StatusCode, ApiError> {
+    match state.runner.delete(&id, DELETE_GRACE).await? {
+        true => Ok(StatusCode::NO_CONTENT),
+        false => Err(ApiError::not_found(format!("no job with id {id}"))),
+    }
 }

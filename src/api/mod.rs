@@ -66,6 +66,7 @@ impl RunningServer {
 
 /// Opens the store, runs the jobs left from a previous run, binds and serves until stopped.
 pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
+    let retention = config.retention()?;
     let database = config.database.clone();
     let store = tokio::task::spawn_blocking(move || SqliteStore::open(&database))
         .await
@@ -77,8 +78,10 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
             max_running: config.max_running(),
             queue_capacity: config.queue_capacity,
             max_attempts: 3,
+            retention,
         },
     );
+    let pruning = tokio::spawn(prune_every_minute(runner.clone()));
     let recovered = runner.recover().await.map_err(|e| e.to_string())?;
     if recovered > 0 {
         tracing::info!(jobs = recovered, "resumed jobs left by the previous run");
@@ -106,6 +109,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
             .with_graceful_shutdown(shutdown)
             .await
             .map_err(|e| e.to_string())?;
+        pruning.abort();
         runner.shutdown(grace).await;
         Ok(())
     });
@@ -146,4 +150,15 @@ pub fn init_logging(format: LogFormat) {
         LogFormat::Text => builder.try_init(),
         LogFormat::Json => builder.json().try_init(),
     };
+}
+
+/// Removes the ended jobs past the retention, at the start and every minute after.
+async fn prune_every_minute(runner: Arc<JobRunner>) {
+    let mut every = tokio::time::interval(Duration::from_secs(60));
+    loop {
+        every.tick().await;
+        if let Err(error) = runner.prune().await {
+            tracing::warn!(%error, "pruning ended jobs failed; the next minute tries again");
+        }
+    }
 }

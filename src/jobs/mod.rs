@@ -5,4 +5,4 @@ mod runner;
 mod store;
 
 pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError};
-pub use store::{JobRecord, JobState, JobStore, SqliteStore, StoreError};
+pub use store::{JobRecord, JobState, JobStore, Retention, SqliteStore, StoreError};

@@ -16,7 +16,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use serde::{Deserialize, Serialize};
 use tokio::sync::{Semaphore, watch};
 
-use super::store::{JobRecord, JobState, JobStore, StoreError};
+use super::store::{JobRecord, JobState, JobStore, Retention, StoreError};
 use crate::model::RotorSystem;
 use crate::simulation::{
     CascadeError, CascadeRequest, Progress, SimulationError, SimulationRequest, cascade, simulate,
@@ -69,7 +69,7 @@ impl JobRequest {
 }
 
 /// Runner settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunnerConfig {
     /// Jobs running at once.
     pub max_running: usize,
@@ -77,6 +77,8 @@ pub struct RunnerConfig {
     pub queue_capacity: usize,
     /// Starts after which an unfinished job (interrupted by restarts) is failed.
     pub max_attempts: u32,
+    /// How long ended jobs are kept. The store is pruned as each job ends, and every minute.
+    pub retention: Retention,
 }
 
 /// Why the runner refused or failed.
@@ -100,6 +102,8 @@ pub enum RunnerError {
 /// A job in memory while it is queued or running.
 struct LiveJob {
     cancel: AtomicBool,
+    /// Set by `delete`: the job's task saves nothing more, and removes what it saved last.
+    deleted: AtomicBool,
     /// Set once the job holds a run permit and is about to be saved as running.
     started: AtomicBool,
     /// Fraction done, as f64 bits.
@@ -264,6 +268,7 @@ impl JobRunner {
     fn schedule(self: &Arc<Self>, record: JobRecord, request: JobRequest) {
         let live = Arc::new(LiveJob {
             cancel: AtomicBool::new(false),
+            deleted: AtomicBool::new(false),
             started: AtomicBool::new(false),
             progress: AtomicU64::new(0f64.to_bits()),
             done: watch::channel(false).0,
@@ -306,13 +311,13 @@ impl JobRunner {
         if live.cancel.load(Ordering::SeqCst) {
             record.state = JobState::Cancelled;
             record.finished_at = Some(now());
-            return self.save(record).await;
+            return self.persist(live, record, false).await;
         }
         live.started.store(true, Ordering::SeqCst);
         record.state = JobState::Running;
         record.started_at = Some(now());
         record.attempts += 1;
-        self.save(record.clone()).await?;
+        self.persist(live, record.clone(), false).await?;
         self.running.fetch_add(1, Ordering::AcqRel);
         let simulated = request.simulated_seconds();
         let worker = live.clone();
@@ -349,7 +354,44 @@ impl JobRunner {
                 record.error = Some("internal error while simulating".to_owned());
             }
         }
-        self.save_final(record).await
+        self.persist(live, record, true).await
+    }
+
+    /// Saves a job's new state unless it has been deleted, and removes it again when it was
+    /// deleted while the save ran; an ended job then makes room under the retention.
+    async fn persist(
+        &self,
+        live: &LiveJob,
+        record: JobRecord,
+        ended: bool,
+    ) -> Result<(), RunnerError> {
+        if live.deleted.load(Ordering::SeqCst) {
+            return Ok(());
+        }
+        let id = record.id.clone();
+        if ended {
+            self.save_final(record).await?;
+        } else {
+            self.save(record).await?;
+        }
+        if live.deleted.load(Ordering::SeqCst) {
+            let store = self.store.clone();
+            blocking(move || store.delete(&id)).await?;
+        } else if ended {
+            self.prune().await?;
+        }
+        Ok(())
+    }
+
+    /// Removes the ended jobs past the retention.
+    pub async fn prune(&self) -> Result<u64, RunnerError> {
+        let store = self.store.clone();
+        let Retention { max_age, max_count } = self.config.retention;
+        let removed = blocking(move || store.prune(now() - max_age, max_count)).await?;
+        if removed > 0 {
+            tracing::info!(removed, "ended jobs past the retention removed");
+        }
+        Ok(removed)
     }
 
     async fn save(&self, record: JobRecord) -> Result<(), RunnerError> {
@@ -434,6 +476,22 @@ impl JobRunner {
                 }),
             },
         }
+    }
+
+    /// Removes a job and its result, cancelling it first if it is queued or running; whether
+    /// there was one. A running job is waited for up to `grace` to stop; its task saves
+    /// nothing after this, and what it was saving is removed.
+    pub async fn delete(&self, id: &str, grace: Duration) -> Result<bool, RunnerError> {
+        let live = self.live().get(id).cloned();
+        if let Some(live) = live {
+            live.deleted.store(true, Ordering::SeqCst);
+            live.cancel.store(true, Ordering::SeqCst);
+            let mut done = live.done.subscribe();
+            let _ = tokio::time::timeout(grace, done.wait_for(|d| *d)).await;
+        }
+        let store = self.store.clone();
+        let key = id.to_owned();
+        blocking(move || store.delete(&key)).await
     }
 
     /// Waits up to `timeout` for a job to end; whether it did.
@@ -542,6 +600,12 @@ mod tests {
         fn ping(&self) -> Result<(), StoreError> {
             self.0.ping()
         }
+        fn delete(&self, id: &str) -> Result<bool, StoreError> {
+            self.0.delete(id)
+        }
+        fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError> {
+            self.0.prune(ended_before, keep)
+        }
     }
 
     #[tokio::test]
@@ -555,6 +619,7 @@ mod tests {
                 max_running: 1,
                 queue_capacity: 4,
                 max_attempts: 3,
+                retention: Retention::DEFAULT,
             },
         );
         let mut simulation = SimulationRequest::at_speeds(

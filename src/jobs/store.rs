@@ -92,6 +92,29 @@ pub trait JobStore: Send + Sync {
     fn count_by_state(&self) -> Result<Vec<(JobState, u64)>, StoreError>;
     /// Whether the store answers.
     fn ping(&self) -> Result<(), StoreError>;
+    /// Removes a job and its result; whether there was one.
+    fn delete(&self, id: &str) -> Result<bool, StoreError>;
+    /// Removes the ended jobs that are past the retention: those that ended before
+    /// `ended_before` (s since the Unix epoch) and those beyond the newest `keep` ended jobs.
+    /// Returns how many went. Queued and running jobs are never removed.
+    fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError>;
+}
+
+/// How long ended jobs are kept, by age and by count; the older go first.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Retention {
+    /// Seconds after its end that a job is kept.
+    pub max_age: f64,
+    /// Ended jobs kept at most.
+    pub max_count: u64,
+}
+
+impl Retention {
+    /// The defaults: 30 days and 10 000 jobs.
+    pub const DEFAULT: Self = Self {
+        max_age: 30.0 * 86_400.0,
+        max_count: 10_000,
+    };
 }
 
 /// Jobs in an SQLite file, in WAL mode.
@@ -120,6 +143,9 @@ impl SqliteStore {
     /// Opens (or creates) the database at `path`.
     pub fn open(path: &Path) -> Result<Self, StoreError> {
         let connection = Connection::open(path)?;
+        // Pages freed by pruned jobs go back to the file system (set before the first table;
+        // a database made without it keeps reusing its free pages instead).
+        connection.pragma_update(None, "auto_vacuum", "INCREMENTAL")?;
         connection.pragma_update(None, "journal_mode", "WAL")?;
         connection.pragma_update(None, "synchronous", "NORMAL")?;
         connection.busy_timeout(std::time::Duration::from_secs(5))?;
@@ -272,6 +298,25 @@ impl JobStore for SqliteStore {
     fn ping(&self) -> Result<(), StoreError> {
         self.with(|c| Ok(c.query_row("SELECT 1", [], |_| Ok(()))?))
     }
+
+    fn delete(&self, id: &str) -> Result<bool, StoreError> {
+        self.with(|c| Ok(c.execute("DELETE FROM jobs WHERE id = ?1", [id])? > 0))
+    }
+
+    fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError> {
+        self.with(|c| {
+            let removed = c.execute(
+                "DELETE FROM jobs WHERE state NOT IN ('queued', 'running') AND (finished_at < ?1
+                     OR seq NOT IN (SELECT seq FROM jobs WHERE state NOT IN ('queued', 'running')
+                                    ORDER BY seq DESC LIMIT ?2))",
+                params![ended_before, i64::try_from(keep).unwrap_or(i64::MAX)],
+            )?;
+            if removed > 0 {
+                c.execute_batch("PRAGMA incremental_vacuum")?;
+            }
+            Ok(removed as u64)
+        })
+    }
 }
 
 #[cfg(test)]
@@ -325,6 +370,69 @@ mod tests {
         let counts = store.count_by_state().unwrap();
         assert!(
             counts.contains(&(JobState::Running, 1)) && counts.contains(&(JobState::Failed, 0))
+        );
+        drop(store);
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    fn ended(id: &str, finished_at: f64, result_bytes: usize) -> JobRecord {
+        JobRecord {
+            finished_at: Some(finished_at),
+            result: Some(serde_json::json!({"samples": "x".repeat(result_bytes)})),
+            ..job(id, JobState::Succeeded)
+        }
+    }
+
+    fn size(store: &SqliteStore) -> i64 {
+        store
+            .with(|c| {
+                Ok(c.query_row(
+                    "SELECT page_count * page_size FROM pragma_page_count(), pragma_page_size()",
+                    [],
+                    |r| r.get(0),
+                )?)
+            })
+            .unwrap()
+    }
+
+    #[test]
+    fn deleted_and_expired_jobs_leave_and_the_file_stays_bounded() {
+        let dir = std::env::temp_dir().join(format!("rotordiag-prune-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let store = SqliteStore::open(&dir.join("jobs.db")).unwrap();
+        store.save(&job("waiting", JobState::Queued)).unwrap();
+        assert!(store.delete("waiting").unwrap());
+        assert!(!store.delete("waiting").unwrap());
+        assert!(store.get("waiting").unwrap().is_none());
+
+        // By age: a job that ended at t = 10 goes when the cut-off passes it; a queued job
+        // stays whatever its age.
+        store.save(&ended("old", 10.0, 10)).unwrap();
+        store.save(&ended("new", 30.0, 10)).unwrap();
+        store.save(&job("queued", JobState::Queued)).unwrap();
+        assert_eq!(store.prune(20.0, 100).unwrap(), 1);
+        assert!(store.get("old").unwrap().is_none() && store.get("new").unwrap().is_some());
+        assert!(store.get("queued").unwrap().is_some());
+
+        // By count, with 100 kB results: 200 jobs through a store that keeps 10 leave it no
+        // larger than twice its size after the first 20.
+        let mut after_twenty = 0;
+        for k in 0..200 {
+            store
+                .save(&ended(&format!("job{k}"), 100.0 + k as f64, 100_000))
+                .unwrap();
+            store.prune(0.0, 10).unwrap();
+            if k == 19 {
+                after_twenty = size(&store);
+            }
+        }
+        let (_, total) = store.list(0, 1).unwrap();
+        assert_eq!(total, 11, "10 ended jobs and the queued one");
+        assert!(store.get("job199").unwrap().is_some() && store.get("job189").unwrap().is_none());
+        assert!(
+            size(&store) <= 2 * after_twenty,
+            "{} > 2 × {after_twenty}",
+            size(&store)
         );
         drop(store);
         std::fs::remove_dir_all(dir).ok();

@@ -87,6 +87,12 @@ impl TestServer {
         self.client.delete(self.url(path)).send().await.unwrap()
     }
 
+    /// `POST /v1/jobs/{id}/cancel`.
+    pub async fn cancel(&self, id: &str) -> reqwest::Response {
+        let url = self.url(&format!("/v1/jobs/{id}/cancel"));
+        self.client.post(url).send().await.unwrap()
+    }
+
     /// Polls a job until `done` holds, failing with what it last saw after `limit`.
     pub async fn wait_for_job(
         &self,
@@ -137,6 +143,13 @@ pub fn simulation(simulated: f64) -> Value {
 pub async fn submit(server: &TestServer, body: &Value) -> Value {
     let response = server.post_json("/v1/simulations", body).await;
     assert_eq!(response.status(), 202);
+    response.json().await.unwrap()
+}
+
+/// Submits a simulation with `?wait=30` and returns the job as it ended.
+pub async fn run_to_end(server: &TestServer, body: &Value) -> Value {
+    let response = server.post_json("/v1/simulations?wait=30", body).await;
+    assert_eq!(response.status(), 200);
     response.json().await.unwrap()
 }
 

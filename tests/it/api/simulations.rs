@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 
-use super::{TestServer, config, is_state, simulation, submit};
+use super::{TestServer, config, is_state, run_to_end, simulation, submit};
 
 const LIMIT: Duration = Duration::from_secs(60);
 
@@ -92,16 +92,65 @@ async fn a_running_job_is_cancelled_and_an_ended_one_is_a_conflict() {
         })
         .await;
     assert!(running["progress"].as_f64().unwrap() < 1.0);
-    let response = server.delete(&format!("/v1/jobs/{id}")).await;
+    let response = server.cancel(id).await;
     assert_eq!(response.status(), 202);
     let cancelled = server.wait_for_job(id, LIMIT, is_state("cancelled")).await;
     assert!(cancelled["result"].is_null());
-    let again = server.delete(&format!("/v1/jobs/{id}")).await;
+    let again = server.cancel(id).await;
     assert_eq!(again.status(), 409);
     assert_eq!(again.headers()["content-type"], "application/problem+json");
     let problem: Value = again.json().await.unwrap();
     assert_eq!(problem["status"], 409);
     assert_eq!(problem["code"], "job_ended");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_deleted_job_is_gone_whether_it_ran_or_had_ended() {
+    let mut server = TestServer::start("delete", |_| {}).await;
+    let running = submit(&server, &simulation(50.0)).await;
+    let id = running["id"].as_str().unwrap();
+    server.wait_for_job(id, LIMIT, is_state("running")).await;
+    let response = server.delete(&format!("/v1/jobs/{id}")).await;
+    assert_eq!(response.status(), 204);
+    // Gone, and it stays gone: the stopped run saves nothing behind the delete.
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    for _ in 0..2 {
+        let (status, _) = server.get(&format!("/v1/jobs/{id}")).await;
+        assert_eq!(status, 404);
+        assert_eq!(server.delete(&format!("/v1/jobs/{id}")).await.status(), 404);
+    }
+    let ended: Value = run_to_end(&server, &simulation(1.2)).await;
+    let id = ended["id"].as_str().unwrap();
+    assert_eq!(server.delete(&format!("/v1/jobs/{id}")).await.status(), 204);
+    assert_eq!(server.get(&format!("/v1/jobs/{id}")).await.0, 404);
+    let (_, page) = server.get("/v1/jobs").await;
+    assert_eq!(page["total"], 0, "{page}");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn ended_jobs_past_the_retention_leave_by_count_and_by_age() {
+    let mut server = TestServer::start("retention", |c| {
+        c.retention_jobs = 2;
+        c.retention_days = 1.0 / 86_400.0;
+    })
+    .await;
+    let mut ids = Vec::new();
+    for _ in 0..3 {
+        let job: Value = run_to_end(&server, &simulation(1.1)).await;
+        assert_eq!(job["state"], "succeeded", "{job}");
+        ids.push(job["id"].as_str().unwrap().to_owned());
+    }
+    // By count: the oldest of three went as the third ended.
+    assert_eq!(server.get(&format!("/v1/jobs/{}", ids[0])).await.0, 404);
+    assert_eq!(server.get(&format!("/v1/jobs/{}", ids[2])).await.0, 200);
+    // By age: a second later, the next job's end removes the two left.
+    tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+    let last: Value = run_to_end(&server, &simulation(1.1)).await;
+    let (_, page) = server.get("/v1/jobs").await;
+    assert_eq!(page["total"], 1, "{page}");
+    assert_eq!(page["jobs"][0]["id"], last["id"]);
     server.stop().await;
 }
 
@@ -125,7 +174,7 @@ async fn a_full_queue_answers_503_with_retry_after() {
 
     // A queued job is cancelled at once, without waiting for a run permit.
     let id = queued["id"].as_str().unwrap();
-    let response = server.delete(&format!("/v1/jobs/{id}")).await;
+    let response = server.cancel(id).await;
     assert_eq!(response.status(), 202);
     let (_, job) = server.get(&format!("/v1/jobs/{id}")).await;
     assert_eq!(job["state"], "cancelled", "{job}");
