@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# Schema-driven API testing: schemathesis (from PyPI) generates requests from the checked-in
-# openapi/openapi.json and checks every answer against it: no 5xx, documented statuses,
-# content types and headers, bodies that match their schemas.
+# Schema-driven API testing: schemathesis (from PyPI) generates requests from the document the
+# server serves (the checked-in openapi/openapi.json with this server's limits) and runs every
+# check, the stateful phase included: no 5xx, documented statuses, content types and headers,
+# bodies that match their schemas, schema-valid requests accepted (ST202), schema-violating
+# ones refused (ST201), a deleted job answering 404 (ST301). scripts/schemathesis.toml says
+# which answers count as accepting valid data.
 #
 #   bash scripts/schemathesis.sh [EXAMPLES_PER_OPERATION]   (default 30)
 set -euo pipefail
@@ -19,6 +22,5 @@ trap 'kill "$server" 2>/dev/null; rm -rf "$work"' EXIT
 server=$!
 for _ in $(seq 50); do curl -sf localhost:8182/healthz >/dev/null && break; sleep 0.1; done
 
-"$schemathesis" run openapi/openapi.json --url http://127.0.0.1:8182 \
-    --max-examples "$examples" --seed 20261213 --no-color \
-    --checks not_a_server_error,response_schema_conformance,status_code_conformance,content_type_conformance,response_headers_conformance
+"$schemathesis" --config-file scripts/schemathesis.toml run http://127.0.0.1:8182/openapi.json \
+    --max-examples "$examples" --seed 20261213 --no-color --checks all

@@ -34,15 +34,19 @@ pub struct CascadeJobRequest {
     pub speeds: SpeedSweep,
     /// Time simulated and discarded before each record, s (default 2).
     #[serde(default = "crate::simulation::defaults::transient_time")]
+    #[schema(minimum = 0.0)]
     pub transient_time: f64,
     /// Time recorded at each speed, s (default 2).
     #[serde(default = "crate::simulation::defaults::record_time")]
+    #[schema(exclusive_minimum = 0.0)]
     pub record_time: f64,
     /// Sample rate of each record, Hz (default 5000).
     #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
+    #[schema(exclusive_minimum = 0.0)]
     pub sample_rate_hz: f64,
     /// Highest frequency kept in the spectra, Hz (default 250; at most half the sample rate).
     #[serde(default = "crate::simulation::defaults::max_frequency_hz")]
+    #[schema(exclusive_minimum = 0.0)]
     pub max_frequency_hz: f64,
     /// Channels to record; empty is x and y of every node that carries an unbalance.
     #[serde(default)]
@@ -105,6 +109,11 @@ impl CascadeJobRequest {
 /// ended job if it ends within S seconds. The result holds, per speed, each channel's
 /// amplitude spectrum (m) on a common frequency grid, its labelled peaks and verdict; and per
 /// labelled component (N1, N2, N2-N1, …) its amplitude against speed.
+///
+/// Rules beyond the schema, each answered 422 naming the field: those of a simulation, for
+/// every speed; every point of `speeds.points` names every rotor; `max_frequency_hz` is at most
+/// half the sample rate; speeds × channels × frequency bins × 24 bytes is within
+/// `--max-job-memory`.
 #[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery),
     request_body = CascadeJobRequest,
     responses(

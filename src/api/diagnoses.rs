@@ -28,6 +28,7 @@ pub struct SignalBody {
     /// The samples, in the signal's units (m for displacement).
     pub samples: Vec<f64>,
     /// Sample rate, Hz.
+    #[schema(exclusive_minimum = 0.0)]
     pub sample_rate_hz: f64,
 }
 
@@ -52,22 +53,68 @@ pub struct DiagnosisJsonRequest {
     /// The samples, in the signal's units (m for displacement).
     pub samples: Vec<f64>,
     /// Sample rate, Hz.
+    #[schema(exclusive_minimum = 0.0)]
     pub sample_rate_hz: f64,
     /// A healthy signal at the same speeds to judge against.
     pub baseline: Option<SignalBody>,
     /// Nominal LP speed N1, rpm, refined on the spectrum; give both speeds or neither
     /// (then they are estimated).
+    #[schema(exclusive_minimum = 0.0)]
     pub n1_rpm: Option<f64>,
     /// Nominal HP speed N2, rpm.
+    #[schema(exclusive_minimum = 0.0)]
     pub n2_rpm: Option<f64>,
     /// How far a nominal speed may be refined, as a fraction of it (default 0.02).
+    #[schema(minimum = 0.0, maximum = 0.5)]
     pub speed_window: Option<f64>,
     /// Highest |m| and |n| of a combination line m·N1 + n·N2 (default 4, at most 10).
+    #[schema(minimum = 1, maximum = 10)]
     pub max_order: Option<u32>,
     /// The finest frequency resolution needed, Hz (default 1): shorter signals are refused.
+    #[schema(exclusive_minimum = 0.0)]
     pub resolution_hz: Option<f64>,
     /// A preset whose ball bearings' VC lines are to be labelled (`dual-rotor-rig`).
     pub preset: Option<String>,
+}
+
+/// A diagnosis request as an upload: the signal as a file, optionally a baseline file, and the
+/// parameters of a JSON body as text fields of the same names. Each part at most once.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)] // Never built: the document is what it is for.
+pub struct DiagnosisUpload {
+    /// The signal: CSV, WAV, or JSON (an array of samples, or `{samples, sample_rate_hz}`).
+    #[schema(value_type = String, format = Binary)]
+    file: Vec<u8>,
+    /// A healthy signal at the same speeds, in any of the same formats.
+    #[schema(value_type = String, format = Binary, nullable = false)]
+    baseline: Option<Vec<u8>>,
+    /// Sample rate, Hz, for a file that carries none (a CSV without a time column, a bare
+    /// JSON array).
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    sample_rate_hz: Option<f64>,
+    /// As in a JSON body.
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    n1_rpm: Option<f64>,
+    /// As in a JSON body.
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    n2_rpm: Option<f64>,
+    /// As in a JSON body.
+    #[schema(minimum = 0.0, maximum = 0.5, nullable = false)]
+    speed_window: Option<f64>,
+    /// As in a JSON body.
+    #[schema(minimum = 1, maximum = 10, nullable = false)]
+    max_order: Option<u32>,
+    /// As in a JSON body.
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    resolution_hz: Option<f64>,
+    /// As in a JSON body.
+    #[schema(nullable = false)]
+    preset: Option<String>,
+    /// The CSV column (by header, or from 0) or WAV channel (from 0) holding the signal;
+    /// default the first value column.
+    #[schema(nullable = false)]
+    channel: Option<String>,
 }
 
 impl DiagnosisJsonRequest {
@@ -89,10 +136,15 @@ impl DiagnosisJsonRequest {
 /// `baseline`, `max_order`, …) or `multipart/form-data` (a `file` part in CSV, WAV or JSON, an
 /// optional `baseline` part, the other parameters as form fields of the same names, and
 /// `channel` to pick a CSV column or WAV channel).
+///
+/// Rules beyond the schema, each answered 422 naming the field: the signal holds at least
+/// `sample_rate_hz / resolution_hz` samples (16 at least) and at most the service's
+/// `--max-signal-samples`; `n1_rpm` and `n2_rpm` come together or not at all; a file's sample
+/// rate agrees with a `sample_rate_hz` given beside it.
 #[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
-        (Object = "multipart/form-data")),
+        (DiagnosisUpload = "multipart/form-data")),
         description = "A signal as JSON, or an uploaded file"),
     responses(
         (status = 200, description = "The report: speeds, labelled peaks, verdict; or, when the request's Accept prefers image/svg+xml, the labelled spectrum drawn as SVG (add ?scale=log for a log amplitude axis)",
@@ -166,6 +218,7 @@ pub async fn create_diagnosis(
 #[into_params(parameter_in = Query)]
 pub struct DiagnosisPlotQuery {
     /// Amplitude axis of the SVG spectrum: `linear` (default) or `log`.
+    #[param(value_type = Option<crate::plot::AmplitudeScale>)]
     pub scale: Option<String>,
 }
 

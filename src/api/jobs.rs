@@ -102,9 +102,11 @@ pub struct JobPage {
 pub struct PageQuery {
     /// Jobs to skip (default 0).
     #[serde(default)]
+    #[param(minimum = 0, maximum = 9_223_372_036_854_775_807_i64)]
     pub offset: u64,
     /// Jobs per page, 1 to 100 (default 20).
     #[serde(default = "default_limit")]
+    #[param(minimum = 1, maximum = 100)]
     pub limit: u64,
 }
 
@@ -134,6 +136,13 @@ pub async fn list_jobs(
             ),
         )
         .with_field("limit"));
+    }
+    if i64::try_from(page.offset).is_err() {
+        return Err(ApiError::bad_request(
+            "bad_query",
+            format!("offset: must be at most {}, got {}", i64::MAX, page.offset),
+        )
+        .with_field("offset"));
     }
     let (views, total) = state.runner.list(page.offset, page.limit).await?;
     let jobs: Vec<Job> = views.into_iter().map(Job::from).collect();

@@ -6,6 +6,7 @@
 mod auth;
 mod cascades;
 mod config;
+mod contract;
 mod diagnoses;
 mod error;
 mod extract;

@@ -20,7 +20,10 @@ use utoipa_swagger_ui::SwaggerUi;
 use super::auth::{Tokens, cors, require_token};
 use super::error::{ApiError, PROBLEM_JSON};
 use super::extract::JsonLimit;
-use super::{AppState, cascades, diagnoses, health, jobs, metrics, plots, presets, simulations};
+use super::{
+    AppState, ServiceConfig, cascades, diagnoses, health, jobs, metrics, plots, presets,
+    simulations,
+};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -29,6 +32,8 @@ use super::{AppState, cascades, diagnoses, health, jobs, metrics, plots, presets
         description = "Rub-impact diagnosis for dual-rotor machines: simulations of the dual-rotor model as jobs, diagnoses of measured signals, spectra labelled with combination frequencies m·N1 + n·N2. SI units inside rotor systems; speeds in rpm and frequencies in Hz carry the unit in the field name. Errors are application/problem+json.",
         license(name = "MIT OR Apache-2.0")
     ),
+    // Query parameters refer to these; parameters do not register their schemas themselves.
+    components(schemas(crate::plot::AmplitudeScale, crate::plot::CascadeStyle)),
     tags(
         (name = "simulations", description = "Simulations of a rotor system, at fixed speeds or as spectrum cascades over speed, run as jobs"),
         (name = "jobs", description = "The jobs: state, progress, results, cancellation"),
@@ -56,10 +61,18 @@ fn documented() -> OpenApiRouter<AppState> {
         .routes(routes!(health::metrics))
 }
 
-/// The OpenAPI document as pretty JSON (what `openapi/openapi.json` holds).
+/// The OpenAPI document of a service with these settings.
+fn openapi_document(api: &utoipa::openapi::OpenApi, config: &ServiceConfig) -> serde_json::Value {
+    let api = serde_json::to_value(api).expect("the OpenAPI document serialises");
+    super::contract::document(api, config)
+}
+
+/// The OpenAPI document of a service on its default settings, as pretty JSON (what
+/// `openapi/openapi.json` holds).
 pub fn openapi_json() -> String {
     let (_, api) = documented().split_for_parts();
-    api.to_pretty_json()
+    let defaults = ServiceConfig::new(([127, 0, 0, 1], 8080).into(), "rotordiag.db".into());
+    serde_json::to_string_pretty(&openapi_document(&api, &defaults))
         .expect("the OpenAPI document serialises")
         + "\n"
 }
@@ -73,10 +86,11 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
     let in_flight = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
     let cors = cors(&config)?;
     let (router, api) = documented().with_state(state).split_for_parts();
+    let document = openapi_document(&api, &config);
     // No body may exceed the upload limit; JSON bodies are held to the JSON limit besides.
     let body_limit = config.upload_body_limit;
     let router = router
-        .merge(SwaggerUi::new("/docs").url("/openapi.json", api))
+        .merge(SwaggerUi::new("/docs").external_url_unchecked("/openapi.json", document))
         .fallback(|| async { ApiError::not_found("no such resource") })
         .layer(middleware::from_fn(move |request, next| {
             require_token(tokens.clone(), request, next)

@@ -9,7 +9,9 @@ use utoipa::IntoParams;
 use super::AppState;
 use super::error::{ApiError, Problem};
 use crate::jobs::{JobRequest, JobState};
-use crate::plot::{PlotKind, PlotOptions, plot_cascade, plot_simulation};
+use crate::plot::{
+    AmplitudeScale, CascadeStyle, PlotKind, PlotOptions, plot_cascade, plot_simulation,
+};
 use crate::simulation::{CascadeResult, Channel, SimulationResult};
 
 /// The media type of the plots.
@@ -21,13 +23,17 @@ pub(super) const SVG: &str = "image/svg+xml";
 pub struct PlotQuery {
     /// The channel, as `7y`; for an orbit the node (`7`, or `7x`/`7y`). Default: the first
     /// recorded (for an orbit, the rubbing node).
+    #[param(pattern = r"^[0-9]{1,9}[xyXY]?$")]
     pub channel: Option<String>,
     /// Amplitude axis of a spectrum or a waterfall cascade: `linear` (default) or `log`.
+    #[param(value_type = Option<AmplitudeScale>)]
     pub scale: Option<String>,
     /// A cascade as `waterfall` (default: a spectrum line per speed) or `heatmap` (speed ×
     /// frequency, dB as colour).
+    #[param(value_type = Option<CascadeStyle>)]
     pub style: Option<String>,
     /// The cascade point whose spectrum is drawn, from 0 (default: the middle one).
+    #[param(maximum = 999)]
     pub point: Option<usize>,
 }
 
@@ -62,7 +68,8 @@ impl PlotQuery {
 #[utoipa::path(get, path = "/v1/jobs/{id}/plots/{file}", tag = "jobs",
     params(
         ("id" = String, Path, description = "The job's id"),
-        ("file" = String, Path, description = "The plot: spectrum.svg, cascade.svg, tracks.svg, orbit.svg or waveform.svg"),
+        ("file" = String, Path, pattern = r"^(spectrum|cascade|tracks|orbit|waveform)\.svg$",
+            description = "The plot: spectrum.svg, cascade.svg, tracks.svg, orbit.svg or waveform.svg"),
         PlotQuery),
     responses(
         (status = 200, description = "The plot", content_type = "image/svg+xml", body = String),

@@ -34,12 +34,15 @@ pub struct SimulationJobRequest {
     pub speeds_rpm: BTreeMap<String, f64>,
     /// Time simulated and discarded before the record, s (default 2).
     #[serde(default = "crate::simulation::defaults::transient_time")]
+    #[schema(minimum = 0.0)]
     pub transient_time: f64,
     /// Time recorded, s (default 2).
     #[serde(default = "crate::simulation::defaults::record_time")]
+    #[schema(exclusive_minimum = 0.0)]
     pub record_time: f64,
     /// Sample rate of the record, Hz (default 5000).
     #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
+    #[schema(exclusive_minimum = 0.0)]
     pub sample_rate_hz: f64,
     /// Channels to record: `{"node": 7, "direction": "y"}`; empty is x and y of every node
     /// that carries an unbalance.
@@ -61,8 +64,9 @@ pub struct SimulationJobRequest {
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 pub struct WaitQuery {
-    /// Wait up to this many seconds (capped by the service) for the job to end; answered 200
-    /// with the ended job if it does, 202 otherwise.
+    /// Wait up to this many seconds (capped by the service's `--max-wait`, default 30) for
+    /// the job to end; answered 200 with the ended job if it does, 202 otherwise.
+    #[param(minimum = 0.0)]
     pub wait: Option<f64>,
 }
 
@@ -161,6 +165,14 @@ impl SimulationJobRequest {
 
 /// Submit a simulation. Answers `202 Accepted` with the job and its `Location`; with
 /// `?wait=S`, `200` with the ended job if it ends within S seconds.
+///
+/// Rules beyond the schema, each answered 422 naming the field: the rotor system is
+/// consistent (ids unique, segments join nodes of one rotor, bearings and unbalances name
+/// nodes and supports that exist, every number physical); `speeds_rpm` gives every rotor a
+/// speed and names no other; each channel's node exists; `transient_time + record_time` is at
+/// most the service's `--max-simulated-seconds` (default 60); `record_time × sample_rate_hz`
+/// is between 16 and the service's `--max-samples-per-channel` (default 1 000 000) samples;
+/// channels × samples × 24 bytes is within `--max-job-memory` (default 1 GiB).
 #[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery),
     request_body = SimulationJobRequest,
     responses(

@@ -455,6 +455,15 @@ impl JobRunner {
     pub async fn cancel(&self, id: &str) -> Result<(), RunnerError> {
         let live = self.live().get(id).cloned();
         match live {
+            // Saved as ended, its task not yet gone.
+            Some(_)
+                if self
+                    .get(id)
+                    .await?
+                    .is_some_and(|v| v.record.state.is_final()) =>
+            {
+                self.cancel_ended(id).await
+            }
             Some(live) => {
                 live.cancel.store(true, Ordering::SeqCst);
                 if !live.started.load(Ordering::SeqCst) {
@@ -468,13 +477,18 @@ impl JobRunner {
                 }
                 Ok(())
             }
-            None => match self.get(id).await? {
-                None => Err(RunnerError::NotFound { id: id.to_owned() }),
-                Some(view) => Err(RunnerError::AlreadyEnded {
-                    id: id.to_owned(),
-                    state: view.record.state,
-                }),
-            },
+            None => self.cancel_ended(id).await,
+        }
+    }
+
+    /// The answer to cancelling a job that is not live: it has ended, or it does not exist.
+    async fn cancel_ended(&self, id: &str) -> Result<(), RunnerError> {
+        match self.get(id).await? {
+            None => Err(RunnerError::NotFound { id: id.to_owned() }),
+            Some(view) => Err(RunnerError::AlreadyEnded {
+                id: id.to_owned(),
+                state: view.record.state,
+            }),
         }
     }
 

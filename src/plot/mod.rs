@@ -62,6 +62,8 @@ impl FromStr for PlotKind {
 
 /// Amplitude axis of a spectrum.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(rename_all = "lowercase"))]
 pub enum AmplitudeScale {
     #[default]
     Linear,
@@ -86,6 +88,8 @@ impl FromStr for AmplitudeScale {
 
 /// How a cascade shows amplitude.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(rename_all = "lowercase"))]
 pub enum CascadeStyle {
     /// One spectrum line per speed, stacked up the speed axis.
     #[default]

@@ -29,7 +29,9 @@ pub enum SpeedSweep {
     Range {
         lp_rpm_start: f64,
         lp_rpm_stop: f64,
+        #[cfg_attr(feature = "openapi", schema(minimum = 1))]
         steps: usize,
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         speed_ratio: f64,
     },
     /// Explicit points: the speed of every rotor, rpm, by rotor id, at each.
@@ -44,15 +46,19 @@ pub struct CascadeRequest {
     pub speeds: SpeedSweep,
     /// Time simulated and discarded before each record, s (default 2).
     #[serde(default = "crate::simulation::defaults::transient_time")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub transient_time: f64,
     /// Time recorded at each speed, s (default 2).
     #[serde(default = "crate::simulation::defaults::record_time")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub record_time: f64,
     /// Sample rate of each record, Hz (default 5000).
     #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub sample_rate_hz: f64,
     /// Highest frequency kept in the cascade's spectra, Hz (default 250).
     #[serde(default = "crate::simulation::defaults::max_frequency_hz")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub max_frequency_hz: f64,
     /// Channels to record; empty means x and y of every node that carries an unbalance.
     #[serde(default)]

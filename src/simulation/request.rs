@@ -57,16 +57,22 @@ pub struct SolverSettings {
     /// The integrator: `dormand_prince` (adaptive, the default) or `rk4` (fixed step, the reference).
     pub method: Method,
     /// Relative tolerance (Dormand–Prince).
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub rtol: f64,
     /// Absolute tolerance on displacements, m.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub atol_displacement: f64,
     /// Absolute tolerance on velocities, m/s.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub atol_velocity: f64,
     /// Largest step, s (Dormand–Prince).
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub max_step: f64,
     /// Step of the fixed-step RK4 reference, s.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub fixed_step: f64,
     /// Largest number of steps before the run is given up.
+    #[cfg_attr(feature = "openapi", schema(minimum = 1))]
     pub max_steps: u64,
 }
 
@@ -106,12 +112,15 @@ pub struct SimulationRequest {
     pub speeds_rpm: BTreeMap<String, f64>,
     /// Time simulated and discarded before the record, s (default 2).
     #[serde(default = "crate::simulation::defaults::transient_time")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub transient_time: f64,
     /// Time recorded, s (default 2).
     #[serde(default = "crate::simulation::defaults::record_time")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub record_time: f64,
     /// Sample rate of the record, Hz (default 5000).
     #[serde(default = "crate::simulation::defaults::sample_rate_hz")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub sample_rate_hz: f64,
     /// Channels to record; empty means x and y of every node that carries an unbalance.
     #[serde(default)]

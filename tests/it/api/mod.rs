@@ -3,6 +3,7 @@
 mod access;
 mod bounds;
 mod cascades;
+mod contract;
 mod diagnoses;
 mod errors;
 mod faults;

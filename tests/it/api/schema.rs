@@ -7,8 +7,9 @@ use super::{TestServer, simulation};
 
 /// A validator for the JSON Schema the document uses: $ref, type (with null), properties,
 /// required, additionalProperties, items, enum, oneOf, allOf, minItems, maxItems, minimum,
-/// maximum. An object may carry only the keys its schema names, even where the document does
-/// not say `additionalProperties: false`: that is how an answer's drift from its schema shows.
+/// maximum. An object may carry only the keys its `type: object` schema names, even where the
+/// document does not say `additionalProperties: false`: that is how an answer's drift from its
+/// schema shows.
 struct Validator<'a> {
     components: &'a Value,
 }
@@ -161,7 +162,7 @@ impl Validator<'_> {
                         Some(extra @ Value::Object(_)) => {
                             self.check(extra, item, &format!("{path}.{key}"))?
                         }
-                        _ if strict && properties.is_some() => {
+                        _ if strict && schema["type"] == "object" => {
                             return Err(format!("{path}.{key}: not in the schema"));
                         }
                         _ => {}
