@@ -25,36 +25,116 @@ pub fn document(mut api: Value, config: &ServiceConfig) -> Value {
         .and_then(Value::as_object_mut)
         .expect("the document has component schemas");
     name_variants(schemas);
+    name_presets(schemas);
+    apply_limits(schemas, config);
     for job in ["SimulationJobRequest", "CascadeJobRequest"] {
-        preset_or_system(&mut schemas[job]);
+        preset_or_system(schemas, job);
     }
+    distribute_union(schemas, "Bearing", "BearingKind");
+    api
+}
+
+/// The preset names as a component, `PresetName`, which every `preset` field refers to.
+fn name_presets(schemas: &mut Map<String, Value>) {
+    let names: Vec<&str> = PRESET_NAMES.to_vec();
+    let preset_name =
+        json!({"type": "string", "enum": names, "description": "A preset rotor system."});
+    schemas.insert("PresetName".to_owned(), preset_name);
+    let reference = json!({"$ref": "#/components/schemas/PresetName"});
     for name in [
         "SimulationJobRequest",
         "CascadeJobRequest",
         "DiagnosisJsonRequest",
     ] {
-        schemas[name]["properties"]["preset"]["enum"] = preset_names(true);
+        let field = &mut schemas[name]["properties"]["preset"];
+        let description = field["description"].clone();
+        *field = json!({"oneOf": [reference, {"type": "null"}], "description": description});
     }
-    schemas["DiagnosisUpload"]["properties"]["preset"]["enum"] = preset_names(false);
-    apply_limits(schemas, config);
-    api
+    let field = &mut schemas["DiagnosisUpload"]["properties"]["preset"];
+    *field = json!({"$ref": reference["$ref"], "description": field["description"]});
 }
 
-/// The preset names, and null for none where the field is nullable.
-fn preset_names(nullable: bool) -> Value {
-    let mut names: Vec<Value> = PRESET_NAMES.iter().map(|n| json!(n)).collect();
-    if nullable {
-        names.push(Value::Null);
-    }
-    Value::Array(names)
+/// Splits a job request in two named variants: one with `preset` (a name) and `system` absent
+/// or null, one with `system` and `preset` absent or null. Exactly one of them is named.
+fn preset_or_system(schemas: &mut Map<String, Value>, job: &str) {
+    let request = schemas
+        .remove(job)
+        .expect("the job request is in the document");
+    let variant = |given: &str, absent: &str| {
+        let mut schema = request.clone();
+        schema["properties"][absent] = json!({"type": "null"});
+        let given_schema = &mut schema["properties"][given];
+        if let Some(kinds) = given_schema.get_mut("type").and_then(Value::as_array_mut) {
+            kinds.retain(|k| k != "null");
+        }
+        if let Some(one_of) = given_schema.get_mut("oneOf").and_then(Value::as_array_mut) {
+            one_of.retain(|s| s["type"] != "null");
+            if let [only] = one_of.as_slice() {
+                *given_schema = only.clone();
+            }
+        }
+        schema["required"]
+            .as_array_mut()
+            .expect("required fields")
+            .push(json!(given));
+        schema
+    };
+    let preset = format!("{job}Preset");
+    let system = format!("{job}System");
+    let mut with_system = variant("system", "preset");
+    // The example names a preset.
+    with_system
+        .as_object_mut()
+        .expect("an object")
+        .remove("example");
+    schemas.insert(preset.clone(), variant("preset", "system"));
+    schemas.insert(system.clone(), with_system);
+    schemas.insert(
+        job.to_owned(),
+        json!({
+            "description": request["description"],
+            "oneOf": [
+                {"$ref": format!("#/components/schemas/{preset}")},
+                {"$ref": format!("#/components/schemas/{system}")},
+            ],
+        }),
+    );
 }
 
-/// Exactly one of `preset` (a string) and `system` (an object); the other absent or null.
-fn preset_or_system(schema: &mut Value) {
-    schema["oneOf"] = json!([
-        {"required": ["preset"], "properties": {"preset": {"type": "string"}}},
-        {"required": ["system"], "properties": {"system": {"type": "object"}}},
-    ]);
+/// A struct that flattens an enum (`Bearing` with its `BearingKind`, an `allOf` of the enum
+/// and its own fields) as a `oneOf` of named variants, each with every field of the struct and
+/// of its kind: `BearingBall`, `BearingLinear`. Client generators take that; not the `allOf`.
+fn distribute_union(schemas: &mut Map<String, Value>, parent: &str, union: &str) {
+    let own = schemas[parent]["allOf"]
+        .as_array()
+        .and_then(|parts| parts.iter().find(|p| p.get("$ref").is_none()))
+        .cloned()
+        .expect("the struct's own fields are a part of its allOf");
+    let variants: Vec<String> = schemas[union]["oneOf"]
+        .as_array()
+        .expect("the union is a oneOf")
+        .iter()
+        .filter_map(|v| v["$ref"].as_str())
+        .map(|r| r.trim_start_matches("#/components/schemas/").to_owned())
+        .collect();
+    let mut references = Vec::new();
+    for variant in variants {
+        let mut merged = schemas[&variant].clone();
+        for (key, property) in own["properties"].as_object().into_iter().flatten() {
+            merged["properties"][key] = property.clone();
+        }
+        let required = merged["required"].as_array_mut().expect("required fields");
+        required.extend(own["required"].as_array().into_iter().flatten().cloned());
+        merged["additionalProperties"] = json!(false);
+        let name = format!("{parent}{}", variant.trim_start_matches(union));
+        references.push(json!({"$ref": format!("#/components/schemas/{name}")}));
+        schemas.insert(name, merged);
+    }
+    let description = schemas[parent]["description"].clone();
+    schemas.insert(
+        parent.to_owned(),
+        json!({"description": description, "oneOf": references}),
+    );
 }
 
 /// Sets `key` of the schema at `pointer` (below the component schemas) to `value`.

@@ -87,7 +87,7 @@ pub struct DiagnosisUpload {
     #[schema(value_type = String, format = Binary)]
     file: Vec<u8>,
     /// A healthy signal at the same speeds, in any of the same formats.
-    #[schema(value_type = String, format = Binary, nullable = false)]
+    #[schema(value_type = Option<String>, format = Binary, nullable = false)]
     baseline: Option<Vec<u8>>,
     /// Sample rate, Hz, for a file that carries none (a CSV without a time column, a bare
     /// JSON array).

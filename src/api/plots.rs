@@ -12,7 +12,7 @@ use crate::jobs::{JobRequest, JobState};
 use crate::plot::{
     AmplitudeScale, CascadeStyle, PlotKind, PlotOptions, plot_cascade, plot_simulation,
 };
-use crate::simulation::{CascadeResult, Channel, SimulationResult};
+use crate::simulation::{CascadeResult, Channel, MAX_CASCADE_POINTS, SimulationResult};
 
 /// The media type of the plots.
 pub(super) const SVG: &str = "image/svg+xml";
@@ -32,7 +32,8 @@ pub struct PlotQuery {
     /// frequency, dB as colour).
     #[param(value_type = Option<CascadeStyle>)]
     pub style: Option<String>,
-    /// The cascade point whose spectrum is drawn, from 0 (default: the middle one).
+    /// The cascade point whose spectrum is drawn, from 0 (default: the middle one). At most
+    /// 999: a cascade has at most 1000 points.
     #[param(maximum = 999)]
     pub point: Option<usize>,
 }
@@ -55,6 +56,15 @@ impl PlotQuery {
         }
         if let Some(style) = self.style {
             options.style = style.parse()?;
+        }
+        if let Some(point) = self.point
+            && point >= MAX_CASCADE_POINTS
+        {
+            return Err(ApiError::bad_request(
+                "bad_query",
+                format!("point: a cascade has at most {MAX_CASCADE_POINTS} points, counted from 0; got {point}"),
+            )
+            .with_field("point"));
         }
         options.point = self.point;
         Ok(options)

@@ -153,6 +153,7 @@ pub enum BearingKind {
         /// Radial clearance γ0, m.
         radial_clearance: f64,
         /// Number of balls N_b; at least one.
+        #[cfg_attr(feature = "openapi", schema(minimum = 1))]
         balls: u32,
         /// Inner race radius R_i, m.
         inner_race_radius: f64,

@@ -16,6 +16,8 @@ async fn query_parameters_are_held_to_the_document_both_ways() {
         ("/v1/jobs?offset=9223372036854775807", 200, ""),
         ("/v1/jobs?limit=101", 400, "limit"),
         ("/v1/jobs?limit=100", 200, ""),
+        // A cascade never has a point 1000, and the document says so.
+        ("/v1/jobs/any/plots/spectrum.svg?point=1000", 400, "point"),
     ] {
         let (answer, body) = server.get(path).await;
         assert_eq!(answer, status, "{path}: {body}");
@@ -63,10 +65,24 @@ async fn the_served_document_states_the_configured_limits() {
             .cloned()
             .unwrap_or_else(|| panic!("no {pointer}"))
     };
-    let simulation = schema("/SimulationJobRequest/properties");
-    assert_eq!(simulation["channels"]["maxItems"], 3);
-    assert_eq!(simulation["record_time"]["maximum"], 7.5);
-    assert_eq!(simulation["preset"]["enum"][0], "dual-rotor-rig");
+    for variant in ["SimulationJobRequestPreset", "CascadeJobRequestSystem"] {
+        let properties = schema(&format!("/{variant}/properties"));
+        assert_eq!(properties["channels"]["maxItems"], 3);
+        assert_eq!(properties["record_time"]["maximum"], 7.5);
+    }
+    assert_eq!(schema("/PresetName/enum/0"), "dual-rotor-rig");
+    let parameters = &document["paths"]["/v1/jobs/{id}/plots/{file}"]["get"]["parameters"];
+    let point = parameters
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "point")
+        .unwrap();
+    let last = rotordiag::simulation::MAX_CASCADE_POINTS - 1;
+    assert_eq!(
+        point["schema"]["maximum"], last,
+        "the service refuses the points after it"
+    );
     assert_eq!(
         schema("/SpeedSweepRange/properties/range/properties/steps/maximum"),
         11

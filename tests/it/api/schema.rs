@@ -295,10 +295,10 @@ async fn answers_and_examples_match_the_published_schemas() {
         .unwrap();
 
     // The documented examples are requests the service takes.
-    let example = &spec["components"]["schemas"]["CascadeJobRequest"]["example"];
+    let example = &spec["components"]["schemas"]["CascadeJobRequestPreset"]["example"];
     let response = server.post_json("/v1/cascades?wait=30", example).await;
     assert_eq!(response.status(), 200, "{example}");
-    let example = &spec["components"]["schemas"]["SimulationJobRequest"]["example"];
+    let example = &spec["components"]["schemas"]["SimulationJobRequestPreset"]["example"];
     let response = server.post_json("/v1/simulations?wait=30", example).await;
     assert_eq!(response.status(), 200, "{example}");
     let example = &spec["components"]["schemas"]["DiagnosisJsonRequest"]["example"];
