@@ -8,14 +8,14 @@
 use std::sync::Arc;
 
 use axum::extract::Request;
-use axum::http::{HeaderValue, Method, StatusCode, header};
+use axum::http::{HeaderValue, Method, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use subtle::ConstantTimeEq;
 use tower_http::cors::{AllowOrigin, Any, CorsLayer};
 
 use super::config::ServiceConfig;
-use super::error::ApiError;
+use super::error::{ApiError, Code};
 
 /// The accepted tokens.
 #[derive(Clone, Default)]
@@ -86,8 +86,7 @@ pub async fn require_token(tokens: Tokens, request: Request, next: Next) -> Resp
 }
 
 fn unauthorized(detail: &str) -> Response {
-    let mut response =
-        ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", detail).into_response();
+    let mut response = ApiError::new(Code::Unauthorized, detail).into_response();
     response
         .headers_mut()
         .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));

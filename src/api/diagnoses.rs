@@ -9,7 +9,7 @@ use serde::Deserialize;
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
-use super::error::{ApiError, Problem};
+use super::error::{ApiError, Code, Problem};
 use super::extract::{body_bytes, is_json, media_type, parse_json};
 use super::plots::SVG;
 use crate::diagnosis::{
@@ -158,7 +158,7 @@ pub async fn create_diagnosis(
     query: Result<Query<DiagnosisPlotQuery>, axum::extract::rejection::QueryRejection>,
     request: Request,
 ) -> Result<Response, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     let scale: AmplitudeScale = query.scale.as_deref().unwrap_or("linear").parse()?;
     let svg = prefers_svg(request.headers());
     let config = state.config.clone();
@@ -180,7 +180,7 @@ pub async fn create_diagnosis(
     } else if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
         let multipart = Multipart::from_request(request, &state)
             .await
-            .map_err(|e| ApiError::bad_request("malformed_multipart", e.body_text()))?;
+            .map_err(|e| ApiError::new(Code::MalformedMultipart, e.body_text()))?;
         read_upload(multipart, config.max_signal_samples).await?
     } else {
         return Err(ApiError::unsupported_media_type(
@@ -303,9 +303,9 @@ async fn read_upload(
 ) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
     let malformed = |e: axum::extract::multipart::MultipartError| {
         if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::new(e.status(), "payload_too_large", e.body_text())
+            ApiError::new(Code::PayloadTooLarge, e.body_text())
         } else {
-            ApiError::bad_request("malformed_multipart", e.body_text())
+            ApiError::new(Code::MalformedMultipart, e.body_text())
         }
     };
     let mut parameters = DiagnosisParameters::default();
@@ -327,8 +327,7 @@ async fn read_upload(
             "preset" => parameters.preset = Some(text()),
             "channel" => channel = Some(text()),
             other => {
-                return Err(ApiError::bad_request(
-                    "unknown_part",
+                return Err(ApiError::new(Code::UnknownPart,
                     format!("{other:?}: not a part this upload takes (file, baseline, sample_rate_hz, n1_rpm, n2_rpm, speed_window, max_order, resolution_hz, preset, channel)"),
                 )
                 .with_field(other.to_owned()));

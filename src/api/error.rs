@@ -4,6 +4,8 @@
 //! (the detail goes to the log).
 
 use axum::http::{HeaderValue, StatusCode, header};
+
+pub use super::code::Code;
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use utoipa::ToSchema;
@@ -20,14 +22,14 @@ pub struct Problem {
     /// A URI naming the kind of problem: `urn:rotordiag:problem:<code>`.
     #[serde(rename = "type")]
     pub kind: String,
-    /// The HTTP status's reason phrase.
+    /// The code's title.
     pub title: String,
     /// The HTTP status code.
     pub status: u16,
-    /// What went wrong, for a person.
+    /// What went wrong, for a person, with the numbers.
     pub detail: String,
-    /// A stable, machine-readable code (`validation_failed`, `queue_full`, …).
-    pub code: String,
+    /// A stable, machine-readable code; each has one status.
+    pub code: Code,
     /// The offending request field, as a JSON path, when there is one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub field: Option<String>,
@@ -36,8 +38,9 @@ pub struct Problem {
 /// An error answered to a client.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ApiError {
+    pub code: Code,
+    /// The code's status, except for [`Code::RequestRefused`], which keeps the transport's.
     pub status: StatusCode,
-    pub code: &'static str,
     pub detail: String,
     pub field: Option<String>,
     /// Seconds to wait before retrying (503).
@@ -45,13 +48,21 @@ pub struct ApiError {
 }
 
 impl ApiError {
-    pub fn new(status: StatusCode, code: &'static str, detail: impl Into<String>) -> Self {
+    pub fn new(code: Code, detail: impl Into<String>) -> Self {
         Self {
-            status,
             code,
+            status: code.status(),
             detail: detail.into(),
             field: None,
             retry_after: None,
+        }
+    }
+
+    /// A request the transport refused with `status` (a 4xx), given a problem body.
+    pub fn refused(status: StatusCode, detail: impl Into<String>) -> Self {
+        Self {
+            status,
+            ..Self::new(Code::RequestRefused, detail)
         }
     }
 
@@ -60,42 +71,29 @@ impl ApiError {
         self
     }
 
-    pub fn bad_request(code: &'static str, detail: impl Into<String>) -> Self {
-        Self::new(StatusCode::BAD_REQUEST, code, detail)
-    }
-
     pub fn not_found(detail: impl Into<String>) -> Self {
-        Self::new(StatusCode::NOT_FOUND, "not_found", detail)
+        Self::new(Code::NotFound, detail)
     }
 
     pub fn unprocessable(detail: impl Into<String>) -> Self {
-        Self::new(
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "validation_failed",
-            detail,
-        )
+        Self::new(Code::ValidationFailed, detail)
     }
 
     pub fn payload_too_large(limit: usize) -> Self {
         Self::new(
-            StatusCode::PAYLOAD_TOO_LARGE,
-            "payload_too_large",
+            Code::PayloadTooLarge,
             format!("the request body is larger than the {limit}-byte limit for its kind"),
         )
     }
 
     pub fn unsupported_media_type(detail: impl Into<String>) -> Self {
-        Self::new(
-            StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            "unsupported_media_type",
-            detail,
-        )
+        Self::new(Code::UnsupportedMediaType, detail)
     }
 
-    pub fn unavailable(code: &'static str, detail: impl Into<String>, retry_after: u64) -> Self {
+    pub fn unavailable(code: Code, detail: impl Into<String>, retry_after: u64) -> Self {
         Self {
             retry_after: Some(retry_after),
-            ..Self::new(StatusCode::SERVICE_UNAVAILABLE, code, detail)
+            ..Self::new(code, detail)
         }
     }
 
@@ -103,8 +101,7 @@ impl ApiError {
     pub fn internal(detail: impl std::fmt::Display) -> Self {
         tracing::error!(error = %detail, "internal error");
         Self::new(
-            StatusCode::INTERNAL_SERVER_ERROR,
-            "internal_error",
+            Code::InternalError,
             "the service failed to answer; the failure is logged",
         )
     }
@@ -112,11 +109,11 @@ impl ApiError {
     /// The problem body.
     pub fn problem(&self) -> Problem {
         Problem {
-            kind: format!("urn:rotordiag:problem:{}", self.code),
-            title: self.status.canonical_reason().unwrap_or("Error").to_owned(),
+            kind: format!("urn:rotordiag:problem:{}", self.code.name()),
+            title: self.code.title().to_owned(),
             status: self.status.as_u16(),
             detail: self.detail.clone(),
-            code: self.code.to_owned(),
+            code: self.code,
             field: self.field.clone(),
         }
     }
@@ -167,27 +164,23 @@ impl From<CascadeError> for ApiError {
 
 impl From<PlotError> for ApiError {
     fn from(error: PlotError) -> Self {
-        let status = match error {
-            PlotError::UnknownKind { .. } | PlotError::BadOption { .. } => StatusCode::BAD_REQUEST,
+        let code = match error {
+            PlotError::UnknownKind { .. } | PlotError::BadOption { .. } => Code::BadPlot,
             PlotError::UnknownChannel { .. }
             | PlotError::NoOrbit { .. }
             | PlotError::NoSuchPoint { .. }
-            | PlotError::FailedPoint { .. } => StatusCode::NOT_FOUND,
-            PlotError::WrongResult { .. } | PlotError::NoWaveforms { .. } => StatusCode::CONFLICT,
+            | PlotError::FailedPoint { .. } => Code::NotFound,
+            PlotError::WrongResult { .. } | PlotError::NoWaveforms { .. } => Code::PlotUnavailable,
             _ => return Self::internal(error),
         };
-        Self::new(status, "plot_unavailable", error.to_string()).with_field(error.field())
+        Self::new(code, error.to_string()).with_field(error.field())
     }
 }
 
 impl From<ReadError> for ApiError {
     fn from(error: ReadError) -> Self {
         match error {
-            ReadError::TooLong { .. } => Self::new(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                "signal_too_long",
-                error.to_string(),
-            ),
+            ReadError::TooLong { .. } => Self::new(Code::SignalTooLong, error.to_string()),
             _ => Self::unprocessable(error.to_string()).with_field(error.field()),
         }
     }
@@ -204,7 +197,7 @@ impl From<StoreError> for ApiError {
         // The client learns that the store refused (a full disk, say), not its internals.
         tracing::error!(%error, "job store failure");
         Self::unavailable(
-            "store_unavailable",
+            Code::StoreUnavailable,
             "the job store cannot take the request now (its database may be full or unwritable)",
             30,
         )
@@ -214,12 +207,14 @@ impl From<StoreError> for ApiError {
 impl From<RunnerError> for ApiError {
     fn from(error: RunnerError) -> Self {
         match error {
-            RunnerError::QueueFull { .. } => Self::unavailable("queue_full", error.to_string(), 5),
-            RunnerError::ShuttingDown => Self::unavailable("shutting_down", error.to_string(), 10),
-            RunnerError::NotFound { .. } => Self::not_found(error.to_string()),
-            RunnerError::AlreadyEnded { .. } => {
-                Self::new(StatusCode::CONFLICT, "job_ended", error.to_string())
+            RunnerError::QueueFull { .. } => {
+                Self::unavailable(Code::QueueFull, error.to_string(), 5)
             }
+            RunnerError::ShuttingDown => {
+                Self::unavailable(Code::ShuttingDown, error.to_string(), 10)
+            }
+            RunnerError::NotFound { .. } => Self::not_found(error.to_string()),
+            RunnerError::AlreadyEnded { .. } => Self::new(Code::JobEnded, error.to_string()),
             RunnerError::Store(e) => e.into(),
             other => Self::internal(other),
         }

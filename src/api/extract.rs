@@ -6,7 +6,7 @@ use axum::extract::{FromRequest, Request};
 use axum::http::{HeaderMap, StatusCode, header};
 use serde::de::DeserializeOwned;
 
-use super::error::ApiError;
+use super::error::{ApiError, Code};
 
 /// A JSON body, parsed with the path of any bad field.
 pub struct ApiJson<T>(pub T);
@@ -32,15 +32,12 @@ pub async fn body_bytes<S: Send + Sync>(request: Request, state: &S) -> Result<B
         .await
         .map_err(|rejection| {
             if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                ApiError {
-                    status: StatusCode::PAYLOAD_TOO_LARGE,
-                    code: "payload_too_large",
-                    detail: "the request body is larger than this route's limit".to_owned(),
-                    field: None,
-                    retry_after: None,
-                }
+                ApiError::new(
+                    Code::PayloadTooLarge,
+                    "the request body is larger than this route's limit",
+                )
             } else {
-                ApiError::bad_request("unreadable_body", rejection.body_text())
+                ApiError::new(Code::UnreadableBody, rejection.body_text())
             }
         })
 }
@@ -53,8 +50,8 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
         let path = error.path().to_string();
         let inner = error.into_inner();
         if inner.is_syntax() || inner.is_eof() {
-            ApiError::bad_request(
-                "malformed_json",
+            ApiError::new(
+                Code::MalformedJson,
                 format!("the body is not valid JSON: {inner}"),
             )
         } else {

@@ -8,7 +8,7 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 use super::AppState;
-use super::error::ApiError;
+use super::error::{ApiError, Code};
 
 /// A health answer.
 #[derive(Debug, Serialize, ToSchema)]
@@ -42,7 +42,7 @@ pub async fn healthz() -> Json<Health> {
 pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, ApiError> {
     if state.runner.is_shutting_down() {
         return Err(ApiError::unavailable(
-            "shutting_down",
+            Code::ShuttingDown,
             "the service is shutting down",
             10,
         ));
@@ -51,7 +51,7 @@ pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, ApiEr
     tokio::task::spawn_blocking(move || store.ping())
         .await
         .map_err(ApiError::internal)?
-        .map_err(|e| ApiError::unavailable("store_unavailable", e.to_string(), 5))?;
+        .map_err(|e| ApiError::unavailable(Code::StoreUnavailable, e.to_string(), 5))?;
     Ok(Json(Health {
         status: "ready".into(),
         queue_depth: Some(state.runner.queue_depth()),

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
-use super::error::{ApiError, Problem};
+use super::error::{ApiError, Code, Problem};
 use crate::jobs::{JobRecord, JobState, JobView};
 
 /// A job. Times are seconds since the Unix epoch.
@@ -31,9 +31,10 @@ pub struct Job {
     pub finished_at: Option<f64>,
     /// How many times the job has been started (more than 1 after a restart).
     pub attempts: u32,
-    /// Why the job failed.
+    /// Why the job failed: a code, the field at fault, the detail, and the integrator's
+    /// statistics when it stopped.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
+    pub error: Option<crate::jobs::JobFailure>,
     /// The result once succeeded. For a simulation: per channel the labelled spectrum
     /// (frequencies in Hz, amplitudes in m) and the rub verdict; per limiter the rub statistics
     /// (impacts, contact fraction 0 to 1, largest normal force in N); the solver statistics.
@@ -126,10 +127,10 @@ pub async fn list_jobs(
     State(state): State<AppState>,
     query: Result<Query<PageQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Json<JobPage>, ApiError> {
-    let Query(page) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    let Query(page) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     if !(1..=MAX_LIMIT).contains(&page.limit) {
-        return Err(ApiError::bad_request(
-            "bad_query",
+        return Err(ApiError::new(
+            Code::BadQuery,
             format!(
                 "limit: must be between 1 and {MAX_LIMIT}, got {}",
                 page.limit
@@ -138,8 +139,8 @@ pub async fn list_jobs(
         .with_field("limit"));
     }
     if i64::try_from(page.offset).is_err() {
-        return Err(ApiError::bad_request(
-            "bad_query",
+        return Err(ApiError::new(
+            Code::BadQuery,
             format!("offset: must be at most {}, got {}", i64::MAX, page.offset),
         )
         .with_field("offset"));

@@ -5,6 +5,7 @@
 
 mod auth;
 mod cascades;
+mod code;
 mod config;
 mod contract;
 mod diagnoses;

@@ -18,7 +18,7 @@ use utoipa_axum::routes;
 use utoipa_swagger_ui::SwaggerUi;
 
 use super::auth::{Tokens, cors, require_token};
-use super::error::{ApiError, PROBLEM_JSON};
+use super::error::{ApiError, Code, PROBLEM_JSON};
 use super::extract::JsonLimit;
 use super::{
     AppState, ServiceConfig, cascades, diagnoses, health, jobs, metrics, plots, presets,
@@ -134,7 +134,7 @@ async fn bound_concurrency(in_flight: Arc<Semaphore>, request: Request, next: Ne
     match in_flight.try_acquire_owned() {
         Ok(_permit) => next.run(request).await,
         Err(_) => ApiError::unavailable(
-            "too_many_requests",
+            Code::TooManyRequests,
             "the service is handling as many requests as it takes at once",
             1,
         )
@@ -155,19 +155,23 @@ async fn problem_for_bare_errors(request: Request, next: Next) -> Response {
     if !(status.is_client_error() || status.is_server_error()) || is_problem {
         return response;
     }
-    let detail = match status {
-        StatusCode::REQUEST_TIMEOUT => "the request took longer than the service's timeout",
-        StatusCode::METHOD_NOT_ALLOWED => "this resource does not take that method",
-        StatusCode::PAYLOAD_TOO_LARGE => "the request body is larger than this route's limit",
-        _ => "the request could not be answered",
+    let error = match status {
+        StatusCode::REQUEST_TIMEOUT => ApiError::new(
+            Code::Timeout,
+            "the request took longer than the service's timeout",
+        ),
+        StatusCode::METHOD_NOT_ALLOWED => ApiError::new(
+            Code::MethodNotAllowed,
+            "this resource does not take that method",
+        ),
+        StatusCode::PAYLOAD_TOO_LARGE => ApiError::new(
+            Code::PayloadTooLarge,
+            "the request body is larger than this route's limit",
+        ),
+        _ if status.is_server_error() => ApiError::internal(format!("a bare {status} answer")),
+        _ => ApiError::refused(status, "the request could not be answered"),
     };
-    let code = match status {
-        StatusCode::REQUEST_TIMEOUT => "timeout",
-        StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
-        StatusCode::PAYLOAD_TOO_LARGE => "payload_too_large",
-        _ => "error",
-    };
-    let mut answer = ApiError::new(status, code, detail).into_response();
+    let mut answer = error.into_response();
     if let Some(allow) = response.headers().get(header::ALLOW) {
         answer.headers_mut().insert(header::ALLOW, allow.clone());
     }

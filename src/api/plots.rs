@@ -1,13 +1,13 @@
 //! `GET /v1/jobs/{id}/plots/{kind}.svg`: a succeeded job's result drawn as SVG.
 
 use axum::extract::{Path, Query, State};
-use axum::http::{HeaderValue, StatusCode, header};
+use axum::http::{HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa::IntoParams;
 
 use super::AppState;
-use super::error::{ApiError, Problem};
+use super::error::{ApiError, Code, Problem};
 use crate::jobs::{JobRequest, JobState};
 use crate::plot::{
     AmplitudeScale, CascadeStyle, PlotKind, PlotOptions, plot_cascade, plot_simulation,
@@ -46,7 +46,7 @@ impl PlotQuery {
                 Ok(node) => options.node = Some(node),
                 Err(_) => {
                     options.channel = Some(text.parse::<Channel>().map_err(|reason| {
-                        ApiError::bad_request("bad_query", reason).with_field("channel")
+                        ApiError::new(Code::BadQuery, reason).with_field("channel")
                     })?);
                 }
             }
@@ -60,8 +60,7 @@ impl PlotQuery {
         if let Some(point) = self.point
             && point >= MAX_CASCADE_POINTS
         {
-            return Err(ApiError::bad_request(
-                "bad_query",
+            return Err(ApiError::new(Code::BadQuery,
                 format!("point: a cascade has at most {MAX_CASCADE_POINTS} points, counted from 0; got {point}"),
             )
             .with_field("point"));
@@ -91,18 +90,18 @@ pub async fn get_plot(
     Path((id, file)): Path<(String, String)>,
     query: Result<Query<PlotQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Response, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     let kind = file
         .strip_suffix(".svg")
         .ok_or_else(|| {
-            ApiError::bad_request(
-                "bad_plot",
+            ApiError::new(
+                Code::BadPlot,
                 format!("file: plots are SVG, named KIND.svg (spectrum.svg, …); got {file:?}"),
             )
             .with_field("file")
         })?
         .parse::<PlotKind>()
-        .map_err(|e| ApiError::bad_request("bad_plot", e.to_string()).with_field("file"))?;
+        .map_err(|e| ApiError::new(Code::BadPlot, e.to_string()).with_field("file"))?;
     let options = query.options()?;
     let view = state
         .runner
@@ -112,8 +111,7 @@ pub async fn get_plot(
     let record = view.record;
     if record.state != JobState::Succeeded {
         return Err(ApiError::new(
-            StatusCode::CONFLICT,
-            "job_not_succeeded",
+            Code::JobNotSucceeded,
             format!(
                 "job {id} is {}; its plots exist once it has succeeded",
                 record.state.as_str()

@@ -11,7 +11,7 @@ use serde::Deserialize;
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
-use super::error::{ApiError, Problem};
+use super::error::{ApiError, Code, Problem};
 use super::extract::ApiJson;
 use super::jobs::Job;
 use crate::jobs::JobRequest;
@@ -198,12 +198,12 @@ pub(super) fn parse_wait(
     state: &AppState,
     query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Option<f64>, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::bad_request("bad_query", e.body_text()))?;
+    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     match query.wait {
         None => Ok(None),
         Some(s) if s.is_finite() && s >= 0.0 => Ok(Some(s.min(state.config.max_wait))),
-        Some(s) => Err(ApiError::bad_request(
-            "bad_query",
+        Some(s) => Err(ApiError::new(
+            Code::BadQuery,
             format!("wait: must be a non-negative number of seconds, got {s}"),
         )
         .with_field("wait")),

@@ -16,12 +16,12 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use serde::{Deserialize, Serialize};
 use tokio::sync::{Semaphore, watch};
 
+use super::failure::{FailureCode, JobFailure};
 use super::store::{JobRecord, JobState, JobStore, Retention, StoreError};
 use crate::model::RotorSystem;
 use crate::simulation::{
     CascadeError, CascadeRequest, Progress, SimulationError, SimulationRequest, cascade, simulate,
 };
-use crate::solver::SolverError;
 
 /// What a job does, as stored: everything needed to run it again after a restart.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -234,13 +234,17 @@ impl JobRunner {
         let mut scheduled = 0;
         for mut record in unfinished {
             let request = serde_json::from_value::<JobRequest>(record.request.clone())
-                .map_err(|e| format!("the stored request cannot be read: {e}"))
+                .map_err(|e| {
+                    let detail = format!("the stored request cannot be read: {e}");
+                    JobFailure::new(FailureCode::InvalidRequest, detail)
+                })
                 .and_then(|request| {
                     if record.attempts >= self.config.max_attempts {
-                        Err(format!(
+                        let detail = format!(
                             "interrupted by a restart {} times without finishing",
                             record.attempts
-                        ))
+                        );
+                        Err(JobFailure::new(FailureCode::Interrupted, detail))
                     } else {
                         Ok(request)
                     }
@@ -351,7 +355,8 @@ impl JobRunner {
             Err(panic) => {
                 tracing::error!(job = %record.id, error = %panic, "job panicked");
                 record.state = JobState::Failed;
-                record.error = Some("internal error while simulating".to_owned());
+                let detail = "internal error while simulating; the failure is logged";
+                record.error = Some(JobFailure::new(FailureCode::Internal, detail));
             }
         }
         self.persist(live, record, true).await
@@ -410,7 +415,10 @@ impl JobRunner {
                 let failed = JobRecord {
                     state: JobState::Failed,
                     result: None,
-                    error: Some(format!("the result could not be saved: {error}")),
+                    error: Some(JobFailure::new(
+                        FailureCode::ResultNotSaved,
+                        format!("the result could not be saved: {error}"),
+                    )),
                     ..record
                 };
                 self.save(failed).await
@@ -535,14 +543,14 @@ impl JobRunner {
 /// How a job's computation ended without a result.
 enum Failure {
     Cancelled,
-    Error(String),
+    Error(JobFailure),
 }
 
 impl From<SimulationError> for Failure {
     fn from(error: SimulationError) -> Self {
         match error {
-            SimulationError::Solver(SolverError::Cancelled { .. }) => Self::Cancelled,
-            other => Self::Error(other.to_string()),
+            error if error.is_cancelled() => Self::Cancelled,
+            other => Self::Error((&other).into()),
         }
     }
 }
@@ -551,7 +559,7 @@ impl From<CascadeError> for Failure {
     fn from(error: CascadeError) -> Self {
         match error {
             CascadeError::Simulation(e) => e.into(),
-            other => Self::Error(other.to_string()),
+            other => Self::Error((&other).into()),
         }
     }
 }
@@ -649,7 +657,9 @@ mod tests {
         assert!(runner.wait(&record.id, Duration::from_secs(60)).await);
         let job = runner.get(&record.id).await.unwrap().unwrap().record;
         assert_eq!(job.state, JobState::Failed, "{job:?}");
-        let reason = job.error.unwrap();
+        let failure = job.error.unwrap();
+        assert_eq!(failure.code, crate::jobs::FailureCode::ResultNotSaved);
+        let reason = failure.detail;
         assert!(
             reason.contains("could not be saved") && reason.contains("full"),
             "{reason}"

@@ -6,6 +6,7 @@
 use std::path::Path;
 use std::sync::Mutex;
 
+use super::failure::JobFailure;
 use rusqlite::{Connection, OptionalExtension, params};
 use serde::{Deserialize, Serialize};
 
@@ -65,7 +66,8 @@ pub struct JobRecord {
     /// How many times it has been started.
     pub attempts: u32,
     pub result: Option<serde_json::Value>,
-    pub error: Option<String>,
+    /// Why it failed.
+    pub error: Option<JobFailure>,
 }
 
 /// Why the store failed.
@@ -192,7 +194,9 @@ fn row_to_job(row: &rusqlite::Row<'_>) -> rusqlite::Result<(JobRecord, String, O
             finished_at: row.get(6)?,
             attempts: row.get(7)?,
             result: None,
-            error: row.get(9)?,
+            error: row
+                .get::<_, Option<String>>(9)?
+                .map(|text| JobFailure::from_stored(&text)),
         },
         request,
         result,
@@ -224,7 +228,7 @@ impl JobStore for SqliteStore {
                     job.finished_at,
                     job.attempts,
                     job.result.as_ref().map(|r| r.to_string()),
-                    job.error,
+                    job.error.as_ref().map(|e| serde_json::to_string(e).expect("failures serialise")),
                 ],
             )?;
             Ok(())

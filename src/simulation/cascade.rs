@@ -17,7 +17,6 @@ use super::run::{Progress, SimulationError, prepare, rotor_frequencies_hz, run_a
 use crate::diagnosis::Verdict;
 use crate::model::RotorSystem;
 use crate::signal::{LabelledPeak, LineKind};
-use crate::solver::SolverError;
 
 /// The speeds of a cascade.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -100,6 +99,9 @@ pub enum CascadeError {
     },
     #[error("{0}")]
     Simulation(#[from] SimulationError),
+    /// Every speed failed: there is no cascade to show.
+    #[error("every one of the {points} speeds failed; the first: {first}")]
+    NoSpeedSucceeded { points: usize, first: String },
 }
 
 impl CascadeError {
@@ -114,6 +116,7 @@ impl CascadeError {
             Self::RangeNeedsTwoRotors { .. } => "speeds".to_owned(),
             Self::Point { index, .. } => format!("speeds.points[{index}]"),
             Self::Simulation(e) => return e.field(),
+            Self::NoSpeedSucceeded { .. } => return None,
         })
     }
 }
@@ -357,7 +360,7 @@ pub fn cascade(
     progress: Progress<'_>,
 ) -> Result<CascadeResult, CascadeError> {
     let prepared = prepare_cascade(system, request)?;
-    Ok(run_cascade(&prepared, request, threads, progress)?)
+    run_cascade(&prepared, request, threads, progress)
 }
 
 /// Runs a prepared cascade. A point whose simulation fails keeps its error; cancelling stops
@@ -367,7 +370,7 @@ pub fn run_cascade(
     request: &CascadeRequest,
     threads: usize,
     progress: Progress<'_>,
-) -> Result<CascadeResult, SimulationError> {
+) -> Result<CascadeResult, CascadeError> {
     let total = prepared.points.len();
     let threads = threads.clamp(1, total);
     // The fastest points take the most steps: they go first.
@@ -396,10 +399,7 @@ pub fn run_cascade(
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&k) = order.get(i) else { break };
                     let outcome = run_point(prepared, request, k, cancel);
-                    let stop = matches!(
-                        outcome,
-                        Err(SimulationError::Solver(SolverError::Cancelled { .. }))
-                    );
+                    let stop = matches!(&outcome, Err(e) if e.is_cancelled());
                     if sender.send((k, outcome)).is_err() || stop {
                         break;
                     }
@@ -414,7 +414,7 @@ pub fn run_cascade(
                     rhs_evaluations += evaluations;
                     points[k] = Some(point);
                 }
-                Err(error @ SimulationError::Solver(SolverError::Cancelled { .. })) => {
+                Err(error) if error.is_cancelled() => {
                     cancelled = Some(error);
                 }
                 Err(error) => {
@@ -426,12 +426,20 @@ pub fn run_cascade(
         }
     });
     if let Some(error) = cancelled {
-        return Err(error);
+        return Err(error.into());
     }
     let points: Vec<CascadePoint> = points
         .into_iter()
         .map(|p| p.expect("every point ran"))
         .collect();
+    if let Some(first) = points.iter().find_map(|p| p.error.clone())
+        && points.iter().all(|p| p.error.is_some())
+    {
+        return Err(CascadeError::NoSpeedSucceeded {
+            points: points.len(),
+            first,
+        });
+    }
     Ok(CascadeResult {
         rotors: prepared.prepared.model.rotor_ids.clone(),
         frequencies: prepared.grid,

@@ -37,6 +37,11 @@ pub enum SimulationError {
 }
 
 impl SimulationError {
+    /// Whether the run stopped because it was cancelled.
+    pub fn is_cancelled(&self) -> bool {
+        matches!(self, Self::Solver(e) if e.is_cancelled())
+    }
+
     /// The JSON path of the value that was rejected, when the error is about one.
     pub fn field(&self) -> Option<String> {
         match self {

@@ -4,7 +4,7 @@
 //! (Hairer, Nørsett & Wanner, *Solving ODEs I*, 2nd ed., Table II.5.2 and §II.6; the PI
 //! controller of §IV.2 with β = 0.04, safety 0.9, step ratios within [0.2, 10]).
 
-use super::{DenseStep, Driver, IntegratorOptions, OdeSystem, SolverError};
+use super::{DenseStep, Driver, IntegratorOptions, OdeSystem, StopReason};
 
 const C2: f64 = 1.0 / 5.0;
 const C3: f64 = 3.0 / 10.0;
@@ -66,7 +66,7 @@ pub(super) fn integrate(
     t_end: f64,
     options: &IntegratorOptions,
     driver: &mut Driver<'_>,
-) -> Result<(), SolverError> {
+) -> Result<(), StopReason> {
     let n = system.dimension();
     let tol = &options.tolerances;
     let mut w = Work {
@@ -93,7 +93,7 @@ pub(super) fn integrate(
             if t_end - t <= 1e-14 * t.abs().max(1.0) {
                 break;
             }
-            return Err(SolverError::StepSizeTooSmall { t, h });
+            return Err(StopReason::StepSizeTooSmall { t, h });
         }
         stages(system, t, y, h, &mut w);
         driver.stats.rhs_evaluations += 6;

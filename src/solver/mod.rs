@@ -170,10 +170,26 @@ pub struct SolverStatistics {
     pub wall_seconds: f64,
 }
 
-/// Why an integration stopped before its end time.
+/// Why an integration stopped before its end time, with what the integrator had done by then.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{reason}")]
+pub struct SolverError {
+    pub reason: StopReason,
+    /// Steps, rejections and right-hand-side evaluations up to the stop.
+    pub statistics: SolverStatistics,
+}
+
+impl SolverError {
+    /// Whether the run stopped because it was cancelled.
+    pub fn is_cancelled(&self) -> bool {
+        matches!(self.reason, StopReason::Cancelled { .. })
+    }
+}
+
+/// What stopped an integration before its end time.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
-pub enum SolverError {
+pub enum StopReason {
     #[error(
         "step size collapsed to {h:e} s at t = {t} s (the problem is too stiff or discontinuous for the tolerances)"
     )]
@@ -197,7 +213,7 @@ pub struct Hooks<'a> {
     pub on_sample: &'a mut dyn FnMut(usize, &DenseStep, f64),
     /// Called with the fraction of simulated time done, about every 1%.
     pub on_progress: &'a mut dyn FnMut(f64),
-    /// Checked between steps; when set the run stops with [`SolverError::Cancelled`].
+    /// Checked between steps; when set the run stops with [`StopReason::Cancelled`].
     pub cancel: &'a AtomicBool,
 }
 
@@ -229,7 +245,10 @@ pub fn integrate(
         Method::Rk4 => rk4::integrate(system, t0, y0, t_end, options, &mut driver),
     };
     driver.stats.wall_seconds = started.elapsed().as_secs_f64();
-    result.map(|()| driver.stats)
+    result.map(|()| driver.stats).map_err(|reason| SolverError {
+        reason,
+        statistics: driver.stats,
+    })
 }
 
 /// Book-keeping shared by both methods: samples, progress, cancellation, limits.
@@ -247,24 +266,24 @@ struct Driver<'a> {
 
 impl Driver<'_> {
     /// Checks the cancel flag and the step budget before a step at `t`.
-    fn before_step(&mut self, t: f64) -> Result<(), SolverError> {
+    fn before_step(&mut self, t: f64) -> Result<(), StopReason> {
         if self.hooks.cancel.load(Ordering::Relaxed) {
-            return Err(SolverError::Cancelled { t });
+            return Err(StopReason::Cancelled { t });
         }
         let steps = self.stats.accepted_steps + self.stats.rejected_steps;
         if steps >= self.max_steps {
-            return Err(SolverError::TooManySteps { t, steps });
+            return Err(StopReason::TooManySteps { t, steps });
         }
         Ok(())
     }
 
     /// Checks a new state for blow-up.
-    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolverError> {
+    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), StopReason> {
         match y
             .iter()
             .position(|v| !v.is_finite() || v.abs() > self.divergence_bound)
         {
-            Some(component) => Err(SolverError::Diverged {
+            Some(component) => Err(StopReason::Diverged {
                 t,
                 component,
                 value: y[component],

@@ -3,7 +3,7 @@
 //! Each step's dense output is the cubic Hermite interpolant of its end points and slopes; a
 //! step cut short at an event restarts the fixed steps from the event.
 
-use super::{DenseStep, Driver, IntegratorOptions, OdeSystem, SolverError};
+use super::{DenseStep, Driver, IntegratorOptions, OdeSystem, StopReason};
 
 pub(super) fn integrate(
     system: &mut dyn OdeSystem,
@@ -12,7 +12,7 @@ pub(super) fn integrate(
     t_end: f64,
     options: &IntegratorOptions,
     driver: &mut Driver<'_>,
-) -> Result<(), SolverError> {
+) -> Result<(), StopReason> {
     let n = system.dimension();
     let [mut k1, mut k2, mut k3, mut k4] = std::array::from_fn(|_| vec![0.0; n]);
     let mut y_stage = vec![0.0; n];

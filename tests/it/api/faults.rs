@@ -158,8 +158,20 @@ async fn a_simulation_that_cannot_be_integrated_fails_with_the_solvers_reason() 
             is_state("failed"),
         )
         .await;
-    let reason = failed["error"].as_str().unwrap();
+    // The failure keeps its code, its detail with the numbers, and what the integrator had
+    // done when it stopped.
+    let error = &failed["error"];
+    assert_eq!(error["code"], "solver_stopped", "{error}");
+    let reason = error["detail"].as_str().unwrap();
     assert!(reason.contains("step size collapsed"), "{reason}");
+    assert!(
+        error["solver"]["accepted_steps"].as_u64().unwrap() > 0,
+        "{error}"
+    );
+    assert!(
+        error["solver"]["rhs_evaluations"].as_u64().unwrap() > 0,
+        "{error}"
+    );
     assert!(failed["result"].is_null());
     server.stop().await;
 }

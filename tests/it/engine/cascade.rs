@@ -5,7 +5,8 @@ use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 
 use rotordiag::simulation::{
-    CascadeRequest, Channel, Direction, Progress, SolverSettings, SpeedSweep, Start, cascade,
+    CascadeError, CascadeRequest, Channel, Direction, Progress, SolverSettings, SpeedSweep, Start,
+    cascade,
 };
 
 use super::{rig, run};
@@ -152,6 +153,27 @@ fn a_list_of_points_keeps_its_order_and_a_failed_point_keeps_its_error() {
         result.points[1].error
     );
     assert_eq!(result.points[1].channels.len(), 1);
+}
+
+#[test]
+fn a_cascade_whose_every_speed_failed_fails() {
+    let mut request = request();
+    request.speeds = SpeedSweep::Points(vec![
+        BTreeMap::from([("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)]),
+        BTreeMap::from([("lp".to_owned(), 2100.0), ("hp".to_owned(), 3300.0)]),
+    ]);
+    request.solver.max_steps = 100;
+    let cancel = AtomicBool::new(false);
+    let progress = Progress {
+        report: &mut |_| {},
+        cancel: &cancel,
+    };
+    match cascade(&rig(), &request, 2, progress) {
+        Err(CascadeError::NoSpeedSucceeded { points: 2, first }) => {
+            assert!(first.contains("steps"), "{first}")
+        }
+        other => panic!("expected every speed to fail, got {other:?}"),
+    }
 }
 
 #[test]

@@ -4,7 +4,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rotordiag::solver::{
     DenseStep, Hooks, IntegratorOptions, Method, OdeSystem, SampleGrid, SolverError,
-    SolverStatistics, Tolerances, integrate,
+    SolverStatistics, StopReason, Tolerances, integrate,
 };
 
 /// x'' = −ω² x with x(0) = 1, x'(0) = 0: x = cos ω t.
@@ -176,7 +176,10 @@ fn a_blow_up_is_an_error_not_nan() {
             &cancel,
         );
         match result {
-            Err(SolverError::Diverged { t, .. } | SolverError::StepSizeTooSmall { t, .. }) => {
+            Err(SolverError {
+                reason: StopReason::Diverged { t, .. } | StopReason::StepSizeTooSmall { t, .. },
+                ..
+            }) => {
                 // The fixed step (1 ms) may pass the singularity by a step.
                 assert!(t < 1.0 + 2e-3, "{method:?} stopped at t = {t}")
             }
@@ -201,7 +204,9 @@ fn a_set_cancel_flag_stops_the_run() {
         &options(Method::DormandPrince, 1e-6),
         &cancel,
     );
-    assert_eq!(result, Err(SolverError::Cancelled { t: 0.0 }));
+    let error = result.unwrap_err();
+    assert_eq!(error.reason, StopReason::Cancelled { t: 0.0 });
+    assert_eq!(error.statistics.accepted_steps, 0);
     cancel.store(false, Ordering::Relaxed);
 }
 
@@ -218,10 +223,13 @@ fn the_step_budget_is_enforced() {
         &o,
         &cancel,
     );
+    let error = result.unwrap_err();
     assert!(
-        matches!(result, Err(SolverError::TooManySteps { steps: 50, .. })),
-        "{result:?}"
+        matches!(error.reason, StopReason::TooManySteps { steps: 50, .. }),
+        "{error:?}"
     );
+    let steps = error.statistics.accepted_steps + error.statistics.rejected_steps;
+    assert_eq!(steps, 50, "the statistics count the steps up to the stop");
 }
 
 #[test]

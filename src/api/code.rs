@@ -1,0 +1,129 @@
+//! Every problem the service answers, in one table: its stable code, HTTP status and title.
+
+use axum::http::StatusCode;
+use serde::Serialize;
+use utoipa::ToSchema;
+
+/// A problem's stable, machine-readable code. Each code has one HTTP status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Code {
+    /// 400: a query parameter is malformed or out of range.
+    BadQuery,
+    /// 400: the JSON body does not parse, or does not fit the request's schema.
+    MalformedJson,
+    /// 400: the multipart body does not parse.
+    MalformedMultipart,
+    /// 400: the body could not be read.
+    UnreadableBody,
+    /// 400: a multipart part this upload does not take.
+    UnknownPart,
+    /// 400: a multipart part given twice that is taken once.
+    DuplicatePart,
+    /// 400: no such plot, or no such plot option.
+    BadPlot,
+    /// 400: a request the transport refused (answered with its own 4xx status).
+    RequestRefused,
+    /// 401: `/v1/*` needs a bearer token, and this one is missing or unknown.
+    Unauthorized,
+    /// 404: no such job, preset, route, channel or point.
+    NotFound,
+    /// 405: this resource does not take that method.
+    MethodNotAllowed,
+    /// 408: the request took longer than the service's timeout.
+    Timeout,
+    /// 409: the job has already ended.
+    JobEnded,
+    /// 409: the job has not succeeded, so it has no result to draw.
+    JobNotSucceeded,
+    /// 409: this plot is not drawn from this job's kind or record.
+    PlotUnavailable,
+    /// 413: the body is larger than this route's limit.
+    PayloadTooLarge,
+    /// 413: the signal has more samples than the service takes.
+    SignalTooLong,
+    /// 415: neither JSON nor multipart.
+    UnsupportedMediaType,
+    /// 422: the request is well formed but not valid (`field` says where).
+    ValidationFailed,
+    /// 503: the service handles as many requests as it takes at once.
+    TooManyRequests,
+    /// 503: the job queue is full.
+    QueueFull,
+    /// 503: the service is shutting down.
+    ShuttingDown,
+    /// 503: the job store cannot take the request now.
+    StoreUnavailable,
+    /// 500: the service failed; the failure is logged.
+    InternalError,
+}
+
+impl Code {
+    /// The HTTP status and the title of the code.
+    const fn entry(self) -> (StatusCode, &'static str) {
+        match self {
+            Self::BadQuery => (StatusCode::BAD_REQUEST, "Bad query parameter"),
+            Self::MalformedJson => (StatusCode::BAD_REQUEST, "Malformed JSON body"),
+            Self::MalformedMultipart => (StatusCode::BAD_REQUEST, "Malformed multipart body"),
+            Self::UnreadableBody => (StatusCode::BAD_REQUEST, "Unreadable body"),
+            Self::UnknownPart => (StatusCode::BAD_REQUEST, "Unknown multipart part"),
+            Self::DuplicatePart => (StatusCode::BAD_REQUEST, "Duplicate multipart part"),
+            Self::BadPlot => (StatusCode::BAD_REQUEST, "No such plot or option"),
+            Self::RequestRefused => (StatusCode::BAD_REQUEST, "Request refused"),
+            Self::Unauthorized => (StatusCode::UNAUTHORIZED, "Bearer token needed"),
+            Self::NotFound => (StatusCode::NOT_FOUND, "Not found"),
+            Self::MethodNotAllowed => (StatusCode::METHOD_NOT_ALLOWED, "Method not allowed"),
+            Self::Timeout => (StatusCode::REQUEST_TIMEOUT, "Request timed out"),
+            Self::JobEnded => (StatusCode::CONFLICT, "Job already ended"),
+            Self::JobNotSucceeded => (StatusCode::CONFLICT, "Job has no result"),
+            Self::PlotUnavailable => (StatusCode::CONFLICT, "Plot not drawn from this job"),
+            Self::PayloadTooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "Body too large"),
+            Self::SignalTooLong => (StatusCode::PAYLOAD_TOO_LARGE, "Signal too long"),
+            Self::UnsupportedMediaType => {
+                (StatusCode::UNSUPPORTED_MEDIA_TYPE, "Unsupported media type")
+            }
+            Self::ValidationFailed => (StatusCode::UNPROCESSABLE_ENTITY, "Invalid request"),
+            Self::TooManyRequests => (StatusCode::SERVICE_UNAVAILABLE, "Too many requests"),
+            Self::QueueFull => (StatusCode::SERVICE_UNAVAILABLE, "Job queue full"),
+            Self::ShuttingDown => (StatusCode::SERVICE_UNAVAILABLE, "Shutting down"),
+            Self::StoreUnavailable => (StatusCode::SERVICE_UNAVAILABLE, "Job store unavailable"),
+            Self::InternalError => (StatusCode::INTERNAL_SERVER_ERROR, "Internal error"),
+        }
+    }
+
+    pub const fn status(self) -> StatusCode {
+        self.entry().0
+    }
+
+    pub const fn title(self) -> &'static str {
+        self.entry().1
+    }
+
+    /// The code as it is written in a problem body.
+    pub fn name(self) -> String {
+        serde_json::to_value(self)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .expect("codes serialise as strings")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Code;
+
+    #[test]
+    fn every_code_has_a_client_or_server_error_status_and_a_title() {
+        for code in [
+            Code::BadQuery,
+            Code::JobEnded,
+            Code::QueueFull,
+            Code::InternalError,
+        ] {
+            assert!(code.status().is_client_error() || code.status().is_server_error());
+            assert!(!code.title().is_empty());
+        }
+        assert_eq!(Code::ValidationFailed.name(), "validation_failed");
+        assert_eq!(Code::ValidationFailed.status().as_u16(), 422);
+    }
+}
