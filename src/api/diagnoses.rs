@@ -13,7 +13,7 @@ use super::error::{ApiError, Code, Problem};
 use super::extract::{body_bytes, is_json, media_type, parse_json};
 use super::plots::SVG;
 use crate::diagnosis::{
-    DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport, SpeedSource,
+    DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
     diagnose_keeping_spectrum,
 };
 use crate::model::{Model, preset};
@@ -258,19 +258,6 @@ fn read_options(
 }
 
 fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOptions, ApiError> {
-    let speeds = SpeedSource::from_nominal_rpm(
-        parameters.n1_rpm,
-        parameters.n2_rpm,
-        parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
-    )?;
-    if let Some(window) = parameters.speed_window
-        && !(window.is_finite() && (0.0..=0.5).contains(&window))
-    {
-        return Err(ApiError::unprocessable(format!(
-            "speed_window: must be between 0 and 0.5, got {window}"
-        ))
-        .with_field("speed_window"));
-    }
     let bearings = match &parameters.preset {
         None => Vec::new(),
         Some(name) => {
@@ -281,12 +268,13 @@ fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOption
             bearing_geometries(&Model::new(&system).map_err(ApiError::internal)?)
         }
     };
-    Ok(DiagnosisOptions {
-        speeds,
-        max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
+    Ok(DiagnosisOptions::checked(
+        parameters.n1_rpm,
+        parameters.n2_rpm,
+        parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
+        parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
         bearings,
-        ..DiagnosisOptions::default()
-    })
+    )?)
 }
 
 /// A form field as a number.

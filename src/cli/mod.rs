@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 use clap::{Args, Parser, Subcommand};
 
 use crate::api::{ServiceConfig, init_logging, openapi_json, start};
-use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, SpeedSource, diagnose_keeping_spectrum};
+use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
 use crate::plot::{
     AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_diagnosis,
@@ -75,10 +75,10 @@ pub struct DiagnoseArgs {
     #[arg(long)]
     pub sample_rate: Option<f64>,
     /// Nominal LP speed N1, rpm; refined on the spectrum. Without speeds they are estimated.
-    #[arg(long, requires = "n2_rpm")]
+    #[arg(long, requires = "n2_rpm", allow_negative_numbers = true)]
     pub n1_rpm: Option<f64>,
     /// Nominal HP speed N2, rpm.
-    #[arg(long, requires = "n1_rpm")]
+    #[arg(long, requires = "n1_rpm", allow_negative_numbers = true)]
     pub n2_rpm: Option<f64>,
     /// How far from nominal a speed may be refined, as a fraction of it.
     #[arg(long, default_value_t = crate::diagnosis::DEFAULT_SPEED_WINDOW)]
@@ -475,8 +475,6 @@ impl DiagnoseArgs {
             Some(path) => Some(read_signal_file(path, &read)?),
             None => None,
         };
-        let speeds = SpeedSource::from_nominal_rpm(self.n1_rpm, self.n2_rpm, self.speed_window)
-            .map_err(|e| e.to_string())?;
         let bearings = if self.preset.is_some() || self.system.is_some() {
             let system = load_system(self.preset.as_deref(), self.system.as_ref())?;
             let model = Model::new(&system).map_err(|e| format!("system.{e}"))?;
@@ -484,12 +482,14 @@ impl DiagnoseArgs {
         } else {
             Vec::new()
         };
-        let options = DiagnosisOptions {
-            speeds,
-            max_order: self.max_order,
+        let options = DiagnosisOptions::checked(
+            self.n1_rpm,
+            self.n2_rpm,
+            self.speed_window,
+            self.max_order,
             bearings,
-            ..DiagnosisOptions::default()
-        };
+        )
+        .map_err(|e| e.to_string())?;
         diagnose_keeping_spectrum(
             &signal.samples,
             signal.sample_rate_hz,

@@ -67,6 +67,49 @@ pub struct DiagnosisOptions {
     pub peaks: PeakOptions,
 }
 
+impl DiagnosisOptions {
+    /// The options of a diagnosis from what a user gives, checked: nominal speeds (both or
+    /// neither, rpm, positive), the refinement window (0 to 0.5 of each speed), the highest
+    /// order (1 to [`MAX_ORDER_LIMIT`]) and the bearings whose VC lines are labelled. The
+    /// command line and the service both build their options here.
+    pub fn checked(
+        n1_rpm: Option<f64>,
+        n2_rpm: Option<f64>,
+        speed_window: f64,
+        max_order: u32,
+        bearings: Vec<BearingGeometry>,
+    ) -> Result<Self, DiagnosisError> {
+        if !(speed_window.is_finite() && (0.0..=MAX_SPEED_WINDOW).contains(&speed_window)) {
+            return Err(DiagnosisError::BadSpeedWindow {
+                value: speed_window,
+                max: MAX_SPEED_WINDOW,
+            });
+        }
+        if !(1..=MAX_ORDER_LIMIT).contains(&max_order) {
+            return Err(DiagnosisError::BadMaxOrder {
+                value: max_order,
+                max: MAX_ORDER_LIMIT,
+            });
+        }
+        for (field, rpm) in [("n1_rpm", n1_rpm), ("n2_rpm", n2_rpm)] {
+            if let Some(value) = rpm
+                && !(value.is_finite() && value > 0.0)
+            {
+                return Err(DiagnosisError::NotPositiveSpeed { field, value });
+            }
+        }
+        Ok(Self {
+            speeds: SpeedSource::from_nominal_rpm(n1_rpm, n2_rpm, speed_window)?,
+            max_order,
+            bearings,
+            ..Self::default()
+        })
+    }
+}
+
+/// Largest refinement window of a nominal speed, as a fraction of it.
+pub const MAX_SPEED_WINDOW: f64 = 0.5;
+
 impl Default for DiagnosisOptions {
     fn default() -> Self {
         Self {
@@ -143,8 +186,14 @@ pub enum DiagnosisError {
         "the spectrum has {peaks} peak(s) above its noise floor, too few to estimate two shaft speeds; give n1_rpm and n2_rpm"
     )]
     TooFewPeaks { peaks: usize },
-    #[error("{field}: must be a positive, finite speed, got {value}")]
+    #[error("{field}: must be a finite, nonzero speed, got {value}")]
     BadSpeed { field: &'static str, value: f64 },
+    #[error(
+        "{field}: must be a positive, finite speed, got {value} (a measured spectrum cannot tell the direction of rotation: give the speed's magnitude)"
+    )]
+    NotPositiveSpeed { field: &'static str, value: f64 },
+    #[error("speed_window: must be between 0 and {max}, got {value}")]
+    BadSpeedWindow { value: f64, max: f64 },
     #[error("max_order: must be between 1 and {max}, got {value}")]
     BadMaxOrder { value: u32, max: u32 },
     #[error("{field}: give it with {with}, or give neither")]
@@ -159,8 +208,11 @@ impl DiagnosisError {
     pub fn field(&self) -> &'static str {
         match self {
             Self::TooFewPeaks { .. } => "n1_rpm",
-            Self::BadSpeed { field, .. } | Self::LoneSpeed { field, .. } => field,
+            Self::BadSpeed { field, .. }
+            | Self::NotPositiveSpeed { field, .. }
+            | Self::LoneSpeed { field, .. } => field,
             Self::BadMaxOrder { .. } => "max_order",
+            Self::BadSpeedWindow { .. } => "speed_window",
         }
     }
 }

@@ -215,7 +215,10 @@ fn lines(
     lines
 }
 
-/// Labels every peak of a spectrum of resolution `resolution_hz`.
+/// Labels every peak with the line it matches: among the lines within tolerance, the lowest
+/// order |m| + |n| wins, combinations before bearing lines, then the smallest error. A label
+/// goes to one peak only: when two peaks claim it, the nearer keeps it and the other takes its
+/// next candidate, or none.
 pub fn label_peaks(
     peaks: &[Peak],
     speeds: &ShaftSpeeds,
@@ -224,21 +227,18 @@ pub fn label_peaks(
     max_order: u32,
 ) -> Vec<LabelledPeak> {
     let lines = lines(speeds, resolution_hz, bearings, max_order);
+    let candidates: Vec<Vec<(&Line, f64)>> = peaks
+        .iter()
+        .map(|peak| ranked_matches(&lines, peak.frequency_hz))
+        .collect();
+    let choice = one_peak_per_label(&candidates);
     peaks
         .iter()
-        .map(|peak| {
-            let best = lines
-                .iter()
-                .map(|line| (line, peak.frequency_hz - line.frequency_hz))
-                .filter(|(line, error)| error.abs() <= line.tolerance_hz)
-                .min_by(|(a, ea), (b, eb)| {
-                    a.order
-                        .cmp(&b.order)
-                        .then(a.combination.is_none().cmp(&b.combination.is_none()))
-                        .then(ea.abs().total_cmp(&eb.abs()))
-                });
-            match best {
-                Some((line, error)) => LabelledPeak {
+        .zip(&candidates)
+        .zip(choice)
+        .map(
+            |((peak, candidates), chosen)| match candidates.get(chosen) {
+                Some(&(line, error)) => LabelledPeak {
                     frequency_hz: peak.frequency_hz,
                     amplitude: peak.amplitude,
                     m: line.combination.map(|(m, _)| m),
@@ -251,9 +251,54 @@ pub fn label_peaks(
                     tolerance_hz: Some(line.tolerance_hz),
                 },
                 None => LabelledPeak::unmatched(peak),
-            }
-        })
+            },
+        )
         .collect()
+}
+
+/// The lines within tolerance of `frequency_hz`, best first, with the peak's error to each.
+fn ranked_matches(lines: &[Line], frequency_hz: f64) -> Vec<(&Line, f64)> {
+    let mut matches: Vec<(&Line, f64)> = lines
+        .iter()
+        .map(|line| (line, frequency_hz - line.frequency_hz))
+        .filter(|(line, error)| error.abs() <= line.tolerance_hz)
+        .collect();
+    matches.sort_by(|(a, ea), (b, eb)| {
+        a.order
+            .cmp(&b.order)
+            .then(a.combination.is_none().cmp(&b.combination.is_none()))
+            .then(ea.abs().total_cmp(&eb.abs()))
+    });
+    matches
+}
+
+/// Which candidate each peak takes (an index past its list for none), so that no label goes
+/// to two peaks: of two peaks claiming one, the farther moves to its next candidate, until no
+/// two claim the same. Every move goes down a list, so it ends.
+fn one_peak_per_label(candidates: &[Vec<(&Line, f64)>]) -> Vec<usize> {
+    let mut choice = vec![0; candidates.len()];
+    'resolve: loop {
+        let mut holders: Vec<(&str, usize)> = Vec::new();
+        for (k, list) in candidates.iter().enumerate() {
+            let Some((line, error)) = list.get(choice[k]) else {
+                continue;
+            };
+            match holders.iter().find(|(label, _)| *label == line.label) {
+                Some(&(_, other)) => {
+                    let other_error = candidates[other][choice[other]].1;
+                    let farther = if error.abs() < other_error.abs() {
+                        other
+                    } else {
+                        k
+                    };
+                    choice[farther] += 1;
+                    continue 'resolve;
+                }
+                None => holders.push((&line.label, k)),
+            }
+        }
+        return choice;
+    }
 }
 
 #[cfg(test)]
@@ -304,5 +349,29 @@ mod tests {
         assert_eq!(labelled[2].label, "VC(B1)+N1");
         assert_eq!(labelled[3].kind, LineKind::Unmatched);
         assert_eq!(labelled[3].label, "");
+    }
+
+    #[test]
+    fn a_label_goes_to_one_peak_the_nearest() {
+        // The paper's speeds read off coarse bins: 4N1 − N2 = 80.53 Hz, with a tolerance of
+        // several hertz. Two peaks 3 Hz apart both fall within it.
+        let speeds = ShaftSpeeds {
+            n1_hz: 33.33,
+            n2_hz: 52.8,
+            uncertainty_hz: [0.5, 0.5],
+        };
+        let peaks = [79.9, 82.9].map(|frequency_hz| Peak {
+            frequency_hz,
+            amplitude: 1.0,
+        });
+        let labelled = label_peaks(&peaks, &speeds, 0.5, &[], 4);
+        assert_eq!(labelled[0].label, "4N1-N2", "{labelled:?}");
+        assert_ne!(labelled[1].label, "4N1-N2", "{labelled:?}");
+        // Whatever the far one took instead, no label is held twice.
+        let mut labels: Vec<&str> = labelled.iter().map(|p| p.label.as_str()).collect();
+        labels.retain(|l| !l.is_empty());
+        let count = labels.len();
+        labels.dedup();
+        assert_eq!(labels.len(), count, "{labelled:?}");
     }
 }

@@ -38,6 +38,13 @@ async fn query_parameters_are_held_to_the_document_both_ways() {
             is_state("succeeded"),
         )
         .await;
+    // The document says speeds are positive; the service refused nothing below zero before.
+    let samples: Vec<f64> = (0..2000).map(|k| (k as f64 * 0.21).sin()).collect();
+    let body = serde_json::json!({"samples": samples, "sample_rate_hz": 1000.0,
+        "n1_rpm": -2000.0, "n2_rpm": 3160.0});
+    let response = server.post_json("/v1/diagnoses", &body).await;
+    assert_eq!(response.status(), 422);
+    assert_eq!(response.json::<Value>().await.unwrap()["field"], "n1_rpm");
     // A channel the pattern allows but the job never recorded is a 404, not a 400.
     let (status, body) = server
         .get(&format!(

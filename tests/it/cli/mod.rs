@@ -465,3 +465,41 @@ fn bad_cascade_arguments_are_refused_by_name() {
         );
     }
 }
+
+/// A negative speed reads the same in both forms, and is refused for what it is; a refinement
+/// window the service refuses is refused here too (one constructor checks both).
+#[test]
+fn diagnose_checks_its_options_as_the_service_does() {
+    let file = "docs/examples/rig-node7y.csv";
+    let refusals: [(&[&str], &str); 4] = [
+        (
+            &["--n1-rpm=-2000", "--n2-rpm=3160"],
+            "n1_rpm: must be a positive",
+        ),
+        (
+            &["--n1-rpm", "-2000", "--n2-rpm", "3160"],
+            "n1_rpm: must be a positive",
+        ),
+        (
+            &["--n1-rpm", "2000", "--n2-rpm", "-3160"],
+            "n2_rpm: must be a positive",
+        ),
+        (
+            &["--speed-window", "0.9"],
+            "speed_window: must be between 0 and 0.5",
+        ),
+    ];
+    for (options, reason) in refusals {
+        let mut args = vec!["diagnose", file];
+        args.extend_from_slice(options);
+        let output = rotordiag(&args);
+        assert!(!output.status.success(), "{options:?} was taken");
+        assert!(
+            stderr(&output).contains(reason),
+            "{options:?}: {}",
+            stderr(&output)
+        );
+    }
+    let output = rotordiag(&["diagnose", file, "--n1-rpm", "2000", "--n2-rpm", "3160"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+}
