@@ -272,8 +272,47 @@ impl Ids {
 }
 
 impl Model {
-    /// Checks `system` and lays it out for simulation.
+    /// Checks `system` and lays it out for simulation, element by element: rotors, nodes,
+    /// pedestals, shaft segments, unbalances, bearings, rub limiters. The first fault found is
+    /// the error, with its field.
     pub fn new(system: &RotorSystem) -> Result<Self, ModelError> {
+        let mut layout = Layout::rotors(system)?;
+        layout.nodes()?;
+        layout.pedestals()?;
+        layout.shaft_segments()?;
+        let unbalances = layout.unbalances()?;
+        let ball_bearings = layout.bearings()?;
+        let rubs = layout.rubs()?;
+        Ok(Self {
+            rotor_ids: system.rotors.iter().map(|r| r.id.clone()).collect(),
+            node_ids: system.nodes.iter().map(|n| n.id).collect(),
+            pedestal_ids: system.pedestals.iter().map(|p| p.id.clone()).collect(),
+            node_rotor: layout.node_rotor,
+            mass: layout.mass,
+            damping: layout.damping,
+            springs: layout.springs,
+            ball_bearings,
+            unbalances,
+            rubs,
+            gravity: system.gravity,
+        })
+    }
+}
+
+/// A model being laid out: the ids seen so far, the bodies' masses and dampings (nodes, then
+/// pedestals), each node's rotor, and the linear springs.
+struct Layout<'s> {
+    system: &'s RotorSystem,
+    ids: Ids,
+    mass: Vec<f64>,
+    damping: Vec<f64>,
+    node_rotor: Vec<usize>,
+    springs: Vec<Spring>,
+}
+
+impl<'s> Layout<'s> {
+    /// Starts a layout with the rotors: at least one, and at least one node.
+    fn rotors(system: &'s RotorSystem) -> Result<Self, ModelError> {
         if system.rotors.is_empty() {
             return Err(ModelError::Empty {
                 field: "rotors".into(),
@@ -300,21 +339,29 @@ impl Model {
                 });
             }
         }
+        let bodies = system.nodes.len() + system.pedestals.len();
+        Ok(Self {
+            system,
+            ids,
+            mass: Vec::with_capacity(bodies),
+            damping: Vec::with_capacity(bodies),
+            node_rotor: Vec::with_capacity(system.nodes.len()),
+            springs: Vec::new(),
+        })
+    }
 
-        let n_nodes = system.nodes.len();
-        let mut mass = Vec::with_capacity(n_nodes + system.pedestals.len());
-        let mut damping = Vec::with_capacity(mass.capacity());
-        let mut node_rotor = Vec::with_capacity(n_nodes);
-        for (k, node) in system.nodes.iter().enumerate() {
+    fn nodes(&mut self) -> Result<(), ModelError> {
+        for (k, node) in self.system.nodes.iter().enumerate() {
             let path = format!("nodes[{k}]");
-            if ids.nodes.insert(node.id, k).is_some() {
+            if self.ids.nodes.insert(node.id, k).is_some() {
                 return Err(ModelError::DuplicateId {
                     field: format!("{path}.id"),
                     kind: "node",
                     id: node.id.to_string(),
                 });
             }
-            let rotor = *ids
+            let rotor = *self
+                .ids
                 .rotors
                 .get(&node.rotor)
                 .ok_or_else(|| ModelError::UnknownId {
@@ -322,32 +369,42 @@ impl Model {
                     kind: "rotor",
                     id: node.rotor.clone(),
                 })?;
-            node_rotor.push(rotor);
-            mass.push(Checker::positive(|| format!("{path}.mass"), node.mass)?);
-            damping.push(Checker::non_negative(
+            self.node_rotor.push(rotor);
+            self.mass
+                .push(Checker::positive(|| format!("{path}.mass"), node.mass)?);
+            self.damping.push(Checker::non_negative(
                 || format!("{path}.damping"),
                 node.damping,
             )?);
         }
+        Ok(())
+    }
 
-        let mut springs = Vec::new();
-        for (k, pedestal) in system.pedestals.iter().enumerate() {
+    fn pedestals(&mut self) -> Result<(), ModelError> {
+        let n_nodes = self.system.nodes.len();
+        for (k, pedestal) in self.system.pedestals.iter().enumerate() {
             let path = format!("pedestals[{k}]");
             let body = n_nodes + k;
-            if ids.pedestals.insert(pedestal.id.clone(), body).is_some() {
+            if self
+                .ids
+                .pedestals
+                .insert(pedestal.id.clone(), body)
+                .is_some()
+            {
                 return Err(ModelError::DuplicateId {
                     field: format!("{path}.id"),
                     kind: "pedestal",
                     id: pedestal.id.clone(),
                 });
             }
-            mass.push(Checker::positive(|| format!("{path}.mass"), pedestal.mass)?);
+            self.mass
+                .push(Checker::positive(|| format!("{path}.mass"), pedestal.mass)?);
             // A pedestal's damper to ground acts on its absolute velocity.
-            damping.push(Checker::non_negative(
+            self.damping.push(Checker::non_negative(
                 || format!("{path}.damping"),
                 pedestal.damping,
             )?);
-            springs.push(Spring {
+            self.springs.push(Spring {
                 a: body,
                 b: None,
                 stiffness: Checker::non_negative(
@@ -357,26 +414,29 @@ impl Model {
                 damping: 0.0,
             });
         }
+        Ok(())
+    }
 
-        for (k, segment) in system.shaft_segments.iter().enumerate() {
+    fn shaft_segments(&mut self) -> Result<(), ModelError> {
+        for (k, segment) in self.system.shaft_segments.iter().enumerate() {
             let path = format!("shaft_segments[{k}]");
             let [first, second] = segment.nodes;
-            let a = ids.node(|| format!("{path}.nodes[0]"), first)?;
-            let b = ids.node(|| format!("{path}.nodes[1]"), second)?;
+            let a = self.ids.node(|| format!("{path}.nodes[0]"), first)?;
+            let b = self.ids.node(|| format!("{path}.nodes[1]"), second)?;
             if a == b {
                 return Err(ModelError::SegmentJoinsNodeToItself {
                     field: format!("{path}.nodes"),
                     node: first,
                 });
             }
-            if node_rotor[a] != node_rotor[b] {
+            if self.node_rotor[a] != self.node_rotor[b] {
                 return Err(ModelError::SegmentJoinsRotors {
                     field: format!("{path}.nodes"),
-                    first: system.rotors[node_rotor[a]].id.clone(),
-                    second: system.rotors[node_rotor[b]].id.clone(),
+                    first: self.system.rotors[self.node_rotor[a]].id.clone(),
+                    second: self.system.rotors[self.node_rotor[b]].id.clone(),
                 });
             }
-            springs.push(Spring {
+            self.springs.push(Spring {
                 a,
                 b: Some(b),
                 stiffness: Checker::non_negative(
@@ -386,24 +446,31 @@ impl Model {
                 damping: 0.0,
             });
         }
+        Ok(())
+    }
 
-        let mut unbalances = Vec::with_capacity(system.unbalances.len());
-        for (k, unbalance) in system.unbalances.iter().enumerate() {
+    fn unbalances(&self) -> Result<Vec<UnbalanceLoad>, ModelError> {
+        let mut unbalances = Vec::with_capacity(self.system.unbalances.len());
+        for (k, unbalance) in self.system.unbalances.iter().enumerate() {
             let path = format!("unbalances[{k}]");
-            let body = ids.node(|| format!("{path}.node"), unbalance.node)?;
+            let body = self.ids.node(|| format!("{path}.node"), unbalance.node)?;
             let eccentricity =
                 Checker::non_negative(|| format!("{path}.eccentricity"), unbalance.eccentricity)?;
             unbalances.push(UnbalanceLoad {
                 body,
-                rotor: node_rotor[body],
-                mass_eccentricity: mass[body] * eccentricity,
+                rotor: self.node_rotor[body],
+                mass_eccentricity: self.mass[body] * eccentricity,
                 phase: Checker::finite(|| format!("{path}.phase"), unbalance.phase)?,
             });
         }
+        Ok(unbalances)
+    }
 
+    /// The bearings: linear ones join the springs, ball bearings are returned.
+    fn bearings(&mut self) -> Result<Vec<BallBearing>, ModelError> {
         let mut ball_bearings = Vec::new();
         let mut bearing_ids = HashSet::new();
-        for (k, bearing) in system.bearings.iter().enumerate() {
+        for (k, bearing) in self.system.bearings.iter().enumerate() {
             let path = format!("bearings[{k}]");
             if !bearing_ids.insert(bearing.id.as_str()) {
                 return Err(ModelError::DuplicateId {
@@ -412,123 +479,137 @@ impl Model {
                     id: bearing.id.clone(),
                 });
             }
-            let inner = ids.node(|| format!("{path}.inner"), bearing.inner)?;
-            let inner_rotor = node_rotor[inner];
-            let (outer, outer_rotor) = match &bearing.outer {
-                Support::Ground => (None, None),
-                Support::Node(id) => {
-                    let body = ids.node(|| format!("{path}.outer.node"), *id)?;
-                    if node_rotor[body] == inner_rotor {
-                        return Err(ModelError::RacesOnSameRotor {
-                            field: format!("{path}.outer"),
-                            rotor: system.rotors[inner_rotor].id.clone(),
-                        });
-                    }
-                    (Some(body), Some(node_rotor[body]))
+            let inner = self.ids.node(|| format!("{path}.inner"), bearing.inner)?;
+            let (outer, outer_rotor) = self.outer_race(&path, &bearing.outer, inner)?;
+            match &bearing.kind {
+                BearingKind::Linear { stiffness, damping } => self.springs.push(Spring {
+                    a: inner,
+                    b: outer,
+                    stiffness: Checker::non_negative(|| format!("{path}.stiffness"), *stiffness)?,
+                    damping: Checker::non_negative(|| format!("{path}.damping"), *damping)?,
+                }),
+                BearingKind::Ball { .. } => ball_bearings.push(self.ball_bearing(
+                    &path,
+                    bearing,
+                    [inner, self.node_rotor[inner]],
+                    (outer, outer_rotor),
+                )?),
+            }
+        }
+        Ok(ball_bearings)
+    }
+
+    /// The body carrying a bearing's outer race (none for ground) and its rotor (none for a
+    /// pedestal or ground).
+    fn outer_race(
+        &self,
+        path: &str,
+        support: &Support,
+        inner: usize,
+    ) -> Result<(Option<usize>, Option<usize>), ModelError> {
+        match support {
+            Support::Ground => Ok((None, None)),
+            Support::Node(id) => {
+                let body = self.ids.node(|| format!("{path}.outer.node"), *id)?;
+                let inner_rotor = self.node_rotor[inner];
+                if self.node_rotor[body] == inner_rotor {
+                    return Err(ModelError::RacesOnSameRotor {
+                        field: format!("{path}.outer"),
+                        rotor: self.system.rotors[inner_rotor].id.clone(),
+                    });
                 }
-                Support::Pedestal(id) => {
-                    let body = *ids.pedestals.get(id).ok_or_else(|| ModelError::UnknownId {
+                Ok((Some(body), Some(self.node_rotor[body])))
+            }
+            Support::Pedestal(id) => {
+                let body = *self
+                    .ids
+                    .pedestals
+                    .get(id)
+                    .ok_or_else(|| ModelError::UnknownId {
                         field: format!("{path}.outer.pedestal"),
                         kind: "pedestal",
                         id: id.clone(),
                     })?;
-                    (Some(body), None)
-                }
-            };
-            match &bearing.kind {
-                BearingKind::Linear {
-                    stiffness,
-                    damping: bearing_damping,
-                } => springs.push(Spring {
-                    a: inner,
-                    b: outer,
-                    stiffness: Checker::non_negative(|| format!("{path}.stiffness"), *stiffness)?,
-                    damping: Checker::non_negative(|| format!("{path}.damping"), *bearing_damping)?,
-                }),
-                BearingKind::Ball {
-                    contact_stiffness,
-                    radial_clearance,
-                    balls,
-                    inner_race_radius,
-                    outer_race_radius,
-                } => {
-                    if *balls == 0 {
-                        return Err(ModelError::ZeroBalls {
-                            field: format!("{path}.balls"),
-                        });
-                    }
-                    ball_bearings.push(BallBearing {
-                        id: bearing.id.clone(),
-                        inner,
-                        outer,
-                        contact_stiffness: Checker::non_negative(
-                            || format!("{path}.contact_stiffness"),
-                            *contact_stiffness,
-                        )?,
-                        radial_clearance: Checker::non_negative(
-                            || format!("{path}.radial_clearance"),
-                            *radial_clearance,
-                        )?,
-                        balls: *balls,
-                        inner_rotor,
-                        outer_rotor,
-                        inner_race_radius: Checker::positive(
-                            || format!("{path}.inner_race_radius"),
-                            *inner_race_radius,
-                        )?,
-                        outer_race_radius: Checker::positive(
-                            || format!("{path}.outer_race_radius"),
-                            *outer_race_radius,
-                        )?,
-                    });
-                }
+                Ok((Some(body), None))
             }
         }
+    }
 
-        let mut rubs = Vec::with_capacity(system.rubs.len());
-        for (k, rub) in system.rubs.iter().enumerate() {
+    /// A ball bearing, its numbers checked; `[inner, inner_rotor]` and `(outer, outer_rotor)`
+    /// are where its races sit.
+    fn ball_bearing(
+        &self,
+        path: &str,
+        bearing: &crate::model::Bearing,
+        [inner, inner_rotor]: [usize; 2],
+        (outer, outer_rotor): (Option<usize>, Option<usize>),
+    ) -> Result<BallBearing, ModelError> {
+        let BearingKind::Ball {
+            contact_stiffness,
+            radial_clearance,
+            balls,
+            inner_race_radius,
+            outer_race_radius,
+        } = &bearing.kind
+        else {
+            unreachable!("called for ball bearings only");
+        };
+        if *balls == 0 {
+            return Err(ModelError::ZeroBalls {
+                field: format!("{path}.balls"),
+            });
+        }
+        let field = |name: &'static str| move || format!("{path}.{name}");
+        Ok(BallBearing {
+            id: bearing.id.clone(),
+            inner,
+            outer,
+            contact_stiffness: Checker::non_negative(
+                field("contact_stiffness"),
+                *contact_stiffness,
+            )?,
+            radial_clearance: Checker::non_negative(field("radial_clearance"), *radial_clearance)?,
+            balls: *balls,
+            inner_rotor,
+            outer_rotor,
+            inner_race_radius: Checker::positive(field("inner_race_radius"), *inner_race_radius)?,
+            outer_race_radius: Checker::positive(field("outer_race_radius"), *outer_race_radius)?,
+        })
+    }
+
+    fn rubs(&self) -> Result<Vec<Rub>, ModelError> {
+        let mut rubs = Vec::with_capacity(self.system.rubs.len());
+        for (k, rub) in self.system.rubs.iter().enumerate() {
             let path = format!("rubs[{k}]");
-            let body = ids.node(|| format!("{path}.node"), rub.node)?;
+            let body = self.ids.node(|| format!("{path}.node"), rub.node)?;
             Checker::contact_body(&format!("{path}.disk"), &rub.disk)?;
             Checker::contact_body(&format!("{path}.limiter"), &rub.limiter)?;
+            let field = |name: &'static str| {
+                let path = path.clone();
+                move || format!("{path}.{name}")
+            };
             rubs.push(Rub {
                 node: rub.node,
                 body,
-                rotor: node_rotor[body],
-                clearance: Checker::non_negative(|| format!("{path}.clearance"), rub.clearance)?,
+                rotor: self.node_rotor[body],
+                clearance: Checker::non_negative(field("clearance"), rub.clearance)?,
                 contact_stiffness: rub.contact_stiffness(),
-                restitution: Checker::within(
-                    || format!("{path}.restitution"),
-                    rub.restitution,
-                    0.0,
-                    1.0,
-                )?,
+                restitution: Checker::within(field("restitution"), rub.restitution, 0.0, 1.0)?,
                 friction_coefficient: Checker::non_negative(
-                    || format!("{path}.friction_coefficient"),
+                    field("friction_coefficient"),
                     rub.friction_coefficient,
                 )?,
                 min_impact_speed: Checker::positive(
-                    || format!("{path}.min_impact_speed"),
+                    field("min_impact_speed"),
                     rub.min_impact_speed,
                 )?,
             });
         }
-
-        Ok(Self {
-            rotor_ids: system.rotors.iter().map(|r| r.id.clone()).collect(),
-            node_ids: system.nodes.iter().map(|n| n.id).collect(),
-            node_rotor,
-            pedestal_ids: system.pedestals.iter().map(|p| p.id.clone()).collect(),
-            mass,
-            damping,
-            springs,
-            ball_bearings,
-            unbalances,
-            rubs,
-            gravity: system.gravity,
-        })
+        Ok(rubs)
     }
+}
 
+impl Model {
     /// Number of bodies (nodes, then pedestals), each with two degrees of freedom.
     pub fn bodies(&self) -> usize {
         self.mass.len()

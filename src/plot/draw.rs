@@ -336,37 +336,7 @@ pub fn cascade_svg(
     style: CascadeStyle,
     scale: AmplitudeScale,
 ) -> Result<String, PlotError> {
-    let axis = sweep_axis(result);
-    let grid = result.frequencies;
-    let f_max = grid.max_frequency_hz.max(grid.resolution_hz);
-    let spectra: Vec<Option<&Vec<f64>>> = result
-        .points
-        .iter()
-        .map(|p| {
-            p.channels
-                .iter()
-                .find(|c| c.node == node && c.direction == direction)
-                .map(|c| &c.amplitudes)
-        })
-        .collect();
-    let largest = spectra
-        .iter()
-        .flatten()
-        .flat_map(|a| a.iter().skip(1))
-        .fold(0.0f64, |m, v| m.max(*v));
-    let largest = if largest > 0.0 { largest } else { 1.0 };
-    let (lo, hi) = axis
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-            (lo.min(p.0), hi.max(p.0))
-        });
-    let (lo, hi) = if hi > lo {
-        (lo, hi)
-    } else {
-        (lo - 50.0, lo + 50.0)
-    };
-    let spacing = (hi - lo) / (axis.len().max(2) - 1) as f64;
-    let guides = guide_tracks(result, node, direction, 10);
+    let frame = CascadeFrame::new(result, node, direction);
     let title = format!(
         "Spectrum cascade, {}{}",
         channel_title(node, direction),
@@ -386,120 +356,211 @@ pub fn cascade_svg(
             .x_label_area_size(50)
             .y_label_area_size(80);
         match style {
-            CascadeStyle::Waterfall => {
-                // Each spectrum stands on its speed; the largest line rises three spacings, and
-                // on the log scale 60 dB below it is the baseline.
-                let rise = 3.0 * spacing;
-                let height = |a: f64| match scale {
-                    AmplitudeScale::Linear => a / largest,
-                    AmplitudeScale::Log => {
-                        ((20.0 * (a / largest).max(1e-12).log10() + WATERFALL_DB) / WATERFALL_DB)
-                            .max(0.0)
-                    }
-                };
-                let heights = match scale {
-                    AmplitudeScale::Linear => format!(
-                        "line heights: the largest, {:.2} µm, rises {rise:.0} rpm",
-                        largest * 1e6
-                    ),
-                    AmplitudeScale::Log => format!(
-                        "line heights in dB: the largest, {:.2} µm, rises {rise:.0} rpm, {WATERFALL_DB:.0} dB below it 0",
-                        largest * 1e6
-                    ),
-                };
-                let mut chart = builder
-                    .build_cartesian_2d(0.0..f_max, lo - spacing..hi + rise + spacing)
-                    .map_err(draw_error)?;
-                axes(
-                    &mut chart,
-                    format!("Frequency (Hz); {heights}"),
-                    speed_axis_title(result),
-                )?;
-                for guide in &guides {
-                    let path: Vec<(f64, f64)> = axis
-                        .iter()
-                        .map(|&(rpm, n1, n2)| {
-                            (f64::from(guide.m) * n1 + f64::from(guide.n) * n2, rpm)
-                        })
-                        .filter(|(f, _)| (0.0..=f_max).contains(f))
-                        .collect();
-                    draw_guide(&mut chart, &path, &guide.label)?;
-                }
-                let count = spectra.len().max(1);
-                for (k, (spectrum, &(rpm, _, _))) in spectra.iter().zip(&axis).enumerate().rev() {
-                    let Some(amplitudes) = spectrum else { continue };
-                    let colour = ViridisRGB.get_color_normalized(k as f32, 0.0, count as f32);
-                    let line: Vec<(f64, f64)> = amplitudes
-                        .iter()
-                        .enumerate()
-                        .map(|(i, a)| (i as f64 * grid.resolution_hz, rpm + rise * height(*a)))
-                        .collect();
-                    chart
-                        .draw_series(LineSeries::new(line, colour.stroke_width(1)))
-                        .map_err(draw_error)?;
-                }
-            }
-            CascadeStyle::Heatmap => {
-                let mut chart = builder
-                    .build_cartesian_2d(lo - spacing / 2.0..hi + spacing / 2.0, 0.0..f_max)
-                    .map_err(draw_error)?;
-                axes(&mut chart, speed_axis_title(result), "Frequency (Hz)")?;
-                const FLOOR_DB: f64 = -60.0;
-                for (spectrum, &(rpm, _, _)) in spectra.iter().zip(&axis) {
-                    let Some(amplitudes) = spectrum else { continue };
-                    chart
-                        .draw_series(amplitudes.iter().enumerate().map(|(i, a)| {
-                            let db = (20.0 * (a / largest).max(1e-12).log10()).max(FLOOR_DB);
-                            let colour = ViridisRGB.get_color_normalized(
-                                (db - FLOOR_DB) as f32,
-                                0.0,
-                                -FLOOR_DB as f32,
-                            );
-                            let f = i as f64 * grid.resolution_hz;
-                            Rectangle::new(
-                                [
-                                    (rpm - spacing / 2.0, f - grid.resolution_hz / 2.0),
-                                    (rpm + spacing / 2.0, f + grid.resolution_hz / 2.0),
-                                ],
-                                colour.filled(),
-                            )
-                        }))
-                        .map_err(draw_error)?;
-                }
-                for guide in &guides {
-                    let path: Vec<(f64, f64)> = axis
-                        .iter()
-                        .map(|&(rpm, n1, n2)| {
-                            (rpm, f64::from(guide.m) * n1 + f64::from(guide.n) * n2)
-                        })
-                        .filter(|(_, f)| (0.0..=f_max).contains(f))
-                        .collect();
-                    if let Some(&end) = path.last() {
-                        chart
-                            .draw_series(std::iter::once(PathElement::new(
-                                path.clone(),
-                                WHITE.mix(0.6).stroke_width(1),
-                            )))
-                            .map_err(draw_error)?;
-                        chart
-                            .draw_series(std::iter::once(Text::new(
-                                guide.label.clone(),
-                                end,
-                                TextStyle::from((FONT, 12).into_font()).color(&WHITE).pos(
-                                    plotters::style::text_anchor::Pos::new(
-                                        plotters::style::text_anchor::HPos::Right,
-                                        plotters::style::text_anchor::VPos::Bottom,
-                                    ),
-                                ),
-                            )))
-                            .map_err(draw_error)?;
-                    }
-                }
-            }
+            CascadeStyle::Waterfall => waterfall(&mut builder, &frame, scale, result)?,
+            CascadeStyle::Heatmap => heatmap(&mut builder, &frame, result)?,
         }
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
+}
+
+/// What both styles of cascade draw from: the speed axis (rpm, N1, N2 per point), the
+/// frequency grid, each point's spectrum of the channel, the largest line, the speed range and
+/// spacing, and the order lines to guide the eye.
+struct CascadeFrame<'r> {
+    axis: Vec<(f64, f64, f64)>,
+    grid: crate::simulation::FrequencyGrid,
+    f_max: f64,
+    spectra: Vec<Option<&'r Vec<f64>>>,
+    largest: f64,
+    lo: f64,
+    hi: f64,
+    spacing: f64,
+    guides: Vec<&'r ComponentTrack>,
+}
+
+impl<'r> CascadeFrame<'r> {
+    fn new(result: &'r CascadeResult, node: u32, direction: Direction) -> Self {
+        let axis = sweep_axis(result);
+        let grid = result.frequencies;
+        let spectra: Vec<Option<&Vec<f64>>> = result
+            .points
+            .iter()
+            .map(|p| {
+                p.channels
+                    .iter()
+                    .find(|c| c.node == node && c.direction == direction)
+                    .map(|c| &c.amplitudes)
+            })
+            .collect();
+        let largest = spectra
+            .iter()
+            .flatten()
+            .flat_map(|a| a.iter().skip(1))
+            .fold(0.0f64, |m, v| m.max(*v));
+        let (lo, hi) = axis
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.0), hi.max(p.0))
+            });
+        let (lo, hi) = if hi > lo {
+            (lo, hi)
+        } else {
+            (lo - 50.0, lo + 50.0)
+        };
+        Self {
+            spacing: (hi - lo) / (axis.len().max(2) - 1) as f64,
+            guides: guide_tracks(result, node, direction, 10),
+            f_max: grid.max_frequency_hz.max(grid.resolution_hz),
+            largest: if largest > 0.0 { largest } else { 1.0 },
+            axis,
+            grid,
+            spectra,
+            lo,
+            hi,
+        }
+    }
+}
+
+/// A waterfall: each spectrum stands on its speed.
+fn waterfall(
+    builder: &mut ChartBuilder<'_, '_, SVGBackend<'_>>,
+    frame: &CascadeFrame<'_>,
+    scale: AmplitudeScale,
+    result: &CascadeResult,
+) -> Result<(), PlotError> {
+    let CascadeFrame {
+        axis,
+        grid,
+        f_max,
+        spectra,
+        largest,
+        lo,
+        hi,
+        spacing,
+        guides,
+    } = frame;
+    let (f_max, largest, lo, hi, spacing) = (*f_max, *largest, *lo, *hi, *spacing);
+    // Each spectrum stands on its speed; the largest line rises three spacings, and
+    // on the log scale 60 dB below it is the baseline.
+    let rise = 3.0 * spacing;
+    let height = |a: f64| match scale {
+        AmplitudeScale::Linear => a / largest,
+        AmplitudeScale::Log => {
+            ((20.0 * (a / largest).max(1e-12).log10() + WATERFALL_DB) / WATERFALL_DB).max(0.0)
+        }
+    };
+    let heights = match scale {
+        AmplitudeScale::Linear => format!(
+            "line heights: the largest, {:.2} µm, rises {rise:.0} rpm",
+            largest * 1e6
+        ),
+        AmplitudeScale::Log => format!(
+            "line heights in dB: the largest, {:.2} µm, rises {rise:.0} rpm, {WATERFALL_DB:.0} dB below it 0",
+            largest * 1e6
+        ),
+    };
+    let mut chart = builder
+        .build_cartesian_2d(0.0..f_max, lo - spacing..hi + rise + spacing)
+        .map_err(draw_error)?;
+    axes(
+        &mut chart,
+        format!("Frequency (Hz); {heights}"),
+        speed_axis_title(result),
+    )?;
+    for guide in guides.iter() {
+        let path: Vec<(f64, f64)> = axis
+            .iter()
+            .map(|&(rpm, n1, n2)| (f64::from(guide.m) * n1 + f64::from(guide.n) * n2, rpm))
+            .filter(|(f, _)| (0.0..=f_max).contains(f))
+            .collect();
+        draw_guide(&mut chart, &path, &guide.label)?;
+    }
+    let count = spectra.len().max(1);
+    for (k, (spectrum, &(rpm, _, _))) in spectra.iter().zip(axis.iter()).enumerate().rev() {
+        let Some(amplitudes) = spectrum else { continue };
+        let colour = ViridisRGB.get_color_normalized(k as f32, 0.0, count as f32);
+        let line: Vec<(f64, f64)> = amplitudes
+            .iter()
+            .enumerate()
+            .map(|(i, a)| (i as f64 * grid.resolution_hz, rpm + rise * height(*a)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(line, colour.stroke_width(1)))
+            .map_err(draw_error)?;
+    }
+    Ok(())
+}
+
+/// A heatmap: speed across, frequency up, dB below the largest line as colour.
+fn heatmap(
+    builder: &mut ChartBuilder<'_, '_, SVGBackend<'_>>,
+    frame: &CascadeFrame<'_>,
+    result: &CascadeResult,
+) -> Result<(), PlotError> {
+    let CascadeFrame {
+        axis,
+        grid,
+        f_max,
+        spectra,
+        largest,
+        lo,
+        hi,
+        spacing,
+        guides,
+    } = frame;
+    let (f_max, largest, lo, hi, spacing) = (*f_max, *largest, *lo, *hi, *spacing);
+    let mut chart = builder
+        .build_cartesian_2d(lo - spacing / 2.0..hi + spacing / 2.0, 0.0..f_max)
+        .map_err(draw_error)?;
+    axes(&mut chart, speed_axis_title(result), "Frequency (Hz)")?;
+    const FLOOR_DB: f64 = -60.0;
+    for (spectrum, &(rpm, _, _)) in spectra.iter().zip(axis.iter()) {
+        let Some(amplitudes) = spectrum else { continue };
+        chart
+            .draw_series(amplitudes.iter().enumerate().map(|(i, a)| {
+                let db = (20.0 * (a / largest).max(1e-12).log10()).max(FLOOR_DB);
+                let colour =
+                    ViridisRGB.get_color_normalized((db - FLOOR_DB) as f32, 0.0, -FLOOR_DB as f32);
+                let f = i as f64 * grid.resolution_hz;
+                Rectangle::new(
+                    [
+                        (rpm - spacing / 2.0, f - grid.resolution_hz / 2.0),
+                        (rpm + spacing / 2.0, f + grid.resolution_hz / 2.0),
+                    ],
+                    colour.filled(),
+                )
+            }))
+            .map_err(draw_error)?;
+    }
+    for guide in guides.iter() {
+        let path: Vec<(f64, f64)> = axis
+            .iter()
+            .map(|&(rpm, n1, n2)| (rpm, f64::from(guide.m) * n1 + f64::from(guide.n) * n2))
+            .filter(|(_, f)| (0.0..=f_max).contains(f))
+            .collect();
+        if let Some(&end) = path.last() {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    path.clone(),
+                    WHITE.mix(0.6).stroke_width(1),
+                )))
+                .map_err(draw_error)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    guide.label.clone(),
+                    end,
+                    TextStyle::from((FONT, 12).into_font()).color(&WHITE).pos(
+                        plotters::style::text_anchor::Pos::new(
+                            plotters::style::text_anchor::HPos::Right,
+                            plotters::style::text_anchor::VPos::Bottom,
+                        ),
+                    ),
+                )))
+                .map_err(draw_error)?;
+        }
+    }
+    Ok(())
 }
 
 /// Axis titles, tick labels as [`tick`] writes them, and the major grid only.

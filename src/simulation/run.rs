@@ -5,16 +5,19 @@ use std::sync::atomic::AtomicBool;
 
 use super::request::{
     Channel, ChannelResult, Direction, RequestError, RubResult, SimulationRequest,
-    SimulationResult, SpectrumSummary, Start,
+    SimulationResult, SolverSettings, SpectrumSummary, Start,
 };
 use crate::diagnosis::{DiagnosisError, DiagnosisOptions, SpeedSource, diagnose_spectrum};
 use crate::model::{
     BallBearing, EquilibriumError, Model, ModelError, RotorDynamics, RotorSystem,
     static_equilibrium,
 };
-use crate::signal::{BearingGeometry, LabelledPeak, PeakOptions, Spectrum, Window, find_peaks};
+use crate::signal::{
+    BearingGeometry, BearingLine, LabelledPeak, PeakOptions, Spectrum, Window, find_peaks,
+};
 use crate::solver::{
-    Hooks, IntegratorOptions, OdeSystem, SampleGrid, SolverError, Tolerances, integrate,
+    Hooks, IntegratorOptions, OdeSystem, SampleGrid, SolverError, SolverStatistics, Tolerances,
+    integrate,
 };
 
 /// Why a simulation did not produce a result.
@@ -157,110 +160,18 @@ pub(super) fn run_at(
 ) -> Result<(SimulationResult, Vec<Spectrum>), SimulationError> {
     let model = &prepared.model;
     let mut dynamics = RotorDynamics::new(model, rotor_speeds, request.transient_time);
-    let n = dynamics.dimension();
-    let dof = dynamics.degrees_of_freedom();
-    let settings = &request.solver;
-    let atol = (0..n)
-        .map(|i| {
-            if i < dof {
-                settings.atol_displacement
-            } else {
-                settings.atol_velocity
-            }
-        })
-        .collect();
-    let options = IntegratorOptions {
-        method: settings.method,
-        tolerances: Tolerances {
-            rtol: settings.rtol,
-            atol,
-        },
-        max_step: settings.max_step,
-        fixed_step: settings.fixed_step,
-        max_steps: settings.max_steps,
-        // A kilometre or a kilometre per second: no rotor gets there without blowing up.
-        divergence_bound: 1e3,
-    };
-    let grid = SampleGrid {
-        start: request.transient_time,
-        rate: request.sample_rate_hz,
-        count: request.sample_count(),
-    };
-    let channels = &prepared.channels;
-    let mut samples = vec![Vec::with_capacity(grid.count); channels.len()];
-    let mut on_sample = |_: usize, step: &crate::solver::DenseStep, theta: f64| {
-        for (record, (_, dof)) in samples.iter_mut().zip(channels) {
-            record.push(step.component(*dof, theta));
-        }
-    };
-    let mut state = vec![0.0; n];
-    if let Some(positions) = &prepared.initial_positions {
-        state[..dof].copy_from_slice(positions);
-    }
-    // The last sample sits one interval before the end of the record.
-    let t_end = request.transient_time + request.record_time;
-    let solver = integrate(
-        &mut dynamics,
-        0.0,
-        &mut state,
-        t_end,
-        grid,
-        &options,
-        Hooks {
-            on_sample: &mut on_sample,
-            on_progress: progress.report,
-            cancel: progress.cancel,
-        },
-    )?;
-
-    let (diagnosis, bearing_lines) = match rotor_speeds[..] {
-        // Labels and verdicts need N1 and N2: a system of two turning rotors.
-        [lp, hp] if lp != 0.0 && hp != 0.0 => {
-            let (n1_hz, n2_hz) = (lp / std::f64::consts::TAU, hp / std::f64::consts::TAU);
-            let bearings = bearing_geometries(model);
-            let lines = bearings.iter().map(|b| b.line(n1_hz, n2_hz)).collect();
-            let options = DiagnosisOptions {
-                speeds: SpeedSource::Exact { n1_hz, n2_hz },
-                bearings,
-                ..DiagnosisOptions::default()
-            };
-            (Some(options), lines)
-        }
-        _ => (None, Vec::new()),
-    };
-    let mut spectra = Vec::with_capacity(channels.len());
-    let channels = channels
+    let (samples, solver) = record(prepared, &mut dynamics, request, progress)?;
+    let (diagnosis, bearing_lines) = labelling(model, rotor_speeds);
+    let mut spectra = Vec::with_capacity(samples.len());
+    let channels = prepared
+        .channels
         .iter()
         .zip(samples)
         .map(|((channel, _), record)| {
             let spectrum = Spectrum::new(&record, request.sample_rate_hz, Window::Hann);
-            let report = diagnosis
-                .as_ref()
-                .map(|options| diagnose_spectrum(&spectrum, None, options))
-                .transpose()?;
-            let summary = match report {
-                Some(ref r) => SpectrumSummary {
-                    resolution_hz: r.resolution_hz,
-                    peaks: r.peaks.clone(),
-                    line_power_fraction: Some(r.line_power_fraction),
-                },
-                None => SpectrumSummary {
-                    resolution_hz: spectrum.resolution_hz,
-                    peaks: find_peaks(&spectrum, &PeakOptions::default())
-                        .iter()
-                        .map(LabelledPeak::unmatched)
-                        .collect(),
-                    line_power_fraction: None,
-                },
-            };
+            let result = channel_result(*channel, &spectrum, record, diagnosis.as_ref(), request);
             spectra.push(spectrum);
-            Ok(ChannelResult {
-                node: channel.node,
-                direction: channel.direction,
-                spectrum: summary,
-                verdict: report.map(|r| r.verdict),
-                samples: request.include_waveforms.then_some(record),
-            })
+            result
         })
         .collect::<Result<_, SimulationError>>()?;
     let rub = model
@@ -287,6 +198,124 @@ pub(super) fn run_at(
         solver,
     };
     Ok((result, spectra))
+}
+
+/// The integrator's settings for a state of `n` components, the first `dof` displacements.
+fn integrator_options(settings: &SolverSettings, n: usize, dof: usize) -> IntegratorOptions {
+    let atol = (0..n)
+        .map(|i| {
+            if i < dof {
+                settings.atol_displacement
+            } else {
+                settings.atol_velocity
+            }
+        })
+        .collect();
+    IntegratorOptions {
+        method: settings.method,
+        tolerances: Tolerances {
+            rtol: settings.rtol,
+            atol,
+        },
+        max_step: settings.max_step,
+        fixed_step: settings.fixed_step,
+        max_steps: settings.max_steps,
+        // A kilometre or a kilometre per second: no rotor gets there without blowing up.
+        divergence_bound: 1e3,
+    }
+}
+
+/// Integrates through the transient and the record; each channel's samples, and what the
+/// integrator did.
+fn record(
+    prepared: &Prepared,
+    dynamics: &mut RotorDynamics,
+    request: &SimulationRequest,
+    progress: Progress<'_>,
+) -> Result<(Vec<Vec<f64>>, SolverStatistics), SimulationError> {
+    let n = dynamics.dimension();
+    let dof = dynamics.degrees_of_freedom();
+    let options = integrator_options(&request.solver, n, dof);
+    let grid = SampleGrid {
+        start: request.transient_time,
+        rate: request.sample_rate_hz,
+        count: request.sample_count(),
+    };
+    let channels = &prepared.channels;
+    let mut samples = vec![Vec::with_capacity(grid.count); channels.len()];
+    let mut on_sample = |_: usize, step: &crate::solver::DenseStep, theta: f64| {
+        for (record, (_, dof)) in samples.iter_mut().zip(channels) {
+            record.push(step.component(*dof, theta));
+        }
+    };
+    let mut state = vec![0.0; n];
+    if let Some(positions) = &prepared.initial_positions {
+        state[..dof].copy_from_slice(positions);
+    }
+    // The last sample sits one interval before the end of the record.
+    let t_end = request.transient_time + request.record_time;
+    let hooks = Hooks {
+        on_sample: &mut on_sample,
+        on_progress: progress.report,
+        cancel: progress.cancel,
+    };
+    let solver = integrate(dynamics, 0.0, &mut state, t_end, grid, &options, hooks)?;
+    Ok((samples, solver))
+}
+
+/// How the spectra are labelled: with the exact speeds and the bearings' VC lines when two
+/// rotors turn (labels need N1 and N2), not at all otherwise.
+fn labelling(model: &Model, rotor_speeds: &[f64]) -> (Option<DiagnosisOptions>, Vec<BearingLine>) {
+    match rotor_speeds[..] {
+        [lp, hp] if lp != 0.0 && hp != 0.0 => {
+            let (n1_hz, n2_hz) = (lp / std::f64::consts::TAU, hp / std::f64::consts::TAU);
+            let bearings = bearing_geometries(model);
+            let lines = bearings.iter().map(|b| b.line(n1_hz, n2_hz)).collect();
+            let options = DiagnosisOptions {
+                speeds: SpeedSource::Exact { n1_hz, n2_hz },
+                bearings,
+                ..DiagnosisOptions::default()
+            };
+            (Some(options), lines)
+        }
+        _ => (None, Vec::new()),
+    }
+}
+
+/// One channel's result: its labelled spectrum and verdict, or its bare peaks where nothing
+/// is labelled; its samples when they were asked for.
+fn channel_result(
+    channel: Channel,
+    spectrum: &Spectrum,
+    record: Vec<f64>,
+    diagnosis: Option<&DiagnosisOptions>,
+    request: &SimulationRequest,
+) -> Result<ChannelResult, SimulationError> {
+    let report = diagnosis
+        .map(|options| diagnose_spectrum(spectrum, None, options))
+        .transpose()?;
+    let summary = match report {
+        Some(ref r) => SpectrumSummary {
+            resolution_hz: r.resolution_hz,
+            peaks: r.peaks.clone(),
+            line_power_fraction: Some(r.line_power_fraction),
+        },
+        None => SpectrumSummary {
+            resolution_hz: spectrum.resolution_hz,
+            peaks: find_peaks(spectrum, &PeakOptions::default())
+                .iter()
+                .map(LabelledPeak::unmatched)
+                .collect(),
+            line_power_fraction: None,
+        },
+    };
+    Ok(ChannelResult {
+        node: channel.node,
+        direction: channel.direction,
+        spectrum: summary,
+        verdict: report.map(|r| r.verdict),
+        samples: request.include_waveforms.then_some(record),
+    })
 }
 
 /// Rotation frequency of each rotor, Hz, by rotor id, at `rotor_speeds` (rad/s, in the
