@@ -429,61 +429,59 @@ fn waterfall(
     scale: AmplitudeScale,
     result: &CascadeResult,
 ) -> Result<(), PlotError> {
-    let CascadeFrame {
-        axis,
-        grid,
-        f_max,
-        spectra,
-        largest,
-        lo,
-        hi,
-        spacing,
-        guides,
-    } = frame;
-    let (f_max, largest, lo, hi, spacing) = (*f_max, *largest, *lo, *hi, *spacing);
     // Each spectrum stands on its speed; the largest line rises three spacings, and
     // on the log scale 60 dB below it is the baseline.
-    let rise = 3.0 * spacing;
+    let rise = 3.0 * frame.spacing;
     let height = |a: f64| match scale {
-        AmplitudeScale::Linear => a / largest,
+        AmplitudeScale::Linear => a / frame.largest,
         AmplitudeScale::Log => {
-            ((20.0 * (a / largest).max(1e-12).log10() + WATERFALL_DB) / WATERFALL_DB).max(0.0)
+            ((20.0 * (a / frame.largest).max(1e-12).log10() + WATERFALL_DB) / WATERFALL_DB).max(0.0)
         }
     };
     let heights = match scale {
         AmplitudeScale::Linear => format!(
-            "line heights: the largest, {:.2} µm, rises {rise:.0} rpm",
-            largest * 1e6
+            "line heights: the frame.largest, {:.2} µm, rises {rise:.0} rpm",
+            frame.largest * 1e6
         ),
         AmplitudeScale::Log => format!(
-            "line heights in dB: the largest, {:.2} µm, rises {rise:.0} rpm, {WATERFALL_DB:.0} dB below it 0",
-            largest * 1e6
+            "line heights in dB: the frame.largest, {:.2} µm, rises {rise:.0} rpm, {WATERFALL_DB:.0} dB below it 0",
+            frame.largest * 1e6
         ),
     };
     let mut chart = builder
-        .build_cartesian_2d(0.0..f_max, lo - spacing..hi + rise + spacing)
+        .build_cartesian_2d(
+            0.0..frame.f_max,
+            frame.lo - frame.spacing..frame.hi + rise + frame.spacing,
+        )
         .map_err(draw_error)?;
     axes(
         &mut chart,
         format!("Frequency (Hz); {heights}"),
         speed_axis_title(result),
     )?;
-    for guide in guides.iter() {
-        let path: Vec<(f64, f64)> = axis
+    for guide in frame.guides.iter() {
+        let path: Vec<(f64, f64)> = frame
+            .axis
             .iter()
             .map(|&(rpm, n1, n2)| (f64::from(guide.m) * n1 + f64::from(guide.n) * n2, rpm))
-            .filter(|(f, _)| (0.0..=f_max).contains(f))
+            .filter(|(f, _)| (0.0..=frame.f_max).contains(f))
             .collect();
         draw_guide(&mut chart, &path, &guide.label)?;
     }
-    let count = spectra.len().max(1);
-    for (k, (spectrum, &(rpm, _, _))) in spectra.iter().zip(axis.iter()).enumerate().rev() {
+    let count = frame.spectra.len().max(1);
+    for (k, (spectrum, &(rpm, _, _))) in frame
+        .spectra
+        .iter()
+        .zip(frame.axis.iter())
+        .enumerate()
+        .rev()
+    {
         let Some(amplitudes) = spectrum else { continue };
         let colour = ViridisRGB.get_color_normalized(k as f32, 0.0, count as f32);
         let line: Vec<(f64, f64)> = amplitudes
             .iter()
             .enumerate()
-            .map(|(i, a)| (i as f64 * grid.resolution_hz, rpm + rise * height(*a)))
+            .map(|(i, a)| (i as f64 * frame.grid.resolution_hz, rpm + rise * height(*a)))
             .collect();
         chart
             .draw_series(LineSeries::new(line, colour.stroke_width(1)))
@@ -498,46 +496,44 @@ fn heatmap(
     frame: &CascadeFrame<'_>,
     result: &CascadeResult,
 ) -> Result<(), PlotError> {
-    let CascadeFrame {
-        axis,
-        grid,
-        f_max,
-        spectra,
-        largest,
-        lo,
-        hi,
-        spacing,
-        guides,
-    } = frame;
-    let (f_max, largest, lo, hi, spacing) = (*f_max, *largest, *lo, *hi, *spacing);
     let mut chart = builder
-        .build_cartesian_2d(lo - spacing / 2.0..hi + spacing / 2.0, 0.0..f_max)
+        .build_cartesian_2d(
+            frame.lo - frame.spacing / 2.0..frame.hi + frame.spacing / 2.0,
+            0.0..frame.f_max,
+        )
         .map_err(draw_error)?;
     axes(&mut chart, speed_axis_title(result), "Frequency (Hz)")?;
     const FLOOR_DB: f64 = -60.0;
-    for (spectrum, &(rpm, _, _)) in spectra.iter().zip(axis.iter()) {
+    for (spectrum, &(rpm, _, _)) in frame.spectra.iter().zip(frame.axis.iter()) {
         let Some(amplitudes) = spectrum else { continue };
         chart
             .draw_series(amplitudes.iter().enumerate().map(|(i, a)| {
-                let db = (20.0 * (a / largest).max(1e-12).log10()).max(FLOOR_DB);
+                let db = (20.0 * (a / frame.largest).max(1e-12).log10()).max(FLOOR_DB);
                 let colour =
                     ViridisRGB.get_color_normalized((db - FLOOR_DB) as f32, 0.0, -FLOOR_DB as f32);
-                let f = i as f64 * grid.resolution_hz;
+                let f = i as f64 * frame.grid.resolution_hz;
                 Rectangle::new(
                     [
-                        (rpm - spacing / 2.0, f - grid.resolution_hz / 2.0),
-                        (rpm + spacing / 2.0, f + grid.resolution_hz / 2.0),
+                        (
+                            rpm - frame.spacing / 2.0,
+                            f - frame.grid.resolution_hz / 2.0,
+                        ),
+                        (
+                            rpm + frame.spacing / 2.0,
+                            f + frame.grid.resolution_hz / 2.0,
+                        ),
                     ],
                     colour.filled(),
                 )
             }))
             .map_err(draw_error)?;
     }
-    for guide in guides.iter() {
-        let path: Vec<(f64, f64)> = axis
+    for guide in frame.guides.iter() {
+        let path: Vec<(f64, f64)> = frame
+            .axis
             .iter()
             .map(|&(rpm, n1, n2)| (rpm, f64::from(guide.m) * n1 + f64::from(guide.n) * n2))
-            .filter(|(_, f)| (0.0..=f_max).contains(f))
+            .filter(|(_, f)| (0.0..=frame.f_max).contains(f))
             .collect();
         if let Some(&end) = path.last() {
             chart
