@@ -4,6 +4,9 @@
 //! `/v1/*` request needs `Authorization: Bearer <token>`; tokens are compared in constant time,
 //! against every configured token. `/healthz`, `/readyz`, `/metrics`, `/openapi.json` and
 //! `/docs` stay open. CORS is off unless origins are configured.
+//!
+//! Auth never fails open: in the file, blank lines and lines starting with `#` are ignored, and
+//! when the file or the variable is given but yields no token, the service refuses to start.
 
 use std::sync::Arc;
 
@@ -22,28 +25,49 @@ use super::error::{ApiError, Code};
 pub struct Tokens(Arc<Vec<Vec<u8>>>);
 
 impl Tokens {
-    /// The tokens the settings give: the file's lines and the variable's items, blanks dropped.
+    /// The tokens the settings give: the file's lines (blank and `#` lines ignored) and the
+    /// variable's items (blank items ignored). Auth configured but yielding no token is an
+    /// error, never an open service.
     pub fn from_config(config: &ServiceConfig) -> Result<Self, String> {
         let mut tokens: Vec<Vec<u8>> = Vec::new();
         if let Some(path) = &config.auth_tokens_file {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| format!("{}: cannot read the token file: {e}", path.display()))?;
+            let before = tokens.len();
             tokens.extend(
                 text.lines()
                     .map(str::trim)
-                    .filter(|t| !t.is_empty())
+                    .filter(|t| !t.is_empty() && !t.starts_with('#'))
                     .map(|t| t.as_bytes().to_vec()),
             );
+            if tokens.len() == before {
+                return Err(format!(
+                    "--auth-tokens-file: {} holds no token (only blank or # lines); refusing to start with /v1 open",
+                    path.display()
+                ));
+            }
         }
         if let Some(list) = &config.auth_tokens {
+            let before = tokens.len();
             tokens.extend(
                 list.split(',')
                     .map(str::trim)
                     .filter(|t| !t.is_empty())
                     .map(|t| t.as_bytes().to_vec()),
             );
+            if tokens.len() == before {
+                return Err(
+                    "--auth-tokens: holds no token (only commas or blanks); refusing to start with /v1 open"
+                        .to_owned(),
+                );
+            }
         }
         Ok(Self(Arc::new(tokens)))
+    }
+
+    /// How many tokens are accepted.
+    pub fn count(&self) -> usize {
+        self.0.len()
     }
 
     pub fn is_enabled(&self) -> bool {

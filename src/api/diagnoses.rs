@@ -299,8 +299,17 @@ async fn read_upload(
     let mut parameters = DiagnosisParameters::default();
     let mut files: Vec<(String, Option<String>, axum::body::Bytes)> = Vec::new();
     let (mut channel, mut sample_rate) = (None, None);
+    let mut seen: Vec<String> = Vec::new();
     while let Some(field) = multipart.next_field().await.map_err(malformed)? {
         let name = field.name().unwrap_or_default().to_owned();
+        if seen.contains(&name) {
+            return Err(ApiError::new(
+                Code::DuplicatePart,
+                format!("{name:?}: given twice; each part of an upload is taken once"),
+            )
+            .with_field(name));
+        }
+        seen.push(name.clone());
         let file_name = field.file_name().map(str::to_owned);
         let bytes = field.bytes().await.map_err(malformed)?;
         let text = || String::from_utf8_lossy(&bytes).into_owned();

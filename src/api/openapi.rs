@@ -83,6 +83,10 @@ const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 pub(super) fn routes(state: AppState) -> Result<Router, String> {
     let config = state.config.clone();
     let tokens = Tokens::from_config(&config)?;
+    match tokens.count() {
+        0 => tracing::info!("auth off: /v1/* takes requests without a token"),
+        count => tracing::info!(tokens = count, "auth on: /v1/* needs a bearer token"),
+    }
     let in_flight = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
     let cors = cors(&config)?;
     let (router, api) = documented().with_state(state).split_for_parts();
@@ -119,11 +123,49 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
             })
             .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
         )
-        .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid));
+        .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
+        .layer(middleware::from_fn(move |request, next| {
+            refuse_oversized_early(body_limit, request, next)
+        }))
+        .layer(middleware::map_request(drop_unfit_request_id));
     Ok(match cors {
         Some(layer) => router.layer(layer),
         None => router,
     })
+}
+
+/// Longest `x-request-id` taken from a client; a longer one is replaced by a new UUID.
+pub const MAX_REQUEST_ID_BYTES: usize = 128;
+
+/// Drops a client's `x-request-id` that is too long, or not printable ASCII, so that a fresh
+/// one is made: ids are echoed and logged, and must stay small.
+async fn drop_unfit_request_id(mut request: Request) -> Request {
+    let unfit = request.headers().get(&REQUEST_ID).is_some_and(|id| {
+        id.len() > MAX_REQUEST_ID_BYTES || !id.as_bytes().iter().all(|b| b.is_ascii_graphic())
+    });
+    if unfit {
+        request.headers_mut().remove(&REQUEST_ID);
+    }
+    request
+}
+
+/// Answers 413 to a body whose declared length is over the largest any route takes, before
+/// it is read, so that a client waiting on `Expect: 100-continue` gets its answer instead of
+/// a `100 Continue`.
+async fn refuse_oversized_early(limit: usize, request: Request, next: Next) -> Response {
+    let declared = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    match declared {
+        Some(length) if length > limit as u64 => ApiError::new(
+            Code::PayloadTooLarge,
+            format!("the body declares {length} bytes; this service takes at most {limit}"),
+        )
+        .into_response(),
+        _ => next.run(request).await,
+    }
 }
 
 /// Answers `/v1/*` requests over the concurrency bound with 503 rather than queueing them.

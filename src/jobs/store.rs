@@ -151,6 +151,13 @@ impl SqliteStore {
         connection.pragma_update(None, "journal_mode", "WAL")?;
         connection.pragma_update(None, "synchronous", "NORMAL")?;
         connection.busy_timeout(std::time::Duration::from_secs(5))?;
+        // A damaged file is refused at the start, not found out by the first job it holds.
+        let check: String = connection.query_row("PRAGMA quick_check", [], |r| r.get(0))?;
+        if check != "ok" {
+            return Err(StoreError::Corrupt(format!(
+                "the database fails SQLite's quick_check: {check}"
+            )));
+        }
         connection.execute_batch(SCHEMA)?;
         Ok(Self {
             connection: Mutex::new(connection),
@@ -397,6 +404,35 @@ mod tests {
                 )?)
             })
             .unwrap()
+    }
+
+    #[test]
+    fn a_damaged_database_is_refused_at_the_start() {
+        let dir = std::env::temp_dir().join(format!("rotordiag-damaged-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("jobs.db");
+        {
+            let store = SqliteStore::open(&path).unwrap();
+            for k in 0..50 {
+                store.save(&ended(&format!("job{k}"), 1.0, 2000)).unwrap();
+            }
+            store
+                .with(|c| Ok(c.execute_batch("PRAGMA wal_checkpoint(TRUNCATE)")?))
+                .unwrap();
+        }
+        // 4 KB of garbage over the second page and on: the header still reads as SQLite.
+        let mut bytes = std::fs::read(&path).unwrap();
+        assert!(bytes.len() > 3 * 4096, "{} bytes", bytes.len());
+        for (k, byte) in bytes[4096..8192].iter_mut().enumerate() {
+            *byte = (k * 7 + 13) as u8;
+        }
+        std::fs::write(&path, bytes).unwrap();
+        let error = SqliteStore::open(&path).err().expect("the damage is found");
+        assert!(
+            error.to_string().contains("quick_check") || error.to_string().contains("malformed"),
+            "{error}"
+        );
+        std::fs::remove_dir_all(dir).ok();
     }
 
     #[test]

@@ -5,11 +5,34 @@ use serde_json::Value;
 
 use super::TestServer;
 
+/// Auth configured but yielding no token refuses the start: it never leaves /v1 open.
+#[tokio::test]
+async fn auth_that_yields_no_token_refuses_to_start() {
+    let folder = super::folder("auth-empty");
+    let cases: [(&str, Option<&str>, &str); 4] = [
+        ("", None, "holds no token"),
+        ("\n  \n\t\n", None, "holds no token"),
+        ("# only a comment\n", None, "holds no token"),
+        ("a-token\n", Some(" , ,"), "--auth-tokens: holds no token"),
+    ];
+    for (file_text, list, reason) in cases {
+        let file = folder.join("tokens");
+        std::fs::write(&file, file_text).unwrap();
+        let mut settings = super::config(&folder);
+        settings.auth_tokens_file = Some(file);
+        settings.auth_tokens = list.map(str::to_owned);
+        let error = rotordiag::api::start(settings).await.err();
+        let error = error.unwrap_or_else(|| panic!("{file_text:?} / {list:?} started"));
+        assert!(error.contains(reason), "{error}");
+    }
+    std::fs::remove_dir_all(folder).ok();
+}
+
 #[tokio::test]
 async fn with_tokens_v1_needs_one_and_the_health_routes_stay_open() {
     let folder = super::folder("auth");
     let file = folder.join("tokens");
-    std::fs::write(&file, "# not a comment, a token too\nfrom-the-file\n\n").unwrap();
+    std::fs::write(&file, "# a comment, not a token\nfrom-the-file\n\n").unwrap();
     let mut settings = super::config(&folder);
     settings.auth_tokens = Some("alpha, beta".into());
     settings.auth_tokens_file = Some(file);

@@ -64,6 +64,20 @@ async fn every_error_is_a_problem() {
     )
     .await;
     assert_eq!(body["field"], "signal");
+    // A part given twice was silently taken once; now it is named.
+    for twice in ["file", "n1_rpm"] {
+        let form = Form::new()
+            .part("file", Part::bytes(b"1\n2\n".to_vec()).file_name("a.csv"))
+            .text("n1_rpm", "2000")
+            .text(twice, "3000");
+        let body = problem(
+            post("/v1/diagnoses").multipart(form).send().await.unwrap(),
+            400,
+        )
+        .await;
+        assert_eq!(body["code"], "duplicate_part", "{body}");
+        assert_eq!(body["field"], twice, "{body}");
+    }
     problem(
         server
             .client

@@ -7,6 +7,7 @@ mod contract;
 mod diagnoses;
 mod errors;
 mod faults;
+mod hostile;
 mod schema;
 mod simulations;
 
