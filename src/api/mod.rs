@@ -30,6 +30,7 @@ use std::time::Duration;
 use axum::Router;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
+use tracing_subscriber::filter::Targets;
 
 use crate::jobs::{JobRunner, RunnerConfig, SqliteStore};
 
@@ -69,6 +70,8 @@ impl RunningServer {
 /// Opens the store, runs the jobs left from a previous run, binds and serves until stopped.
 pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     let retention = config.retention()?;
+    // Settings that can refuse the start are checked before any job is resumed.
+    auth::Tokens::from_config(&config)?;
     let database = config.database.clone();
     let store = tokio::task::spawn_blocking(move || SqliteStore::open(&database))
         .await
@@ -142,15 +145,27 @@ async fn termination() {
     let _ = interrupt.await;
 }
 
-/// Sets up logging as the settings ask: text or JSON lines, level from `RUST_LOG` (default
-/// info).
+/// Sets up logging as the settings ask: text or JSON lines, levels from `RUST_LOG` (default
+/// info) as a level or `target=level` pairs, comma-separated (`info,rotordiag=debug`). An
+/// unreadable `RUST_LOG` is said on stderr and the default used.
 pub fn init_logging(format: LogFormat) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt().with_env_filter(filter);
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    let wanted = std::env::var("RUST_LOG").unwrap_or_default();
+    let filter = match wanted.trim() {
+        "" => Ok(Targets::new().with_default(tracing::Level::INFO)),
+        text => text.parse::<Targets>(),
+    }
+    .unwrap_or_else(|e| {
+        eprintln!("RUST_LOG: {e}; logging at info");
+        Targets::new().with_default(tracing::Level::INFO)
+    });
+    let registry = tracing_subscriber::registry().with(filter);
     let _ = match format {
-        LogFormat::Text => builder.try_init(),
-        LogFormat::Json => builder.json().try_init(),
+        LogFormat::Text => registry.with(tracing_subscriber::fmt::layer()).try_init(),
+        LogFormat::Json => registry
+            .with(tracing_subscriber::fmt::layer().json())
+            .try_init(),
     };
 }
 
