@@ -7,7 +7,8 @@
 //! - the preset names, as an enum;
 //! - that a job names exactly one of `preset` and `system`;
 //! - a named component for every variant of a `oneOf`, so that client generators can name
-//!   them (`SpeedSweepRange`, `SupportNode`, `BearingKindBall`, …).
+//!   them (`SpeedSweepRange`, `SupportNode`, …), and a bearing as a `oneOf` of its kinds
+//!   (`BearingBall`, `BearingLinear`) rather than an `allOf` of itself and its kind.
 //!
 //! Rules no schema can say (a channel's node must exist in the system, the speeds must name its
 //! rotors, transient + record time, the sample count) are listed in the operations'
