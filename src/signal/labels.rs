@@ -371,6 +371,7 @@ mod tests {
         let mut labels: Vec<&str> = labelled.iter().map(|p| p.label.as_str()).collect();
         labels.retain(|l| !l.is_empty());
         let count = labels.len();
+        labels.sort_unstable();
         labels.dedup();
         assert_eq!(labels.len(), count, "{labelled:?}");
     }
