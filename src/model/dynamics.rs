@@ -3,7 +3,8 @@
 //! The state is `[X, Ẋ]` with X = (x, y) of every body (nodes, then pedestals). Stiffness and
 //! damping are applied element by element (a chain per rotor plus supports), never as a dense
 //! matrix. The right-hand side allocates nothing and takes one `sin_cos` per rotor and per ball
-//! bearing: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b advance by a fixed rotation.
+//! bearing: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from it and a table of the balls'
+//! offsets, so the balls are independent of each other and evaluated four abreast.
 //!
 //! The rub limiter's impact speed ṙ⁻ is discrete state outside the ODE state. It is set when the
 //! node's radius r crosses the clearance δ outward, at the crossing located on the dense output
@@ -11,6 +12,7 @@
 //! r > δ before the crossing is located uses its own ṙ (floored at v_min) as ṙ⁻, which is the
 //! value the crossing will set.
 
+use super::trig::sin_cos;
 use super::validate::{GRAVITY, Model};
 use crate::solver::{DenseStep, OdeSystem};
 
@@ -21,10 +23,60 @@ struct BallLoop {
     outer: Option<usize>,
     contact_stiffness: f64,
     radial_clearance: f64,
-    balls: usize,
     cage_speed: f64,
-    /// cos and sin of the angle 2π / N_b between balls.
-    pitch: (f64, f64),
+    /// cos and sin of each ball's offset 2π (k − 1)/N_b from the first, padded with balls
+    /// that never load (cos = sin = 0) to a multiple of [`LANES`].
+    offsets: Vec<[f64; LANES]>,
+    offsets_sin: Vec<[f64; LANES]>,
+}
+
+/// Whether this CPU runs the right-hand side's AVX2 + FMA build.
+fn wide_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Balls evaluated side by side: independent of each other, so the compiler vectorises them.
+const LANES: usize = 4;
+
+impl BallLoop {
+    /// Ball offsets in lanes of [`LANES`], padded with zero directions.
+    fn offsets(balls: usize) -> (Vec<[f64; LANES]>, Vec<[f64; LANES]>) {
+        let chunks = balls.div_ceil(LANES);
+        let mut cos = vec![[0.0; LANES]; chunks];
+        let mut sin = vec![[0.0; LANES]; chunks];
+        for k in 0..balls {
+            let angle = std::f64::consts::TAU * k as f64 / balls as f64;
+            (sin[k / LANES][k % LANES], cos[k / LANES][k % LANES]) = angle.sin_cos();
+        }
+        (cos, sin)
+    }
+
+    /// Σ over the balls of max(δ_k, 0)^1.5 (cos θ_k, sin θ_k), δ_k = u cos θ_k + v sin θ_k − c,
+    /// with θ_k = θ_1 + offset_k. Branch-free; a padded ball has δ = −c ≤ 0 (the clearance is
+    /// never negative) and so no load.
+    #[inline(always)]
+    fn load_sum(&self, u: f64, v: f64, (s1, c1): (f64, f64)) -> (f64, f64) {
+        let mut fx = [0.0; LANES];
+        let mut fy = [0.0; LANES];
+        for (co, so) in self.offsets.iter().zip(&self.offsets_sin) {
+            for l in 0..LANES {
+                let c = c1 * co[l] - s1 * so[l];
+                let s = s1 * co[l] + c1 * so[l];
+                let deflection = (u * c + v * s - self.radial_clearance).max(0.0);
+                let load = deflection * deflection.sqrt();
+                fx[l] += load * c;
+                fy[l] += load * s;
+            }
+        }
+        (fx.iter().sum(), fy.iter().sum())
+    }
 }
 
 /// Unbalance in the form the hot loop wants.
@@ -77,6 +129,8 @@ pub struct RotorDynamics<'m> {
     rubs: Vec<RubLoop>,
     /// Statistics count from this time on.
     record_start: f64,
+    /// The CPU has AVX2 and FMA: the right-hand side runs its wide build.
+    wide_lanes: bool,
 }
 
 impl<'m> RotorDynamics<'m> {
@@ -92,15 +146,15 @@ impl<'m> RotorDynamics<'m> {
             .ball_bearings
             .iter()
             .map(|b| {
-                let pitch = std::f64::consts::TAU / f64::from(b.balls);
+                let (offsets, offsets_sin) = BallLoop::offsets(b.balls as usize);
                 BallLoop {
                     inner: b.inner,
                     outer: b.outer,
                     contact_stiffness: b.contact_stiffness,
                     radial_clearance: b.radial_clearance,
-                    balls: b.balls as usize,
                     cage_speed: b.cage_speed(rotor_speeds),
-                    pitch: (pitch.cos(), pitch.sin()),
+                    offsets,
+                    offsets_sin,
                 }
             })
             .collect();
@@ -139,6 +193,7 @@ impl<'m> RotorDynamics<'m> {
             unbalances,
             rubs,
             record_start,
+            wide_lanes: wide_lanes(),
         }
     }
 
@@ -227,12 +282,17 @@ impl<'m> RotorDynamics<'m> {
     }
 }
 
-impl OdeSystem for RotorDynamics<'_> {
-    fn dimension(&self) -> usize {
-        2 * self.degrees_of_freedom()
+impl RotorDynamics<'_> {
+    /// The right-hand side compiled for AVX2 and FMA: the balls four abreast in one register.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn rhs_avx2(&self, t: f64, state: &[f64], dydt: &mut [f64]) {
+        self.forces(t, state, dydt);
     }
 
-    fn rhs(&self, t: f64, state: &[f64], dydt: &mut [f64]) {
+    /// Ẋ and Ẍ = M⁻¹ (forces) at time `t`.
+    #[inline(always)]
+    fn forces(&self, t: f64, state: &[f64], dydt: &mut [f64]) {
         let nd = self.degrees_of_freedom();
         let (pos, vel) = state.split_at(nd);
         let (dpos, acc) = dydt.split_at_mut(nd);
@@ -270,7 +330,7 @@ impl OdeSystem for RotorDynamics<'_> {
         let mut phase = [(0.0, 1.0); 4];
         let rotor_phase: &[(f64, f64)] = if self.rotor_speeds.len() <= phase.len() {
             for (slot, w) in phase.iter_mut().zip(&self.rotor_speeds) {
-                *slot = (w * t).sin_cos();
+                *slot = sin_cos(w * t);
             }
             &phase[..self.rotor_speeds.len()]
         } else {
@@ -280,7 +340,7 @@ impl OdeSystem for RotorDynamics<'_> {
             let (s, c) = rotor_phase
                 .get(u.rotor)
                 .copied()
-                .unwrap_or_else(|| (self.rotor_speeds[u.rotor] * t).sin_cos());
+                .unwrap_or_else(|| sin_cos(self.rotor_speeds[u.rotor] * t));
             acc[2 * u.body] += u.force * (c * u.cos_phase - s * u.sin_phase);
             acc[2 * u.body + 1] += u.force * (s * u.cos_phase + c * u.sin_phase);
         }
@@ -293,20 +353,8 @@ impl OdeSystem for RotorDynamics<'_> {
                 u -= pos[2 * o];
                 v -= pos[2 * o + 1];
             }
-            let (mut s, mut c) = (bb.cage_speed * t).sin_cos();
-            let (pc, ps) = bb.pitch;
-            let (mut fx, mut fy) = (0.0, 0.0);
-            for _ in 0..bb.balls {
-                let deflection = u * c + v * s - bb.radial_clearance;
-                if deflection > 0.0 {
-                    let load = deflection * deflection.sqrt();
-                    fx += load * c;
-                    fy += load * s;
-                }
-                (c, s) = (c * pc - s * ps, s * pc + c * ps);
-            }
-            fx *= bb.contact_stiffness;
-            fy *= bb.contact_stiffness;
+            let (fx, fy) = bb.load_sum(u, v, sin_cos(bb.cage_speed * t));
+            let (fx, fy) = (fx * bb.contact_stiffness, fy * bb.contact_stiffness);
             acc[ix] -= fx;
             acc[iy] -= fy;
             if let Some(o) = bb.outer {
@@ -332,7 +380,22 @@ impl OdeSystem for RotorDynamics<'_> {
             a[1] *= inv_m;
         }
     }
+}
 
+impl OdeSystem for RotorDynamics<'_> {
+    fn dimension(&self) -> usize {
+        2 * self.degrees_of_freedom()
+    }
+
+    fn rhs(&self, t: f64, state: &[f64], dydt: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide_lanes {
+            // SAFETY: `wide_lanes` is set only where the CPU reports AVX2 and FMA.
+            unsafe { self.rhs_avx2(t, state, dydt) };
+            return;
+        }
+        self.forces(t, state, dydt);
+    }
     fn locate_event(&self, step: &DenseStep) -> Option<f64> {
         (0..self.rubs.len())
             .filter(|&k| self.rubs[k].impact_speed.is_none())

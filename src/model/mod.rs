@@ -5,6 +5,7 @@ mod dynamics;
 mod equilibrium;
 mod presets;
 mod system;
+mod trig;
 mod validate;
 
 pub use dynamics::{RotorDynamics, RubStatistics};

@@ -1,0 +1,62 @@
+//! `sin_cos` for the right-hand side's phase angles: the same polynomials as fdlibm's kernels
+//! on [−π/4, π/4] after a three-part Cody–Waite reduction by π/2, inlined and without libm's
+//! call and dispatch. Within 1e-15 of `f64::sin_cos` (absolute) for |x| < 2^20 rad, the range
+//! every phase ω t stays in (330 rad/s for 3 000 s); larger angles go to `f64::sin_cos`.
+
+const PIO2_1: f64 = 1.570_796_326_734_125_6; // first 33 bits of π/2
+const PIO2_2: f64 = 6.077_100_506_303_966e-11; // next 33 bits
+const PIO2_3: f64 = 2.022_266_248_711_166_5e-21; // next 33 bits
+const REDUCIBLE: f64 = 1_048_576.0; // 2^20: n·PIO2_1 stays exact below it
+
+/// (sin x, cos x).
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() >= REDUCIBLE {
+        return x.sin_cos();
+    }
+    let n = (x * std::f64::consts::FRAC_2_PI).round();
+    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+    let (s, c) = kernel(r);
+    match (n as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// (sin r, cos r) for |r| ≤ π/4 (fdlibm's __kernel_sin and __kernel_cos coefficients).
+#[inline(always)]
+fn kernel(r: f64) -> (f64, f64) {
+    let z = r * r;
+    let sin_poly = -1.666_666_666_666_663_2e-1
+        + z * (8.333_333_333_322_49e-3
+            + z * (-1.984_126_982_985_795e-4
+                + z * (2.755_731_370_707_007e-6
+                    + z * (-2.505_076_025_340_686_3e-8 + z * 1.589_690_995_211_55e-10))));
+    let cos_poly = 4.166_666_666_666_66e-2
+        + z * (-1.388_888_888_887_411e-3
+            + z * (2.480_158_728_947_673e-5
+                + z * (-2.755_731_435_139_066_3e-7
+                    + z * (2.087_572_321_298_175e-9 + z * -1.135_964_755_778_819_5e-11))));
+    (r + r * z * sin_poly, 1.0 - 0.5 * z + z * z * cos_poly)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sin_cos;
+
+    #[test]
+    fn agrees_with_libm_over_the_phase_range() {
+        let mut worst: f64 = 0.0;
+        let mut x = -3.0e4;
+        while x < 3.0e4 {
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+            x += 0.618_033_988_7;
+        }
+        assert!(worst < 1e-15, "worst difference {worst:e}");
+        assert_eq!(sin_cos(2.0e7), 2.0e7_f64.sin_cos());
+    }
+}
