@@ -11,10 +11,12 @@
 //!   seen from the front.
 //! - N1 and N2 are the rotation frequencies (Hz) of the first (LP) and second (HP) rotor.
 //!
-//! Data flows one way: [`cli`] → [`simulation`] → [`model`] + [`solver`] → [`signal`].
+//! Data flows one way: [`cli`] → [`assessment`] → [`simulation`] → [`diagnosis`] →
+//! [`signal`]; [`simulation`] → [`model`] + [`solver`].
 
 #[cfg(feature = "openapi")]
 pub mod api;
+pub mod assessment;
 #[cfg(feature = "openapi")]
 pub mod cli;
 pub mod diagnosis;

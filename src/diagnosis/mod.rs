@@ -4,7 +4,8 @@
 mod verdict;
 
 pub use verdict::{
-    BASELINE_THRESHOLD, Basis, Evidence, MARGINAL_FACTOR, RUB_INDEX_THRESHOLD, Verdict, verdict,
+    BASELINE_THRESHOLD, Basis, EVIDENCE_LINES, Evidence, Interval, MARGINAL_FACTOR,
+    PopulationSummary, RUB_INDEX_THRESHOLD, Reading, RubEstimate, Verdict, verdict,
 };
 
 use serde::{Deserialize, Serialize};

@@ -17,8 +17,8 @@
 //! the same line (same m and n) in the baseline, or the baseline's peak threshold where the
 //! baseline has no such peak. Lines that were there before and did not grow add nothing.
 //!
-//! **Decision**: rub when the indicator exceeds its threshold; *marginal* when it lies within
-//! a factor `MARGINAL_FACTOR` of the threshold, either side. `severity` is the indicator
+//! **Decision**: *marginal* when the indicator lies within a factor `MARGINAL_FACTOR` of its
+//! threshold, either side; rub above that, healthy below. `severity` is the indicator
 //! divided by its threshold: 1 at the threshold. Both thresholds were calibrated on simulations
 //! of the preset (the verdict-matrix test, `tests/it/diagnosis/verdict_matrix.rs`, prints the table):
 //! the largest I of a record without contact was 0.0232 and the smallest with contact 0.0246
@@ -38,16 +38,81 @@ pub const BASELINE_THRESHOLD: f64 = 0.03;
 /// An indicator within this factor of its threshold (either side) is marginal.
 pub const MARGINAL_FACTOR: f64 = 1.4;
 /// How many lines of evidence are reported.
-const EVIDENCE_LINES: usize = 6;
+pub const EVIDENCE_LINES: usize = 6;
 
 /// What the decision rests on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Basis {
+    /// The rub index against a fixed threshold (no machine given).
     Absolute,
     /// The growth of the mixed lines against a baseline.
     Baseline,
+    /// The machine's own physics: a simulated population of its family, healthy and rubbing,
+    /// at the measured speeds.
+    Model,
+}
+
+/// The verdict in one word.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum Reading {
+    /// The evidence for rub-impact is strong.
+    Rub,
+    /// Not enough to tell either way: a graze, or a machine unlike its model.
+    Marginal,
+    /// The evidence is against rub-impact.
+    Healthy,
+}
+
+/// A value with an interval around it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Interval {
+    /// Best estimate.
+    pub value: f64,
+    /// Lower end.
+    pub low: f64,
+    /// Upper end.
+    pub high: f64,
+}
+
+/// How severe a rub is, from the simulated rigs that read most like this measurement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RubEstimate {
+    /// Fraction of the time the rotor is in contact with the limiter, 0 to 1.
+    pub contact_fraction: Interval,
+    /// The rub limiter's radial clearance, m.
+    pub clearance_m: Interval,
+    /// Largest normal contact force, N.
+    pub max_normal_force_n: Interval,
+    /// How many simulated rigs the estimate rests on (its nearest neighbours in line space).
+    pub neighbours: usize,
+}
+
+/// What a model-based verdict was judged against.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct PopulationSummary {
+    /// Rigs drawn from the machine's declared uncertainty, each simulated healthy and rubbing.
+    pub rigs: usize,
+    /// Rubbing simulations that touched the limiter for at least `min_contact_fraction` of the
+    /// record: the rub class the classifier learned.
+    pub rubbing: usize,
+    /// Least contact fraction of a rubbing simulation that counts as rub, 0 to 1.
+    pub min_contact_fraction: f64,
+    /// LP and HP speeds simulated, rpm.
+    pub speeds_rpm: [f64; 2],
+    /// Seed of the draws: the same seed gives the same population.
+    pub seed: u64,
+    /// The sensor the population was recorded at: node id.
+    pub node: u32,
+    /// Rate at which the classifier, cross-validated on the population, called rubbing rigs
+    /// rubbing (at this verdict's decision rule).
+    pub detection_rate: f64,
 }
 
 /// A line that drove the verdict.
@@ -67,21 +132,46 @@ pub struct Evidence {
     /// The same line's amplitude in the baseline (its peak threshold where it had none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub baseline_amplitude: Option<f64>,
+    /// Model basis: the line's share of the classifier's log-odds, positive toward rub.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_odds: Option<f64>,
 }
 
 /// The rub-impact verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Verdict {
-    /// Whether the spectrum reads as rub-impact.
+    /// Whether the spectrum reads as rub-impact: only when the evidence is strong (never
+    /// together with `marginal`).
     pub rub_impact: bool,
-    /// The indicator is close to its threshold: a graze, or not enough to tell.
+    /// Not enough to tell: the indicator is close to its threshold (a graze), or the machine
+    /// reads unlike its model.
     pub marginal: bool,
+    /// `rub`, `marginal` or `healthy`.
+    pub reading: Reading,
+    /// Model basis: the probability, 0 to 1, that a machine of the family reading as this one
+    /// does is rubbing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probability: Option<f64>,
+    /// Model basis: the rate, 0 to 1, at which healthy machines of the family read as rubbing
+    /// at least as strongly as this one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub false_alarm_rate: Option<f64>,
+    /// Model basis, when it reads rub or marginal: the rub's severity with intervals.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<RubEstimate>,
+    /// Model basis: the population judged against.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub population: Option<PopulationSummary>,
+    /// Why the verdict is what it is, where a number does not say it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
     /// Indicator / threshold: below 1 healthy, above 1 rubbing.
     pub severity: f64,
-    /// `absolute`: the index against a fixed threshold; `baseline`: growth against a healthy baseline.
+    /// `absolute`: the index against a fixed threshold; `baseline`: growth against a healthy
+    /// baseline; `model`: the machine's simulated family.
     pub basis: Basis,
-    /// I (absolute) or D (baseline), dimensionless.
+    /// I (absolute), D (baseline), or the classifier's log-odds (model), dimensionless.
     pub indicator: f64,
     /// The indicator's threshold for a rub verdict.
     pub threshold: f64,
@@ -93,6 +183,17 @@ pub struct Verdict {
     pub harmonic_ratio: f64,
     /// The lines that weigh most in the indicator, strongest first.
     pub evidence: Vec<Evidence>,
+}
+
+impl Reading {
+    /// The word for a verdict's two flags.
+    pub fn of(rub_impact: bool, marginal: bool) -> Self {
+        match (rub_impact, marginal) {
+            (true, _) => Self::Rub,
+            (false, true) => Self::Marginal,
+            (false, false) => Self::Healthy,
+        }
+    }
 }
 
 fn energy_of(peaks: &[LabelledPeak], keep: impl Fn(&LabelledPeak) -> bool) -> f64 {
@@ -115,6 +216,7 @@ fn evidence_of(p: &LabelledPeak, baseline_amplitude: Option<f64>) -> Evidence {
         frequency_hz: p.frequency_hz,
         amplitude: p.amplitude,
         baseline_amplitude,
+        log_odds: None,
     }
 }
 
@@ -179,9 +281,17 @@ pub fn verdict(peaks: &[LabelledPeak], baseline: Option<(&[LabelledPeak], f64)>)
         }
     };
     let severity = indicator / threshold;
+    let marginal = (1.0 / MARGINAL_FACTOR..=MARGINAL_FACTOR).contains(&severity);
+    let rub_impact = severity > MARGINAL_FACTOR;
     Verdict {
-        rub_impact: severity > 1.0,
-        marginal: (1.0 / MARGINAL_FACTOR..=MARGINAL_FACTOR).contains(&severity),
+        rub_impact,
+        marginal,
+        reading: Reading::of(rub_impact, marginal),
+        probability: None,
+        false_alarm_rate: None,
+        estimate: None,
+        population: None,
+        note: None,
         severity,
         basis,
         indicator,

@@ -6,6 +6,7 @@ mod equilibrium;
 mod presets;
 mod system;
 mod trig;
+mod uncertainty;
 mod validate;
 
 pub use dynamics::{RotorDynamics, RubStatistics};
@@ -15,6 +16,7 @@ pub use system::{
     Bearing, BearingKind, ContactBody, Node, Pedestal, Rotor, RotorSystem, RubLimiter,
     ShaftSegment, Support, Unbalance,
 };
+pub use uncertainty::{FactorRange, RigSampler, Uncertainty};
 pub use validate::{
     BallBearing, GRAVITY, Model, ModelError, Rub, Spring, UnbalanceLoad, cage_speed,
 };

@@ -6,6 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::uncertainty::Uncertainty;
+
 /// A complete rotor system: rotors, their lumped-mass nodes, the shafts joining them, the
 /// bearings and pedestals holding them, unbalances and rub limiters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,6 +40,17 @@ pub struct RotorSystem {
     /// Whether every mass carries its weight, acting in −y with g = 9.81 m/s².
     #[serde(default)]
     pub gravity: bool,
+    /// How a real machine of this design may differ from this model: the family a
+    /// model-based verdict judges against. Absent: the documented default family.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<Uncertainty>,
+}
+
+impl RotorSystem {
+    /// The declared uncertainty, or the documented default family.
+    pub fn uncertainty(&self) -> Uncertainty {
+        self.uncertainty.clone().unwrap_or_default()
+    }
 }
 
 /// A rotor: a shaft turning at one speed.

@@ -283,6 +283,9 @@ impl Model {
         let unbalances = layout.unbalances()?;
         let ball_bearings = layout.bearings()?;
         let rubs = layout.rubs()?;
+        if let Some(uncertainty) = &system.uncertainty {
+            uncertainty.check("uncertainty")?;
+        }
         Ok(Self {
             rotor_ids: system.rotors.iter().map(|r| r.id.clone()).collect(),
             node_ids: system.nodes.iter().map(|n| n.id).collect(),

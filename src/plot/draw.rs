@@ -845,6 +845,64 @@ pub fn waveform_svg(
     Ok(svg)
 }
 
+/// A receiver operating characteristic: (false-alarm rate, detection rate) pairs from 0 to 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RocCurve {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// ROC curves on one chart, with the chance diagonal.
+pub fn roc_svg(curves: &[RocCurve]) -> Result<String, PlotError> {
+    let colours = [
+        RGBColor(31, 92, 190),
+        RGBColor(200, 70, 40),
+        RGBColor(40, 150, 70),
+    ];
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (640, 560)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Model-based verdict: ROC on the validation fleet",
+                (FONT, 20),
+            )
+            .margin(14)
+            .x_label_area_size(50)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..1.0, 0.0..1.02)
+            .map_err(draw_error)?;
+        axes(&mut chart, "False-alarm rate", "Detection rate")?;
+        chart
+            .draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], BLACK.mix(0.3)))
+            .map_err(draw_error)?;
+        for (curve, colour) in curves.iter().zip(colours.iter().cycle()) {
+            let colour = *colour;
+            chart
+                .draw_series(LineSeries::new(
+                    curve.points.clone(),
+                    colour.stroke_width(2),
+                ))
+                .map_err(draw_error)?
+                .label(curve.name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font((FONT, 13))
+            .draw()
+            .map_err(draw_error)?;
+        root.present().map_err(draw_error)?;
+    }
+    Ok(svg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::tick;

@@ -14,7 +14,8 @@ use crate::signal::Spectrum;
 use crate::simulation::{CascadeResult, Channel, Direction, SimulationResult};
 
 pub use draw::{
-    SpectrumView, Unit, cascade_svg, orbit_svg, spectrum_svg, tracks_svg, waveform_svg,
+    RocCurve, SpectrumView, Unit, cascade_svg, orbit_svg, roc_svg, spectrum_svg, tracks_svg,
+    waveform_svg,
 };
 
 /// What is drawn.

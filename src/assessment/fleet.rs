@@ -1,0 +1,173 @@
+//! A validation fleet: rigs drawn from a machine's family with seeds of their own, at random
+//! operating points, each measured healthy and rubbing and diagnosed as a user's upload would
+//! be. Its rates are the method's false-alarm and detection rates on data it never trained on.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::AtomicBool;
+
+use super::judge::assess;
+use super::population::{Population, PopulationSettings, with_noise};
+use crate::diagnosis::{DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum};
+use crate::model::{RigSampler, RotorSystem};
+use crate::signal::{Spectrum, Window};
+use crate::simulation::{Channel, Progress, SimulationError, SimulationRequest, simulate};
+
+/// What the fleet draws.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetSettings {
+    pub rigs: usize,
+    /// Seed of the fleet's rigs and speeds (not the population's).
+    pub seed: u64,
+    /// LP speed range, rpm.
+    pub lp_rpm: (f64, f64),
+    /// Speed ratio κ = N2/N1 range.
+    pub kappa: (f64, f64),
+    pub sensors: Vec<Channel>,
+    /// The measurement's transient, record and sample rate.
+    pub transient_time: f64,
+    pub record_time: f64,
+    pub sample_rate_hz: f64,
+}
+
+/// One sensor's verdicts on one measurement: the model's and the signal-only index's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorVerdicts {
+    pub node: u32,
+    pub model: Verdict,
+    pub index: Verdict,
+}
+
+/// One measurement of the fleet.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetMeasurement {
+    pub rig: usize,
+    pub speeds_rpm: [f64; 2],
+    /// Whether the rig's rub limiter was fitted.
+    pub rub_fitted: bool,
+    /// Fraction of the record in contact, 0 to 1.
+    pub contact_fraction: f64,
+    pub sensors: Vec<SensorVerdicts>,
+}
+
+/// Simulates one measurement: each sensor's noisy record as a spectrum, and the contact.
+fn measure(
+    rig: &RotorSystem,
+    speeds_rpm: [f64; 2],
+    settings: &FleetSettings,
+    noise_seed: u64,
+) -> Result<(Vec<Spectrum>, f64), SimulationError> {
+    let speeds: BTreeMap<String, f64> = [
+        (rig.rotors[0].id.clone(), speeds_rpm[0]),
+        (rig.rotors[1].id.clone(), speeds_rpm[1]),
+    ]
+    .into();
+    let mut request = SimulationRequest::at_speeds(speeds);
+    request.transient_time = settings.transient_time;
+    request.record_time = settings.record_time;
+    request.sample_rate_hz = settings.sample_rate_hz;
+    request.channels = settings.sensors.clone();
+    request.include_waveforms = true;
+    let cancel = AtomicBool::new(false);
+    let result = simulate(
+        rig,
+        &request,
+        Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        },
+    )?;
+    let mut sampler = RigSampler::new(noise_seed);
+    let noise = rig.uncertainty().noise;
+    let spectra = result
+        .channels
+        .into_iter()
+        .map(|c| {
+            let samples = with_noise(c.samples.unwrap_or_default(), noise, &mut sampler);
+            Spectrum::new(&samples, settings.sample_rate_hz, Window::Hann)
+        })
+        .collect();
+    Ok((
+        spectra,
+        result.rub.first().map_or(0.0, |r| r.contact_fraction),
+    ))
+}
+
+/// Diagnoses each sensor's spectrum with the nominal speeds, then against a population at
+/// the refined speeds of the first sensor.
+fn diagnose_all(
+    system: &RotorSystem,
+    spectra: &[Spectrum],
+    nominal_rpm: [f64; 2],
+    settings: &FleetSettings,
+    population: &PopulationSettings,
+) -> Result<Vec<SensorVerdicts>, SimulationError> {
+    let options = DiagnosisOptions {
+        speeds: SpeedSource::Nominal {
+            n1_hz: nominal_rpm[0] / 60.0,
+            n2_hz: nominal_rpm[1] / 60.0,
+            window: 0.02,
+        },
+        ..DiagnosisOptions::default()
+    };
+    let reports = spectra
+        .iter()
+        .map(|s| diagnose_spectrum(s, None, &options))
+        .collect::<Result<Vec<_>, _>>()?;
+    let speeds = &reports[0].speeds;
+    let cancel = AtomicBool::new(false);
+    let population = Population::simulate(
+        system,
+        [speeds.n1_hz * 60.0, speeds.n2_hz * 60.0],
+        settings.sensors.clone(),
+        population.clone(),
+        Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        },
+    )?;
+    Ok(reports
+        .into_iter()
+        .zip(spectra)
+        .enumerate()
+        .map(|(k, (report, spectrum))| SensorVerdicts {
+            node: settings.sensors[k].node,
+            model: assess(&population, k, spectrum, &report.verdict),
+            index: report.verdict,
+        })
+        .collect())
+}
+
+/// Runs the fleet on `system`'s family: each rig measured without and with its rub limiter.
+pub fn run_fleet(
+    system: &RotorSystem,
+    settings: &FleetSettings,
+    population: &PopulationSettings,
+    mut on_measurement: impl FnMut(&FleetMeasurement),
+) -> Result<Vec<FleetMeasurement>, SimulationError> {
+    let uncertainty = system.uncertainty();
+    let mut sampler = RigSampler::new(settings.seed);
+    let mut measurements = Vec::new();
+    for k in 0..settings.rigs {
+        let rubbing = sampler.rig(system, &uncertainty);
+        let lp = settings.lp_rpm.0 + (settings.lp_rpm.1 - settings.lp_rpm.0) * sampler.unit();
+        let kappa = settings.kappa.0 + (settings.kappa.1 - settings.kappa.0) * sampler.unit();
+        let speeds_rpm = [lp, lp * kappa];
+        let mut healthy = rubbing.clone();
+        healthy.rubs.clear();
+        for (rub_fitted, rig) in [(false, &healthy), (true, &rubbing)] {
+            let noise_seed = settings.seed ^ ((2 * k + usize::from(rub_fitted)) as u64 + 1) << 20;
+            let (spectra, contact_fraction) = measure(rig, speeds_rpm, settings, noise_seed)?;
+            let sensors = diagnose_all(system, &spectra, speeds_rpm, settings, population)?;
+            let measurement = FleetMeasurement {
+                rig: k,
+                speeds_rpm,
+                rub_fitted,
+                contact_fraction,
+                sensors,
+            };
+            on_measurement(&measurement);
+            measurements.push(measurement);
+        }
+    }
+    Ok(measurements)
+}

@@ -1,0 +1,380 @@
+//! The classifier trained on a population, and the verdict it gives a measurement.
+//!
+//! - **Training**: every rig's healthy response is class 0; its rubbing response is class 1
+//!   when the limiter was touched for at least [`MIN_CONTACT_FRACTION`] of the record (lighter
+//!   grazes are left out of both classes). Features: [`super::FEATURE_LINES`] as log ratios.
+//! - **Calibration**: 4-fold cross-validation over rigs (a rig's two responses stay in one
+//!   fold) gives scores the classifier never saw; a normal fitted to the healthy rigs' scores
+//!   gives the false-alarm rate of any score.
+//! - **Decision**: rub when the probability is at least [`RUB_PROBABILITY`] and the
+//!   false-alarm rate at most [`MAX_FALSE_ALARM_RATE`]; healthy when the probability is at
+//!   most [`HEALTHY_PROBABILITY`]; marginal between, or when the measurement reads unlike every
+//!   rig of the family.
+//! - **Severity**: the rubbing rigs nearest the measurement in standardised line space give
+//!   the contact fraction, clearance and peak normal force, median and range.
+
+use super::classifier::{Logistic, normal_upper_tail};
+use super::features::{FEATURE_LINES, LineReading, line_frequency};
+use super::population::Population;
+use crate::diagnosis::{
+    Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate, Verdict,
+};
+use crate::signal::combination_label;
+
+/// Least contact fraction of a rubbing simulation that counts as rub.
+pub const MIN_CONTACT_FRACTION: f64 = 0.005;
+/// Least probability of a rub verdict.
+pub const RUB_PROBABILITY: f64 = 0.9;
+/// Largest probability of a healthy verdict.
+pub const HEALTHY_PROBABILITY: f64 = 0.1;
+/// Largest false-alarm rate of a rub verdict.
+pub const MAX_FALSE_ALARM_RATE: f64 = 0.02;
+/// Fewest rubbing rigs a classifier is trained on.
+const MIN_RUBBING: usize = 4;
+const FOLDS: usize = 4;
+const NEIGHBOURS: usize = 5;
+/// A standardised line further than this from every healthy rig's reads as out of family.
+const OUT_OF_FAMILY: f64 = 6.0;
+
+/// Why a measurement could not be assessed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum AssessmentError {
+    #[error("{field}: {reason}")]
+    Machine { field: String, reason: String },
+    #[error("{0}")]
+    Simulation(#[from] crate::simulation::SimulationError),
+}
+
+/// A rubbing rig's response as the severity estimate wants it.
+#[derive(Debug, Clone)]
+struct RubCase {
+    row: Vec<f64>,
+    contact_fraction: f64,
+    clearance: f64,
+    max_normal_force: f64,
+}
+
+/// A classifier trained on one sensor of a population.
+#[derive(Debug, Clone)]
+pub struct Judge {
+    classifier: Option<Logistic>,
+    /// Cross-validated log-odds of the healthy rigs, mean and spread.
+    healthy_scores: (f64, f64),
+    healthy_rows: Vec<Vec<f64>>,
+    rub_cases: Vec<RubCase>,
+    /// Median log ratio of each feature line over the healthy rigs.
+    healthy_median: Vec<f64>,
+    summary: PopulationSummary,
+}
+
+fn median(values: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = values.collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn mean_and_spread(values: &[f64]) -> (f64, f64) {
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    // A spread below 0.25 log-odds would claim more than tens of rigs can show.
+    (mean, var.sqrt().max(0.25))
+}
+
+/// Rows and labels of the rigs whose index satisfies `keep`.
+fn training_set<'r>(
+    healthy: &'r [Vec<f64>],
+    rubbing: &'r [(usize, Vec<f64>)],
+    keep: impl Fn(usize) -> bool,
+) -> (Vec<&'r [f64]>, Vec<bool>) {
+    let mut rows: Vec<&[f64]> = Vec::new();
+    let mut labels = Vec::new();
+    for (_, row) in healthy.iter().enumerate().filter(|(i, _)| keep(*i)) {
+        rows.push(row);
+        labels.push(false);
+    }
+    for (_, row) in rubbing.iter().filter(|(i, _)| keep(*i)) {
+        rows.push(row);
+        labels.push(true);
+    }
+    (rows, labels)
+}
+
+impl Judge {
+    /// Trains on sensor `sensor` (an index into the population's sensors).
+    pub fn train(population: &Population, sensor: usize) -> Self {
+        let healthy: Vec<Vec<f64>> = population
+            .rigs
+            .iter()
+            .map(|r| r.healthy.readings[sensor].log_ratios.clone())
+            .collect();
+        let rubbing: Vec<(usize, Vec<f64>)> = population
+            .rigs
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.rubbing.contact_fraction >= MIN_CONTACT_FRACTION)
+            .map(|(i, r)| (i, r.rubbing.readings[sensor].log_ratios.clone()))
+            .collect();
+        let rub_cases = rubbing
+            .iter()
+            .map(|(i, row)| {
+                let rig = &population.rigs[*i];
+                RubCase {
+                    row: row.clone(),
+                    contact_fraction: rig.rubbing.contact_fraction,
+                    clearance: rig.rub_clearance,
+                    max_normal_force: rig.rubbing.max_normal_force,
+                }
+            })
+            .collect();
+        let healthy_median = (0..FEATURE_LINES.len())
+            .map(|j| median(healthy.iter().map(|r| r[j])))
+            .collect();
+        let mut judge = Self {
+            classifier: None,
+            healthy_scores: (0.0, 1.0),
+            healthy_rows: healthy.clone(),
+            rub_cases,
+            healthy_median,
+            summary: PopulationSummary {
+                rigs: population.rigs.len(),
+                rubbing: rubbing.len(),
+                min_contact_fraction: MIN_CONTACT_FRACTION,
+                speeds_rpm: population.speeds_rpm,
+                seed: population.settings.seed,
+                node: population.sensors[sensor].node,
+                detection_rate: 0.0,
+            },
+        };
+        if rubbing.len() >= MIN_RUBBING {
+            judge.calibrate(&healthy, &rubbing);
+        }
+        judge
+    }
+
+    /// Fits the classifier, and from cross-validated scores the healthy score distribution
+    /// and the detection rate.
+    fn calibrate(&mut self, healthy: &[Vec<f64>], rubbing: &[(usize, Vec<f64>)]) {
+        let (mut healthy_cv, mut rub_cv) = (Vec::new(), Vec::new());
+        for fold in 0..FOLDS {
+            let (rows, labels) = training_set(healthy, rubbing, |i| i % FOLDS != fold);
+            if !labels.contains(&true) {
+                continue;
+            }
+            let model = Logistic::fit(&rows, &labels, &vec![1.0; rows.len()]);
+            for (_, row) in healthy
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % FOLDS == fold)
+            {
+                healthy_cv.push(model.log_odds(row));
+            }
+            for (_, row) in rubbing.iter().filter(|(i, _)| i % FOLDS == fold) {
+                rub_cv.push(model.log_odds(row));
+            }
+        }
+        let (rows, labels) = training_set(healthy, rubbing, |_| true);
+        self.classifier = Some(Logistic::fit(&rows, &labels, &vec![1.0; rows.len()]));
+        self.healthy_scores = mean_and_spread(&healthy_cv);
+        let detected = rub_cv.iter().filter(|&&s| self.reads_rub(s)).count();
+        self.summary.detection_rate = detected as f64 / rub_cv.len().max(1) as f64;
+    }
+
+    /// The false-alarm rate of log-odds `score`: healthy rigs scoring at least as high.
+    fn false_alarm_rate(&self, score: f64) -> f64 {
+        let (mean, spread) = self.healthy_scores;
+        normal_upper_tail((score - mean) / spread)
+    }
+
+    fn reads_rub(&self, score: f64) -> bool {
+        sigmoid(score) >= RUB_PROBABILITY && self.false_alarm_rate(score) <= MAX_FALSE_ALARM_RATE
+    }
+
+    /// The largest standardised distance of any line from the nearest healthy rig's.
+    fn distance_from_family(&self, row: &[f64]) -> f64 {
+        let scale = |j: usize| {
+            let m = self.healthy_median[j];
+            let spread = median(self.healthy_rows.iter().map(|r| (r[j] - m).abs()));
+            spread.max(0.05)
+        };
+        (0..row.len())
+            .map(|j| {
+                let nearest = self
+                    .healthy_rows
+                    .iter()
+                    .chain(self.rub_cases.iter().map(|c| &c.row))
+                    .map(|r| (row[j] - r[j]).abs())
+                    .fold(f64::INFINITY, f64::min);
+                nearest / scale(j)
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+fn sigmoid(z: f64) -> f64 {
+    1.0 / (1.0 + (-z).exp())
+}
+
+impl Judge {
+    /// The verdict on a measurement's line `reading` at speeds `n1_hz`, `n2_hz`; the
+    /// signal-only `index` verdict lends its line ratios.
+    pub fn verdict(
+        &self,
+        reading: &LineReading,
+        n1_hz: f64,
+        n2_hz: f64,
+        index: &Verdict,
+    ) -> Verdict {
+        let row = &reading.log_ratios;
+        let out_of_family = self.distance_from_family(row) > OUT_OF_FAMILY;
+        let Some(classifier) = &self.classifier else {
+            return self.without_rub_class(reading, n1_hz, n2_hz, index, out_of_family);
+        };
+        let score = classifier.log_odds(row);
+        let probability = sigmoid(score);
+        let false_alarm_rate = self.false_alarm_rate(score);
+        let rub_impact = self.reads_rub(score) && !out_of_family;
+        let marginal = !rub_impact && (probability > HEALTHY_PROBABILITY || out_of_family);
+        let reading_word = Reading::of(rub_impact, marginal);
+        let contributions = classifier.contributions(row);
+        let threshold = (RUB_PROBABILITY / (1.0 - RUB_PROBABILITY)).ln();
+        Verdict {
+            rub_impact,
+            marginal,
+            reading: reading_word,
+            probability: Some(probability),
+            false_alarm_rate: Some(false_alarm_rate),
+            estimate: (reading_word != Reading::Healthy)
+                .then(|| self.estimate(classifier, row))
+                .flatten(),
+            population: Some(self.summary.clone()),
+            note: out_of_family.then(|| OUT_OF_FAMILY_NOTE.to_owned()),
+            severity: score / threshold,
+            basis: Basis::Model,
+            indicator: score,
+            threshold,
+            evidence: self.evidence(reading, n1_hz, n2_hz, &contributions),
+            ..index.clone()
+        }
+    }
+
+    /// A verdict where no rig of the family rubbed at these speeds: healthy, unless the
+    /// measurement reads unlike every rig.
+    fn without_rub_class(
+        &self,
+        reading: &LineReading,
+        n1_hz: f64,
+        n2_hz: f64,
+        index: &Verdict,
+        out_of_family: bool,
+    ) -> Verdict {
+        let note = if out_of_family {
+            format!("{NO_RUB_NOTE} {OUT_OF_FAMILY_NOTE}")
+        } else {
+            NO_RUB_NOTE.to_owned()
+        };
+        let deviations: Vec<f64> = reading
+            .log_ratios
+            .iter()
+            .zip(&self.healthy_median)
+            .map(|(x, m)| x - m)
+            .collect();
+        Verdict {
+            rub_impact: false,
+            marginal: out_of_family,
+            reading: Reading::of(false, out_of_family),
+            probability: None,
+            false_alarm_rate: None,
+            estimate: None,
+            population: Some(self.summary.clone()),
+            note: Some(note),
+            severity: 0.0,
+            basis: Basis::Model,
+            indicator: 0.0,
+            threshold: (RUB_PROBABILITY / (1.0 - RUB_PROBABILITY)).ln(),
+            evidence: self.evidence(reading, n1_hz, n2_hz, &deviations),
+            ..index.clone()
+        }
+    }
+
+    /// The lines with the largest share of the decision, strongest first.
+    fn evidence(
+        &self,
+        reading: &LineReading,
+        n1_hz: f64,
+        n2_hz: f64,
+        weights: &[f64],
+    ) -> Vec<Evidence> {
+        let mut order: Vec<usize> = (0..FEATURE_LINES.len()).collect();
+        order.sort_by(|&a, &b| weights[b].abs().total_cmp(&weights[a].abs()));
+        order
+            .into_iter()
+            .take(EVIDENCE_LINES)
+            .map(|j| {
+                let (m, n) = FEATURE_LINES[j];
+                Evidence {
+                    label: combination_label(m, n),
+                    m,
+                    n,
+                    frequency_hz: line_frequency((m, n), n1_hz, n2_hz),
+                    amplitude: reading.fundamental * 10f64.powf(reading.log_ratios[j]),
+                    baseline_amplitude: Some(
+                        reading.fundamental * 10f64.powf(self.healthy_median[j]),
+                    ),
+                    log_odds: Some(weights[j]),
+                }
+            })
+            .collect()
+    }
+
+    /// The rub's severity from the rubbing rigs nearest `row`.
+    fn estimate(&self, classifier: &Logistic, row: &[f64]) -> Option<RubEstimate> {
+        let z = classifier.standardiser.apply(row);
+        let mut near: Vec<(f64, &RubCase)> = self
+            .rub_cases
+            .iter()
+            .map(|c| {
+                let zc = classifier.standardiser.apply(&c.row);
+                let d = z.iter().zip(&zc).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+                (d, c)
+            })
+            .collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0));
+        near.truncate(NEIGHBOURS);
+        if near.is_empty() {
+            return None;
+        }
+        let interval = |value: &dyn Fn(&RubCase) -> f64| {
+            let values: Vec<f64> = near.iter().map(|(_, c)| value(c)).collect();
+            Interval {
+                value: median(values.iter().copied()),
+                low: values.iter().copied().fold(f64::INFINITY, f64::min),
+                high: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            }
+        };
+        Some(RubEstimate {
+            contact_fraction: interval(&|c| c.contact_fraction),
+            clearance_m: interval(&|c| c.clearance),
+            max_normal_force_n: interval(&|c| c.max_normal_force),
+            neighbours: near.len(),
+        })
+    }
+}
+
+const OUT_OF_FAMILY_NOTE: &str = "The measurement reads unlike every simulated rig of the machine's family: the model or its declared uncertainty may not fit this machine.";
+const NO_RUB_NOTE: &str = "No rig of the machine's family touches its rub limiter at these speeds, so the model gives no rub class to compare with.";
+
+/// Assesses a measurement's `spectrum` at speeds `n1_hz`, `n2_hz` against a population
+/// already simulated, at sensor index `sensor`; `index` is the signal-only verdict.
+pub fn assess(
+    population: &Population,
+    sensor: usize,
+    spectrum: &crate::signal::Spectrum,
+    index: &Verdict,
+) -> Verdict {
+    let [lp, hp] = population.speeds_rpm;
+    let (n1_hz, n2_hz) = (lp / 60.0, hp / 60.0);
+    let reading = LineReading::of(spectrum, n1_hz, n2_hz);
+    Judge::train(population, sensor).verdict(&reading, n1_hz, n2_hz, index)
+}

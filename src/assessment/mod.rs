@@ -1,0 +1,22 @@
+//! Assessment of a measurement against its machine's physics: a layer above
+//! [`crate::simulation`] and [`crate::diagnosis`]. It draws a population of rigs from the
+//! machine's declared uncertainty, simulates each healthy and rubbing at the measured speeds,
+//! trains a classifier on their line readings and judges the measurement with it. The flow
+//! stays one-way: `assessment` → `simulation` → `diagnosis` → `signal`; `diagnosis` never
+//! simulates.
+
+mod classifier;
+mod features;
+mod fleet;
+mod judge;
+mod population;
+
+pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
+pub use fleet::{FleetMeasurement, FleetSettings, SensorVerdicts, run_fleet};
+pub use judge::{
+    AssessmentError, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
+    RUB_PROBABILITY, assess,
+};
+pub use population::{
+    DEFAULT_RIGS, DEFAULT_SEED, Population, PopulationSettings, Response, Rig, with_noise,
+};
