@@ -5,21 +5,26 @@ use axum::Json;
 use axum::extract::{FromRequest, Multipart, Query, Request, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
 use super::extract::{body_bytes, is_json, media_type, parse_json};
+use super::jobs::Job;
 use super::plots::SVG;
+use super::simulations::{checked_wait, resolve_system, submit};
+use crate::assessment::ModelDiagnosis;
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
     diagnose_keeping_spectrum,
 };
-use crate::model::{Model, preset};
+use crate::jobs::JobRequest;
+use crate::model::{Model, RotorSystem};
 use crate::plot::{AmplitudeScale, plot_diagnosis};
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal, signal_from_samples};
 use crate::simulation::bearing_geometries;
+use crate::simulation::{Channel, Direction};
 
 /// A signal given as numbers.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -41,6 +46,9 @@ pub struct DiagnosisParameters {
     pub max_order: Option<u32>,
     pub resolution_hz: Option<f64>,
     pub preset: Option<String>,
+    pub system: Option<RotorSystem>,
+    pub node: Option<u32>,
+    pub direction: Option<Direction>,
 }
 
 /// A diagnosis request as a JSON body (the form fields of an upload have the same names).
@@ -73,8 +81,17 @@ pub struct DiagnosisJsonRequest {
     /// The finest frequency resolution needed, Hz (default 1): shorter signals are refused.
     #[schema(exclusive_minimum = 0.0)]
     pub resolution_hz: Option<f64>,
-    /// A preset whose ball bearings' VC lines are to be labelled (`dual-rotor-rig`).
+    /// The machine, as a preset (`dual-rotor-rig`): its ball bearings' VC lines are labelled
+    /// and, with `node`, the verdict is judged against its simulated family.
     pub preset: Option<String>,
+    /// The machine, as a rotor system (with its `uncertainty`, or the default family);
+    /// instead of `preset`.
+    pub system: Option<RotorSystem>,
+    /// The node the signal was measured at. With a machine, the diagnosis becomes a job
+    /// (202 + Location, `?wait=`) whose verdict comes from the machine's physics.
+    pub node: Option<u32>,
+    /// The direction measured at `node`: `x` or `y` (default `y`).
+    pub direction: Option<Direction>,
 }
 
 /// A diagnosis request as an upload: the signal as a file, optionally a baseline file, and the
@@ -111,6 +128,15 @@ pub struct DiagnosisUpload {
     /// As in a JSON body.
     #[schema(nullable = false)]
     preset: Option<String>,
+    /// As in a JSON body: the rotor system as JSON text.
+    #[schema(nullable = false)]
+    system: Option<String>,
+    /// As in a JSON body.
+    #[schema(nullable = false)]
+    node: Option<u32>,
+    /// As in a JSON body.
+    #[schema(nullable = false)]
+    direction: Option<Direction>,
     /// The CSV column (by header, or from 0) or WAV channel (from 0) holding the signal;
     /// default the first value column.
     #[schema(nullable = false)]
@@ -126,6 +152,9 @@ impl DiagnosisJsonRequest {
             max_order: self.max_order,
             resolution_hz: self.resolution_hz,
             preset: self.preset.clone(),
+            system: self.system.clone(),
+            node: self.node,
+            direction: self.direction,
         }
     }
 }
@@ -141,14 +170,23 @@ impl DiagnosisJsonRequest {
 /// `sample_rate_hz / resolution_hz` samples (16 at least) and at most the service's
 /// `--max-signal-samples`; `n1_rpm` and `n2_rpm` come together or not at all; a file's sample
 /// rate agrees with a `sample_rate_hz` given beside it.
+///
+/// With `node` and a machine (`preset` or `system`) the verdict is judged against the
+/// machine's physics: 24 rigs drawn from its declared uncertainty, each simulated healthy and
+/// rubbing at the measured speeds (about 2 s on two cores). That runs as a job: 202 with its
+/// `Location`, or 200 with the ended job within `?wait=`; its progress is the population's.
+/// Further rules, each 422 naming the field: exactly one of `preset` and `system`; the system
+/// is valid, has two rotors and a rub limiter, and `node` exists in it; no `baseline`; the
+/// record lasts at least 4 periods of the beat N2 − N1 (`samples`).
 #[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
         (DiagnosisUpload = "multipart/form-data")),
         description = "A signal as JSON, or an uploaded file"),
     responses(
-        (status = 200, description = "The report: speeds, labelled peaks, verdict; or, when the request's Accept prefers image/svg+xml, the labelled spectrum drawn as SVG (add ?scale=log for a log amplitude axis)",
-            content((DiagnosisReport = "application/json"), (String = "image/svg+xml"))),
+        (status = 200, description = "The report: speeds, labelled peaks, verdict; or, when the request's Accept prefers image/svg+xml, the labelled spectrum drawn as SVG (add ?scale=log for a log amplitude axis). A model-based diagnosis (with node) that ended within ?wait= answers its job",
+            content((DiagnosisAnswer = "application/json"), (String = "image/svg+xml"))),
+        (status = 202, description = "A model-based diagnosis (with node and a machine), accepted as a job", body = Job, headers(("Location" = String, description = "The job's URL"))),
         (status = 400, description = "Malformed JSON or multipart", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body or signal too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Neither JSON nor multipart", body = Problem, content_type = "application/problem+json"),
@@ -187,6 +225,10 @@ pub async fn create_diagnosis(
             "send the signal as application/json or multipart/form-data",
         ));
     };
+    if let Some(node) = parameters.node {
+        let request = model_job(parameters, node, signal, baseline.is_some())?;
+        return submit(&state, request, checked_wait(&state, query.wait)?).await;
+    }
     let options = diagnosis_options(&parameters)?;
     let answer = tokio::task::spawn_blocking(move || -> Result<Response, ApiError> {
         let (report, spectrum) = diagnose_keeping_spectrum(
@@ -213,13 +255,64 @@ pub async fn create_diagnosis(
     Ok(answer)
 }
 
-/// `?scale=` of an SVG answer.
+/// What a diagnosis answers 200 with: its report, or the ended job of a model-based one.
+#[derive(Serialize, ToSchema)]
+#[serde(untagged)]
+#[allow(dead_code)] // Never built: the document is what it is for.
+pub enum DiagnosisAnswer {
+    Report(DiagnosisReport),
+    Job(Job),
+}
+
+/// `?scale=` of an SVG answer; `?wait=` of a model-based diagnosis.
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 pub struct DiagnosisPlotQuery {
     /// Amplitude axis of the SVG spectrum: `linear` (default) or `log`.
     #[param(value_type = Option<crate::plot::AmplitudeScale>)]
     pub scale: Option<String>,
+    /// A model-based diagnosis (with `node`): wait up to this many seconds (capped by the
+    /// service's `--max-wait`) for its job to end; answered 200 with the ended job if it
+    /// does, 202 otherwise.
+    #[param(minimum = 0.0)]
+    pub wait: Option<f64>,
+}
+
+/// The job of a model-based diagnosis: the machine, the sensor and the signal, checked.
+fn model_job(
+    parameters: DiagnosisParameters,
+    node: u32,
+    signal: Signal,
+    has_baseline: bool,
+) -> Result<JobRequest, ApiError> {
+    if has_baseline {
+        return Err(ApiError::unprocessable(
+            "baseline: a model-based diagnosis (with node) judges against the machine's family, not a baseline; drop one of them",
+        )
+        .with_field("baseline"));
+    }
+    if parameters.preset.is_none() && parameters.system.is_none() {
+        return Err(ApiError::unprocessable(
+            "node: a model-based verdict needs the machine; give preset or system with node",
+        )
+        .with_field("node"));
+    }
+    let system = resolve_system(parameters.preset, parameters.system)?;
+    let diagnosis = ModelDiagnosis {
+        samples: signal.samples,
+        sample_rate_hz: signal.sample_rate_hz,
+        sensor: Channel {
+            node,
+            direction: parameters.direction.unwrap_or(Direction::Y),
+        },
+        n1_rpm: parameters.n1_rpm,
+        n2_rpm: parameters.n2_rpm,
+        speed_window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
+        max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
+    };
+    diagnosis.check(&system)?;
+    diagnosis.options(Vec::new())?;
+    Ok(JobRequest::Diagnosis { system, diagnosis })
 }
 
 /// Whether `Accept` ranks image/svg+xml above application/json (a tie, or neither, is JSON).
@@ -258,14 +351,14 @@ fn read_options(
 }
 
 fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOptions, ApiError> {
-    let bearings = match &parameters.preset {
-        None => Vec::new(),
-        Some(name) => {
-            let system = preset(name).ok_or_else(|| {
-                ApiError::unprocessable(format!("preset: there is no preset named {name:?}"))
-                    .with_field("preset")
-            })?;
-            bearing_geometries(&Model::new(&system).map_err(ApiError::internal)?)
+    let bearings = match (&parameters.preset, &parameters.system) {
+        (None, None) => Vec::new(),
+        (preset, system) => {
+            let system = resolve_system(preset.clone(), system.clone())?;
+            bearing_geometries(&Model::new(&system).map_err(|e| {
+                ApiError::unprocessable(format!("system.{e}"))
+                    .with_field(format!("system.{}", e.field()))
+            })?)
         }
     };
     Ok(DiagnosisOptions::checked(
@@ -275,6 +368,18 @@ fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOption
         parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
         bearings,
     )?)
+}
+
+/// A form field as a direction.
+fn direction(text: &str) -> Result<Direction, ApiError> {
+    match text.trim() {
+        "x" => Ok(Direction::X),
+        "y" => Ok(Direction::Y),
+        other => Err(ApiError::unprocessable(format!(
+            "direction: {other:?} is not a direction (x or y)"
+        ))
+        .with_field("direction")),
+    }
 }
 
 /// A form field as a number.
@@ -322,10 +427,15 @@ async fn read_upload(
             "max_order" => parameters.max_order = Some(number(&name, &text())?),
             "resolution_hz" => parameters.resolution_hz = Some(number(&name, &text())?),
             "preset" => parameters.preset = Some(text()),
+            "system" => {
+                parameters.system = Some(parse_json(&bytes).map_err(|e| e.with_field("system"))?)
+            }
+            "node" => parameters.node = Some(number(&name, &text())?),
+            "direction" => parameters.direction = Some(direction(&text())?),
             "channel" => channel = Some(text()),
             other => {
                 return Err(ApiError::new(Code::UnknownPart,
-                    format!("{other:?}: not a part this upload takes (file, baseline, sample_rate_hz, n1_rpm, n2_rpm, speed_window, max_order, resolution_hz, preset, channel)"),
+                    format!("{other:?}: not a part this upload takes (file, baseline, sample_rate_hz, n1_rpm, n2_rpm, speed_window, max_order, resolution_hz, preset, system, node, direction, channel)"),
                 )
                 .with_field(other.to_owned()));
             }

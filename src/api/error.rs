@@ -3,6 +3,7 @@
 //! Every core error maps to a status here, in one place; a 5xx body says nothing internal
 //! (the detail goes to the log).
 
+use crate::assessment::AssessmentError;
 use axum::http::{HeaderValue, StatusCode, header};
 
 pub use super::code::Code;
@@ -182,6 +183,21 @@ impl From<ReadError> for ApiError {
         match error {
             ReadError::TooLong { .. } => Self::new(Code::SignalTooLong, error.to_string()),
             _ => Self::unprocessable(error.to_string()).with_field(error.field()),
+        }
+    }
+}
+
+impl From<AssessmentError> for ApiError {
+    fn from(error: AssessmentError) -> Self {
+        match error {
+            AssessmentError::Simulation(e) => e.into(),
+            other => {
+                let api = Self::unprocessable(other.to_string());
+                match other.field() {
+                    Some(f) => api.with_field(f),
+                    None => api,
+                }
+            }
         }
     }
 }

@@ -17,7 +17,7 @@ use crate::jobs::{JobRecord, JobState, JobView};
 pub struct Job {
     /// The job's id, a UUID.
     pub id: String,
-    /// What the job does: `simulation` or `cascade`.
+    /// What the job does: `simulation`, `cascade` or `diagnosis` (a model-based one).
     pub kind: String,
     /// Where the job is in its life.
     pub state: JobState,
@@ -39,7 +39,8 @@ pub struct Job {
     /// (frequencies in Hz, amplitudes in m) and the rub verdict; per limiter the rub statistics
     /// (impacts, contact fraction 0 to 1, largest normal force in N); the solver statistics.
     /// For a cascade: per speed each channel's spectrum on a common grid, and each labelled
-    /// line's amplitude against speed.
+    /// line's amplitude against speed. For a diagnosis: its report, the verdict from the
+    /// machine's simulated family.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<JobResult>)]
     pub result: Option<serde_json::Value>,
@@ -55,6 +56,7 @@ pub struct Job {
 pub enum JobResult {
     Simulation(crate::simulation::SimulationResult),
     Cascade(crate::simulation::CascadeResult),
+    Diagnosis(crate::diagnosis::DiagnosisReport),
 }
 
 impl Job {

@@ -8,10 +8,13 @@ use utoipa::IntoParams;
 
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
+use crate::diagnosis::DiagnosisReport;
 use crate::jobs::{JobRequest, JobState};
 use crate::plot::{
-    AmplitudeScale, CascadeStyle, PlotKind, PlotOptions, plot_cascade, plot_simulation,
+    AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_diagnosis,
+    plot_simulation,
 };
+use crate::signal::{Spectrum, Window};
 use crate::simulation::{CascadeResult, Channel, MAX_CASCADE_POINTS, SimulationResult};
 
 /// The media type of the plots.
@@ -134,6 +137,21 @@ pub async fn get_plot(
                 let result: CascadeResult =
                     serde_json::from_value(result).map_err(ApiError::internal)?;
                 Ok(plot_cascade(&result, kind, &options)?)
+            }
+            JobRequest::Diagnosis { diagnosis, .. } => {
+                if kind != PlotKind::Spectrum {
+                    return Err(PlotError::WrongResult {
+                        kind: kind.as_str(),
+                        needs: "a simulation or a cascade",
+                        from: "a diagnosis (it has spectrum.svg only)",
+                    }
+                    .into());
+                }
+                let report: DiagnosisReport =
+                    serde_json::from_value(result).map_err(ApiError::internal)?;
+                let spectrum =
+                    Spectrum::new(&diagnosis.samples, diagnosis.sample_rate_hz, Window::Hann);
+                Ok(plot_diagnosis(&report, &spectrum, options.scale)?)
             }
         }
     })

@@ -199,7 +199,12 @@ pub(super) fn parse_wait(
     query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Option<f64>, ApiError> {
     let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
-    match query.wait {
+    checked_wait(state, query.wait)
+}
+
+/// `wait` seconds checked (not negative, finite) and capped by the service.
+pub(super) fn checked_wait(state: &AppState, wait: Option<f64>) -> Result<Option<f64>, ApiError> {
+    match wait {
         None => Ok(None),
         Some(s) if s.is_finite() && s >= 0.0 => Ok(Some(s.min(state.config.max_wait))),
         Some(s) => Err(ApiError::new(

@@ -4,8 +4,11 @@
 use nalgebra::{DMatrix, DVector};
 
 /// Penalty on the squared weights of the standardised features. Strong, because the
-/// population is tens of rigs for 14 features: it keeps the fit from memorising them.
-pub const RIDGE: f64 = 1.0;
+/// population is tens of rigs for 18 features: it keeps the fit from memorising them.
+pub const RIDGE: f64 = 4.0;
+/// Penalty of the one-feature calibration fit (Platt scaling): light, only enough to keep
+/// the slope finite when the cross-validated scores separate the classes.
+pub const CALIBRATION_RIDGE: f64 = 0.1;
 const ITERATIONS: usize = 30;
 
 /// Per-feature mean and spread of a training set.
@@ -53,8 +56,9 @@ fn sigmoid(z: f64) -> f64 {
 }
 
 impl Logistic {
-    /// Fits rows (features) to labels (true: rub), each row weighted by `weights`.
-    pub fn fit(rows: &[&[f64]], labels: &[bool], weights: &[f64]) -> Self {
+    /// Fits rows (features) to labels (true: rub), each row weighted by `weights`, with
+    /// penalty `ridge` on the squared weights of the standardised features.
+    pub fn fit(rows: &[&[f64]], labels: &[bool], weights: &[f64], ridge: f64) -> Self {
         let standardiser = Standardiser::fit(rows);
         let dims = rows[0].len();
         let x = DMatrix::from_fn(rows.len(), dims + 1, |i, j| {
@@ -77,8 +81,8 @@ impl Logistic {
                 hessian += &row * row.transpose() * (weights[i] * p * (1.0 - p));
             }
             for j in 0..dims {
-                gradient[j] -= RIDGE * beta[j];
-                hessian[(j, j)] += RIDGE;
+                gradient[j] -= ridge * beta[j];
+                hessian[(j, j)] += ridge;
             }
             hessian[(dims, dims)] += 1e-9;
             let Some(step) = hessian.lu().solve(&gradient) else {

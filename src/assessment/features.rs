@@ -1,7 +1,15 @@
 //! What the classifier reads in a spectrum: the amplitudes of chosen combination lines
-//! m·N1 + n·N2 relative to the fundamentals, as log10 ratios.
+//! m·N1 + n·N2 (and half orders m·N1/2 + n·N2/2) relative to the fundamentals, and the
+//! broadband floor between the lines, all as log10 ratios.
 
 use crate::signal::Spectrum;
+
+/// The half-order lines read, (m, n) for m·N1/2 + n·N2/2 with m + n odd or m, n odd: the
+/// sub-harmonics a heavy rub makes.
+pub const HALF_ORDER_LINES: [(i32, i32); 3] = [(1, 0), (0, 1), (1, 1)];
+
+/// Features read: [`FEATURE_LINES`], then [`HALF_ORDER_LINES`], then the broadband floor.
+pub const FEATURES: usize = FEATURE_LINES.len() + HALF_ORDER_LINES.len() + 1;
 
 /// The lines read, (m, n): the harmonics, the difference and sum lines, and the LP- and
 /// HP-dominant mixed lines up to third order, where rub and bearing clearance differ most.
@@ -32,8 +40,26 @@ const SEARCH_BINS: f64 = 2.0;
 pub struct LineReading {
     /// √(A(N1)² + A(N2)²), in the signal's units.
     pub fundamental: f64,
-    /// log10(A / fundamental) of each feature line, floored at −5.
+    /// log10(A / fundamental) of each feature line, then each half-order line, floored at
+    /// −5; last the log10 of the broadband floor (the median amplitude up to 4·max(N1, N2))
+    /// over the fundamental.
     pub log_ratios: Vec<f64>,
+}
+
+/// The median amplitude from 1 Hz to `top_hz`: the floor between the lines.
+fn broadband_floor(spectrum: &Spectrum, top_hz: f64) -> f64 {
+    let low = (1.0 / spectrum.resolution_hz).ceil().max(1.0) as usize;
+    let high = ((top_hz / spectrum.resolution_hz) as usize).min(spectrum.amplitudes.len());
+    let mut band: Vec<f64> = spectrum
+        .amplitudes
+        .get(low..high)
+        .unwrap_or_default()
+        .to_vec();
+    if band.is_empty() {
+        return 0.0;
+    }
+    band.sort_by(f64::total_cmp);
+    band[band.len() / 2]
 }
 
 /// The largest amplitude within [`SEARCH_BINS`] of `frequency_hz` (0 outside the spectrum).
@@ -60,13 +86,15 @@ impl LineReading {
         let fundamental = amplitude_near(spectrum, n1_hz)
             .hypot(amplitude_near(spectrum, n2_hz))
             .max(f64::MIN_POSITIVE);
-        let log_ratios = FEATURE_LINES
+        let ratio = |a: f64| (a / fundamental).max(RATIO_FLOOR).log10();
+        let whole = FEATURE_LINES
             .iter()
-            .map(|&line| {
-                let a = amplitude_near(spectrum, line_frequency(line, n1_hz, n2_hz));
-                (a / fundamental).max(RATIO_FLOOR).log10()
-            })
-            .collect();
+            .map(|&line| amplitude_near(spectrum, line_frequency(line, n1_hz, n2_hz)));
+        let halves = HALF_ORDER_LINES
+            .iter()
+            .map(|&line| amplitude_near(spectrum, 0.5 * line_frequency(line, n1_hz, n2_hz)));
+        let floor = broadband_floor(spectrum, 4.0 * n1_hz.max(n2_hz));
+        let log_ratios = whole.chain(halves).chain([floor]).map(ratio).collect();
         Self {
             fundamental,
             log_ratios,

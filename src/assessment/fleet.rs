@@ -2,15 +2,14 @@
 //! operating points, each measured healthy and rubbing and diagnosed as a user's upload would
 //! be. Its rates are the method's false-alarm and detection rates on data it never trained on.
 
-use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 
 use super::judge::assess;
-use super::population::{Population, PopulationSettings, with_noise};
+use super::population::{Population, PopulationSettings, recording_request, with_noise};
 use crate::diagnosis::{DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum};
 use crate::model::{RigSampler, RotorSystem};
 use crate::signal::{Spectrum, Window};
-use crate::simulation::{Channel, Progress, SimulationError, SimulationRequest, simulate};
+use crate::simulation::{Channel, Progress, SimulationError, simulate};
 
 /// What the fleet draws.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,24 +48,21 @@ pub struct FleetMeasurement {
     pub sensors: Vec<SensorVerdicts>,
 }
 
-/// Simulates one measurement: each sensor's noisy record as a spectrum, and the contact.
-fn measure(
+/// Simulates one measurement of `rig` at `speeds_rpm`: each sensor's noisy record (the
+/// family's noise, seeded by `noise_seed`) as a spectrum, and the record's contact fraction.
+pub fn measure(
     rig: &RotorSystem,
     speeds_rpm: [f64; 2],
     settings: &FleetSettings,
     noise_seed: u64,
 ) -> Result<(Vec<Spectrum>, f64), SimulationError> {
-    let speeds: BTreeMap<String, f64> = [
-        (rig.rotors[0].id.clone(), speeds_rpm[0]),
-        (rig.rotors[1].id.clone(), speeds_rpm[1]),
-    ]
-    .into();
-    let mut request = SimulationRequest::at_speeds(speeds);
-    request.transient_time = settings.transient_time;
-    request.record_time = settings.record_time;
-    request.sample_rate_hz = settings.sample_rate_hz;
-    request.channels = settings.sensors.clone();
-    request.include_waveforms = true;
+    let request = recording_request(
+        rig,
+        speeds_rpm,
+        &settings.sensors,
+        [settings.transient_time, settings.record_time],
+        settings.sample_rate_hz,
+    );
     let cancel = AtomicBool::new(false);
     let result = simulate(
         rig,

@@ -5,16 +5,19 @@
 //!   grazes are left out of both classes). Features: [`super::FEATURE_LINES`] as log ratios.
 //! - **Calibration**: 4-fold cross-validation over rigs (a rig's two responses stay in one
 //!   fold) gives scores the classifier never saw; a normal fitted to the healthy rigs' scores
-//!   gives the false-alarm rate of any score.
+//!   gives the false-alarm rate of any score, and a one-feature logistic fit on them (Platt
+//!   scaling) its probability.
 //! - **Decision**: rub when the probability is at least [`RUB_PROBABILITY`] and the
 //!   false-alarm rate at most [`MAX_FALSE_ALARM_RATE`]; healthy when the probability is at
-//!   most [`HEALTHY_PROBABILITY`]; marginal between, or when the measurement reads unlike every
-//!   rig of the family.
+//!   most [`HEALTHY_PROBABILITY`], or at most [`TYPICAL_HEALTHY_PROBABILITY`] with a
+//!   false-alarm rate of at least [`TYPICAL_HEALTHY_RATE`] (it scores like a typical healthy
+//!   rig); marginal otherwise, and
+//!   whenever a measurement that does not read rub reads unlike every rig of the family.
 //! - **Severity**: the rubbing rigs nearest the measurement in standardised line space give
 //!   the contact fraction, clearance and peak normal force, median and range.
 
-use super::classifier::{Logistic, normal_upper_tail};
-use super::features::{FEATURE_LINES, LineReading, line_frequency};
+use super::classifier::{CALIBRATION_RIDGE, Logistic, RIDGE, normal_upper_tail};
+use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, line_frequency};
 use super::population::Population;
 use crate::diagnosis::{
     Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate, Verdict,
@@ -27,6 +30,12 @@ pub const MIN_CONTACT_FRACTION: f64 = 0.005;
 pub const RUB_PROBABILITY: f64 = 0.9;
 /// Largest probability of a healthy verdict.
 pub const HEALTHY_PROBABILITY: f64 = 0.1;
+/// A measurement with a probability of rub under [`TYPICAL_HEALTHY_PROBABILITY`] that scores
+/// like at least this share of the healthy rigs reads healthy: it is a typical healthy
+/// machine of the family.
+pub const TYPICAL_HEALTHY_RATE: f64 = 0.2;
+/// See [`TYPICAL_HEALTHY_RATE`].
+pub const TYPICAL_HEALTHY_PROBABILITY: f64 = 0.3;
 /// Largest false-alarm rate of a rub verdict.
 pub const MAX_FALSE_ALARM_RATE: f64 = 0.02;
 /// Fewest rubbing rigs a classifier is trained on.
@@ -44,6 +53,24 @@ pub enum AssessmentError {
     Machine { field: String, reason: String },
     #[error("{0}")]
     Simulation(#[from] crate::simulation::SimulationError),
+    #[error("{0}")]
+    Diagnosis(#[from] crate::diagnosis::DiagnosisError),
+}
+
+impl AssessmentError {
+    /// The JSON path of the value that was rejected, when the error is about one.
+    pub fn field(&self) -> Option<String> {
+        match self {
+            Self::Machine { field, .. } => Some(field.clone()),
+            Self::Simulation(e) => e.field(),
+            Self::Diagnosis(e) => Some(e.field().to_owned()),
+        }
+    }
+
+    /// Whether the work stopped because it was cancelled.
+    pub fn is_cancelled(&self) -> bool {
+        matches!(self, Self::Simulation(e) if e.is_cancelled())
+    }
 }
 
 /// A rubbing rig's response as the severity estimate wants it.
@@ -59,6 +86,8 @@ struct RubCase {
 #[derive(Debug, Clone)]
 pub struct Judge {
     classifier: Option<Logistic>,
+    /// Cross-validated score to probability.
+    calibration: Option<Logistic>,
     /// Cross-validated log-odds of the healthy rigs, mean and spread.
     healthy_scores: (f64, f64),
     healthy_rows: Vec<Vec<f64>>,
@@ -84,13 +113,13 @@ fn mean_and_spread(values: &[f64]) -> (f64, f64) {
 
 /// Rows and labels of the rigs whose index satisfies `keep`.
 fn training_set<'r>(
-    healthy: &'r [Vec<f64>],
+    healthy: &'r [(usize, Vec<f64>)],
     rubbing: &'r [(usize, Vec<f64>)],
     keep: impl Fn(usize) -> bool,
 ) -> (Vec<&'r [f64]>, Vec<bool>) {
     let mut rows: Vec<&[f64]> = Vec::new();
     let mut labels = Vec::new();
-    for (_, row) in healthy.iter().enumerate().filter(|(i, _)| keep(*i)) {
+    for (_, row) in healthy.iter().filter(|(i, _)| keep(*i)) {
         rows.push(row);
         labels.push(false);
     }
@@ -104,10 +133,17 @@ fn training_set<'r>(
 impl Judge {
     /// Trains on sensor `sensor` (an index into the population's sensors).
     pub fn train(population: &Population, sensor: usize) -> Self {
-        let healthy: Vec<Vec<f64>> = population
+        // A rubbing rig that never touched in the record is a healthy one too.
+        let healthy: Vec<(usize, Vec<f64>)> = population
             .rigs
             .iter()
-            .map(|r| r.healthy.readings[sensor].log_ratios.clone())
+            .enumerate()
+            .flat_map(|(i, r)| {
+                let untouched = r.rubbing.contact_fraction == 0.0;
+                std::iter::once(&r.healthy)
+                    .chain(untouched.then_some(&r.rubbing))
+                    .map(move |response| (i, response.readings[sensor].log_ratios.clone()))
+            })
             .collect();
         let rubbing: Vec<(usize, Vec<f64>)> = population
             .rigs
@@ -128,13 +164,14 @@ impl Judge {
                 }
             })
             .collect();
-        let healthy_median = (0..FEATURE_LINES.len())
-            .map(|j| median(healthy.iter().map(|r| r[j])))
+        let healthy_median = (0..FEATURES)
+            .map(|j| median(healthy.iter().map(|(_, r)| r[j])))
             .collect();
         let mut judge = Self {
             classifier: None,
+            calibration: None,
             healthy_scores: (0.0, 1.0),
-            healthy_rows: healthy.clone(),
+            healthy_rows: healthy.iter().map(|(_, r)| r.clone()).collect(),
             rub_cases,
             healthy_median,
             summary: PopulationSummary {
@@ -155,19 +192,15 @@ impl Judge {
 
     /// Fits the classifier, and from cross-validated scores the healthy score distribution
     /// and the detection rate.
-    fn calibrate(&mut self, healthy: &[Vec<f64>], rubbing: &[(usize, Vec<f64>)]) {
+    fn calibrate(&mut self, healthy: &[(usize, Vec<f64>)], rubbing: &[(usize, Vec<f64>)]) {
         let (mut healthy_cv, mut rub_cv) = (Vec::new(), Vec::new());
         for fold in 0..FOLDS {
             let (rows, labels) = training_set(healthy, rubbing, |i| i % FOLDS != fold);
             if !labels.contains(&true) {
                 continue;
             }
-            let model = Logistic::fit(&rows, &labels, &vec![1.0; rows.len()]);
-            for (_, row) in healthy
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| i % FOLDS == fold)
-            {
+            let model = Logistic::fit(&rows, &labels, &vec![1.0; rows.len()], RIDGE);
+            for (_, row) in healthy.iter().filter(|(i, _)| i % FOLDS == fold) {
                 healthy_cv.push(model.log_odds(row));
             }
             for (_, row) in rubbing.iter().filter(|(i, _)| i % FOLDS == fold) {
@@ -175,8 +208,19 @@ impl Judge {
             }
         }
         let (rows, labels) = training_set(healthy, rubbing, |_| true);
-        self.classifier = Some(Logistic::fit(&rows, &labels, &vec![1.0; rows.len()]));
+        self.classifier = Some(Logistic::fit(&rows, &labels, &vec![1.0; rows.len()], RIDGE));
         self.healthy_scores = mean_and_spread(&healthy_cv);
+        // Platt scaling: the probability of a score, fitted on scores the classifier never
+        // saw, so that it means what it says.
+        let scores: Vec<[f64; 1]> = healthy_cv.iter().chain(&rub_cv).map(|&s| [s]).collect();
+        let rows: Vec<&[f64]> = scores.iter().map(|s| s.as_slice()).collect();
+        let labels: Vec<bool> = (0..scores.len()).map(|i| i >= healthy_cv.len()).collect();
+        self.calibration = Some(Logistic::fit(
+            &rows,
+            &labels,
+            &vec![1.0; rows.len()],
+            CALIBRATION_RIDGE,
+        ));
         let detected = rub_cv.iter().filter(|&&s| self.reads_rub(s)).count();
         self.summary.detection_rate = detected as f64 / rub_cv.len().max(1) as f64;
     }
@@ -187,8 +231,16 @@ impl Judge {
         normal_upper_tail((score - mean) / spread)
     }
 
+    /// The calibrated probability that a rig scoring `score` rubs.
+    fn probability(&self, score: f64) -> f64 {
+        self.calibration
+            .as_ref()
+            .map_or_else(|| sigmoid(score), |c| sigmoid(c.log_odds(&[score])))
+    }
+
     fn reads_rub(&self, score: f64) -> bool {
-        sigmoid(score) >= RUB_PROBABILITY && self.false_alarm_rate(score) <= MAX_FALSE_ALARM_RATE
+        self.probability(score) >= RUB_PROBABILITY
+            && self.false_alarm_rate(score) <= MAX_FALSE_ALARM_RATE
     }
 
     /// The largest standardised distance of any line from the nearest healthy rig's.
@@ -232,10 +284,15 @@ impl Judge {
             return self.without_rub_class(reading, n1_hz, n2_hz, index, out_of_family);
         };
         let score = classifier.log_odds(row);
-        let probability = sigmoid(score);
+        let probability = self.probability(score);
         let false_alarm_rate = self.false_alarm_rate(score);
-        let rub_impact = self.reads_rub(score) && !out_of_family;
-        let marginal = !rub_impact && (probability > HEALTHY_PROBABILITY || out_of_family);
+        // A reading beyond every rig is no reason to doubt a rub (its lines grew further than
+        // the population's), but it is to doubt a healthy reading.
+        let rub_impact = self.reads_rub(score);
+        let typical =
+            probability <= TYPICAL_HEALTHY_PROBABILITY && false_alarm_rate >= TYPICAL_HEALTHY_RATE;
+        let healthy = (probability <= HEALTHY_PROBABILITY || typical) && !out_of_family;
+        let marginal = !rub_impact && !healthy;
         let reading_word = Reading::of(rub_impact, marginal);
         let contributions = classifier.contributions(row);
         let threshold = (RUB_PROBABILITY / (1.0 - RUB_PROBABILITY)).ln();
@@ -306,18 +363,28 @@ impl Judge {
         n2_hz: f64,
         weights: &[f64],
     ) -> Vec<Evidence> {
-        let mut order: Vec<usize> = (0..FEATURE_LINES.len()).collect();
+        let lines = FEATURE_LINES.len() + HALF_ORDER_LINES.len();
+        let mut order: Vec<usize> = (0..lines).collect();
         order.sort_by(|&a, &b| weights[b].abs().total_cmp(&weights[a].abs()));
         order
             .into_iter()
             .take(EVIDENCE_LINES)
             .map(|j| {
-                let (m, n) = FEATURE_LINES[j];
+                let (half, (m, n)) = match FEATURE_LINES.get(j) {
+                    Some(&line) => (false, line),
+                    None => (true, HALF_ORDER_LINES[j - FEATURE_LINES.len()]),
+                };
+                let frequency = line_frequency((m, n), n1_hz, n2_hz);
                 Evidence {
-                    label: combination_label(m, n),
+                    label: if half {
+                        half_order_label(m, n)
+                    } else {
+                        combination_label(m, n)
+                    },
                     m,
                     n,
-                    frequency_hz: line_frequency((m, n), n1_hz, n2_hz),
+                    order_denominator: half.then_some(2),
+                    frequency_hz: if half { 0.5 * frequency } else { frequency },
                     amplitude: reading.fundamental * 10f64.powf(reading.log_ratios[j]),
                     baseline_amplitude: Some(
                         reading.fundamental * 10f64.powf(self.healthy_median[j]),
@@ -359,6 +426,16 @@ impl Judge {
             max_normal_force_n: interval(&|c| c.max_normal_force),
             neighbours: near.len(),
         })
+    }
+}
+
+/// The label of m·N1/2 + n·N2/2: `N1/2`, `(N1+N2)/2`.
+fn half_order_label(m: i32, n: i32) -> String {
+    let whole = combination_label(m, n);
+    if whole.contains(['+', '-']) {
+        format!("({whole})/2")
+    } else {
+        format!("{whole}/2")
     }
 }
 

@@ -6,16 +6,18 @@
 //! simulates.
 
 mod classifier;
+mod diagnose;
 mod features;
 mod fleet;
 mod judge;
 mod population;
 
+pub use diagnose::{MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, diagnose_against_model};
 pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
-pub use fleet::{FleetMeasurement, FleetSettings, SensorVerdicts, run_fleet};
+pub use fleet::{FleetMeasurement, FleetSettings, SensorVerdicts, measure, run_fleet};
 pub use judge::{
     AssessmentError, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
-    RUB_PROBABILITY, assess,
+    RUB_PROBABILITY, TYPICAL_HEALTHY_PROBABILITY, TYPICAL_HEALTHY_RATE, assess,
 };
 pub use population::{
     DEFAULT_RIGS, DEFAULT_SEED, Population, PopulationSettings, Response, Rig, with_noise,

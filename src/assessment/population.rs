@@ -28,8 +28,8 @@ pub struct PopulationSettings {
     pub threads: usize,
 }
 
-/// Rigs in a default population: 24 rigs, 48 simulations.
-pub const DEFAULT_RIGS: usize = 24;
+/// Rigs in a default population: 32 rigs, 64 simulations.
+pub const DEFAULT_RIGS: usize = 32;
 /// Seed of the default population. The validation fleet draws with other seeds.
 pub const DEFAULT_SEED: u64 = 0x5eed_f5a1;
 
@@ -87,6 +87,30 @@ pub fn with_noise(mut samples: Vec<f64>, fraction: f64, sampler: &mut RigSampler
     samples
 }
 
+/// A simulation of `rig` at `speeds_rpm` (LP, HP) recording `sensors` for
+/// `[transient, record]` seconds at `sample_rate_hz`, waveforms kept.
+pub(super) fn recording_request(
+    rig: &RotorSystem,
+    [lp, hp]: [f64; 2],
+    sensors: &[Channel],
+    [transient, record]: [f64; 2],
+    sample_rate_hz: f64,
+) -> SimulationRequest {
+    let speeds: BTreeMap<String, f64> = [
+        (rig.rotors[0].id.clone(), lp),
+        (rig.rotors[1].id.clone(), hp),
+    ]
+    .into();
+    SimulationRequest {
+        transient_time: transient,
+        record_time: record,
+        sample_rate_hz,
+        channels: sensors.to_vec(),
+        include_waveforms: true,
+        ..SimulationRequest::at_speeds(speeds)
+    }
+}
+
 /// The seed of work item `item`'s sensor noise.
 fn noise_seed(seed: u64, item: usize) -> u64 {
     seed ^ 0x9e37_79b9_7f4a_7c15_u64.wrapping_mul(item as u64 + 1)
@@ -101,18 +125,14 @@ fn respond(
     cancel: &AtomicBool,
 ) -> Result<Response, SimulationError> {
     let [lp, hp] = population.speeds_rpm;
-    let speeds: BTreeMap<String, f64> = [
-        (rig.rotors[0].id.clone(), lp),
-        (rig.rotors[1].id.clone(), hp),
-    ]
-    .into();
     let settings = &population.settings;
-    let mut request = SimulationRequest::at_speeds(speeds);
-    request.transient_time = settings.transient_time;
-    request.record_time = settings.record_time;
-    request.sample_rate_hz = settings.sample_rate_hz;
-    request.channels = population.sensors.clone();
-    request.include_waveforms = true;
+    let request = recording_request(
+        rig,
+        population.speeds_rpm,
+        &population.sensors,
+        [settings.transient_time, settings.record_time],
+        settings.sample_rate_hz,
+    );
     let result = simulate(
         rig,
         &request,
@@ -152,9 +172,7 @@ impl Population {
     ) -> Result<Self, SimulationError> {
         let uncertainty = system.uncertainty();
         let mut sampler = RigSampler::new(settings.seed);
-        let rubbing: Vec<RotorSystem> = (0..settings.rigs)
-            .map(|_| sampler.rig(system, &uncertainty))
-            .collect();
+        let rubbing = sampler.latin_rigs(system, &uncertainty, settings.rigs);
         let mut population = Self {
             speeds_rpm,
             sensors,

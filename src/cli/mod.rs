@@ -10,17 +10,18 @@ use std::sync::atomic::AtomicBool;
 use clap::{Args, Parser, Subcommand};
 
 use crate::api::{ServiceConfig, init_logging, openapi_json, start};
+use crate::assessment::{ModelDiagnosis, PopulationSettings, diagnose_against_model};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
 use crate::plot::{
     AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_diagnosis,
     plot_simulation,
 };
-use crate::signal::Spectrum;
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
+use crate::signal::{Spectrum, Window};
 use crate::simulation::{
-    CascadeRequest, CascadeResult, Channel, Progress, SimulationRequest, SimulationResult,
-    SolverSettings, SpeedSweep, Start, bearing_geometries, cascade, simulate,
+    CascadeRequest, CascadeResult, Channel, Direction, Progress, SimulationRequest,
+    SimulationResult, SolverSettings, SpeedSweep, Start, bearing_geometries, cascade, simulate,
 };
 use crate::solver::Method;
 
@@ -99,13 +100,21 @@ pub struct DiagnoseArgs {
     /// The most samples a signal may have.
     #[arg(long, default_value_t = crate::signal::readers::DEFAULT_MAX_SAMPLES)]
     pub max_samples: usize,
-    /// Label the VC lines of this preset's ball bearings.
+    /// The machine as a preset: its ball bearings' VC lines are labelled and, with --node,
+    /// the verdict is judged against its simulated family.
     #[arg(long, conflicts_with = "system",
           value_parser = clap::builder::PossibleValuesParser::new(PRESET_NAMES))]
     pub preset: Option<String>,
-    /// Label the VC lines of this rotor system's ball bearings (JSON file).
+    /// The machine as a rotor system (JSON file), with its declared uncertainty.
     #[arg(long)]
     pub system: Option<PathBuf>,
+    /// The node the signal was measured at: judge the verdict against the machine's physics
+    /// (24 rigs of its family simulated healthy and rubbing at the measured speeds).
+    #[arg(long, conflicts_with = "baseline")]
+    pub node: Option<u32>,
+    /// The direction measured at --node.
+    #[arg(long, default_value = "y", value_parser = ["x", "y"])]
+    pub direction: String,
     #[command(flatten)]
     pub plot: PlotArgs,
 }
@@ -471,6 +480,9 @@ impl DiagnoseArgs {
             max_samples: self.max_samples,
         };
         let signal = read_signal_file(&self.file, &read)?;
+        if let Some(node) = self.node {
+            return self.diagnose_against_model(signal, node);
+        }
         let baseline = match &self.baseline {
             Some(path) => Some(read_signal_file(path, &read)?),
             None => None,
@@ -499,6 +511,47 @@ impl DiagnoseArgs {
             &options,
         )
         .map_err(|e| e.to_string())
+    }
+}
+
+impl DiagnoseArgs {
+    /// The diagnosis with the verdict from the machine's simulated family.
+    fn diagnose_against_model(
+        &self,
+        signal: Signal,
+        node: u32,
+    ) -> Result<(DiagnosisReport, Spectrum), String> {
+        let system = load_system(self.preset.as_deref(), self.system.as_ref())
+            .map_err(|e| format!("--node needs the machine: {e}"))?;
+        let diagnosis = ModelDiagnosis {
+            samples: signal.samples,
+            sample_rate_hz: signal.sample_rate_hz,
+            sensor: Channel {
+                node,
+                direction: if self.direction == "x" {
+                    Direction::X
+                } else {
+                    Direction::Y
+                },
+            },
+            n1_rpm: self.n1_rpm,
+            n2_rpm: self.n2_rpm,
+            speed_window: self.speed_window,
+            max_order: self.max_order,
+        };
+        let cancel = AtomicBool::new(false);
+        let report = diagnose_against_model(
+            &system,
+            &diagnosis,
+            PopulationSettings::default(),
+            Progress {
+                report: &mut |_| {},
+                cancel: &cancel,
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        let spectrum = Spectrum::new(&diagnosis.samples, diagnosis.sample_rate_hz, Window::Hann);
+        Ok((report, spectrum))
     }
 }
 

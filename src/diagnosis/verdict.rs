@@ -125,6 +125,9 @@ pub struct Evidence {
     pub m: i32,
     /// Multiple of N2.
     pub n: i32,
+    /// 2 for a half-order line m·N1/2 + n·N2/2 (then `m` and `n` count halves).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub order_denominator: Option<u32>,
     /// The line's frequency, Hz.
     pub frequency_hz: f64,
     /// The line's amplitude, in the signal's units (m for displacement).
@@ -213,6 +216,7 @@ fn evidence_of(p: &LabelledPeak, baseline_amplitude: Option<f64>) -> Evidence {
         label: p.label.clone(),
         m: p.m.unwrap_or(0),
         n: p.n.unwrap_or(0),
+        order_denominator: None,
         frequency_hz: p.frequency_hz,
         amplitude: p.amplitude,
         baseline_amplitude,

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::assessment::AssessmentError;
 use crate::simulation::{CascadeError, SimulationError};
 use crate::solver::SolverStatistics;
 
@@ -88,6 +89,18 @@ impl From<&CascadeError> for JobFailure {
             CascadeError::NoSpeedSucceeded { .. } => {
                 Self::new(FailureCode::NoSpeedSucceeded, error.to_string())
             }
+            other => Self {
+                field: other.field(),
+                ..Self::new(FailureCode::InvalidRequest, other.to_string())
+            },
+        }
+    }
+}
+
+impl From<&AssessmentError> for JobFailure {
+    fn from(error: &AssessmentError) -> Self {
+        match error {
+            AssessmentError::Simulation(e) => e.into(),
             other => Self {
                 field: other.field(),
                 ..Self::new(FailureCode::InvalidRequest, other.to_string())

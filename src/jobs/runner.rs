@@ -18,6 +18,10 @@ use tokio::sync::{Semaphore, watch};
 
 use super::failure::{FailureCode, JobFailure};
 use super::store::{JobRecord, JobState, JobStore, Retention, StoreError};
+use crate::assessment::{
+    AssessmentError, DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings,
+    diagnose_against_model,
+};
 use crate::model::RotorSystem;
 use crate::simulation::{
     CascadeError, CascadeRequest, Progress, SimulationError, SimulationRequest, cascade, simulate,
@@ -37,6 +41,11 @@ pub enum JobRequest {
         system: RotorSystem,
         cascade: CascadeRequest,
     },
+    /// A measured signal diagnosed against its machine's simulated family.
+    Diagnosis {
+        system: RotorSystem,
+        diagnosis: ModelDiagnosis,
+    },
 }
 
 impl JobRequest {
@@ -44,13 +53,14 @@ impl JobRequest {
         match self {
             Self::Simulation { .. } => "simulation",
             Self::Cascade { .. } => "cascade",
+            Self::Diagnosis { .. } => "diagnosis",
         }
     }
 
     /// Speeds simulated one after another or side by side: 1, or a cascade's points.
     fn points(&self) -> usize {
         match self {
-            Self::Simulation { .. } => 1,
+            Self::Simulation { .. } | Self::Diagnosis { .. } => 1,
             Self::Cascade { system, cascade } => cascade.points(system).map_or(1, |p| p.len()),
         }
     }
@@ -63,6 +73,11 @@ impl JobRequest {
             }
             Self::Cascade { cascade, .. } => {
                 self.points() as f64 * (cascade.transient_time + cascade.record_time)
+            }
+            Self::Diagnosis { diagnosis, .. } => {
+                let per_rig = PopulationSettings::default().transient_time
+                    + diagnosis.duration().min(MAX_VERDICT_RECORD);
+                2.0 * DEFAULT_RIGS as f64 * per_rig
             }
         }
     }
@@ -555,6 +570,16 @@ impl From<SimulationError> for Failure {
     }
 }
 
+impl From<AssessmentError> for Failure {
+    fn from(error: AssessmentError) -> Self {
+        match error {
+            error if error.is_cancelled() => Self::Cancelled,
+            AssessmentError::Simulation(e) => e.into(),
+            other => Self::Error((&other).into()),
+        }
+    }
+}
+
 impl From<CascadeError> for Failure {
     fn from(error: CascadeError) -> Self {
         match error {
@@ -583,6 +608,15 @@ fn execute(
         }
         JobRequest::Cascade { system, cascade: c } => {
             serde_json::to_value(cascade(system, c, threads, progress)?)
+        }
+        JobRequest::Diagnosis { system, diagnosis } => {
+            let settings = PopulationSettings {
+                threads,
+                ..PopulationSettings::default()
+            };
+            serde_json::to_value(diagnose_against_model(
+                system, diagnosis, settings, progress,
+            )?)
         }
     };
     Ok(result.expect("results serialise"))

@@ -33,10 +33,6 @@ impl FactorRange {
     /// Largest factor a range may reach.
     pub const MAX: f64 = 10.0;
 
-    fn draw(&self, rng: &mut Xoshiro256PlusPlus) -> f64 {
-        self.low + (self.high - self.low) * unit(rng)
-    }
-
     fn check(&self, field: &str) -> Result<(), ModelError> {
         for (end, value) in [("low", self.low), ("high", self.high)] {
             if !(value.is_finite() && value > 0.0 && value <= Self::MAX) {
@@ -70,10 +66,7 @@ pub struct Uncertainty {
     pub eccentricity: FactorRange,
     /// Each unbalance's phase is shifted by a uniform angle in [0, phase_spread), rad
     /// (default 2π: anywhere).
-    #[cfg_attr(
-        feature = "openapi",
-        schema(minimum = 0.0, maximum = 6.3)
-    )]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 6.3))]
     pub phase_spread: f64,
     /// Each node's damping factor (default 0.7–1.4).
     pub damping: FactorRange,
@@ -134,19 +127,65 @@ impl RigSampler {
     /// limiters are kept (with their clearances drawn); remove them for a healthy rig.
     pub fn rig(&mut self, system: &RotorSystem, uncertainty: &Uncertainty) -> RotorSystem {
         let rng = &mut self.rng;
+        uncertainty.apply(system, &mut || unit(rng))
+    }
+
+    /// `count` rigs on a Latin hypercube: each factor's range cut into `count` equal strata
+    /// and every stratum drawn once, in a random order per factor, so that a small population
+    /// reaches both ends of every range.
+    pub fn latin_rigs(
+        &mut self,
+        system: &RotorSystem,
+        uncertainty: &Uncertainty,
+        count: usize,
+    ) -> Vec<RotorSystem> {
+        let mut factors = 0;
+        uncertainty.apply(system, &mut || {
+            factors += 1;
+            0.5
+        });
+        let rng = &mut self.rng;
+        let strata: Vec<Vec<usize>> = (0..factors)
+            .map(|_| {
+                // Fisher–Yates.
+                let mut order: Vec<usize> = (0..count).collect();
+                for k in (1..count).rev() {
+                    order.swap(k, (unit(rng) * (k + 1) as f64) as usize % (k + 1));
+                }
+                order
+            })
+            .collect();
+        (0..count)
+            .map(|i| {
+                let mut factor = 0;
+                uncertainty.apply(system, &mut || {
+                    let u = (strata[factor][i] as f64 + unit(rng)) / count as f64;
+                    factor += 1;
+                    u
+                })
+            })
+            .collect()
+    }
+}
+
+impl Uncertainty {
+    /// `system` with every factor applied, each from one draw of `unit` (uniform in [0, 1)),
+    /// in a fixed order.
+    fn apply(&self, system: &RotorSystem, unit: &mut dyn FnMut() -> f64) -> RotorSystem {
         let mut rig = system.clone();
+        let mut draw = |range: &FactorRange| range.low + (range.high - range.low) * unit();
         for u in &mut rig.unbalances {
-            u.eccentricity *= uncertainty.eccentricity.draw(rng);
-            u.phase = (u.phase + uncertainty.phase_spread * unit(rng)) % TAU;
+            u.eccentricity *= draw(&self.eccentricity);
+            u.phase = (u.phase + draw(&FactorRange::new(0.0, self.phase_spread))) % TAU;
         }
         for n in &mut rig.nodes {
-            n.damping *= uncertainty.damping.draw(rng);
+            n.damping *= draw(&self.damping);
         }
         for s in &mut rig.shaft_segments {
-            s.stiffness *= uncertainty.shaft_stiffness.draw(rng);
+            s.stiffness *= draw(&self.shaft_stiffness);
         }
         for p in &mut rig.pedestals {
-            p.stiffness *= uncertainty.pedestal_stiffness.draw(rng);
+            p.stiffness *= draw(&self.pedestal_stiffness);
         }
         for b in &mut rig.bearings {
             if let BearingKind::Ball {
@@ -155,18 +194,16 @@ impl RigSampler {
                 ..
             } = &mut b.kind
             {
-                *contact_stiffness *= uncertainty.bearing_contact_stiffness.draw(rng);
-                *radial_clearance *= uncertainty.bearing_clearance.draw(rng);
+                *contact_stiffness *= draw(&self.bearing_contact_stiffness);
+                *radial_clearance *= draw(&self.bearing_clearance);
             }
         }
         for r in &mut rig.rubs {
-            r.clearance *= uncertainty.rub_clearance.draw(rng);
+            r.clearance *= draw(&self.rub_clearance);
         }
         rig
     }
-}
 
-impl Uncertainty {
     /// Checks every range, naming the field under `path` (`system.uncertainty`).
     pub fn check(&self, path: &str) -> Result<(), ModelError> {
         let ranges = [

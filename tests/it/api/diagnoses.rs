@@ -201,3 +201,155 @@ async fn a_multipart_wav_is_diagnosed() {
     check_report(&response.json().await.unwrap());
     server.stop().await;
 }
+
+/// The preset measured at node 7 (y) with its nominal rub limiter: a simulation's waveform.
+async fn measured_rub(server: &TestServer) -> (Vec<f64>, f64) {
+    let body = json!({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2400, "hp": 3720},
+        "sample_rate_hz": 2000, "channels": [{"node": 7, "direction": "y"}],
+        "include_waveforms": true});
+    let job = super::run_to_end(server, &body).await;
+    let samples = job["result"]["channels"][0]["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    (
+        samples,
+        job["result"]["rub"][0]["contact_fraction"]
+            .as_f64()
+            .unwrap(),
+    )
+}
+
+#[tokio::test]
+async fn a_diagnosis_with_its_machine_is_judged_against_the_machines_family() {
+    let mut server = TestServer::start("diagnose-model", |_| {}).await;
+    let (samples, contact) = measured_rub(&server).await;
+    assert!(
+        contact > 0.1,
+        "the nominal limiter touches at 2400 rpm: {contact}"
+    );
+    let body = json!({"samples": samples, "sample_rate_hz": 2000, "preset": "dual-rotor-rig",
+        "node": 7, "n1_rpm": 2400, "n2_rpm": 3720});
+
+    let accepted = server.post_json("/v1/diagnoses", &body).await;
+    assert_eq!(accepted.status(), 202);
+    let location = accepted.headers()["location"].to_str().unwrap().to_owned();
+    let job: Value = accepted.json().await.unwrap();
+    assert_eq!(job["kind"], "diagnosis");
+    assert_eq!(location, job["href"]);
+    let id = job["id"].as_str().unwrap().to_owned();
+    let ended = server
+        .wait_for_job(&id, std::time::Duration::from_secs(300), |j| {
+            j["state"] != "queued" && j["state"] != "running"
+        })
+        .await;
+    assert_eq!(ended["state"], "succeeded", "{ended}");
+    assert_eq!(ended["progress"], 1.0);
+    let verdict = &ended["result"]["verdict"];
+    assert_eq!(verdict["basis"], "model", "{verdict}");
+    assert_ne!(verdict["reading"], "healthy", "{verdict}");
+    let p = verdict["probability"].as_f64().unwrap();
+    assert!(p > 0.5, "{verdict}");
+    assert!(
+        verdict["false_alarm_rate"].as_f64().unwrap() <= 0.5,
+        "{verdict}"
+    );
+    assert_eq!(verdict["population"]["rigs"], 32, "{verdict}");
+    assert!(
+        verdict["estimate"]["contact_fraction"]["value"]
+            .as_f64()
+            .unwrap()
+            > 0.0,
+        "{verdict}"
+    );
+    assert!(!verdict["evidence"].as_array().unwrap().is_empty());
+    // The labels are those of any diagnosis, the bearings' VC lines included.
+    assert!(
+        ended["result"]["peaks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["label"] == "N1")
+    );
+
+    let plot = server
+        .client
+        .get(server.url(&format!("/v1/jobs/{id}/plots/spectrum.svg")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(plot.status(), 200);
+    assert!(plot.text().await.unwrap().starts_with("<svg"));
+    let orbit = server
+        .client
+        .get(server.url(&format!("/v1/jobs/{id}/plots/orbit.svg")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(orbit.status(), 409);
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_model_based_diagnosis_refuses_what_it_cannot_judge() {
+    let mut server = TestServer::start("diagnose-model-bad", |_| {}).await;
+    let signal: Vec<f64> = (0..2000).map(|n| (n as f64 * 0.2).sin() * 1e-6).collect();
+    let base = json!({"samples": signal, "sample_rate_hz": 1000, "n1_rpm": 2400, "n2_rpm": 3720});
+    let with = |extra: Value| {
+        let mut body = base.clone();
+        body.as_object_mut()
+            .unwrap()
+            .extend(extra.as_object().unwrap().clone());
+        body
+    };
+    let mut skewed =
+        serde_json::to_value(rotordiag::model::preset("dual-rotor-rig").unwrap()).unwrap();
+    skewed["uncertainty"]["damping"] = json!({"low": 1.4, "high": 0.7});
+    let mut no_limiter =
+        serde_json::to_value(rotordiag::model::preset("dual-rotor-rig").unwrap()).unwrap();
+    no_limiter["rubs"] = json!([]);
+    let short: Vec<f64> = signal[..100].to_vec();
+    let cases = [
+        (with(json!({"node": 7})), "node", "needs the machine"),
+        (
+            with(json!({"node": 99, "preset": "dual-rotor-rig"})),
+            "node",
+            "no node with id 99",
+        ),
+        (
+            with(
+                json!({"node": 7, "preset": "dual-rotor-rig", "baseline": {"samples": signal, "sample_rate_hz": 1000}}),
+            ),
+            "baseline",
+            "not a baseline",
+        ),
+        (
+            with(json!({"node": 7, "system": skewed})),
+            "system.uncertainty.damping.high",
+            "between 1.4",
+        ),
+        (
+            with(json!({"node": 7, "system": no_limiter})),
+            "system.rubs",
+            "rub limiter",
+        ),
+        (
+            json!({"samples": short, "sample_rate_hz": 1000, "resolution_hz": 10, "n1_rpm": 2400, "n2_rpm": 3720, "node": 7, "preset": "dual-rotor-rig"}),
+            "samples",
+            "N2 − N1",
+        ),
+    ];
+    for (body, field, words) in cases {
+        let response = server.post_json("/v1/diagnoses", &body).await;
+        assert_eq!(response.status(), 422, "{field}");
+        let problem: Value = response.json().await.unwrap();
+        assert_eq!(problem["field"], field, "{problem}");
+        assert!(
+            problem["detail"].as_str().unwrap().contains(words),
+            "{problem}"
+        );
+    }
+    server.stop().await;
+}

@@ -88,3 +88,31 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(Config { cases: 300, ..config() })]
+
+    /// A line placed on the combination grid m·N1 + n·N2 gets a label that fits it within its
+    /// tolerance, of no higher order than the line placed (lowest order wins).
+    #[test]
+    fn a_line_on_the_grid_gets_its_label(
+        n1 in 5.0f64..80.0,
+        kappa in 1.1f64..2.5,
+        m in -4i32..=4,
+        n in -4i32..=4,
+        resolution in 0.05f64..0.5,
+    ) {
+        let speeds = ShaftSpeeds { n1_hz: n1, n2_hz: kappa * n1, uncertainty_hz: [0.0, 0.0] };
+        let frequency = f64::from(m) * n1 + f64::from(n) * speeds.n2_hz;
+        prop_assume!(frequency > 2.0 * resolution);
+        let peaks = [Peak { frequency_hz: frequency, amplitude: 1.0 }];
+        let labelled = label_peaks(&peaks, &speeds, resolution, &[], 4);
+        let line = &labelled[0];
+        let (Some(lm), Some(ln), Some(tolerance)) = (line.m, line.n, line.tolerance_hz) else {
+            return Err(TestCaseError::fail(format!("{m}·N1 + {n}·N2 = {frequency} Hz unlabelled: {line:?}")));
+        };
+        let fitted = f64::from(lm) * n1 + f64::from(ln) * speeds.n2_hz;
+        prop_assert!((fitted - frequency).abs() <= tolerance + 1e-9, "{line:?}");
+        prop_assert!(lm.abs() + ln.abs() <= m.abs() + n.abs(), "{line:?} for m {m}, n {n}");
+    }
+}

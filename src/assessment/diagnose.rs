@@ -1,0 +1,153 @@
+//! A measured signal diagnosed against its machine: the labelled spectrum as any diagnosis
+//! gives it, and the verdict from a population of the machine's family simulated at the
+//! measured speeds.
+
+use serde::{Deserialize, Serialize};
+
+use super::judge::{AssessmentError, assess};
+use super::population::{Population, PopulationSettings};
+use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
+use crate::model::{Model, RotorSystem};
+use crate::signal::{BearingGeometry, Spectrum, Window};
+use crate::simulation::{Channel, Progress, bearing_geometries};
+
+/// Longest stretch of a measurement the verdict reads (its last seconds), s: each rig of the
+/// population is simulated for as long.
+pub const MAX_VERDICT_RECORD: f64 = 4.0;
+/// Shortest measurement, in periods of the beat N2 − N1, that resolves the combination grid
+/// (the Hann window's main lobe is 4 bins wide).
+pub const MIN_BEAT_PERIODS: f64 = 4.0;
+/// Highest sample rate a population is simulated at, Hz.
+pub const MAX_POPULATION_RATE_HZ: f64 = 20_000.0;
+
+/// A measurement to diagnose against its machine.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ModelDiagnosis {
+    /// Displacement samples, m.
+    pub samples: Vec<f64>,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Where on the machine the signal was measured.
+    pub sensor: Channel,
+    /// Nominal LP speed, rpm (refined on the spectrum); with `n2_rpm`, or neither.
+    pub n1_rpm: Option<f64>,
+    /// Nominal HP speed, rpm.
+    pub n2_rpm: Option<f64>,
+    /// Refinement window of a nominal speed, as a fraction of it.
+    pub speed_window: f64,
+    /// Highest |m| and |n| of a label.
+    pub max_order: u32,
+}
+
+impl ModelDiagnosis {
+    /// The diagnosis options, checked.
+    pub fn options(
+        &self,
+        bearings: Vec<BearingGeometry>,
+    ) -> Result<DiagnosisOptions, AssessmentError> {
+        DiagnosisOptions::checked(
+            self.n1_rpm,
+            self.n2_rpm,
+            self.speed_window,
+            self.max_order,
+            bearings,
+        )
+        .map_err(AssessmentError::from)
+    }
+
+    /// Duration of the measurement, s.
+    pub fn duration(&self) -> f64 {
+        self.samples.len() as f64 / self.sample_rate_hz
+    }
+
+    /// Checks what can be checked before any work: the machine (two rotors, a rub limiter,
+    /// the sensor's node) and, with nominal speeds, the length against the beat N2 − N1.
+    pub fn check(&self, system: &RotorSystem) -> Result<Model, AssessmentError> {
+        let model = Model::new(system).map_err(|e| AssessmentError::Machine {
+            field: format!("system.{}", e.field()),
+            reason: e.to_string(),
+        })?;
+        if model.rotor_ids.len() != 2 {
+            return Err(AssessmentError::Machine {
+                field: "system.rotors".to_owned(),
+                reason: format!(
+                    "a model-based verdict needs two rotors (N1 and N2), this system has {}",
+                    model.rotor_ids.len()
+                ),
+            });
+        }
+        if model.rubs.is_empty() {
+            return Err(AssessmentError::Machine {
+                field: "system.rubs".to_owned(),
+                reason: "a model-based verdict needs a rub limiter to simulate rubbing rigs; this system has none".to_owned(),
+            });
+        }
+        if model.node_body(self.sensor.node).is_none() {
+            return Err(AssessmentError::Machine {
+                field: "node".to_owned(),
+                reason: format!(
+                    "there is no node with id {} in the system",
+                    self.sensor.node
+                ),
+            });
+        }
+        if let (Some(n1), Some(n2)) = (self.n1_rpm, self.n2_rpm) {
+            self.check_length(n1 / 60.0, n2 / 60.0)?;
+        }
+        Ok(model)
+    }
+
+    /// Refuses a record too short to resolve the beat N2 − N1.
+    fn check_length(&self, n1_hz: f64, n2_hz: f64) -> Result<(), AssessmentError> {
+        let beat = (n2_hz - n1_hz).abs();
+        let needed = MIN_BEAT_PERIODS / beat.max(f64::MIN_POSITIVE);
+        if self.duration() < needed {
+            return Err(AssessmentError::Machine {
+                field: "samples".to_owned(),
+                reason: format!(
+                    "the record lasts {:.3} s; resolving N2 − N1 = {beat:.3} Hz needs at least {needed:.3} s ({MIN_BEAT_PERIODS} beat periods)",
+                    self.duration()
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Diagnoses `measurement` against `system`: labels from the whole record, the verdict from
+/// its last [`MAX_VERDICT_RECORD`] seconds against a population of the family at the refined
+/// speeds. Progress is the population's.
+pub fn diagnose_against_model(
+    system: &RotorSystem,
+    measurement: &ModelDiagnosis,
+    settings: PopulationSettings,
+    progress: Progress<'_>,
+) -> Result<DiagnosisReport, AssessmentError> {
+    let model = measurement.check(system)?;
+    let options = measurement.options(bearing_geometries(&model))?;
+    let rate = measurement.sample_rate_hz;
+    let (mut report, _) = diagnose_keeping_spectrum(&measurement.samples, rate, None, &options)?;
+    let (n1_hz, n2_hz) = (report.speeds.n1_hz, report.speeds.n2_hz);
+    measurement.check_length(n1_hz, n2_hz)?;
+    let record_time = measurement.duration().min(MAX_VERDICT_RECORD);
+    let tail = (record_time * rate).round() as usize;
+    let samples =
+        &measurement.samples[measurement.samples.len() - tail.min(measurement.samples.len())..];
+    let spectrum = Spectrum::new(samples, rate, Window::Hann);
+    let settings = PopulationSettings {
+        record_time,
+        sample_rate_hz: rate.min(MAX_POPULATION_RATE_HZ),
+        ..settings
+    };
+    let population = Population::simulate(
+        system,
+        [n1_hz * 60.0, n2_hz * 60.0],
+        vec![measurement.sensor],
+        settings,
+        progress,
+    )?;
+    report.verdict = assess(&population, 0, &spectrum, &report.verdict);
+    Ok(report)
+}

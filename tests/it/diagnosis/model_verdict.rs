@@ -1,0 +1,134 @@
+//! The model-based verdict on rigs it never saw: held-out rigs of the preset's family (their
+//! own seed, not the population's), measured healthy and rubbing with sensor noise, judged
+//! against a population simulated at their speeds. The full validation fleet is
+//! `cargo run --release --example validation_fleet` (README, "The verdict").
+
+use std::sync::atomic::AtomicBool;
+
+use rotordiag::assessment::{FleetSettings, Population, PopulationSettings, assess, measure};
+use rotordiag::diagnosis::{Basis, DiagnosisOptions, Reading, SpeedSource, diagnose_spectrum};
+use rotordiag::model::{RigSampler, preset};
+use rotordiag::simulation::{Channel, Direction, Progress};
+
+const HELD_OUT_RIGS: usize = 6;
+const HELD_OUT_SEED: u64 = 4242;
+const SPEEDS_RPM: [f64; 2] = [2300.0, 2300.0 * 1.55];
+
+#[test]
+fn held_out_rigs_read_as_their_truth() {
+    let system = preset("dual-rotor-rig").unwrap();
+    let sensors: Vec<Channel> = [7, 5]
+        .map(|node| Channel {
+            node,
+            direction: Direction::Y,
+        })
+        .to_vec();
+    let cancel = AtomicBool::new(false);
+    let population = Population::simulate(
+        &system,
+        SPEEDS_RPM,
+        sensors.clone(),
+        PopulationSettings::default(),
+        Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        },
+    )
+    .unwrap();
+    let fleet = FleetSettings {
+        rigs: HELD_OUT_RIGS,
+        seed: HELD_OUT_SEED,
+        lp_rpm: (SPEEDS_RPM[0], SPEEDS_RPM[0]),
+        kappa: (1.55, 1.55),
+        sensors,
+        transient_time: 2.0,
+        record_time: 2.0,
+        sample_rate_hz: 5000.0,
+    };
+    let options = DiagnosisOptions {
+        speeds: SpeedSource::Exact {
+            n1_hz: SPEEDS_RPM[0] / 60.0,
+            n2_hz: SPEEDS_RPM[1] / 60.0,
+        },
+        ..DiagnosisOptions::default()
+    };
+    let mut sampler = RigSampler::new(HELD_OUT_SEED);
+    let uncertainty = system.uncertainty();
+    let (mut untouched, mut healthy_read_healthy) = (0, 0);
+    let mut false_alarm_rigs = std::collections::BTreeSet::new();
+    let (mut rubs, mut detected, mut missed) = (0, 0, 0);
+    let mut table = Vec::new();
+    for k in 0..HELD_OUT_RIGS {
+        let rubbing = sampler.rig(&system, &uncertainty);
+        let mut healthy = rubbing.clone();
+        healthy.rubs.clear();
+        for (fitted, rig) in [(false, &healthy), (true, &rubbing)] {
+            let (spectra, contact) = measure(
+                rig,
+                SPEEDS_RPM,
+                &fleet,
+                1000 + 2 * k as u64 + u64::from(fitted),
+            )
+            .unwrap();
+            // Node 7 (sensor 0), beside the limiter.
+            let index = diagnose_spectrum(&spectra[0], None, &options)
+                .unwrap()
+                .verdict;
+            let verdict = assess(&population, 0, &spectra[0], &index);
+            assert_eq!(verdict.basis, Basis::Model);
+            let p = verdict.probability.unwrap();
+            let far = verdict.false_alarm_rate.unwrap();
+            assert!(
+                (0.0..=1.0).contains(&p) && (0.0..=1.0).contains(&far),
+                "{verdict:?}"
+            );
+            assert_eq!(verdict.rub_impact, verdict.reading == Reading::Rub);
+            assert!(!(verdict.rub_impact && verdict.marginal));
+            table.push(format!(
+                "rig {k} rub {fitted} contact {contact:.3}: {:?} p {p:.3} far {far:.3}",
+                verdict.reading
+            ));
+            if contact == 0.0 {
+                untouched += 1;
+                if verdict.reading == Reading::Rub {
+                    false_alarm_rigs.insert(k);
+                }
+                healthy_read_healthy += usize::from(verdict.reading == Reading::Healthy);
+            } else if contact >= 0.02 {
+                rubs += 1;
+                detected += usize::from(verdict.reading == Reading::Rub);
+                missed += usize::from(verdict.reading == Reading::Healthy);
+                let Some(estimate) = verdict.estimate.as_ref() else {
+                    assert_eq!(verdict.reading, Reading::Healthy, "{verdict:?}");
+                    continue;
+                };
+                let c = estimate.contact_fraction;
+                assert!(c.low <= c.value && c.value <= c.high, "{estimate:?}");
+                assert!(
+                    (60e-6..=90e-6).contains(&estimate.clearance_m.value),
+                    "{estimate:?}"
+                );
+            }
+        }
+    }
+    let table = table.join("\n");
+    // The validation fleet measures a few per cent of false alarms at node 7 (README): one
+    // unusual rig in six may read rub, two may not.
+    assert!(
+        false_alarm_rigs.len() <= 1,
+        "at most one healthy rig reads rub:\n{table}"
+    );
+    assert!(missed <= 1, "at most one rub reads healthy:\n{table}");
+    assert!(
+        healthy_read_healthy * 2 >= untouched,
+        "half the untouched rigs or more read healthy:\n{table}"
+    );
+    assert!(
+        rubs >= HELD_OUT_RIGS / 2,
+        "the rub clearances at this speed make contact:\n{table}"
+    );
+    assert!(
+        detected * 3 >= rubs * 2,
+        "two thirds of the rubs or more read rub:\n{table}"
+    );
+}
