@@ -90,7 +90,7 @@ pub fn measure(
 
 /// Diagnoses each sensor's spectrum with the nominal speeds, then against a population at
 /// the refined speeds of the first sensor.
-fn diagnose_all(
+pub fn diagnose_measurement(
     system: &RotorSystem,
     spectra: &[Spectrum],
     nominal_rpm: [f64; 2],
@@ -153,7 +153,7 @@ pub fn run_fleet(
         for (rub_fitted, rig) in [(false, &healthy), (true, &rubbing)] {
             let noise_seed = settings.seed ^ ((2 * k + usize::from(rub_fitted)) as u64 + 1) << 20;
             let (spectra, contact_fraction) = measure(rig, speeds_rpm, settings, noise_seed)?;
-            let sensors = diagnose_all(system, &spectra, speeds_rpm, settings, population)?;
+            let sensors = diagnose_measurement(system, &spectra, speeds_rpm, settings, population)?;
             let measurement = FleetMeasurement {
                 rig: k,
                 speeds_rpm,

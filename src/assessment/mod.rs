@@ -14,7 +14,9 @@ mod population;
 
 pub use diagnose::{MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, diagnose_against_model};
 pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
-pub use fleet::{FleetMeasurement, FleetSettings, SensorVerdicts, measure, run_fleet};
+pub use fleet::{
+    FleetMeasurement, FleetSettings, SensorVerdicts, diagnose_measurement, measure, run_fleet,
+};
 pub use judge::{
     AssessmentError, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
     RUB_PROBABILITY, TYPICAL_HEALTHY_PROBABILITY, TYPICAL_HEALTHY_RATE, assess,
