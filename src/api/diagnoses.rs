@@ -190,7 +190,8 @@ impl DiagnosisJsonRequest {
         (status = 400, description = "Malformed JSON or multipart", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body or signal too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Neither JSON nor multipart", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A bad signal or parameter", body = Problem, content_type = "application/problem+json")))]
+        (status = 422, description = "A bad signal or parameter", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "A model-based diagnosis finds the job queue full", body = Problem, content_type = "application/problem+json", headers(("Retry-After" = u64, description = "Seconds")))))]
 pub async fn create_diagnosis(
     State(state): State<AppState>,
     query: Result<Query<DiagnosisPlotQuery>, axum::extract::rejection::QueryRejection>,

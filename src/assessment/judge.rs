@@ -22,7 +22,7 @@ use super::population::Population;
 use crate::diagnosis::{
     Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate, Verdict,
 };
-use crate::signal::combination_label;
+use crate::signal::{combination_label, half_order_label};
 
 /// Least contact fraction of a rubbing simulation that counts as rub.
 pub const MIN_CONTACT_FRACTION: f64 = 0.005;
@@ -101,6 +101,24 @@ fn median(values: impl Iterator<Item = f64>) -> f64 {
     let mut v: Vec<f64> = values.collect();
     v.sort_by(f64::total_cmp);
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// Row weights that give both classes the same total: the fits then answer at even odds,
+/// whatever share of the family rubs at these speeds (the likelihood, not the family's prior).
+fn balanced(labels: &[bool]) -> Vec<f64> {
+    let rubbing = labels.iter().filter(|&&l| l).count().max(1) as f64;
+    let healthy = labels.iter().filter(|&&l| !l).count().max(1) as f64;
+    let total = labels.len() as f64;
+    labels
+        .iter()
+        .map(|&l| {
+            if l {
+                0.5 * total / rubbing
+            } else {
+                0.5 * total / healthy
+            }
+        })
+        .collect()
 }
 
 fn mean_and_spread(values: &[f64]) -> (f64, f64) {
@@ -199,7 +217,7 @@ impl Judge {
             if !labels.contains(&true) {
                 continue;
             }
-            let model = Logistic::fit(&rows, &labels, &vec![1.0; rows.len()], RIDGE);
+            let model = Logistic::fit(&rows, &labels, &balanced(&labels), RIDGE);
             for (_, row) in healthy.iter().filter(|(i, _)| i % FOLDS == fold) {
                 healthy_cv.push(model.log_odds(row));
             }
@@ -208,7 +226,7 @@ impl Judge {
             }
         }
         let (rows, labels) = training_set(healthy, rubbing, |_| true);
-        self.classifier = Some(Logistic::fit(&rows, &labels, &vec![1.0; rows.len()], RIDGE));
+        self.classifier = Some(Logistic::fit(&rows, &labels, &balanced(&labels), RIDGE));
         self.healthy_scores = mean_and_spread(&healthy_cv);
         // Platt scaling: the probability of a score, fitted on scores the classifier never
         // saw, so that it means what it says.
@@ -218,7 +236,7 @@ impl Judge {
         self.calibration = Some(Logistic::fit(
             &rows,
             &labels,
-            &vec![1.0; rows.len()],
+            &balanced(&labels),
             CALIBRATION_RIDGE,
         ));
         let detected = rub_cv.iter().filter(|&&s| self.reads_rub(s)).count();
@@ -426,16 +444,6 @@ impl Judge {
             max_normal_force_n: interval(&|c| c.max_normal_force),
             neighbours: near.len(),
         })
-    }
-}
-
-/// The label of m·N1/2 + n·N2/2: `N1/2`, `(N1+N2)/2`.
-fn half_order_label(m: i32, n: i32) -> String {
-    let whole = combination_label(m, n);
-    if whole.contains(['+', '-']) {
-        format!("({whole})/2")
-    } else {
-        format!("{whole}/2")
     }
 }
 

@@ -269,7 +269,9 @@ pub fn verdict(peaks: &[LabelledPeak], baseline: Option<(&[LabelledPeak], f64)>)
                 .map(|p| {
                     let b = before
                         .iter()
-                        .find(|b| b.m == p.m && b.n == p.n)
+                        .find(|b| {
+                            b.m == p.m && b.n == p.n && b.order_denominator == p.order_denominator
+                        })
                         .map_or(floor, |b| b.amplitude);
                     let weight = (p.amplitude * p.amplitude - b * b).max(0.0);
                     (weight, evidence_of(p, Some(b)))

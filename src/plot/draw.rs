@@ -64,6 +64,7 @@ fn kind_colour(kind: LineKind) -> RGBColor {
         LineKind::Fundamental => RGBColor(31, 92, 190),
         LineKind::Harmonic => RGBColor(46, 139, 87),
         LineKind::Mixed => RGBColor(204, 30, 30),
+        LineKind::HalfOrder => RGBColor(140, 60, 170),
         LineKind::Bearing => RGBColor(230, 130, 0),
         LineKind::Unmatched => RGBColor(150, 150, 150),
     }
@@ -74,6 +75,7 @@ fn kind_name(kind: LineKind) -> &'static str {
         LineKind::Fundamental => "N1, N2",
         LineKind::Harmonic => "harmonic k·N",
         LineKind::Mixed => "mixed m·N1 + n·N2 (rub evidence)",
+        LineKind::HalfOrder => "half order (m·N1 + n·N2)/2",
         LineKind::Bearing => "bearing VC line",
         LineKind::Unmatched => "unmatched",
     }
@@ -201,6 +203,7 @@ where
         LineKind::Fundamental,
         LineKind::Mixed,
         LineKind::Harmonic,
+        LineKind::HalfOrder,
         LineKind::Bearing,
         LineKind::Unmatched,
     ];

@@ -83,6 +83,9 @@ pub enum LineKind {
     Harmonic,
     /// m·N1 + n·N2 with m ≠ 0 and n ≠ 0: the rub-impact evidence.
     Mixed,
+    /// A half-order line m·N1/2 + n·N2/2 off the integer grid: sub-harmonics of a heavy rub
+    /// (N1 + ½N2 is `(2N1+N2)/2`).
+    HalfOrder,
     /// A bearing's VC line or one of its side bands.
     Bearing,
     /// Nothing within tolerance.
@@ -101,6 +104,9 @@ pub struct LabelledPeak {
     pub m: Option<i32>,
     /// Multiple of N2 (null when not a combination).
     pub n: Option<i32>,
+    /// 2 for a half-order line m·N1/2 + n·N2/2 (then `m` and `n` count halves).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub order_denominator: Option<u32>,
     /// The label as the paper's tables write it (`2N1-N2`, `VC(B1)+N1`), empty when unmatched.
     pub label: String,
     /// What the line is: a fundamental, a harmonic, a mixed line, a bearing line, or unlabelled.
@@ -119,6 +125,7 @@ impl LabelledPeak {
             amplitude: peak.amplitude,
             m: None,
             n: None,
+            order_denominator: None,
             label: String::new(),
             kind: LineKind::Unmatched,
             error_hz: None,
@@ -146,6 +153,20 @@ pub fn combination_label(m: i32, n: i32) -> String {
     }
 }
 
+/// The text of m·N1/2 + n·N2/2: `N1/2`, `(2N1+N2)/2`.
+pub fn half_order_label(m: i32, n: i32) -> String {
+    let whole = combination_label(m, n);
+    if whole.contains(['+', '-']) {
+        format!("({whole})/2")
+    } else {
+        format!("{whole}/2")
+    }
+}
+
+/// Half-order lines rank after every integer line and bearing line: one never replaces a
+/// label that fits on the integer grid.
+const HALF_ORDER_RANK: i32 = 1000;
+
 /// The kind of the combination m·N1 + n·N2.
 pub fn combination_kind(m: i32, n: i32) -> LineKind {
     match (m.abs(), n.abs()) {
@@ -161,6 +182,8 @@ struct Line {
     tolerance_hz: f64,
     order: i32,
     combination: Option<(i32, i32)>,
+    /// 2 for a half-order line (`combination` then counts halves), else 1.
+    denominator: u32,
     label: String,
 }
 
@@ -186,10 +209,12 @@ fn lines(
                 tolerance_hz: resolution_hz + f64::from(m.abs()) * s1 + f64::from(n.abs()) * s2,
                 order: m.abs() + n.abs(),
                 combination: Some((m, n)),
+                denominator: 1,
                 label: combination_label(m, n),
             });
         }
     }
+    lines.extend(half_order_lines(n1, n2, [s1, s2], resolution_hz, k));
     for b in bearings {
         let vc = format!("VC({})", b.bearing);
         let bands = [
@@ -207,9 +232,40 @@ fn lines(
                     tolerance_hz: resolution_hz + sigma,
                     order: if suffix.is_empty() { 1 } else { 2 },
                     combination: None,
+                    denominator: 1,
                     label: format!("{vc}{suffix}"),
                 });
             }
+        }
+    }
+    lines
+}
+
+/// Highest |m| + |n| (in halves) of a half-order line: N1/2, (N2−N1)/2, 3N1/2, (2N1+N2)/2, …
+/// A denser half grid would label noise.
+pub const MAX_HALF_ORDER: i32 = 3;
+
+/// The half-order lines m·N1/2 + n·N2/2 off the integer grid (m or n odd), |m| + |n| ≤
+/// [`MAX_HALF_ORDER`] and within the integer grid's `k`.
+fn half_order_lines(n1: f64, n2: f64, [s1, s2]: [f64; 2], resolution_hz: f64, k: i32) -> Vec<Line> {
+    let mut lines = Vec::new();
+    let k = k.min(MAX_HALF_ORDER);
+    for m in -k..=k {
+        for n in -k..=k {
+            let frequency_hz = 0.5 * (f64::from(m) * n1 + f64::from(n) * n2);
+            let whole = m % 2 == 0 && n % 2 == 0;
+            if whole || m.abs() + n.abs() > MAX_HALF_ORDER || frequency_hz <= 0.0 {
+                continue;
+            }
+            lines.push(Line {
+                frequency_hz,
+                tolerance_hz: resolution_hz
+                    + 0.5 * (f64::from(m.abs()) * s1 + f64::from(n.abs()) * s2),
+                order: HALF_ORDER_RANK + m.abs() + n.abs(),
+                combination: Some((m, n)),
+                denominator: 2,
+                label: half_order_label(m, n),
+            });
         }
     }
     lines
@@ -243,10 +299,13 @@ pub fn label_peaks(
                     amplitude: peak.amplitude,
                     m: line.combination.map(|(m, _)| m),
                     n: line.combination.map(|(_, n)| n),
+                    order_denominator: (line.denominator == 2).then_some(2),
                     label: line.label.clone(),
-                    kind: line
-                        .combination
-                        .map_or(LineKind::Bearing, |(m, n)| combination_kind(m, n)),
+                    kind: match line.combination {
+                        None => LineKind::Bearing,
+                        Some(_) if line.denominator == 2 => LineKind::HalfOrder,
+                        Some((m, n)) => combination_kind(m, n),
+                    },
                     error_hz: Some(error),
                     tolerance_hz: Some(line.tolerance_hz),
                 },
@@ -337,7 +396,7 @@ mod tests {
             bearing: "B1".into(),
             vc_hz: 38.56,
         }];
-        let peaks = [30.0, 38.6, 48.5, 7.3].map(|frequency_hz| Peak {
+        let peaks = [30.0, 38.6, 48.5, 8.6].map(|frequency_hz| Peak {
             frequency_hz,
             amplitude: 1.0,
         });
@@ -349,6 +408,30 @@ mod tests {
         assert_eq!(labelled[2].label, "VC(B1)+N1");
         assert_eq!(labelled[3].kind, LineKind::Unmatched);
         assert_eq!(labelled[3].label, "");
+    }
+
+    #[test]
+    fn half_orders_are_labelled_only_off_the_integer_grid() {
+        let speeds = ShaftSpeeds {
+            n1_hz: 10.0,
+            n2_hz: 15.0,
+            uncertainty_hz: [0.0, 0.0],
+        };
+        // N2/2, N1 + N2/2, and 10 Hz: both N1 and (2N2 − N1)/2, where the integer label wins.
+        let peaks = [7.5, 17.5, 10.0].map(|frequency_hz| Peak {
+            frequency_hz,
+            amplitude: 1.0,
+        });
+        let labelled = label_peaks(&peaks, &speeds, 0.25, &[], 4);
+        assert_eq!(labelled[0].label, "N2/2");
+        assert_eq!(labelled[0].kind, LineKind::HalfOrder);
+        assert_eq!(
+            (labelled[0].m, labelled[0].n, labelled[0].order_denominator),
+            (Some(0), Some(1), Some(2))
+        );
+        assert_eq!(labelled[1].label, "(2N1+N2)/2");
+        assert_eq!(labelled[2].label, "N1");
+        assert_eq!(labelled[2].order_denominator, None);
     }
 
     #[test]

@@ -9,7 +9,7 @@ mod speeds;
 
 pub use labels::{
     BearingGeometry, BearingLine, LabelledPeak, LineKind, ShaftSpeeds, combination_kind,
-    combination_label, label_peaks,
+    combination_label, half_order_label, label_peaks,
 };
 pub use peaks::{Peak, PeakOptions, find_peaks, noise_floor};
 pub use spectrum::{Spectrum, Window};

@@ -47,6 +47,8 @@ fn explained(
 ) -> Vec<(i32, i32, f64, f64)> {
     label_peaks(peaks, speeds, resolution_hz, &[], max_order)
         .into_iter()
+        // Half orders are labels for an operator, not evidence of the speeds.
+        .filter(|p| p.order_denominator.is_none())
         .filter_map(|p| Some((p.m?, p.n?, p.frequency_hz, p.amplitude)))
         .collect()
 }

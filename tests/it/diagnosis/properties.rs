@@ -78,9 +78,19 @@ proptest! {
                 (Some(m), Some(n), Some(error), Some(tolerance)) => {
                     prop_assert!(error.abs() <= tolerance);
                     prop_assert!(m.abs() <= 4 && n.abs() <= 4);
-                    let line = f64::from(m) * speeds.n1_hz + f64::from(n) * speeds.n2_hz;
+                    // A half-order line counts m and n in halves, and only up to order 3.
+                    let scale = match labelled.order_denominator {
+                        None => 1.0,
+                        Some(2) => {
+                            prop_assert!(m.abs() + n.abs() <= 3 && (m % 2 != 0 || n % 2 != 0));
+                            0.5
+                        }
+                        Some(other) => return Err(TestCaseError::fail(format!("denominator {other}"))),
+                    };
+                    let line = scale * (f64::from(m) * speeds.n1_hz + f64::from(n) * speeds.n2_hz);
                     prop_assert!((line + error - labelled.frequency_hz).abs() < 1e-9);
-                    prop_assert!((tolerance - resolution - f64::from(m.abs() + n.abs()) * sigma).abs() < 1e-9);
+                    let spread = scale * f64::from(m.abs() + n.abs()) * sigma;
+                    prop_assert!((tolerance - resolution - spread).abs() < 1e-9);
                 }
                 (None, None, None, None) => prop_assert!(labelled.label.is_empty()),
                 other => prop_assert!(false, "inconsistent label {:?}", other),
