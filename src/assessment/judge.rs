@@ -103,24 +103,6 @@ fn median(values: impl Iterator<Item = f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-/// Row weights that give both classes the same total: the fits then answer at even odds,
-/// whatever share of the family rubs at these speeds (the likelihood, not the family's prior).
-fn balanced(labels: &[bool]) -> Vec<f64> {
-    let rubbing = labels.iter().filter(|&&l| l).count().max(1) as f64;
-    let healthy = labels.iter().filter(|&&l| !l).count().max(1) as f64;
-    let total = labels.len() as f64;
-    labels
-        .iter()
-        .map(|&l| {
-            if l {
-                0.5 * total / rubbing
-            } else {
-                0.5 * total / healthy
-            }
-        })
-        .collect()
-}
-
 fn mean_and_spread(values: &[f64]) -> (f64, f64) {
     let n = values.len().max(1) as f64;
     let mean = values.iter().sum::<f64>() / n;
@@ -217,7 +199,7 @@ impl Judge {
             if !labels.contains(&true) {
                 continue;
             }
-            let model = Logistic::fit(&rows, &labels, &balanced(&labels), RIDGE);
+            let model = Logistic::fit(&rows, &labels, &vec![1.0; labels.len()], RIDGE);
             for (_, row) in healthy.iter().filter(|(i, _)| i % FOLDS == fold) {
                 healthy_cv.push(model.log_odds(row));
             }
@@ -226,7 +208,12 @@ impl Judge {
             }
         }
         let (rows, labels) = training_set(healthy, rubbing, |_| true);
-        self.classifier = Some(Logistic::fit(&rows, &labels, &balanced(&labels), RIDGE));
+        self.classifier = Some(Logistic::fit(
+            &rows,
+            &labels,
+            &vec![1.0; labels.len()],
+            RIDGE,
+        ));
         self.healthy_scores = mean_and_spread(&healthy_cv);
         // Platt scaling: the probability of a score, fitted on scores the classifier never
         // saw, so that it means what it says.
@@ -236,7 +223,7 @@ impl Judge {
         self.calibration = Some(Logistic::fit(
             &rows,
             &labels,
-            &balanced(&labels),
+            &vec![1.0; labels.len()],
             CALIBRATION_RIDGE,
         ));
         let detected = rub_cv.iter().filter(|&&s| self.reads_rub(s)).count();
