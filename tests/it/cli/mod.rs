@@ -306,6 +306,42 @@ fn diagnose_refuses_bad_files_on_stderr() {
             "--n2-rpm",
         ),
     ];
+    // A model-based verdict needs the machine, a node it has, and a record that resolves the
+    // beat N2 − N1 (0.2 s here, 22 Hz beat: 0.18 s needed, so 0.1 s is refused).
+    let tone: String = (0..100)
+        .map(|n| format!("{}\n", (f64::from(n) * 0.3).sin() * 1e-6))
+        .collect();
+    let tenth = temp_file("tenth.csv", &tone);
+    let tenth = tenth.to_str().unwrap();
+    let speeds = [
+        "--sample-rate",
+        "1000",
+        "--resolution",
+        "10",
+        "--n1-rpm",
+        "2400",
+        "--n2-rpm",
+        "3720",
+    ];
+    let with = |extra: &[&'static str]| {
+        let mut args = vec!["diagnose", tenth];
+        args.extend(speeds);
+        args.extend(extra);
+        args
+    };
+    let cases = [
+        (with(&["--node", "7"]), "--node needs the machine"),
+        (
+            with(&["--node", "99", "--preset", "dual-rotor-rig"]),
+            "no node with id 99",
+        ),
+        (
+            with(&["--node", "7", "--preset", "dual-rotor-rig"]),
+            "N2 − N1",
+        ),
+    ]
+    .into_iter()
+    .chain(cases);
     for (args, phrase) in cases {
         let output = rotordiag(&args);
         assert!(!output.status.success(), "{args:?}");

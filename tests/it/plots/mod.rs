@@ -267,3 +267,27 @@ fn plot_kinds_and_options_parse_and_refuse_by_name() {
     );
     assert_eq!("3d".parse::<CascadeStyle>().unwrap_err().field(), "style");
 }
+
+#[test]
+fn a_roc_plot_names_its_axes_and_curves() {
+    let curves = [
+        rotordiag::plot::RocCurve {
+            name: "node 7 (y)".to_owned(),
+            points: vec![(0.0, 0.0), (0.0, 0.7), (0.1, 0.9), (1.0, 1.0)],
+        },
+        rotordiag::plot::RocCurve {
+            name: "node 5 (y)".to_owned(),
+            points: vec![(0.0, 0.0), (0.2, 0.6), (1.0, 1.0)],
+        },
+    ];
+    let svg = rotordiag::plot::roc_svg(&curves).unwrap();
+    let texts = texts(&svg);
+    for wanted in [
+        "False-alarm rate",
+        "Detection rate",
+        "node 7 (y)",
+        "node 5 (y)",
+    ] {
+        assert!(has(&texts, wanted), "{wanted} not in {texts:?}");
+    }
+}
