@@ -198,6 +198,8 @@ pub async fn create_diagnosis(
     request: Request,
 ) -> Result<Response, ApiError> {
     let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
+    // Checked whether or not this diagnosis becomes a job, as the document says.
+    let wait = checked_wait(&state, query.wait)?;
     let scale: AmplitudeScale = query.scale.as_deref().unwrap_or("linear").parse()?;
     let svg = prefers_svg(request.headers());
     let config = state.config.clone();
@@ -228,7 +230,7 @@ pub async fn create_diagnosis(
     };
     if let Some(node) = parameters.node {
         let request = model_job(parameters, node, signal, baseline.is_some())?;
-        return submit(&state, request, checked_wait(&state, query.wait)?).await;
+        return submit(&state, request, wait).await;
     }
     let options = diagnosis_options(&parameters)?;
     let answer = tokio::task::spawn_blocking(move || -> Result<Response, ApiError> {
@@ -371,6 +373,25 @@ fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOption
     )?)
 }
 
+/// The `system` part of an upload: a rotor system as JSON text. A part that is not one is a
+/// bad field value (422), not a malformed request.
+fn system_part(bytes: &[u8]) -> Result<RotorSystem, ApiError> {
+    let mut deserializer = serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
+        let path = error.path().to_string();
+        let at = if path == "." {
+            String::new()
+        } else {
+            format!(" at {path}")
+        };
+        ApiError::unprocessable(format!(
+            "system: not a rotor system as JSON{at}: {}",
+            error.into_inner()
+        ))
+        .with_field("system")
+    })
+}
+
 /// A form field as a direction.
 fn direction(text: &str) -> Result<Direction, ApiError> {
     match text.trim() {
@@ -428,9 +449,7 @@ async fn read_upload(
             "max_order" => parameters.max_order = Some(number(&name, &text())?),
             "resolution_hz" => parameters.resolution_hz = Some(number(&name, &text())?),
             "preset" => parameters.preset = Some(text()),
-            "system" => {
-                parameters.system = Some(parse_json(&bytes).map_err(|e| e.with_field("system"))?)
-            }
+            "system" => parameters.system = Some(system_part(&bytes)?),
             "node" => parameters.node = Some(number(&name, &text())?),
             "direction" => parameters.direction = Some(direction(&text())?),
             "channel" => channel = Some(text()),

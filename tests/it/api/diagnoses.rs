@@ -351,5 +351,26 @@ async fn a_model_based_diagnosis_refuses_what_it_cannot_judge() {
             "{problem}"
         );
     }
+    // ?wait= is checked on every diagnosis, a job or not.
+    let response = server.post_json("/v1/diagnoses?wait=-1", &base).await;
+    assert_eq!(response.status(), 400);
+    let problem: Value = response.json().await.unwrap();
+    assert_eq!(problem["field"], "wait", "{problem}");
+    // An upload's system part that is not a rotor system is a bad field, not a bad request.
+    let csv: String = signal.iter().map(|x| format!("{x}\n")).collect();
+    let form = Form::new()
+        .part("file", Part::text(csv).file_name("signal.csv"))
+        .text("sample_rate_hz", "1000")
+        .text("system", "not json");
+    let response = server
+        .client
+        .post(server.url("/v1/diagnoses"))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 422);
+    let problem: Value = response.json().await.unwrap();
+    assert_eq!(problem["field"], "system", "{problem}");
     server.stop().await;
 }
