@@ -2,12 +2,14 @@
 //!
 //! Reports, for the preset with rub at the paper's point (lp 2000 rpm, hp 3160 rpm, rtol 1e-6,
 //! 2 s transient + 2 s record), the wall time per simulated second (median of 7 runs, one
-//! thread) and the cost of one right-hand-side evaluation of the equations of motion.
+//! thread), the cost of one right-hand-side evaluation of the equations of motion, and the
+//! throughput of a model-based verdict's population (simulations per second on two threads).
 
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use rotordiag::assessment::{Population, PopulationSettings};
 use rotordiag::model::{Model, RotorDynamics, preset};
 use rotordiag::simulation::{Channel, Direction, Progress, SimulationRequest, simulate};
 use rotordiag::solver::OdeSystem;
@@ -91,5 +93,39 @@ fn main() {
     println!(
         "right-hand side ({n} states, 4 ball bearings of 8 balls, 1 limiter in contact): {:.0} ns per evaluation (median of 5)",
         median(times)
+    );
+
+    // A model-based verdict's population: 32 rigs of the family, healthy and rubbing, at the
+    // paper's point, 2 s transient + 2 s record at 2 kHz, on two threads.
+    let settings = PopulationSettings {
+        threads: 2,
+        ..PopulationSettings::default()
+    };
+    let simulations = 2 * settings.rigs;
+    let mut walls = Vec::new();
+    for _ in 0..3 {
+        let started = Instant::now();
+        let population = Population::simulate(
+            &system,
+            [2000.0, 3160.0],
+            vec![Channel {
+                node: 7,
+                direction: Direction::Y,
+            }],
+            settings.clone(),
+            Progress {
+                report: &mut |_| {},
+                cancel: &cancel,
+            },
+        )
+        .expect("the population simulates");
+        walls.push(started.elapsed().as_secs_f64());
+        black_box(population);
+    }
+    let wall = median(walls);
+    println!(
+        "population of {} rigs ({simulations} simulations of 4 s), two threads: {wall:.2} s wall, {:.1} simulations per second (median of 3)",
+        settings.rigs,
+        simulations as f64 / wall
     );
 }
