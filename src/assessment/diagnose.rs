@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::judge::{AssessmentError, assess};
 use super::population::{Population, PopulationSettings};
-use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
+use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose};
 use crate::model::{Model, RotorSystem};
 use crate::signal::{BearingGeometry, Spectrum, Window};
 use crate::simulation::{Channel, Progress, bearing_geometries};
@@ -128,7 +128,7 @@ pub fn diagnose_against_model(
     let model = measurement.check(system)?;
     let options = measurement.options(bearing_geometries(&model))?;
     let rate = measurement.sample_rate_hz;
-    let (mut report, _) = diagnose_keeping_spectrum(&measurement.samples, rate, None, &options)?;
+    let mut report = diagnose(&measurement.samples, rate, None, &options)?;
     let (n1_hz, n2_hz) = (report.speeds.n1_hz, report.speeds.n2_hz);
     measurement.check_length(n1_hz, n2_hz)?;
     let record_time = measurement.duration().min(MAX_VERDICT_RECORD);

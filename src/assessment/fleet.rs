@@ -6,7 +6,9 @@ use std::sync::atomic::AtomicBool;
 
 use super::judge::assess;
 use super::population::{Population, PopulationSettings, recording_request, with_noise};
-use crate::diagnosis::{DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum};
+use crate::diagnosis::{
+    DEFAULT_SPEED_WINDOW, DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum,
+};
 use crate::model::{RigSampler, RotorSystem};
 use crate::signal::{Spectrum, Window};
 use crate::simulation::{Channel, Progress, SimulationError, simulate};
@@ -101,7 +103,7 @@ pub fn diagnose_measurement(
         speeds: SpeedSource::Nominal {
             n1_hz: nominal_rpm[0] / 60.0,
             n2_hz: nominal_rpm[1] / 60.0,
-            window: 0.02,
+            window: DEFAULT_SPEED_WINDOW,
         },
         ..DiagnosisOptions::default()
     };

@@ -272,7 +272,7 @@ where
             ))
             .map_err(draw_error)?;
     }
-    legend(chart)?;
+    legend(chart, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
 
@@ -584,13 +584,14 @@ where
         .map_err(draw_error)
 }
 
-/// The series' legend, top right.
+/// The series' legend, at `position`.
 fn legend<'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
+    position: SeriesLabelPosition,
 ) -> Result<(), PlotError> {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(position)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
         .label_font((FONT, 13))
@@ -726,7 +727,7 @@ pub fn tracks_svg(
                     .map_err(draw_error)?;
             }
         }
-        legend(&mut chart)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
@@ -796,7 +797,7 @@ pub fn orbit_svg(
                     )
                 });
         }
-        legend(&mut chart)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
@@ -893,14 +894,7 @@ pub fn roc_svg(curves: &[RocCurve]) -> Result<String, PlotError> {
                     PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(draw_error)?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
