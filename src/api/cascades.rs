@@ -6,8 +6,9 @@ use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::AppState;
+use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Problem};
-use super::extract::ApiJson;
+use super::extract::{JsonBody, off_runtime};
 use super::jobs::Job;
 use super::simulations::{WaitQuery, check_limits, parse_wait, resolve_system, submit};
 use crate::jobs::JobRequest;
@@ -62,6 +63,7 @@ pub struct CascadeJobRequest {
 impl CascadeJobRequest {
     fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
         let system = resolve_system(self.preset, self.system)?;
+        check_size(&state.config, &system)?;
         let cascade = CascadeRequest {
             speeds: self.speeds,
             transient_time: self.transient_time,
@@ -99,7 +101,9 @@ impl CascadeJobRequest {
             ))
             .with_field("max_frequency_hz"));
         }
-        Ok(JobRequest::Cascade { system, cascade })
+        let job = JobRequest::Cascade { system, cascade };
+        check_cost(&state.config, &job)?;
+        Ok(job)
     }
 }
 
@@ -113,7 +117,8 @@ impl CascadeJobRequest {
 /// Rules beyond the schema, each answered 422 naming the field: those of a simulation, for
 /// every speed; every point of `speeds.points` names every rotor; `max_frequency_hz` is at most
 /// half the sample rate; speeds × channels × frequency bins × 24 bytes is within
-/// `--max-job-memory`.
+/// `--max-job-memory`; the estimated wall time over the worker threads is within
+/// `--max-job-seconds`.
 #[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery),
     request_body = CascadeJobRequest,
     responses(
@@ -127,9 +132,14 @@ impl CascadeJobRequest {
 pub async fn submit_cascade(
     State(state): State<AppState>,
     query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
-    ApiJson(body): ApiJson<CascadeJobRequest>,
+    body: JsonBody,
 ) -> Result<Response, ApiError> {
     let wait = parse_wait(&state, query)?;
-    let request = body.into_job(&state)?;
+    let checking = state.clone();
+    let request = off_runtime(move || {
+        let body: CascadeJobRequest = body.parse()?;
+        body.into_job(&checking)
+    })
+    .await?;
     submit(&state, request, wait).await
 }

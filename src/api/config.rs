@@ -55,6 +55,19 @@ pub struct ServiceConfig {
     /// channels × samples × 24: the samples, the FFT buffer, the spectrum).
     #[arg(long, env = "ROTORDIAG_MAX_JOB_MEMORY", default_value_t = 1 << 30)]
     pub max_job_memory: usize,
+    /// Largest number of nodes of a rotor system.
+    #[arg(long, env = "ROTORDIAG_MAX_NODES", default_value_t = 200)]
+    pub max_nodes: usize,
+    /// Largest number of degrees of freedom of a rotor system: 2 × (nodes + pedestals).
+    #[arg(long, env = "ROTORDIAG_MAX_DEGREES_OF_FREEDOM", default_value_t = 500)]
+    pub max_degrees_of_freedom: usize,
+    /// Largest number of balls of one ball bearing.
+    #[arg(long, env = "ROTORDIAG_MAX_BALLS_PER_BEARING", default_value_t = 64)]
+    pub max_balls_per_bearing: u32,
+    /// Wall-clock time a job may run, s: a longer job is stopped and failed, and a job whose
+    /// estimated cost is over it is refused at submission.
+    #[arg(long, env = "ROTORDIAG_MAX_JOB_SECONDS", default_value_t = 600.0)]
+    pub max_job_seconds: f64,
     /// Largest number of speeds of one cascade.
     #[arg(long, env = "ROTORDIAG_MAX_CASCADE_POINTS", default_value_t = 200)]
     pub max_cascade_points: usize,
@@ -111,6 +124,10 @@ impl ServiceConfig {
             max_samples_per_channel: 1_000_000,
             max_channels: 32,
             max_job_memory: 1 << 30,
+            max_nodes: 200,
+            max_degrees_of_freedom: 500,
+            max_balls_per_bearing: 64,
+            max_job_seconds: 600.0,
             max_cascade_points: 200,
             max_concurrent_requests: 64,
             max_signal_samples: 4_000_000,
@@ -147,6 +164,17 @@ impl ServiceConfig {
         self.max_running.unwrap_or_else(|| {
             std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
         })
+    }
+
+    /// The wall-clock limit per job, or why the setting does not make one.
+    pub fn max_job_time(&self) -> Result<Duration, String> {
+        if !(self.max_job_seconds > 0.0 && self.max_job_seconds.is_finite()) {
+            return Err(format!(
+                "--max-job-seconds: must be a positive number of seconds, got {}",
+                self.max_job_seconds
+            ));
+        }
+        Ok(Duration::from_secs_f64(self.max_job_seconds))
     }
 
     pub fn request_timeout(&self) -> Duration {

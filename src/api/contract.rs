@@ -32,6 +32,9 @@ pub fn document(mut api: Value, config: &ServiceConfig) -> Value {
         preset_or_system(schemas, job);
     }
     distribute_union(schemas, "Bearing", "BearingKind");
+    // On the named kind, which exists once the union is distributed.
+    let balls = json!(config.max_balls_per_bearing);
+    set(schemas, "BearingBall/properties/balls", "maximum", balls);
     api
 }
 
@@ -185,6 +188,11 @@ fn apply_limits(schemas: &mut Map<String, Value>, config: &ServiceConfig) {
             "SignalBody/properties/samples".to_owned(),
             "maxItems",
             samples,
+        ),
+        (
+            "RotorSystem/properties/nodes".to_owned(),
+            "maxItems",
+            json!(config.max_nodes),
         ),
     ];
     for job in ["SimulationJobRequest", "CascadeJobRequest"] {

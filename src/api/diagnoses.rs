@@ -8,12 +8,13 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
-use super::AppState;
+use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
-use super::extract::{body_bytes, is_json, media_type, parse_json};
+use super::extract::{body_bytes, is_json, media_type, off_runtime, parse_json};
 use super::jobs::Job;
 use super::plots::SVG;
 use super::simulations::{checked_wait, resolve_system, submit};
+use super::{AppState, ServiceConfig};
 use crate::assessment::ModelDiagnosis;
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
@@ -203,37 +204,31 @@ pub async fn create_diagnosis(
     let scale: AmplitudeScale = query.scale.as_deref().unwrap_or("linear").parse()?;
     let svg = prefers_svg(request.headers());
     let config = state.config.clone();
-    let (signal, baseline, parameters) = if is_json(request.headers()) {
+    let body = if is_json(request.headers()) {
         let bytes = body_bytes(request, &state).await?;
         if bytes.len() > config.json_body_limit {
             return Err(ApiError::payload_too_large(config.json_body_limit));
         }
-        let body: DiagnosisJsonRequest = parse_json(&bytes)?;
-        let parameters = body.parameters();
-        let read = read_options(&parameters, None, config.max_signal_samples);
-        let signal = signal_from_samples(body.samples, Some(body.sample_rate_hz), &read)?;
-        let baseline = body
-            .baseline
-            .map(|b| signal_from_samples(b.samples, Some(b.sample_rate_hz), &read))
-            .transpose()
-            .map_err(|e| ApiError::from(e).with_field("baseline"))?;
-        (signal, baseline, parameters)
+        DiagnosisBody::Json(bytes)
     } else if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
         let multipart = Multipart::from_request(request, &state)
             .await
             .map_err(|e| ApiError::new(Code::MalformedMultipart, e.body_text()))?;
-        read_upload(multipart, config.max_signal_samples).await?
+        DiagnosisBody::Upload(upload_parts(multipart).await?)
     } else {
         return Err(ApiError::unsupported_media_type(
             "send the signal as application/json or multipart/form-data",
         ));
     };
-    if let Some(node) = parameters.node {
-        let request = model_job(parameters, node, signal, baseline.is_some())?;
-        return submit(&state, request, wait).await;
-    }
-    let options = diagnosis_options(&parameters)?;
-    let answer = tokio::task::spawn_blocking(move || -> Result<Response, ApiError> {
+    // Parsing, the spectrum and the drawing are work for the blocking pool.
+    let answer = off_runtime(move || {
+        let (signal, baseline, parameters) = body.read(config.max_signal_samples)?;
+        if let Some(node) = parameters.node {
+            let request = model_job(parameters, node, signal, baseline.is_some(), &config)?;
+            check_cost(&config, &request)?;
+            return Ok(Answer::Job(Box::new(request)));
+        }
+        let options = diagnosis_options(&parameters, &config)?;
         let (report, spectrum) = diagnose_keeping_spectrum(
             &signal.samples,
             signal.sample_rate_hz,
@@ -242,20 +237,62 @@ pub async fn create_diagnosis(
                 .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
             &options,
         )?;
-        if svg {
+        Ok(Answer::Now(if svg {
             let drawing = plot_diagnosis(&report, &spectrum, scale)?;
-            Ok((
+            (
                 [(header::CONTENT_TYPE, HeaderValue::from_static(SVG))],
                 drawing,
             )
-                .into_response())
+                .into_response()
         } else {
-            Ok(Json(report).into_response())
-        }
+            Json(report).into_response()
+        }))
     })
-    .await
-    .map_err(ApiError::internal)??;
-    Ok(answer)
+    .await?;
+    match answer {
+        Answer::Now(response) => Ok(response),
+        Answer::Job(request) => submit(&state, *request, wait).await,
+    }
+}
+
+/// A diagnosis request's body, read but not yet parsed.
+enum DiagnosisBody {
+    Json(axum::body::Bytes),
+    Upload(Vec<UploadPart>),
+}
+
+/// One part of an upload: its name, its file name, its bytes.
+struct UploadPart {
+    name: String,
+    file_name: Option<String>,
+    bytes: axum::body::Bytes,
+}
+
+/// A diagnosis answered at once, or a model-based one to run as a job.
+enum Answer {
+    Now(Response),
+    Job(Box<JobRequest>),
+}
+
+impl DiagnosisBody {
+    /// The signal, the baseline and the parameters.
+    fn read(self, cap: usize) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
+        match self {
+            Self::Json(bytes) => {
+                let body: DiagnosisJsonRequest = parse_json(&bytes)?;
+                let parameters = body.parameters();
+                let read = read_options(&parameters, None, cap);
+                let signal = signal_from_samples(body.samples, Some(body.sample_rate_hz), &read)?;
+                let baseline = body
+                    .baseline
+                    .map(|b| signal_from_samples(b.samples, Some(b.sample_rate_hz), &read))
+                    .transpose()
+                    .map_err(|e| ApiError::from(e).with_field("baseline"))?;
+                Ok((signal, baseline, parameters))
+            }
+            Self::Upload(parts) => read_upload(parts, cap),
+        }
+    }
 }
 
 /// What a diagnosis answers 200 with: its report, or the ended job of a model-based one.
@@ -287,6 +324,7 @@ fn model_job(
     node: u32,
     signal: Signal,
     has_baseline: bool,
+    config: &ServiceConfig,
 ) -> Result<JobRequest, ApiError> {
     if has_baseline {
         return Err(ApiError::unprocessable(
@@ -301,6 +339,7 @@ fn model_job(
         .with_field("node"));
     }
     let system = resolve_system(parameters.preset, parameters.system)?;
+    check_size(config, &system)?;
     let diagnosis = ModelDiagnosis {
         samples: signal.samples,
         sample_rate_hz: signal.sample_rate_hz,
@@ -353,11 +392,15 @@ fn read_options(
     }
 }
 
-fn diagnosis_options(parameters: &DiagnosisParameters) -> Result<DiagnosisOptions, ApiError> {
+fn diagnosis_options(
+    parameters: &DiagnosisParameters,
+    config: &ServiceConfig,
+) -> Result<DiagnosisOptions, ApiError> {
     let bearings = match (&parameters.preset, &parameters.system) {
         (None, None) => Vec::new(),
         (preset, system) => {
             let system = resolve_system(preset.clone(), system.clone())?;
+            check_size(config, &system)?;
             bearing_geometries(&Model::new(&system).map_err(|e| {
                 ApiError::unprocessable(format!("system.{e}"))
                     .with_field(format!("system.{}", e.field()))
@@ -411,11 +454,9 @@ fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, ApiError> {
     })
 }
 
-/// The parts of an upload: the signal, the baseline, the parameters.
-async fn read_upload(
-    mut multipart: Multipart,
-    cap: usize,
-) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
+/// The parts of an upload as they arrive, each name at most once (reading them is all this
+/// does on the runtime).
+async fn upload_parts(mut multipart: Multipart) -> Result<Vec<UploadPart>, ApiError> {
     let malformed = |e: axum::extract::multipart::MultipartError| {
         if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::new(Code::PayloadTooLarge, e.body_text())
@@ -423,48 +464,84 @@ async fn read_upload(
             ApiError::new(Code::MalformedMultipart, e.body_text())
         }
     };
-    let mut parameters = DiagnosisParameters::default();
-    let mut files: Vec<(String, Option<String>, axum::body::Bytes)> = Vec::new();
-    let (mut channel, mut sample_rate) = (None, None);
-    let mut seen: Vec<String> = Vec::new();
+    let mut parts: Vec<UploadPart> = Vec::new();
     while let Some(field) = multipart.next_field().await.map_err(malformed)? {
         let name = field.name().unwrap_or_default().to_owned();
-        if seen.contains(&name) {
+        if parts.iter().any(|p| p.name == name) {
             return Err(ApiError::new(
                 Code::DuplicatePart,
                 format!("{name:?}: given twice; each part of an upload is taken once"),
             )
             .with_field(name));
         }
-        seen.push(name.clone());
+        if !UPLOAD_PARTS.contains(&name.as_str()) {
+            return Err(ApiError::new(
+                Code::UnknownPart,
+                format!(
+                    "{name:?}: not a part this upload takes ({})",
+                    UPLOAD_PARTS.join(", ")
+                ),
+            )
+            .with_field(name));
+        }
         let file_name = field.file_name().map(str::to_owned);
         let bytes = field.bytes().await.map_err(malformed)?;
-        let text = || String::from_utf8_lossy(&bytes).into_owned();
+        parts.push(UploadPart {
+            name,
+            file_name,
+            bytes,
+        });
+    }
+    Ok(parts)
+}
+
+/// The parts an upload takes.
+const UPLOAD_PARTS: [&str; 13] = [
+    "file",
+    "baseline",
+    "sample_rate_hz",
+    "n1_rpm",
+    "n2_rpm",
+    "speed_window",
+    "max_order",
+    "resolution_hz",
+    "preset",
+    "system",
+    "node",
+    "direction",
+    "channel",
+];
+
+/// The parts of an upload read: the signal, the baseline, the parameters.
+fn read_upload(
+    parts: Vec<UploadPart>,
+    cap: usize,
+) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
+    let mut parameters = DiagnosisParameters::default();
+    let (mut channel, mut sample_rate) = (None, None);
+    for UploadPart { name, bytes, .. } in parts.iter().filter(|p| !is_file_part(&p.name)) {
+        let text = || String::from_utf8_lossy(bytes).into_owned();
         match name.as_str() {
-            "file" | "baseline" => files.push((name, file_name, bytes)),
-            "sample_rate_hz" => sample_rate = Some(number::<f64>(&name, &text())?),
-            "n1_rpm" => parameters.n1_rpm = Some(number(&name, &text())?),
-            "n2_rpm" => parameters.n2_rpm = Some(number(&name, &text())?),
-            "speed_window" => parameters.speed_window = Some(number(&name, &text())?),
-            "max_order" => parameters.max_order = Some(number(&name, &text())?),
-            "resolution_hz" => parameters.resolution_hz = Some(number(&name, &text())?),
+            "sample_rate_hz" => sample_rate = Some(number::<f64>(name, &text())?),
+            "n1_rpm" => parameters.n1_rpm = Some(number(name, &text())?),
+            "n2_rpm" => parameters.n2_rpm = Some(number(name, &text())?),
+            "speed_window" => parameters.speed_window = Some(number(name, &text())?),
+            "max_order" => parameters.max_order = Some(number(name, &text())?),
+            "resolution_hz" => parameters.resolution_hz = Some(number(name, &text())?),
             "preset" => parameters.preset = Some(text()),
-            "system" => parameters.system = Some(system_part(&bytes)?),
-            "node" => parameters.node = Some(number(&name, &text())?),
+            "system" => parameters.system = Some(system_part(bytes)?),
+            "node" => parameters.node = Some(number(name, &text())?),
             "direction" => parameters.direction = Some(direction(&text())?),
-            "channel" => channel = Some(text()),
-            other => {
-                return Err(ApiError::new(Code::UnknownPart,
-                    format!("{other:?}: not a part this upload takes (file, baseline, sample_rate_hz, n1_rpm, n2_rpm, speed_window, max_order, resolution_hz, preset, system, node, direction, channel)"),
-                )
-                .with_field(other.to_owned()));
-            }
+            _ => channel = Some(text()),
         }
     }
     let mut read = read_options(&parameters, channel, cap);
     read.sample_rate_hz = sample_rate;
     let parse = |part: &str| -> Result<Option<Signal>, ApiError> {
-        let Some((_, file_name, bytes)) = files.iter().find(|(n, _, _)| n == part) else {
+        let Some(UploadPart {
+            file_name, bytes, ..
+        }) = parts.iter().find(|p| p.name == part)
+        else {
             return Ok(None);
         };
         let format = file_name
@@ -486,4 +563,8 @@ async fn read_upload(
     })?;
     let baseline = parse("baseline")?;
     Ok((signal, baseline, parameters))
+}
+
+fn is_file_part(name: &str) -> bool {
+    name == "file" || name == "baseline"
 }

@@ -8,8 +8,26 @@ use serde::de::DeserializeOwned;
 
 use super::error::{ApiError, Code};
 
-/// A JSON body, parsed with the path of any bad field.
-pub struct ApiJson<T>(pub T);
+/// A JSON body's bytes, its media type and size checked; [`JsonBody::parse`] parses them
+/// with the path of any bad field. Parsing a large body is work: do it off the runtime, as
+/// [`off_runtime`] does.
+pub struct JsonBody(pub Bytes);
+
+impl JsonBody {
+    pub fn parse<T: DeserializeOwned>(&self) -> Result<T, ApiError> {
+        parse_json(&self.0)
+    }
+}
+
+/// Runs `work` on the blocking pool: anything beyond O(n) in the size of a request (parsing,
+/// laying out a system, spectra) goes there, so that the runtime keeps answering.
+pub async fn off_runtime<T: Send + 'static>(
+    work: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
+) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(work)
+        .await
+        .map_err(ApiError::internal)?
+}
 
 /// The largest JSON body, set on the router as a request extension.
 #[derive(Debug, Clone, Copy)]
@@ -65,7 +83,7 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     })
 }
 
-impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
+impl<S: Send + Sync> FromRequest<S> for JsonBody {
     type Rejection = ApiError;
 
     async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
@@ -79,6 +97,6 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
         if let Some(limit) = limit.filter(|&l| bytes.len() > l) {
             return Err(ApiError::payload_too_large(limit));
         }
-        parse_json(&bytes).map(ApiJson)
+        Ok(JsonBody(bytes))
     }
 }

@@ -3,6 +3,7 @@
 //! Handlers stay thin: extract, convert to domain types, call the core (on the blocking pool
 //! for anything that computes), convert back.
 
+mod admission;
 mod auth;
 mod cascades;
 mod code;
@@ -70,6 +71,7 @@ impl RunningServer {
 /// Opens the store, runs the jobs left from a previous run, binds and serves until stopped.
 pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     let retention = config.retention()?;
+    let max_job_time = config.max_job_time()?;
     // Settings that can refuse the start are checked before any job is resumed.
     auth::Tokens::from_config(&config)?;
     let database = config.database.clone();
@@ -84,6 +86,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
             queue_capacity: config.queue_capacity,
             max_attempts: 3,
             retention,
+            max_job_time,
         },
     );
     let pruning = tokio::spawn(prune_every_minute(runner.clone()));

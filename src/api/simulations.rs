@@ -11,8 +11,9 @@ use serde::Deserialize;
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
+use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
-use super::extract::ApiJson;
+use super::extract::{JsonBody, off_runtime};
 use super::jobs::Job;
 use crate::jobs::JobRequest;
 use crate::model::{RotorSystem, preset};
@@ -146,6 +147,7 @@ impl SimulationJobRequest {
     /// The rotor system and the simulation, checked against the service's limits.
     fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
         let system = resolve_system(self.preset, self.system)?;
+        check_size(&state.config, &system)?;
         let simulation = SimulationRequest {
             speeds_rpm: self.speeds_rpm,
             transient_time: self.transient_time,
@@ -159,7 +161,9 @@ impl SimulationJobRequest {
         // The request's own checks first, so that the limits compare sound numbers.
         let prepared = prepare(&system, &simulation)?;
         check_limits(state, &simulation, prepared.channel_count(), 1)?;
-        Ok(JobRequest::Simulation { system, simulation })
+        let job = JobRequest::Simulation { system, simulation };
+        check_cost(&state.config, &job)?;
+        Ok(job)
     }
 }
 
@@ -172,7 +176,13 @@ impl SimulationJobRequest {
 /// speed and names no other; each channel's node exists; `transient_time + record_time` is at
 /// most the service's `--max-simulated-seconds` (default 60); `record_time × sample_rate_hz`
 /// is between 16 and the service's `--max-samples-per-channel` (default 1 000 000) samples;
-/// channels × samples × 24 bytes is within `--max-job-memory` (default 1 GiB).
+/// channels × samples × 24 bytes is within `--max-job-memory` (default 1 GiB); the system has
+/// at most `--max-nodes` nodes (default 200), 2 × (nodes + pedestals) ≤
+/// `--max-degrees-of-freedom` (default 500) and `--max-balls-per-bearing` balls per bearing
+/// (default 64); the job's estimated wall time (simulated time × right-hand-side evaluations
+/// per second × the cost of one, from its degrees of freedom and balls) is within
+/// `--max-job-seconds` (default 600), which also stops a job that runs longer. A static
+/// equilibrium start is solved in the job: one that is not found fails the job (`start`).
 #[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery),
     request_body = SimulationJobRequest,
     responses(
@@ -186,10 +196,15 @@ impl SimulationJobRequest {
 pub async fn submit_simulation(
     State(state): State<AppState>,
     query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
-    ApiJson(body): ApiJson<SimulationJobRequest>,
+    body: JsonBody,
 ) -> Result<Response, ApiError> {
     let wait = parse_wait(&state, query)?;
-    let request = body.into_job(&state)?;
+    let checking = state.clone();
+    let request = off_runtime(move || {
+        let body: SimulationJobRequest = body.parse()?;
+        body.into_job(&checking)
+    })
+    .await?;
     submit(&state, request, wait).await
 }
 

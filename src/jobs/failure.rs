@@ -22,6 +22,8 @@ pub enum FailureCode {
     InvalidRequest,
     /// Every speed of a cascade failed.
     NoSpeedSucceeded,
+    /// The job ran past the service's wall-clock limit per job (`--max-job-seconds`).
+    TimeLimit,
     /// Restarts interrupted the job as many times as a job may start.
     Interrupted,
     /// The result could not be saved (a full disk, say).

@@ -94,6 +94,8 @@ pub struct RunnerConfig {
     pub max_attempts: u32,
     /// How long ended jobs are kept. The store is pruned as each job ends, and every minute.
     pub retention: Retention,
+    /// Wall-clock time a job may run before it is stopped and failed.
+    pub max_job_time: Duration,
 }
 
 /// Why the runner refused or failed.
@@ -119,6 +121,8 @@ struct LiveJob {
     cancel: AtomicBool,
     /// Set by `delete`: the job's task saves nothing more, and removes what it saved last.
     deleted: AtomicBool,
+    /// Set when the job ran past the wall-clock limit (and `cancel` with it).
+    timed_out: AtomicBool,
     /// Set once the job holds a run permit and is about to be saved as running.
     started: AtomicBool,
     /// Fraction done, as f64 bits.
@@ -288,6 +292,7 @@ impl JobRunner {
         let live = Arc::new(LiveJob {
             cancel: AtomicBool::new(false),
             deleted: AtomicBool::new(false),
+            timed_out: AtomicBool::new(false),
             started: AtomicBool::new(false),
             progress: AtomicU64::new(0f64.to_bits()),
             done: watch::channel(false).0,
@@ -340,8 +345,16 @@ impl JobRunner {
         self.running.fetch_add(1, Ordering::AcqRel);
         let simulated = request.simulated_seconds();
         let worker = live.clone();
-        let outcome =
-            tokio::task::spawn_blocking(move || execute(&request, &worker, threads)).await;
+        let mut task = tokio::task::spawn_blocking(move || execute(&request, &worker, threads));
+        let outcome = match tokio::time::timeout(self.config.max_job_time, &mut task).await {
+            Ok(outcome) => outcome,
+            Err(_) => {
+                // The engine checks the flag between steps, so the task ends promptly.
+                live.timed_out.store(true, Ordering::SeqCst);
+                live.cancel.store(true, Ordering::SeqCst);
+                task.await
+            }
+        };
         self.running.fetch_sub(1, Ordering::AcqRel);
         record.finished_at = Some(now());
         match outcome {
@@ -354,6 +367,16 @@ impl JobRunner {
                     Ordering::Acquire,
                     |bits| Some((f64::from_bits(bits) + simulated).to_bits()),
                 );
+            }
+            Ok(Err(Failure::Cancelled)) if live.timed_out.load(Ordering::SeqCst) => {
+                record.state = JobState::Failed;
+                let limit = self.config.max_job_time.as_secs_f64();
+                record.error = Some(JobFailure::new(
+                    FailureCode::TimeLimit,
+                    format!(
+                        "the job ran past this service's limit of {limit} s of wall-clock time per job (--max-job-seconds)"
+                    ),
+                ));
             }
             Ok(Err(Failure::Cancelled)) if self.shutting_down.load(Ordering::Relaxed) => {
                 // Stopped by the shutdown, not by a user: queued again for the next start.
@@ -676,6 +699,7 @@ mod tests {
                 queue_capacity: 4,
                 max_attempts: 3,
                 retention: Retention::DEFAULT,
+                max_job_time: Duration::from_secs(600),
             },
         );
         let mut simulation = SimulationRequest::at_speeds(

@@ -359,7 +359,9 @@ pub fn cascade(
     threads: usize,
     progress: Progress<'_>,
 ) -> Result<CascadeResult, CascadeError> {
-    let prepared = prepare_cascade(system, request)?;
+    let mut prepared = prepare_cascade(system, request)?;
+    // One equilibrium for every speed: it does not depend on speed.
+    prepared.prepared = prepared.prepared.settled()?;
     run_cascade(&prepared, request, threads, progress)
 }
 

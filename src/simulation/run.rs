@@ -71,11 +71,28 @@ pub struct Prepared {
     pub(super) model: Model,
     pub(super) rotor_speeds: Vec<f64>,
     pub(super) channels: Vec<(Channel, usize)>,
-    /// Positions at t = 0, m: the static equilibrium when asked for, else none (X = 0).
+    /// Where the run starts.
+    pub(super) start: Start,
+    /// Positions at t = 0, m: the static equilibrium once [`Prepared::settled`] has found it,
+    /// else none (X = 0).
     pub(super) initial_positions: Option<Vec<f64>>,
 }
 
-/// Checks `request` against `system` without running anything.
+impl Prepared {
+    /// The prepared run with its starting positions found once: the static equilibrium when
+    /// the request asks for it (a run finds it itself otherwise). This solves a nonlinear
+    /// system, a dense LU per iteration, so it belongs in the job, not in a check of the
+    /// request.
+    pub fn settled(mut self) -> Result<Self, SimulationError> {
+        if self.start == Start::StaticEquilibrium && self.initial_positions.is_none() {
+            self.initial_positions = Some(static_equilibrium(&self.model)?.positions);
+        }
+        Ok(self)
+    }
+}
+
+/// Checks `request` against `system` without running anything (the static equilibrium, if
+/// asked for, is found by [`Prepared::settled`] or by the run).
 pub fn prepare(
     system: &RotorSystem,
     request: &SimulationRequest,
@@ -104,15 +121,12 @@ pub fn prepare(
             Ok((channel, dof))
         })
         .collect::<Result<_, RequestError>>()?;
-    let initial_positions = match request.start {
-        Start::Rest => None,
-        Start::StaticEquilibrium => Some(static_equilibrium(&model)?.positions),
-    };
     Ok(Prepared {
         model,
         rotor_speeds,
         channels,
-        initial_positions,
+        start: request.start,
+        initial_positions: None,
     })
 }
 
@@ -137,7 +151,7 @@ pub fn simulate(
     request: &SimulationRequest,
     progress: Progress<'_>,
 ) -> Result<SimulationResult, SimulationError> {
-    let prepared = prepare(system, request)?;
+    let prepared = prepare(system, request)?.settled()?;
     run(&prepared, request, progress)
 }
 
@@ -249,8 +263,12 @@ fn record(
         }
     };
     let mut state = vec![0.0; n];
-    if let Some(positions) = &prepared.initial_positions {
-        state[..dof].copy_from_slice(positions);
+    match (&prepared.initial_positions, prepared.start) {
+        (Some(positions), _) => state[..dof].copy_from_slice(positions),
+        (None, Start::StaticEquilibrium) => {
+            state[..dof].copy_from_slice(&static_equilibrium(&prepared.model)?.positions);
+        }
+        (None, Start::Rest) => {}
     }
     // The last sample sits one interval before the end of the record.
     let t_end = request.transient_time + request.record_time;

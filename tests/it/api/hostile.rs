@@ -55,3 +55,155 @@ async fn an_oversized_body_is_refused_before_100_continue() {
     assert!(answer.starts_with("HTTP/1.1 413"), "{answer}");
     server.stop().await;
 }
+
+/// The preset as JSON, to grow into hostile systems.
+async fn preset_json(server: &TestServer) -> serde_json::Value {
+    let (status, system) = server.get("/v1/presets/dual-rotor-rig").await;
+    assert_eq!(status, 200);
+    system
+}
+
+/// The static equilibrium (a dense LU per Newton iteration) ran inside the handler, and a
+/// 5 000-node system froze the runtime for minutes. Now it is solved in the job: a system
+/// whose equilibrium does not exist is accepted, and its job fails naming `start`.
+#[tokio::test]
+async fn the_static_equilibrium_is_solved_in_the_job_not_in_the_handler() {
+    let mut server = TestServer::start("equilibrium-in-job", |_| {}).await;
+    let mut system = preset_json(&server).await;
+    // A node on the LP rotor joined to nothing: gravity has nothing to hang it on.
+    system["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(serde_json::json!({"id": 99, "rotor": "lp", "mass": 1.0, "damping": 10.0}));
+    let request = serde_json::json!({"system": system, "speeds_rpm": {"lp": 2000, "hp": 3160},
+        "transient_time": 0.05, "record_time": 0.05, "start": "static_equilibrium",
+        "channels": [{"node": 7, "direction": "y"}]});
+    let response = server.post_json("/v1/simulations", &request).await;
+    assert_eq!(response.status(), 202, "{:?}", response.text().await);
+    let job: serde_json::Value = response.json().await.unwrap();
+    let id = job["id"].as_str().unwrap().to_owned();
+    let ended = server
+        .wait_for_job(&id, Duration::from_secs(30), |j| {
+            j["state"] != "queued" && j["state"] != "running"
+        })
+        .await;
+    assert_eq!(ended["state"], "failed", "{ended}");
+    assert_eq!(ended["error"]["code"], "equilibrium_failed", "{ended}");
+    assert_eq!(ended["error"]["field"], "start", "{ended}");
+    server.stop().await;
+}
+
+/// Nodes, degrees of freedom and balls per bearing have documented limits, checked before the
+/// system is laid out (`balls: 1e9` held a job at progress 0 for 111 s).
+#[tokio::test]
+async fn systems_over_the_size_limits_are_refused_naming_the_field() {
+    let mut server = TestServer::start("size-limits", |c| {
+        c.max_nodes = 12;
+        c.max_degrees_of_freedom = 24;
+    })
+    .await;
+    let preset = preset_json(&server).await;
+    let submit = |system: serde_json::Value| {
+        serde_json::json!({"system": system, "speeds_rpm": {"lp": 2000, "hp": 3160},
+            "transient_time": 0.05, "record_time": 0.05})
+    };
+    let mut many_balls = preset.clone();
+    many_balls["bearings"][1]["balls"] = serde_json::json!(1_000_000_000u32);
+    let mut many_nodes = preset.clone();
+    let mut many_pedestals = preset.clone();
+    for id in 0..4 {
+        many_nodes["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(serde_json::json!({"id": 100 + id, "rotor": "lp", "mass": 1.0, "damping": 10.0}));
+        many_pedestals["pedestals"].as_array_mut().unwrap().push(
+            serde_json::json!({"id": format!("p{id}"), "mass": 1.0, "stiffness": 1e8, "damping": 1e3}),
+        );
+    }
+    for (system, field, limit) in [
+        (
+            many_balls,
+            "system.bearings[1].balls",
+            "--max-balls-per-bearing",
+        ),
+        (many_nodes, "system.nodes", "--max-nodes"),
+        (
+            many_pedestals,
+            "system.pedestals",
+            "--max-degrees-of-freedom",
+        ),
+    ] {
+        let response = server.post_json("/v1/simulations", &submit(system)).await;
+        assert_eq!(response.status(), 422, "{field}");
+        let problem: serde_json::Value = response.json().await.unwrap();
+        assert_eq!(problem["field"], field, "{problem}");
+        assert!(
+            problem["detail"].as_str().unwrap().contains(limit),
+            "{problem}"
+        );
+    }
+    server.stop().await;
+}
+
+/// An RK4 step of 1e-12 s was accepted. Now a job whose estimated cost is over the wall-clock
+/// limit per job is refused, naming what drives it.
+#[tokio::test]
+async fn a_job_that_would_outrun_the_time_limit_is_refused_up_front() {
+    let mut server = TestServer::start("cost-estimate", |_| {}).await;
+    let tiny_steps = serde_json::json!({"preset": "dual-rotor-rig",
+        "speeds_rpm": {"lp": 2000, "hp": 3160}, "transient_time": 0.5, "record_time": 0.5,
+        "solver": {"method": "rk4", "fixed_step": 1e-12}});
+    let response = server.post_json("/v1/simulations", &tiny_steps).await;
+    assert_eq!(response.status(), 422);
+    let problem: serde_json::Value = response.json().await.unwrap();
+    assert_eq!(problem["field"], "solver.fixed_step", "{problem}");
+    assert!(
+        problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("--max-job-seconds"),
+        "{problem}"
+    );
+    let tiny_max_step = serde_json::json!({"preset": "dual-rotor-rig",
+        "speeds_rpm": {"lp": 2000, "hp": 3160}, "transient_time": 0.5, "record_time": 0.5,
+        "solver": {"max_step": 1e-12}});
+    let response = server.post_json("/v1/simulations", &tiny_max_step).await;
+    assert_eq!(response.status(), 422);
+    server.stop().await;
+}
+
+/// A job that runs past the wall-clock limit is stopped and failed with its reason, whatever
+/// its estimate said.
+#[tokio::test]
+async fn a_job_past_the_wall_clock_limit_fails_with_its_reason() {
+    use rotordiag::jobs::{FailureCode, JobRequest, JobRunner, JobState, RunnerConfig};
+    use rotordiag::jobs::{Retention, SqliteStore};
+    let folder = super::folder("wall-clock");
+    let store = SqliteStore::open(&folder.join("jobs.db")).unwrap();
+    let runner = JobRunner::new(
+        std::sync::Arc::new(store),
+        RunnerConfig {
+            max_running: 1,
+            queue_capacity: 4,
+            max_attempts: 3,
+            retention: Retention::DEFAULT,
+            max_job_time: Duration::from_millis(300),
+        },
+    );
+    let mut simulation = rotordiag::simulation::SimulationRequest::at_speeds(
+        [("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into(),
+    );
+    simulation.transient_time = 50.0;
+    let system = rotordiag::model::preset("dual-rotor-rig").unwrap();
+    let record = runner
+        .submit(JobRequest::Simulation { system, simulation })
+        .await
+        .unwrap();
+    assert!(runner.wait(&record.id, Duration::from_secs(30)).await);
+    let job = runner.get(&record.id).await.unwrap().unwrap().record;
+    assert_eq!(job.state, JobState::Failed, "{job:?}");
+    let failure = job.error.unwrap();
+    assert_eq!(failure.code, FailureCode::TimeLimit);
+    assert!(failure.detail.contains("0.3 s"), "{}", failure.detail);
+    std::fs::remove_dir_all(folder).ok();
+}

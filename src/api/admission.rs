@@ -1,0 +1,115 @@
+//! What the service takes on: a rotor system's size, checked before anything else reads it,
+//! and a job's cost, estimated before the job is queued. A job that outruns its estimate is
+//! still stopped by the runner's wall-clock limit (`--max-job-seconds`).
+
+use super::ServiceConfig;
+use super::error::ApiError;
+use crate::jobs::JobRequest;
+use crate::model::{BearingKind, RotorSystem};
+use crate::simulation::SolverSettings;
+use crate::solver::Method;
+
+/// Checks a rotor system's size against the service's limits. It counts only, in O(n), so it
+/// runs before the system is laid out.
+pub(super) fn check_size(config: &ServiceConfig, system: &RotorSystem) -> Result<(), ApiError> {
+    let nodes = system.nodes.len();
+    if nodes > config.max_nodes {
+        return Err(ApiError::unprocessable(format!(
+            "system.nodes: {nodes} nodes; this service takes at most {} (--max-nodes)",
+            config.max_nodes
+        ))
+        .with_field("system.nodes"));
+    }
+    let dof = degrees_of_freedom(system);
+    if dof > config.max_degrees_of_freedom {
+        return Err(ApiError::unprocessable(format!(
+            "system.pedestals: 2 × ({nodes} nodes + {} pedestals) = {dof} degrees of freedom; this service takes at most {} (--max-degrees-of-freedom)",
+            system.pedestals.len(),
+            config.max_degrees_of_freedom
+        ))
+        .with_field("system.pedestals"));
+    }
+    for (index, bearing) in system.bearings.iter().enumerate() {
+        if let BearingKind::Ball { balls, .. } = bearing.kind
+            && balls > config.max_balls_per_bearing
+        {
+            return Err(ApiError::unprocessable(format!(
+                "system.bearings[{index}].balls: {balls} balls; this service takes at most {} per bearing (--max-balls-per-bearing)",
+                config.max_balls_per_bearing
+            ))
+            .with_field(format!("system.bearings[{index}].balls")));
+        }
+    }
+    Ok(())
+}
+
+fn degrees_of_freedom(system: &RotorSystem) -> usize {
+    2 * (system.nodes.len() + system.pedestals.len())
+}
+
+fn balls(system: &RotorSystem) -> u64 {
+    system
+        .bearings
+        .iter()
+        .map(|b| match b.kind {
+            BearingKind::Ball { balls, .. } => u64::from(balls),
+            BearingKind::Linear { .. } => 0,
+        })
+        .sum()
+}
+
+/// Right-hand-side evaluations per simulated second of the adaptive integrator at rtol 1e-6,
+/// as measured on the preset (`cargo bench --bench simulate`).
+const EVALUATIONS_PER_SECOND: f64 = 100_000.0;
+/// Evaluations per step: Dormand–Prince (first same as last), and RK4.
+const DOPRI_EVALUATIONS_PER_STEP: f64 = 6.0;
+const RK4_EVALUATIONS_PER_STEP: f64 = 4.0;
+
+/// Wall time of one right-hand-side evaluation, s: a fixed part, a part per degree of freedom
+/// and one per ball (about 0.2 µs for the preset's 22 and 32).
+fn evaluation_seconds(system: &RotorSystem) -> f64 {
+    (30.0 + 4.0 * degrees_of_freedom(system) as f64 + 3.0 * balls(system) as f64) * 1e-9
+}
+
+/// Evaluations per simulated second: adaptive steps grow as rtol^(1/5) (a fifth-order
+/// method) and are at most `max_step` long; fixed steps are what they are.
+fn evaluations_per_second(solver: &SolverSettings) -> f64 {
+    match solver.method {
+        Method::DormandPrince => {
+            let by_tolerance = EVALUATIONS_PER_SECOND * (1e-6 / solver.rtol).powf(0.2);
+            by_tolerance.max(DOPRI_EVALUATIONS_PER_STEP / solver.max_step)
+        }
+        Method::Rk4 => RK4_EVALUATIONS_PER_STEP / solver.fixed_step,
+    }
+}
+
+/// The estimated wall time of a job on `threads` threads, s.
+pub(super) fn estimated_seconds(request: &JobRequest, threads: usize) -> f64 {
+    let (system, solver, parallel) = match request {
+        JobRequest::Simulation { system, simulation } => (system, &simulation.solver, 1),
+        JobRequest::Cascade { system, cascade } => (system, &cascade.solver, threads),
+        JobRequest::Diagnosis { system, .. } => (system, &SolverSettings::default(), threads),
+    };
+    request.simulated_seconds() * evaluations_per_second(solver) * evaluation_seconds(system)
+        / parallel.max(1) as f64
+}
+
+/// Refuses a job whose estimated wall time is over the service's limit per job.
+pub(super) fn check_cost(config: &ServiceConfig, request: &JobRequest) -> Result<(), ApiError> {
+    let seconds = estimated_seconds(request, config.max_running());
+    if seconds <= config.max_job_seconds {
+        return Ok(());
+    }
+    let field = match request {
+        JobRequest::Simulation { simulation, .. } if simulation.solver.method == Method::Rk4 => {
+            "solver.fixed_step"
+        }
+        JobRequest::Diagnosis { .. } => "system",
+        _ => "record_time",
+    };
+    Err(ApiError::unprocessable(format!(
+        "{field}: the job would take about {seconds:.0} s (simulated time × steps × degrees of freedom and balls); this service runs a job for at most {} s (--max-job-seconds)",
+        config.max_job_seconds
+    ))
+    .with_field(field))
+}
