@@ -84,6 +84,14 @@ pub struct ServiceConfig {
     /// Time after which a request is answered 408, s.
     #[arg(long, env = "ROTORDIAG_REQUEST_TIMEOUT", default_value_t = 60.0)]
     pub request_timeout: f64,
+    /// Time a connection may take to send a request's header, s, counted from when it opens
+    /// and from each answer on a kept-alive connection (so also the keep-alive idle timeout).
+    #[arg(long, env = "ROTORDIAG_HEADER_READ_TIMEOUT", default_value_t = 10.0)]
+    pub header_read_timeout: f64,
+    /// Connections served at once; one more is answered 503 and closed. The open-file limit
+    /// is raised to fit them where the hard limit allows.
+    #[arg(long, env = "ROTORDIAG_MAX_CONNECTIONS", default_value_t = 10_000)]
+    pub max_connections: usize,
     /// Longest `?wait=` a simulation request may ask for, s.
     #[arg(long, env = "ROTORDIAG_MAX_WAIT", default_value_t = 30.0)]
     pub max_wait: f64,
@@ -132,6 +140,8 @@ impl ServiceConfig {
             max_concurrent_requests: 64,
             max_signal_samples: 4_000_000,
             request_timeout: 60.0,
+            header_read_timeout: 10.0,
+            max_connections: 10_000,
             max_wait: 30.0,
             shutdown_grace: 10.0,
             log_format: LogFormat::Text,
@@ -175,6 +185,17 @@ impl ServiceConfig {
             ));
         }
         Ok(Duration::from_secs_f64(self.max_job_seconds))
+    }
+
+    /// The header-read timeout, or why the setting does not make one.
+    pub fn header_read_timeout(&self) -> Result<Duration, String> {
+        if !(self.header_read_timeout > 0.0 && self.header_read_timeout.is_finite()) {
+            return Err(format!(
+                "--header-read-timeout: must be a positive number of seconds, got {}",
+                self.header_read_timeout
+            ));
+        }
+        Ok(Duration::from_secs_f64(self.header_read_timeout))
     }
 
     pub fn request_timeout(&self) -> Duration {

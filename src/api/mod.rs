@@ -19,6 +19,7 @@ mod openapi;
 mod plots;
 mod presets;
 mod simulations;
+mod transport;
 
 pub use config::{LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
@@ -72,6 +73,7 @@ impl RunningServer {
 pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     let retention = config.retention()?;
     let max_job_time = config.max_job_time()?;
+    let header_read_timeout = config.header_read_timeout()?;
     // Settings that can refuse the start are checked before any job is resumed.
     auth::Tokens::from_config(&config)?;
     let database = config.database.clone();
@@ -99,6 +101,11 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         .map_err(|e| format!("cannot listen on {}: {e}", config.listen))?;
     let address = listener.local_addr().map_err(|e| e.to_string())?;
     let grace = Duration::from_secs_f64(config.shutdown_grace.max(0.0));
+    let limits = transport::ConnectionLimits {
+        header_read_timeout,
+        max_connections: transport::fit_open_files(config.max_connections),
+        shutdown_grace: grace,
+    };
     let state = AppState {
         runner: runner.clone(),
         config: Arc::new(config),
@@ -113,15 +120,17 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
             }
             tracing::info!("shutting down: running jobs go back to the queue for the next start");
         };
-        axum::serve(listener, app)
-            .with_graceful_shutdown(shutdown)
-            .await
-            .map_err(|e| e.to_string())?;
+        transport::serve(listener, app, limits, shutdown).await;
         pruning.abort();
         runner.shutdown(grace).await;
         Ok(())
     });
-    tracing::info!(%address, "rotordiag listening");
+    tracing::info!(
+        %address,
+        max_connections = limits.max_connections,
+        header_read_timeout_s = header_read_timeout.as_secs_f64(),
+        "rotordiag listening"
+    );
     Ok(RunningServer {
         address,
         stop,

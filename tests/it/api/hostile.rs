@@ -207,3 +207,88 @@ async fn a_job_past_the_wall_clock_limit_fails_with_its_reason() {
     assert!(failure.detail.contains("0.3 s"), "{}", failure.detail);
     std::fs::remove_dir_all(folder).ok();
 }
+
+/// Reads from `stream` until it closes or `limit` passes; whether it closed, and what came.
+fn read_until_closed(stream: &mut std::net::TcpStream, limit: Duration) -> (bool, String) {
+    stream.set_read_timeout(Some(limit)).unwrap();
+    let mut seen = Vec::new();
+    let mut buffer = [0u8; 4096];
+    loop {
+        match stream.read(&mut buffer) {
+            Ok(0) => return (true, String::from_utf8_lossy(&seen).into_owned()),
+            Ok(n) => seen.extend_from_slice(&buffer[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {
+                return (true, String::from_utf8_lossy(&seen).into_owned());
+            }
+            Err(_) => return (false, String::from_utf8_lossy(&seen).into_owned()),
+        }
+    }
+}
+
+/// Connections that sent half a header, or went idle after a reply, stayed open for ever
+/// (20 000 of them exhausted the file descriptors). Now hyper's header-read timeout closes
+/// both.
+#[tokio::test]
+async fn half_headers_and_idle_connections_are_closed_at_the_header_read_timeout() {
+    let mut server = TestServer::start("header-timeout", |c| c.header_read_timeout = 0.5).await;
+    let address = server.base.trim_start_matches("http://").to_owned();
+    let (half, idle) = tokio::task::spawn_blocking(move || {
+        let mut half = std::net::TcpStream::connect(&address).unwrap();
+        half.write_all(b"GET /healthz HTTP/1.1\r\nhost: x\r\n")
+            .unwrap();
+        let half = read_until_closed(&mut half, Duration::from_secs(10));
+        let mut idle = std::net::TcpStream::connect(&address).unwrap();
+        idle.write_all(b"GET /healthz HTTP/1.1\r\nhost: x\r\n\r\n")
+            .unwrap();
+        let idle = read_until_closed(&mut idle, Duration::from_secs(10));
+        (half, idle)
+    })
+    .await
+    .unwrap();
+    assert!(half.0, "a half header was still open after 10 s");
+    assert!(
+        idle.0,
+        "an idle kept-alive connection was still open after 10 s"
+    );
+    assert!(idle.1.starts_with("HTTP/1.1 200"), "{}", idle.1);
+    server.stop().await;
+}
+
+/// At `--max-connections` a new connection is answered 503 and closed, while the connections
+/// already open are still served.
+#[tokio::test]
+async fn a_connection_over_the_limit_gets_503_while_the_open_ones_are_served() {
+    let mut server = TestServer::start("max-connections", |c| c.max_connections = 3).await;
+    let address = server.base.trim_start_matches("http://").to_owned();
+    let (over, kept) = tokio::task::spawn_blocking(move || {
+        let mut open: Vec<_> = (0..3)
+            .map(|_| std::net::TcpStream::connect(&address).unwrap())
+            .collect();
+        // Every held connection is served once, so all three are counted before the next.
+        for stream in &mut open {
+            stream
+                .write_all(b"GET /healthz HTTP/1.1\r\nhost: x\r\n\r\n")
+                .unwrap();
+            let mut answer = [0u8; 12];
+            stream.read_exact(&mut answer).unwrap();
+        }
+        let mut over = std::net::TcpStream::connect(&address).unwrap();
+        over.write_all(b"GET /healthz HTTP/1.1\r\nhost: x\r\n\r\n")
+            .unwrap();
+        let over = read_until_closed(&mut over, Duration::from_secs(10));
+        let kept = &mut open[0];
+        kept.write_all(b"GET /healthz HTTP/1.1\r\nhost: x\r\nconnection: close\r\n\r\n")
+            .unwrap();
+        let mut rest = Vec::new();
+        kept.set_read_timeout(Some(Duration::from_secs(10)))
+            .unwrap();
+        let _ = kept.read_to_end(&mut rest);
+        (over, String::from_utf8_lossy(&rest).into_owned())
+    })
+    .await
+    .unwrap();
+    assert!(over.0 && over.1.starts_with("HTTP/1.1 503"), "{over:?}");
+    assert!(over.1.contains("too_many_requests"), "{}", over.1);
+    assert!(kept.contains("HTTP/1.1 200"), "{kept}");
+    server.stop().await;
+}
