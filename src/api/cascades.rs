@@ -1,5 +1,6 @@
 //! `POST /v1/cascades`: a spectrum cascade over speed as a job.
 
+use axum::Extension;
 use axum::extract::{Query, State};
 use axum::response::Response;
 use serde::Deserialize;
@@ -10,6 +11,7 @@ use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Problem};
 use super::extract::{JsonBody, off_runtime};
 use super::jobs::Job;
+use super::openapi::RequestSlot;
 use super::simulations::{WaitQuery, check_limits, parse_wait, resolve_system, submit};
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
@@ -132,6 +134,7 @@ impl CascadeJobRequest {
 pub async fn submit_cascade(
     State(state): State<AppState>,
     query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
+    slot: Option<Extension<RequestSlot>>,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
     let wait = parse_wait(&state, query)?;
@@ -141,5 +144,5 @@ pub async fn submit_cascade(
         body.into_job(&checking)
     })
     .await?;
-    submit(&state, request, wait).await
+    submit(&state, request, wait, slot.as_deref()).await
 }

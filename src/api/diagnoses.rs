@@ -1,10 +1,10 @@
 //! `POST /v1/diagnoses`: a measured signal, as a JSON body or a multipart upload, diagnosed at
 //! once.
 
-use axum::Json;
 use axum::extract::{FromRequest, Multipart, Query, Request, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
@@ -12,6 +12,7 @@ use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{body_bytes, is_json, media_type, off_runtime, parse_json};
 use super::jobs::Job;
+use super::openapi::RequestSlot;
 use super::plots::SVG;
 use super::simulations::{checked_wait, resolve_system, submit};
 use super::{AppState, ServiceConfig};
@@ -196,6 +197,7 @@ impl DiagnosisJsonRequest {
 pub async fn create_diagnosis(
     State(state): State<AppState>,
     query: Result<Query<DiagnosisPlotQuery>, axum::extract::rejection::QueryRejection>,
+    slot: Option<Extension<RequestSlot>>,
     request: Request,
 ) -> Result<Response, ApiError> {
     let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
@@ -251,7 +253,7 @@ pub async fn create_diagnosis(
     .await?;
     match answer {
         Answer::Now(response) => Ok(response),
-        Answer::Job(request) => submit(&state, *request, wait).await,
+        Answer::Job(request) => submit(&state, *request, wait, slot.as_deref()).await,
     }
 }
 

@@ -5,10 +5,10 @@ use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::{HeaderName, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use axum::{Extension, Router};
-use tokio::sync::Semaphore;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
@@ -168,13 +168,39 @@ async fn refuse_oversized_early(limit: usize, request: Request, next: Next) -> R
     }
 }
 
+/// A `/v1/*` request's place under the concurrency bound, which a handler may give up early:
+/// a `?wait=` gives it up before it waits, so that waiting clients do not hold the places that
+/// requests doing work need.
+///
+/// This is why the bound is not tower's `ConcurrencyLimitLayer` (with `LoadShedLayer`): a
+/// tower layer holds its permit until the response is done, and cannot let it go mid-request.
+#[derive(Clone)]
+pub(super) struct RequestSlot(Arc<Mutex<Option<OwnedSemaphorePermit>>>);
+
+impl RequestSlot {
+    /// Gives the place back; the request goes on outside the bound.
+    pub(super) fn release(&self) {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).take();
+    }
+}
+
 /// Answers `/v1/*` requests over the concurrency bound with 503 rather than queueing them.
-async fn bound_concurrency(in_flight: Arc<Semaphore>, request: Request, next: Next) -> Response {
+async fn bound_concurrency(
+    in_flight: Arc<Semaphore>,
+    mut request: Request,
+    next: Next,
+) -> Response {
     if !request.uri().path().starts_with("/v1/") {
         return next.run(request).await;
     }
     match in_flight.try_acquire_owned() {
-        Ok(_permit) => next.run(request).await,
+        Ok(permit) => {
+            let slot = RequestSlot(Arc::new(Mutex::new(Some(permit))));
+            request.extensions_mut().insert(slot.clone());
+            let response = next.run(request).await;
+            slot.release();
+            response
+        }
         Err(_) => ApiError::unavailable(
             Code::TooManyRequests,
             "the service is handling as many requests as it takes at once",

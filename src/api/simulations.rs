@@ -3,10 +3,10 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use axum::Json;
 use axum::extract::{Query, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json};
 use serde::Deserialize;
 use utoipa::{IntoParams, ToSchema};
 
@@ -15,6 +15,7 @@ use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{JsonBody, off_runtime};
 use super::jobs::Job;
+use super::openapi::RequestSlot;
 use crate::jobs::JobRequest;
 use crate::model::{RotorSystem, preset};
 use crate::simulation::{Channel, SimulationRequest, SolverSettings, Start, prepare};
@@ -196,6 +197,7 @@ impl SimulationJobRequest {
 pub async fn submit_simulation(
     State(state): State<AppState>,
     query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
+    slot: Option<Extension<RequestSlot>>,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
     let wait = parse_wait(&state, query)?;
@@ -205,7 +207,7 @@ pub async fn submit_simulation(
         body.into_job(&checking)
     })
     .await?;
-    submit(&state, request, wait).await
+    submit(&state, request, wait, slot.as_deref()).await
 }
 
 /// The `?wait=` seconds, capped by the service.
@@ -231,12 +233,18 @@ pub(super) fn checked_wait(state: &AppState, wait: Option<f64>) -> Result<Option
 }
 
 /// Submits a job and answers 202 with it, or 200 once it has ended within `wait` seconds.
+///
+/// The request gives up its place under the concurrency bound before it waits.
 pub(super) async fn submit(
     state: &AppState,
     request: JobRequest,
     wait: Option<f64>,
+    slot: Option<&RequestSlot>,
 ) -> Result<Response, ApiError> {
     let record = state.runner.submit(request).await?;
+    if let (Some(slot), Some(_)) = (slot, wait) {
+        slot.release();
+    }
     let mut status = StatusCode::ACCEPTED;
     let job = match wait {
         Some(seconds)

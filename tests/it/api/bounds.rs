@@ -31,23 +31,19 @@ async fn a_job_needing_more_memory_than_the_cap_is_refused_up_front() {
     server.stop().await;
 }
 
-#[tokio::test]
-async fn requests_over_the_concurrency_bound_are_shed_with_503() {
-    let mut server = TestServer::start("concurrency", |c| c.max_concurrent_requests = 1).await;
-    let slow = {
-        let client = server.client.clone();
-        let url = server.url("/v1/simulations?wait=20");
-        tokio::spawn(async move {
-            client
-                .post(url)
-                .json(&super::simulation(40.0))
-                .send()
-                .await
-                .unwrap()
-                .status()
-        })
-    };
-    let mut shed = None;
+/// Holds a `/v1` request open by sending its header and part of its body; the request keeps
+/// its place under the bound until the stream is dropped.
+fn hold_a_request(address: &str) -> std::net::TcpStream {
+    let mut stream = std::net::TcpStream::connect(address).unwrap();
+    let head = format!(
+        "POST /v1/simulations HTTP/1.1\r\nHost: {address}\r\ncontent-type: application/json\r\ncontent-length: 1000\r\n\r\n{{\"preset\":"
+    );
+    stream.write_all(head.as_bytes()).unwrap();
+    stream
+}
+
+/// Polls `/v1/presets` until it is shed (or 2 s pass).
+async fn shed_presets(server: &TestServer) -> Option<reqwest::Response> {
     for _ in 0..200 {
         let response = server
             .client
@@ -56,12 +52,20 @@ async fn requests_over_the_concurrency_bound_are_shed_with_503() {
             .await
             .unwrap();
         if response.status() == 503 {
-            shed = Some(response);
-            break;
+            return Some(response);
         }
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    let shed = shed.expect("a request was shed while the slow one held the only place");
+    None
+}
+
+#[tokio::test]
+async fn requests_over_the_concurrency_bound_are_shed_with_503() {
+    let mut server = TestServer::start("concurrency", |c| c.max_concurrent_requests = 1).await;
+    let held = hold_a_request(server.base.trim_start_matches("http://"));
+    let shed = shed_presets(&server)
+        .await
+        .expect("a request was shed while the slow one held the only place");
     assert!(shed.headers().contains_key("retry-after"));
     assert_eq!(
         shed.json::<Value>().await.unwrap()["code"],
@@ -69,17 +73,62 @@ async fn requests_over_the_concurrency_bound_are_shed_with_503() {
     );
     // Health stays answerable meanwhile.
     assert_eq!(server.get("/healthz").await.0, 200);
-    assert_eq!(slow.await.unwrap(), 200);
-    assert_eq!(
-        server
-            .client
-            .get(server.url("/v1/presets"))
-            .send()
-            .await
-            .unwrap()
-            .status(),
-        200
+    drop(held);
+    let mut answered = false;
+    for _ in 0..200 {
+        if server.get("/v1/presets").await.0 == 200 {
+            answered = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert!(answered, "the place came back once the slow request went");
+    server.stop().await;
+}
+
+/// 64 clients on `?wait=30` took every `/v1` place for 30 s. Now a request gives up its place
+/// before it waits: with one place, a waiting submission leaves room for others.
+#[tokio::test]
+async fn a_waiting_request_does_not_hold_a_place_under_the_bound() {
+    let mut server = TestServer::start("wait-slot", |c| c.max_concurrent_requests = 1).await;
+    let waiting = {
+        let client = server.client.clone();
+        let url = server.url("/v1/simulations?wait=20");
+        tokio::spawn(async move {
+            loop {
+                // Shed while the test's own polling holds the one place: try again.
+                let response = client
+                    .post(&url)
+                    .json(&super::simulation(20.0))
+                    .send()
+                    .await;
+                let status = response.unwrap().status();
+                if status != 503 {
+                    return status;
+                }
+                tokio::time::sleep(Duration::from_millis(5)).await;
+            }
+        })
+    };
+    // Wait until the job exists, so the submission is past its work and waiting.
+    let mut submitted = false;
+    for _ in 0..1000 {
+        let (status, page) = server.get("/v1/jobs").await;
+        if status == 200 && page["total"] == 1 {
+            submitted = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert!(
+        submitted,
+        "the job list never answered with the waiting job"
     );
+    assert!(
+        shed_presets(&server).await.is_none(),
+        "a request was shed while the only other one was waiting on its job"
+    );
+    assert_eq!(waiting.await.unwrap(), 200);
     server.stop().await;
 }
 
