@@ -113,11 +113,29 @@ impl ApiError {
             kind: format!("urn:rotordiag:problem:{}", self.code.name()),
             title: self.code.title().to_owned(),
             status: self.status.as_u16(),
-            detail: self.detail.clone(),
+            detail: cut(&self.detail, MAX_DETAIL_BYTES),
             code: self.code,
-            field: self.field.clone(),
+            field: self.field.as_deref().map(|f| cut(f, MAX_FIELD_BYTES)),
         }
     }
+}
+
+/// Longest `detail` of a problem, bytes: a detail may echo a value the client sent (a 60 MB
+/// preset name, say), and only its start is worth sending back.
+pub const MAX_DETAIL_BYTES: usize = 512;
+/// Longest `field` of a problem, bytes.
+pub const MAX_FIELD_BYTES: usize = 256;
+
+/// `text` cut to at most about `limit` bytes on a character boundary, saying how much went.
+fn cut(text: &str, limit: usize) -> String {
+    if text.len() <= limit {
+        return text.to_owned();
+    }
+    let mut end = limit;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}… ({} bytes cut)", &text[..end], text.len() - end)
 }
 
 /// The media type of problem bodies.

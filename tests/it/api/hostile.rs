@@ -292,3 +292,21 @@ async fn a_connection_over_the_limit_gets_503_while_the_open_ones_are_served() {
     assert!(kept.contains("HTTP/1.1 200"), "{kept}");
     server.stop().await;
 }
+
+/// A 60 MB bad `preset` value was echoed back whole in the 422. Now a problem's detail is cut
+/// to a few hundred bytes and says how much was cut.
+#[tokio::test]
+async fn an_echoed_bad_value_is_cut_in_the_problem() {
+    let mut server = TestServer::start("echo-cut", |_| {}).await;
+    let long_name = "p".repeat(1_000_000);
+    let request = serde_json::json!({"preset": long_name, "speeds_rpm": {"lp": 2000, "hp": 3160}});
+    let response = server.post_json("/v1/simulations", &request).await;
+    assert_eq!(response.status(), 422);
+    let body = response.text().await.unwrap();
+    assert!(body.len() < 2_000, "{} bytes", body.len());
+    let problem: serde_json::Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(problem["field"], "preset");
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.starts_with("preset:") && detail.contains("bytes cut"), "{detail}");
+    server.stop().await;
+}
