@@ -44,8 +44,55 @@ pub struct Job {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<JobResult>)]
     pub result: Option<serde_json::Value>,
+    /// A succeeded simulation run with `include_waveforms`: each channel's samples, served
+    /// from their own resource (they are not in `result`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub waveforms: Option<Vec<WaveformLink>>,
     /// Where to poll the job.
     pub href: String,
+}
+
+/// Where one channel's recorded samples are.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct WaveformLink {
+    /// The node's id.
+    pub node: u32,
+    /// `x` or `y`.
+    pub direction: crate::simulation::Direction,
+    /// Samples, displacement in m.
+    pub samples: u64,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Time of the first sample, s (the end of the transient).
+    pub start_time_s: f64,
+    /// `GET` it: little-endian f64 (`application/octet-stream`), or CSV with `Accept: text/csv`.
+    pub href: String,
+}
+
+/// The waveform links of a succeeded simulation that kept its samples.
+fn waveform_links(record: &JobRecord) -> Option<Vec<WaveformLink>> {
+    if record.kind != "simulation" || record.state != JobState::Succeeded {
+        return None;
+    }
+    let simulation = record.request.get("simulation")?;
+    if simulation.get("include_waveforms")? != true {
+        return None;
+    }
+    let number = |key: &str| simulation.get(key).and_then(serde_json::Value::as_f64);
+    let (record_time, rate) = (number("record_time")?, number("sample_rate_hz")?);
+    let start = number("transient_time")?;
+    let channels = record.result.as_ref()?.get("channels")?.as_array()?;
+    let links = channels.iter().enumerate().filter_map(|(index, channel)| {
+        Some(WaveformLink {
+            node: u32::try_from(channel.get("node")?.as_u64()?).ok()?,
+            direction: serde_json::from_value(channel.get("direction")?.clone()).ok()?,
+            samples: (record_time * rate).round() as u64,
+            sample_rate_hz: rate,
+            start_time_s: start,
+            href: format!("/v1/jobs/{}/waveforms/{index}", record.id),
+        })
+    });
+    Some(links.collect())
 }
 
 /// A job's result, as the job's `kind` says: a simulation's or a cascade's.
@@ -62,6 +109,7 @@ pub enum JobResult {
 impl Job {
     pub fn from_record(record: JobRecord, progress: f64) -> Self {
         Self {
+            waveforms: waveform_links(&record),
             href: format!("/v1/jobs/{}", record.id),
             id: record.id,
             kind: record.kind,

@@ -20,6 +20,7 @@ mod plots;
 mod presets;
 mod simulations;
 mod transport;
+mod waveforms;
 
 pub use config::{LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
@@ -89,6 +90,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
             max_attempts: 3,
             retention,
             max_job_time,
+            max_result_bytes: config.max_job_memory,
         },
     );
     let pruning = tokio::spawn(prune_every_minute(runner.clone()));

@@ -22,7 +22,7 @@ use super::error::{ApiError, Code, PROBLEM_JSON};
 use super::extract::JsonLimit;
 use super::{
     AppState, ServiceConfig, cascades, diagnoses, health, jobs, metrics, plots, presets,
-    simulations,
+    simulations, waveforms,
 };
 
 #[derive(OpenApi)]
@@ -55,6 +55,7 @@ fn documented() -> OpenApiRouter<AppState> {
         .routes(routes!(jobs::get_job, jobs::delete_job))
         .routes(routes!(jobs::cancel_job))
         .routes(routes!(plots::get_plot))
+        .routes(routes!(waveforms::get_waveform))
         .routes(routes!(diagnoses::create_diagnosis))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))

@@ -121,6 +121,7 @@ pub async fn get_plot(
             ),
         ));
     }
+    let store = state.runner.store().clone();
     let svg = tokio::task::spawn_blocking(move || -> Result<String, ApiError> {
         let result = record
             .result
@@ -129,8 +130,12 @@ pub async fn get_plot(
             serde_json::from_value(record.request).map_err(ApiError::internal)?;
         match request {
             JobRequest::Simulation { system, .. } => {
-                let result: SimulationResult =
+                let mut result: SimulationResult =
                     serde_json::from_value(result).map_err(ApiError::internal)?;
+                // The samples are kept apart from the result: put them back to draw them.
+                for (index, channel) in result.channels.iter_mut().enumerate() {
+                    channel.samples = store.waveform(&id, index)?;
+                }
                 Ok(plot_simulation(&result, Some(&system), kind, &options)?)
             }
             JobRequest::Cascade { .. } => {

@@ -26,6 +26,8 @@ pub enum FailureCode {
     TimeLimit,
     /// Restarts interrupted the job as many times as a job may start.
     Interrupted,
+    /// The result, counted as it was written, is over the service's cap (`--max-job-memory`).
+    ResultTooLarge,
     /// The result could not be saved (a full disk, say).
     ResultNotSaved,
     /// The service failed while running the job; the failure is logged.

@@ -7,4 +7,6 @@ mod store;
 
 pub use failure::{FailureCode, JobFailure};
 pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError};
-pub use store::{JobRecord, JobState, JobStore, Retention, SqliteStore, StoreError};
+pub use store::{
+    JobRecord, JobState, JobStore, Retention, SqliteStore, StoreError, waveform_bytes,
+};

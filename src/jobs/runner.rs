@@ -96,6 +96,9 @@ pub struct RunnerConfig {
     pub retention: Retention,
     /// Wall-clock time a job may run before it is stopped and failed.
     pub max_job_time: Duration,
+    /// Largest result a job may keep, bytes of JSON, counted as it is written (waveforms are
+    /// kept apart and do not count).
+    pub max_result_bytes: usize,
 }
 
 /// Why the runner refused or failed.
@@ -345,7 +348,10 @@ impl JobRunner {
         self.running.fetch_add(1, Ordering::AcqRel);
         let simulated = request.simulated_seconds();
         let worker = live.clone();
-        let mut task = tokio::task::spawn_blocking(move || execute(&request, &worker, threads));
+        let max_result_bytes = self.config.max_result_bytes;
+        let mut task = tokio::task::spawn_blocking(move || {
+            execute(&request, &worker, threads, max_result_bytes)
+        });
         let outcome = match tokio::time::timeout(self.config.max_job_time, &mut task).await {
             Ok(outcome) => outcome,
             Err(_) => {
@@ -358,16 +364,21 @@ impl JobRunner {
         self.running.fetch_sub(1, Ordering::AcqRel);
         record.finished_at = Some(now());
         match outcome {
-            Ok(Ok(result)) => {
-                record.state = JobState::Succeeded;
-                record.result = Some(result);
-                live.progress.store(1f64.to_bits(), Ordering::Relaxed);
-                let _ = self.simulated_seconds.fetch_update(
-                    Ordering::AcqRel,
-                    Ordering::Acquire,
-                    |bits| Some((f64::from_bits(bits) + simulated).to_bits()),
-                );
+            Ok(Ok(computed)) if !computed.waveforms.is_empty() => {
+                let (store, id) = (self.store.clone(), record.id.clone());
+                let waveforms = computed.waveforms;
+                match blocking(move || store.save_waveforms(&id, &waveforms)).await {
+                    Ok(()) => self.succeeded(&mut record, computed.result, simulated, live),
+                    Err(error) => {
+                        record.state = JobState::Failed;
+                        record.error = Some(JobFailure::new(
+                            FailureCode::ResultNotSaved,
+                            format!("the waveforms could not be saved: {error}"),
+                        ));
+                    }
+                }
             }
+            Ok(Ok(computed)) => self.succeeded(&mut record, computed.result, simulated, live),
             Ok(Err(Failure::Cancelled)) if live.timed_out.load(Ordering::SeqCst) => {
                 record.state = JobState::Failed;
                 let limit = self.config.max_job_time.as_secs_f64();
@@ -398,6 +409,24 @@ impl JobRunner {
             }
         }
         self.persist(live, record, true).await
+    }
+
+    /// Marks a job succeeded with its result and counts its simulated seconds.
+    fn succeeded(
+        &self,
+        record: &mut JobRecord,
+        result: serde_json::Value,
+        simulated: f64,
+        live: &LiveJob,
+    ) {
+        record.state = JobState::Succeeded;
+        record.result = Some(result);
+        live.progress.store(1f64.to_bits(), Ordering::Relaxed);
+        let _ = self
+            .simulated_seconds
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |bits| {
+                Some((f64::from_bits(bits) + simulated).to_bits())
+            });
     }
 
     /// Saves a job's new state unless it has been deleted, and removes it again when it was
@@ -612,12 +641,48 @@ impl From<CascadeError> for Failure {
     }
 }
 
-/// Runs a job's computation on `threads` threads; its result as JSON.
+/// A job's computation done: its result as JSON, and the waveforms kept apart from it.
+struct Computed {
+    result: serde_json::Value,
+    waveforms: Vec<Vec<f64>>,
+}
+
+/// Counts the bytes written to it.
+struct ByteCount(usize);
+
+impl std::io::Write for ByteCount {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        self.0 += bytes.len();
+        Ok(bytes.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// A result as JSON, once its size, counted as it is written, is within `max_bytes`.
+fn kept_result(result: &impl Serialize, max_bytes: usize) -> Result<serde_json::Value, Failure> {
+    let mut count = ByteCount(0);
+    serde_json::to_writer(&mut count, result).expect("results serialise");
+    if count.0 > max_bytes {
+        return Err(Failure::Error(JobFailure::new(
+            FailureCode::ResultTooLarge,
+            format!(
+                "the result is {} bytes of JSON; this service keeps at most {max_bytes} per job (--max-job-memory)",
+                count.0
+            ),
+        )));
+    }
+    Ok(serde_json::to_value(result).expect("results serialise"))
+}
+
+/// Runs a job's computation on `threads` threads.
 fn execute(
     request: &JobRequest,
     live: &LiveJob,
     threads: usize,
-) -> Result<serde_json::Value, Failure> {
+    max_result_bytes: usize,
+) -> Result<Computed, Failure> {
     let mut report = |fraction: f64| {
         live.progress.store(fraction.to_bits(), Ordering::Relaxed);
     };
@@ -625,24 +690,31 @@ fn execute(
         report: &mut report,
         cancel: &live.cancel,
     };
+    let mut waveforms = Vec::new();
     let result = match request {
         JobRequest::Simulation { system, simulation } => {
-            serde_json::to_value(simulate(system, simulation, progress)?)
+            let mut result = simulate(system, simulation, progress)?;
+            // Samples are kept apart, as binary, and served from their own resource.
+            waveforms = result
+                .channels
+                .iter_mut()
+                .filter_map(|c| c.samples.take())
+                .collect();
+            kept_result(&result, max_result_bytes)?
         }
         JobRequest::Cascade { system, cascade: c } => {
-            serde_json::to_value(cascade(system, c, threads, progress)?)
+            kept_result(&cascade(system, c, threads, progress)?, max_result_bytes)?
         }
         JobRequest::Diagnosis { system, diagnosis } => {
             let settings = PopulationSettings {
                 threads,
                 ..PopulationSettings::default()
             };
-            serde_json::to_value(diagnose_against_model(
-                system, diagnosis, settings, progress,
-            )?)
+            let report = diagnose_against_model(system, diagnosis, settings, progress)?;
+            kept_result(&report, max_result_bytes)?
         }
     };
-    Ok(result.expect("results serialise"))
+    Ok(Computed { result, waveforms })
 }
 
 #[cfg(test)]
@@ -685,6 +757,12 @@ mod tests {
         fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError> {
             self.0.prune(ended_before, keep)
         }
+        fn save_waveforms(&self, id: &str, channels: &[Vec<f64>]) -> Result<(), StoreError> {
+            self.0.save_waveforms(id, channels)
+        }
+        fn waveform(&self, id: &str, channel: usize) -> Result<Option<Vec<f64>>, StoreError> {
+            self.0.waveform(id, channel)
+        }
     }
 
     #[tokio::test]
@@ -700,6 +778,7 @@ mod tests {
                 max_attempts: 3,
                 retention: Retention::DEFAULT,
                 max_job_time: Duration::from_secs(600),
+                max_result_bytes: 1 << 30,
             },
         );
         let mut simulation = SimulationRequest::at_speeds(

@@ -100,6 +100,11 @@ pub trait JobStore: Send + Sync {
     /// `ended_before` (s since the Unix epoch) and those beyond the newest `keep` ended jobs.
     /// Returns how many went. Queued and running jobs are never removed.
     fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError>;
+    /// Keeps a job's recorded waveforms (one per channel, in the result's channel order),
+    /// apart from its result; they go when the job does.
+    fn save_waveforms(&self, id: &str, channels: &[Vec<f64>]) -> Result<(), StoreError>;
+    /// One channel's waveform of a job, when it was kept.
+    fn waveform(&self, id: &str, channel: usize) -> Result<Option<Vec<f64>>, StoreError>;
 }
 
 /// How long ended jobs are kept, by age and by count; the older go first.
@@ -139,7 +144,31 @@ CREATE TABLE IF NOT EXISTS jobs (
     error TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_state ON jobs (state);
+CREATE TABLE IF NOT EXISTS waveforms (
+    job_id TEXT NOT NULL,
+    channel INTEGER NOT NULL,
+    samples BLOB NOT NULL,
+    PRIMARY KEY (job_id, channel)
+);
 ";
+
+/// Samples as little-endian f64 bytes, as the store and `GET .../waveforms/{channel}` keep them.
+pub fn waveform_bytes(samples: &[f64]) -> Vec<u8> {
+    samples.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+fn waveform_samples(bytes: &[u8]) -> Result<Vec<f64>, StoreError> {
+    if !bytes.len().is_multiple_of(8) {
+        return Err(StoreError::Corrupt(format!(
+            "a stored waveform of {} bytes is not whole f64s",
+            bytes.len()
+        )));
+    }
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes(b.try_into().expect("chunks of 8")))
+        .collect())
+}
 
 impl SqliteStore {
     /// Opens (or creates) the database at `path`.
@@ -311,7 +340,35 @@ impl JobStore for SqliteStore {
     }
 
     fn delete(&self, id: &str) -> Result<bool, StoreError> {
-        self.with(|c| Ok(c.execute("DELETE FROM jobs WHERE id = ?1", [id])? > 0))
+        self.with(|c| {
+            c.execute("DELETE FROM waveforms WHERE job_id = ?1", [id])?;
+            Ok(c.execute("DELETE FROM jobs WHERE id = ?1", [id])? > 0)
+        })
+    }
+
+    fn save_waveforms(&self, id: &str, channels: &[Vec<f64>]) -> Result<(), StoreError> {
+        self.with(|c| {
+            let mut statement = c.prepare(
+                "INSERT OR REPLACE INTO waveforms (job_id, channel, samples) VALUES (?1, ?2, ?3)",
+            )?;
+            for (channel, samples) in channels.iter().enumerate() {
+                statement.execute(params![id, channel as i64, waveform_bytes(samples)])?;
+            }
+            Ok(())
+        })
+    }
+
+    fn waveform(&self, id: &str, channel: usize) -> Result<Option<Vec<f64>>, StoreError> {
+        self.with(|c| {
+            let bytes: Option<Vec<u8>> = c
+                .query_row(
+                    "SELECT samples FROM waveforms WHERE job_id = ?1 AND channel = ?2",
+                    params![id, i64::try_from(channel).unwrap_or(i64::MAX)],
+                    |r| r.get(0),
+                )
+                .optional()?;
+            bytes.map(|b| waveform_samples(&b)).transpose()
+        })
     }
 
     fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError> {
@@ -323,6 +380,10 @@ impl JobStore for SqliteStore {
                 params![ended_before, i64::try_from(keep).unwrap_or(i64::MAX)],
             )?;
             if removed > 0 {
+                c.execute(
+                    "DELETE FROM waveforms WHERE job_id NOT IN (SELECT id FROM jobs)",
+                    [],
+                )?;
                 c.execute_batch("PRAGMA incremental_vacuum")?;
             }
             Ok(removed as u64)

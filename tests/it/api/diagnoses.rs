@@ -208,12 +208,7 @@ async fn measured_rub(server: &TestServer) -> (Vec<f64>, f64) {
         "sample_rate_hz": 2000, "channels": [{"node": 7, "direction": "y"}],
         "include_waveforms": true});
     let job = super::run_to_end(server, &body).await;
-    let samples = job["result"]["channels"][0]["samples"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let samples = super::waveform(server, &job, 0).await;
     (
         samples,
         job["result"]["rub"][0]["contact_fraction"]

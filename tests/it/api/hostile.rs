@@ -188,6 +188,7 @@ async fn a_job_past_the_wall_clock_limit_fails_with_its_reason() {
             max_attempts: 3,
             retention: Retention::DEFAULT,
             max_job_time: Duration::from_millis(300),
+            max_result_bytes: 1 << 30,
         },
     );
     let mut simulation = rotordiag::simulation::SimulationRequest::at_speeds(
@@ -307,6 +308,66 @@ async fn an_echoed_bad_value_is_cut_in_the_problem() {
     let problem: serde_json::Value = serde_json::from_str(&body).unwrap();
     assert_eq!(problem["field"], "preset");
     let detail = problem["detail"].as_str().unwrap();
-    assert!(detail.starts_with("preset:") && detail.contains("bytes cut"), "{detail}");
+    assert!(
+        detail.starts_with("preset:") && detail.contains("bytes cut"),
+        "{detail}"
+    );
+    server.stop().await;
+}
+
+/// 32 channels of 1 M samples were returned inside the job's JSON (744 MB per GET). Now the
+/// samples are kept apart and served per channel, as binary or CSV; the job lists them.
+#[tokio::test]
+async fn waveforms_are_served_from_their_own_resource_not_the_jobs_json() {
+    let mut server = TestServer::start("waveforms", |_| {}).await;
+    let request = serde_json::json!({"preset": "dual-rotor-rig",
+        "speeds_rpm": {"lp": 2000, "hp": 3160}, "transient_time": 0.1, "record_time": 0.2,
+        "sample_rate_hz": 1000, "include_waveforms": true,
+        "channels": [{"node": 7, "direction": "x"}, {"node": 7, "direction": "y"}]});
+    let job = super::run_to_end(&server, &request).await;
+    assert!(
+        job["result"]["channels"][0].get("samples").is_none(),
+        "{job}"
+    );
+    let links = job["waveforms"].as_array().unwrap();
+    assert_eq!(links.len(), 2);
+    assert_eq!(links[1]["node"], 7);
+    assert_eq!(links[1]["direction"], "y");
+    assert_eq!(links[1]["samples"], 200);
+    let y = super::waveform(&server, &job, 1).await;
+    assert_eq!(y.len(), 200);
+    assert!(y.iter().all(|v| v.is_finite()) && y.iter().any(|v| *v != 0.0));
+    let csv = server
+        .client
+        .get(server.url(links[1]["href"].as_str().unwrap()))
+        .header("accept", "text/csv")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(csv.headers()["x-sample-rate-hz"], "1000");
+    let text = csv.text().await.unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows[0], "time_s,displacement_m");
+    assert_eq!(rows.len(), 201);
+    let first: Vec<f64> = rows[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert!((first[0] - 0.1).abs() < 1e-12 && (first[1] - y[0]).abs() <= 1e-12 * y[0].abs());
+    let missing = server
+        .client
+        .get(server.url(&format!("{}/waveforms/2", job["href"].as_str().unwrap())))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(missing.status(), 404);
+    // The orbit plot still draws from the kept samples.
+    let orbit = server
+        .client
+        .get(server.url(&format!(
+            "{}/plots/orbit.svg?channel=7",
+            job["href"].as_str().unwrap()
+        )))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(orbit.status(), 200);
     server.stop().await;
 }

@@ -155,6 +155,25 @@ pub async fn run_to_end(server: &TestServer, body: &Value) -> Value {
     response.json().await.unwrap()
 }
 
+/// One channel's samples of a succeeded simulation job, as `GET .../waveforms/{channel}`
+/// serves them (little-endian f64).
+pub async fn waveform(server: &TestServer, job: &Value, channel: usize) -> Vec<f64> {
+    let href = job["waveforms"][channel]["href"]
+        .as_str()
+        .unwrap_or_else(|| panic!("the job lists no waveform {channel}: {job}"));
+    let response = server.client.get(server.url(href)).send().await.unwrap();
+    assert_eq!(response.status(), 200);
+    assert_eq!(
+        response.headers()["content-type"],
+        "application/octet-stream"
+    );
+    let bytes = response.bytes().await.unwrap();
+    bytes
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes(b.try_into().unwrap()))
+        .collect()
+}
+
 pub fn is_state(state: &'static str) -> impl Fn(&Value) -> bool {
     move |job| job["state"] == state
 }

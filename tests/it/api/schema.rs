@@ -239,12 +239,7 @@ async fn answers_and_examples_match_the_published_schemas() {
     let (_, page) = server.get("/v1/jobs").await;
     validator.check(&schema("JobPage"), &page, "page").unwrap();
 
-    let samples: Vec<f64> = job["result"]["channels"][0]["samples"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let samples = super::waveform(&server, &job, 0).await;
     let body = json!({"samples": samples, "sample_rate_hz": 5000.0, "n1_rpm": 2000, "n2_rpm": 3160,
         "baseline": {"samples": samples, "sample_rate_hz": 5000.0}, "preset": "dual-rotor-rig"});
     validator
