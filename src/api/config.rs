@@ -38,6 +38,11 @@ pub struct ServiceConfig {
     /// Largest multipart upload, bytes.
     #[arg(long, env = "ROTORDIAG_UPLOAD_BODY_LIMIT", default_value_t = 64 << 20)]
     pub upload_body_limit: usize,
+    /// Request bodies being received and handled at once, bytes in all: a request that does
+    /// not fit (counted at its Content-Length, or at the upload limit when it declares none)
+    /// is answered 503 with Retry-After.
+    #[arg(long, env = "ROTORDIAG_BODY_BYTES_IN_FLIGHT", default_value_t = 256 << 20)]
+    pub body_bytes_in_flight: usize,
     /// Largest simulated time (transient + record) of one job, s.
     #[arg(long, env = "ROTORDIAG_MAX_SIMULATED_SECONDS", default_value_t = 60.0)]
     pub max_simulated_seconds: f64,
@@ -128,6 +133,7 @@ impl ServiceConfig {
             queue_capacity: 64,
             json_body_limit: 4 << 20,
             upload_body_limit: 64 << 20,
+            body_bytes_in_flight: 256 << 20,
             max_simulated_seconds: 60.0,
             max_samples_per_channel: 1_000_000,
             max_channels: 32,

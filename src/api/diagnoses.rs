@@ -170,8 +170,11 @@ impl DiagnosisJsonRequest {
 ///
 /// Rules beyond the schema, each answered 422 naming the field: the signal holds at least
 /// `sample_rate_hz / resolution_hz` samples (16 at least) and at most the service's
-/// `--max-signal-samples`; `n1_rpm` and `n2_rpm` come together or not at all; a file's sample
-/// rate agrees with a `sample_rate_hz` given beside it.
+/// `--max-signal-samples`; `n1_rpm` and `n2_rpm` come together or not at all; given speeds lie,
+/// with their refinement window, below the record's Nyquist frequency, and N1 and N2 are apart
+/// by more than their windows and the resolution (`n2_rpm`); a file's sample rate agrees with a
+/// `sample_rate_hz` given beside it. Request bodies in flight share `--body-bytes-in-flight`
+/// (default 256 MiB): one that does not fit is answered 503 with Retry-After.
 ///
 /// With `node` and a machine (`preset` or `system`) the verdict is judged against the
 /// machine's physics: 24 rigs drawn from its declared uncertainty, each simulated healthy and

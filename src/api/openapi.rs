@@ -89,6 +89,7 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
         count => tracing::info!(tokens = count, "auth on: /v1/* needs a bearer token"),
     }
     let in_flight = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
+    let bodies = BodyBudget::new(config.body_bytes_in_flight, config.upload_body_limit);
     let cors = cors(&config)?;
     let (router, api) = documented().with_state(state).split_for_parts();
     let document = openapi_document(&api, &config);
@@ -125,6 +126,9 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
             .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
         )
         .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
+        .layer(middleware::from_fn(move |request, next| {
+            bound_bodies(bodies.clone(), body_limit, request, next)
+        }))
         .layer(middleware::from_fn(move |request, next| {
             refuse_oversized_early(body_limit, request, next)
         }))
@@ -182,6 +186,54 @@ impl RequestSlot {
     /// Gives the place back; the request goes on outside the bound.
     pub(super) fn release(&self) {
         self.0.lock().unwrap_or_else(|e| e.into_inner()).take();
+    }
+}
+
+/// The bytes of request bodies in flight, counted in KiB.
+#[derive(Clone)]
+struct BodyBudget(Arc<Semaphore>);
+
+impl BodyBudget {
+    /// A budget of `bytes`, at least one body of `largest` bytes.
+    fn new(bytes: usize, largest: usize) -> Self {
+        Self(Arc::new(Semaphore::new(kib(bytes.max(largest)) as usize)))
+    }
+}
+
+fn kib(bytes: usize) -> u32 {
+    u32::try_from(bytes.div_ceil(1024)).unwrap_or(u32::MAX)
+}
+
+/// Holds a request's body against the budget while it is received and handled, counted at
+/// its declared length or, without one, at the largest body any route takes; one that does
+/// not fit is answered 503, so that concurrent uploads cannot add up past the budget.
+async fn bound_bodies(
+    budget: BodyBudget,
+    largest: usize,
+    request: Request,
+    next: Next,
+) -> Response {
+    let declared = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<usize>().ok());
+    let bytes = match declared {
+        Some(length) => length.min(largest),
+        None if request.headers().contains_key(header::TRANSFER_ENCODING) => largest,
+        None => 0,
+    };
+    if bytes == 0 {
+        return next.run(request).await;
+    }
+    match budget.0.try_acquire_many_owned(kib(bytes)) {
+        Ok(_held) => next.run(request).await,
+        Err(_) => ApiError::unavailable(
+            Code::TooManyRequests,
+            format!("the service is receiving as many request bodies as it holds at once (--body-bytes-in-flight); this one declares {bytes} bytes"),
+            1,
+        )
+        .into_response(),
     }
 }
 

@@ -177,6 +177,7 @@ impl SimulationJobRequest {
 /// speed and names no other; each channel's node exists; `transient_time + record_time` is at
 /// most the service's `--max-simulated-seconds` (default 60); `record_time × sample_rate_hz`
 /// is between 16 and the service's `--max-samples-per-channel` (default 1 000 000) samples;
+/// `sample_rate_hz` is more than twice every rotor's frequency;
 /// channels × samples × 24 bytes is within `--max-job-memory` (default 1 GiB); the system has
 /// at most `--max-nodes` nodes (default 200), 2 × (nodes + pedestals) ≤
 /// `--max-degrees-of-freedom` (default 500) and `--max-balls-per-bearing` balls per bearing

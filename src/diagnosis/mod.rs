@@ -202,6 +202,19 @@ pub enum DiagnosisError {
         field: &'static str,
         with: &'static str,
     },
+    #[error(
+        "{field}: its line at {hz:.3} Hz (with the refinement window, up to {reach_hz:.3} Hz) lies above the record's Nyquist frequency {nyquist_hz:.3} Hz; sample faster, or check the speed's unit (rpm)"
+    )]
+    AboveNyquist {
+        field: &'static str,
+        hz: f64,
+        reach_hz: f64,
+        nyquist_hz: f64,
+    },
+    #[error(
+        "n2_rpm: N1 = {n1_hz:.3} Hz and N2 = {n2_hz:.3} Hz are too close to tell apart (within {gap_hz:.3} Hz: the refinement windows and the resolution): every combination m·N1 + n·N2 would have several labels"
+    )]
+    SpeedsTooClose { n1_hz: f64, n2_hz: f64, gap_hz: f64 },
 }
 
 impl DiagnosisError {
@@ -214,6 +227,8 @@ impl DiagnosisError {
             | Self::LoneSpeed { field, .. } => field,
             Self::BadMaxOrder { .. } => "max_order",
             Self::BadSpeedWindow { .. } => "speed_window",
+            Self::AboveNyquist { field, .. } => field,
+            Self::SpeedsTooClose { .. } => "n2_rpm",
         }
     }
 }
@@ -227,6 +242,38 @@ fn check_speed(field: &'static str, value: f64) -> Result<(), DiagnosisError> {
     } else {
         Err(DiagnosisError::BadSpeed { field, value })
     }
+}
+
+/// Checks that given speeds can be told apart and seen: each line, with its refinement
+/// `window` (a fraction), below the spectrum's top frequency, and N1 and N2 apart by more than
+/// their windows and the resolution.
+pub fn check_speed_pair(
+    n1_hz: f64,
+    n2_hz: f64,
+    window: f64,
+    spectrum: &Spectrum,
+) -> Result<(), DiagnosisError> {
+    let nyquist_hz = spectrum.resolution_hz * (spectrum.amplitudes.len() - 1) as f64;
+    for (field, hz) in [("n1_rpm", n1_hz.abs()), ("n2_rpm", n2_hz.abs())] {
+        let reach_hz = hz * (1.0 + window);
+        if reach_hz >= nyquist_hz {
+            return Err(DiagnosisError::AboveNyquist {
+                field,
+                hz,
+                reach_hz,
+                nyquist_hz,
+            });
+        }
+    }
+    let gap_hz = window * (n1_hz.abs() + n2_hz.abs()) + spectrum.resolution_hz;
+    if (n2_hz.abs() - n1_hz.abs()).abs() <= gap_hz {
+        return Err(DiagnosisError::SpeedsTooClose {
+            n1_hz,
+            n2_hz,
+            gap_hz,
+        });
+    }
+    Ok(())
 }
 
 /// Diagnoses a signal sampled at `sample_rate_hz`, against a baseline signal if given.
@@ -271,6 +318,7 @@ pub fn diagnose_spectrum(
         SpeedSource::Exact { n1_hz, n2_hz } => {
             check_speed("n1_rpm", n1_hz)?;
             check_speed("n2_rpm", n2_hz)?;
+            check_speed_pair(n1_hz, n2_hz, 0.0, spectrum)?;
             let speeds = ShaftSpeeds {
                 n1_hz,
                 n2_hz,
@@ -286,6 +334,7 @@ pub fn diagnose_spectrum(
         } => {
             check_speed("n1_rpm", n1_hz)?;
             check_speed("n2_rpm", n2_hz)?;
+            check_speed_pair(n1_hz, n2_hz, window, spectrum)?;
             let e = refine_speeds(&peaks, [n1_hz, n2_hz], window, resolution, order);
             (e.speeds, SpeedOrigin::Refined, e.explained_energy, e.margin)
         }

@@ -13,7 +13,7 @@ use std::sync::mpsc;
 use serde::{Deserialize, Serialize};
 
 use super::request::{Channel, RubResult, SimulationRequest, SolverSettings, Start};
-use super::run::{Progress, SimulationError, prepare, rotor_frequencies_hz, run_at};
+use super::run::{Progress, SimulationError, check_nyquist, prepare, rotor_frequencies_hz, run_at};
 use crate::diagnosis::Verdict;
 use crate::model::RotorSystem;
 use crate::signal::{LabelledPeak, LineKind};
@@ -320,13 +320,17 @@ pub fn prepare_cascade(
         .iter()
         .enumerate()
         .map(|(index, speeds)| {
-            prepared
+            let point = |error| CascadeError::Point {
+                index,
+                error: Box::new(error),
+            };
+            let rotor_speeds = prepared
                 .model
                 .rotor_speeds(speeds)
-                .map_err(|e| CascadeError::Point {
-                    index,
-                    error: Box::new(SimulationError::Speeds(e)),
-                })
+                .map_err(|e| point(SimulationError::Speeds(e)))?;
+            check_nyquist(&prepared.model, &rotor_speeds, request.sample_rate_hz)
+                .map_err(|e| point(SimulationError::Request(e)))?;
+            Ok::<_, CascadeError>(rotor_speeds)
         })
         .collect::<Result<Vec<_>, _>>()?;
     let nyquist_hz = request.sample_rate_hz / 2.0;

@@ -197,6 +197,14 @@ pub enum RequestError {
     NoSteps,
     #[error("channels[{index}].node: there is no node with id {node}")]
     UnknownChannelNode { index: usize, node: u32 },
+    #[error(
+        "sample_rate_hz: rotor {rotor} turns at {hz:.3} Hz, at or above the record's Nyquist frequency {nyquist_hz:.3} Hz; sample at more than twice its frequency"
+    )]
+    SpeedAboveNyquist {
+        rotor: String,
+        hz: f64,
+        nyquist_hz: f64,
+    },
 }
 
 impl RequestError {
@@ -209,6 +217,7 @@ impl RequestError {
             Self::SampleCount { .. } => "record_time".to_owned(),
             Self::NoSteps => "solver.max_steps".to_owned(),
             Self::UnknownChannelNode { index, .. } => format!("channels[{index}].node"),
+            Self::SpeedAboveNyquist { .. } => "sample_rate_hz".to_owned(),
         }
     }
 }

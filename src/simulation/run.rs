@@ -102,6 +102,7 @@ pub fn prepare(
     let rotor_speeds = model
         .rotor_speeds(&request.speeds_rpm)
         .map_err(SimulationError::Speeds)?;
+    check_nyquist(&model, &rotor_speeds, request.sample_rate_hz)?;
     let channels = if request.channels.is_empty() {
         default_channels(system)
     } else {
@@ -128,6 +129,27 @@ pub fn prepare(
         start: request.start,
         initial_positions: None,
     })
+}
+
+/// Refuses a record whose sample rate cannot hold a rotor's own line.
+pub(super) fn check_nyquist(
+    model: &Model,
+    rotor_speeds: &[f64],
+    sample_rate_hz: f64,
+) -> Result<(), RequestError> {
+    let nyquist_hz = sample_rate_hz / 2.0;
+    let frequencies = rotor_frequencies_hz(model, rotor_speeds);
+    match frequencies
+        .into_iter()
+        .find(|(_, hz)| hz.abs() >= nyquist_hz)
+    {
+        Some((rotor, hz)) => Err(RequestError::SpeedAboveNyquist {
+            rotor,
+            hz: hz.abs(),
+            nyquist_hz,
+        }),
+        None => Ok(()),
+    }
 }
 
 /// x and y of every node that carries an unbalance, in node order.
@@ -309,9 +331,12 @@ fn channel_result(
     diagnosis: Option<&DiagnosisOptions>,
     request: &SimulationRequest,
 ) -> Result<ChannelResult, SimulationError> {
-    let report = diagnosis
-        .map(|options| diagnose_spectrum(spectrum, None, options))
-        .transpose()?;
+    // Speeds too close to tell apart leave the peaks unlabelled (and no verdict): every line
+    // would have several labels.
+    let report = match diagnosis.map(|options| diagnose_spectrum(spectrum, None, options)) {
+        Some(Err(DiagnosisError::SpeedsTooClose { .. })) | None => None,
+        Some(report) => Some(report?),
+    };
     let summary = match report {
         Some(ref r) => SpectrumSummary {
             resolution_hz: r.resolution_hz,

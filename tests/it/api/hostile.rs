@@ -371,3 +371,96 @@ async fn waveforms_are_served_from_their_own_resource_not_the_jobs_json() {
     assert_eq!(orbit.status(), 200);
     server.stop().await;
 }
+
+/// Sixteen concurrent uploads near the limit used 1.2 GB, and 64 used 4 GB. Now the bodies in
+/// flight share a budget: one that does not fit is answered 503, and small requests go on.
+#[tokio::test]
+async fn request_bodies_in_flight_share_one_budget() {
+    let mut server = TestServer::start("body-budget", |c| {
+        c.upload_body_limit = 1 << 20;
+        c.json_body_limit = 1 << 20;
+        c.body_bytes_in_flight = 1 << 20;
+    })
+    .await;
+    let address = server.base.trim_start_matches("http://").to_owned();
+    let mut held = std::net::TcpStream::connect(&address).unwrap();
+    let head = format!(
+        "POST /v1/diagnoses HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{{\"samples\": [",
+        1 << 20
+    );
+    held.write_all(head.as_bytes()).unwrap();
+    let samples: Vec<f64> = (0..40_000).map(|k| (k as f64 * 0.1).sin()).collect();
+    let body = serde_json::json!({"samples": samples, "sample_rate_hz": 1000.0});
+    let mut refused = None;
+    for _ in 0..200 {
+        let response = server.post_json("/v1/diagnoses", &body).await;
+        if response.status() == 503 {
+            refused = Some(response.json::<serde_json::Value>().await.unwrap());
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    let refused = refused.expect("a second body was taken beside one holding the whole budget");
+    assert!(
+        refused["detail"]
+            .as_str()
+            .unwrap()
+            .contains("--body-bytes-in-flight"),
+        "{refused}"
+    );
+    assert_eq!(server.get("/v1/presets").await.0, 200);
+    drop(held);
+    let mut taken = false;
+    for _ in 0..200 {
+        // Taken: read and judged (this signal has too few lines for speeds, a 422).
+        if server.post_json("/v1/diagnoses", &body).await.status() != 503 {
+            taken = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert!(taken, "the budget came back once the held body went");
+    server.stop().await;
+}
+
+/// n1 = n2, or speeds above Nyquist, were answered 200 with no warning. Now they are 422
+/// naming the speed (or, for a simulation, the sample rate).
+#[tokio::test]
+async fn degenerate_speeds_are_refused_naming_the_field() {
+    let mut server = TestServer::start("degenerate-speeds", |_| {}).await;
+    let rate = 1000.0;
+    let samples: Vec<f64> = (0..4000)
+        .map(|k| {
+            let t = k as f64 / rate;
+            (std::f64::consts::TAU * 33.3 * t).sin()
+                + 0.5 * (std::f64::consts::TAU * 52.7 * t).sin()
+        })
+        .collect();
+    for (n1, n2, field, words) in [
+        (2000.0, 2000.0, "n2_rpm", "too close"),
+        (2000.0, 2010.0, "n2_rpm", "too close"),
+        (2000.0, 40_000.0, "n2_rpm", "Nyquist"),
+    ] {
+        let body = serde_json::json!({"samples": samples, "sample_rate_hz": rate,
+            "n1_rpm": n1, "n2_rpm": n2});
+        let response = server.post_json("/v1/diagnoses", &body).await;
+        assert_eq!(response.status(), 422, "{n1} {n2}");
+        let problem: serde_json::Value = response.json().await.unwrap();
+        assert_eq!(problem["field"], field, "{problem}");
+        assert!(
+            problem["detail"].as_str().unwrap().contains(words),
+            "{problem}"
+        );
+    }
+    let slow_record = serde_json::json!({"preset": "dual-rotor-rig",
+        "speeds_rpm": {"lp": 2000, "hp": 3160}, "record_time": 1, "sample_rate_hz": 100});
+    let response = server.post_json("/v1/simulations", &slow_record).await;
+    assert_eq!(response.status(), 422);
+    let problem: serde_json::Value = response.json().await.unwrap();
+    assert_eq!(problem["field"], "sample_rate_hz", "{problem}");
+    assert!(
+        problem["detail"].as_str().unwrap().contains("Nyquist"),
+        "{problem}"
+    );
+    server.stop().await;
+}
