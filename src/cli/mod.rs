@@ -452,7 +452,11 @@ fn serve(config: ServiceConfig) -> Result<(), String> {
         .enable_all()
         .build()
         .map_err(|e| format!("cannot start the runtime: {e}"))?;
-    runtime.block_on(async move { start(config).await?.finished().await })
+    let served = runtime.block_on(async move { start(config).await?.finished().await });
+    // Jobs were given the shutdown grace to stop and were saved back to the queue; a blocking
+    // task still computing (a step it cannot leave) must not hold the process.
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    served
 }
 
 fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
