@@ -25,7 +25,14 @@ static APP: LazyLock<axum::Router> = LazyLock::new(|| {
     let store = SqliteStore::open(&config.database).expect("a store");
     let runner = JobRunner::new(
         Arc::new(store),
-        RunnerConfig { max_running: 1, queue_capacity: 1, max_attempts: 1, retention: Retention::DEFAULT },
+        RunnerConfig {
+            max_running: 1,
+            queue_capacity: 1,
+            max_attempts: 1,
+            retention: Retention::DEFAULT,
+            max_job_time: std::time::Duration::from_secs(60),
+            max_result_bytes: 1 << 30,
+        },
     );
     let _guard = RUNTIME.enter();
     router(AppState { runner, config: Arc::new(config) }).expect("a router")
