@@ -28,16 +28,17 @@ fn main() {
         transient_time: 2.0,
         record_time: 2.0,
         sample_rate_hz: 5000.0,
+        references: Vec::new(),
     };
     let population = PopulationSettings::default();
     let (mut agree, mut opposite, mut marginal) = ([0; 2], [0; 2], [0; 2]);
     println!("lp rpm  contact | node 5              | node 7");
-    for step in 0..45 {
+    for step in 0..45u32 {
         let lp = 1000.0 + 50.0 * f64::from(step);
         let speeds = [lp, 1.58 * lp];
         let (spectra, contact) =
             measure(&system, speeds, &settings, 100 + step as u64).expect("simulates");
-        let verdicts = diagnose_measurement(&system, &spectra, speeds, &settings, &population)
+        let verdicts = diagnose_measurement(&system, &spectra, speeds, &settings, &population, &[])
             .expect("diagnoses");
         let truth = if contact >= 0.02 {
             Some(true)

@@ -6,7 +6,9 @@
 //! transient, 2 s record at 5 kHz, 1% sensor noise, nodes 5 and 7 in y), diagnoses every
 //! measurement against a population of the family simulated at its refined speeds, and
 //! prints the false-alarm and detection rates of the model-based verdict and of the
-//! signal-only index. Writes the ROC curves to docs/roc.svg.
+//! signal-only index. Each rig also has two healthy references, at 0.85 and 1.15 of its
+//! measurement's LP speed (same κ), and every verdict is given a second time conditioned on
+//! them. Writes the ROC curves to docs/roc.svg.
 
 use std::time::Instant;
 
@@ -42,6 +44,7 @@ fn main() {
         transient_time: 2.0,
         record_time: 2.0,
         sample_rate_hz: 5000.0,
+        references: vec![0.85, 1.15],
     };
     let started = Instant::now();
     let fleet = run_fleet(&system, &settings, &PopulationSettings::default(), |m| {
@@ -49,8 +52,9 @@ fn main() {
             .sensors
             .iter()
             .map(|s| {
+                let conditioned = s.conditioned.as_ref().unwrap_or(&s.model);
                 format!(
-                    "node {} model {:?} p={:.3} far={:.3} est={:.3} | index {:?}",
+                    "node {} model {:?} p={:.3} far={:.3} est={:.3} | refs {:?} p={:.3} n={:.1} | index {:?}",
                     s.node,
                     s.model.reading,
                     s.model.probability.unwrap_or(f64::NAN),
@@ -59,6 +63,9 @@ fn main() {
                         .estimate
                         .as_ref()
                         .map_or(f64::NAN, |e| e.contact_fraction.value),
+                    conditioned.reading,
+                    conditioned.probability.unwrap_or(f64::NAN),
+                    conditioned.population.as_ref().map_or(f64::NAN, |p| p.effective_rigs),
                     s.index.reading,
                 )
             })
@@ -81,7 +88,8 @@ fn main() {
     let mut curves = Vec::new();
     for (k, sensor) in settings.sensors.iter().enumerate() {
         report(&fleet, k, sensor.node);
-        curves.push(roc(&fleet, k, sensor.node));
+        curves.push(roc(&fleet, k, sensor.node, false));
+        curves.push(roc(&fleet, k, sensor.node, true));
     }
     let svg = roc_svg(&curves).expect("draws");
     std::fs::write("docs/roc.svg", svg).expect("writes docs/roc.svg");
@@ -101,30 +109,40 @@ fn report(fleet: &[FleetMeasurement], k: usize, node: u32) {
     let rate = |cases: &[&FleetMeasurement], pick: &dyn Fn(&FleetMeasurement) -> Reading, word| {
         cases.iter().filter(|m| pick(m) == word).count() as f64 / cases.len().max(1) as f64
     };
-    let model = |m: &FleetMeasurement| m.sensors[k].model.reading;
     let index = |m: &FleetMeasurement| m.sensors[k].index.reading;
-    let errors: Vec<f64> = rubs
-        .iter()
-        .filter_map(|m| {
-            let e = m.sensors[k].model.estimate.as_ref()?;
-            Some((e.contact_fraction.value - m.contact_fraction).abs())
-        })
-        .collect();
-    let mean_error = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
     println!(
         "node {node}: {} healthy, {} rubs with >= {DETECTABLE} contact",
         healthy_cases.len(),
         rubs.len()
     );
-    println!(
-        "  model: false alarms {:.1}% (marginal {:.1}%), detection {:.1}% (marginal {:.1}%), contact-fraction error {:.3} (mean absolute, {} estimates)",
-        100.0 * rate(&healthy_cases, &model, Reading::Rub),
-        100.0 * rate(&healthy_cases, &model, Reading::Marginal),
-        100.0 * rate(&rubs, &model, Reading::Rub),
-        100.0 * rate(&rubs, &model, Reading::Marginal),
-        mean_error,
-        errors.len()
-    );
+    for (name, with_references) in [("model", false), ("model with references", true)] {
+        let verdict = |m: &FleetMeasurement| {
+            let s = &m.sensors[k];
+            if with_references {
+                s.conditioned.clone().unwrap_or_else(|| s.model.clone())
+            } else {
+                s.model.clone()
+            }
+        };
+        let pick = |m: &FleetMeasurement| verdict(m).reading;
+        let errors: Vec<f64> = rubs
+            .iter()
+            .filter_map(|m| {
+                let e = verdict(m).estimate?;
+                Some((e.contact_fraction.value - m.contact_fraction).abs())
+            })
+            .collect();
+        let mean_error = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+        println!(
+            "  {name}: false alarms {:.1}% (marginal {:.1}%), detection {:.1}% (marginal {:.1}%), contact-fraction error {:.3} (mean absolute, {} estimates)",
+            100.0 * rate(&healthy_cases, &pick, Reading::Rub),
+            100.0 * rate(&healthy_cases, &pick, Reading::Marginal),
+            100.0 * rate(&rubs, &pick, Reading::Rub),
+            100.0 * rate(&rubs, &pick, Reading::Marginal),
+            mean_error,
+            errors.len()
+        );
+    }
     println!(
         "  index: false alarms {:.1}% (marginal {:.1}%), detection {:.1}% (marginal {:.1}%)",
         100.0 * rate(&healthy_cases, &index, Reading::Rub),
@@ -136,11 +154,18 @@ fn report(fleet: &[FleetMeasurement], k: usize, node: u32) {
 
 /// The ROC curve of the model's probability: (false-alarm rate, detection rate) at every
 /// threshold.
-fn roc(fleet: &[FleetMeasurement], k: usize, node: u32) -> RocCurve {
+fn roc(fleet: &[FleetMeasurement], k: usize, node: u32, with_references: bool) -> RocCurve {
     let mut scored: Vec<(f64, bool)> = fleet
         .iter()
         .filter(|m| healthy(m) || m.contact_fraction >= DETECTABLE)
-        .map(|m| (m.sensors[k].model.indicator, !healthy(m)))
+        .map(|m| {
+            let s = &m.sensors[k];
+            let verdict = match (&s.conditioned, with_references) {
+                (Some(conditioned), true) => conditioned,
+                _ => &s.model,
+            };
+            (verdict.indicator, !healthy(m))
+        })
         .collect();
     scored.sort_by(|a, b| b.0.total_cmp(&a.0));
     let positives = scored.iter().filter(|s| s.1).count().max(1) as f64;
@@ -156,7 +181,14 @@ fn roc(fleet: &[FleetMeasurement], k: usize, node: u32) -> RocCurve {
         points.push((fp / negatives, tp / positives));
     }
     RocCurve {
-        name: format!("node {node} (y)"),
+        name: format!(
+            "node {node} (y){}",
+            if with_references {
+                ", with references"
+            } else {
+                ""
+            }
+        ),
         points,
     }
 }

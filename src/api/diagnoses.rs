@@ -16,7 +16,7 @@ use super::openapi::RequestSlot;
 use super::plots::SVG;
 use super::simulations::{checked_wait, resolve_system, submit};
 use super::{AppState, ServiceConfig};
-use crate::assessment::ModelDiagnosis;
+use crate::assessment::{MAX_REFERENCES, ModelDiagnosis, Reference};
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
     diagnose_keeping_spectrum,
@@ -51,6 +51,8 @@ pub struct DiagnosisParameters {
     pub system: Option<RotorSystem>,
     pub node: Option<u32>,
     pub direction: Option<Direction>,
+    /// Healthy references of the machine at their own speeds (a model-based diagnosis).
+    pub references: Vec<Reference>,
 }
 
 /// A diagnosis request as a JSON body (the form fields of an upload have the same names).
@@ -94,6 +96,11 @@ pub struct DiagnosisJsonRequest {
     pub node: Option<u32>,
     /// The direction measured at `node`: `x` or `y` (default `y`).
     pub direction: Option<Direction>,
+    /// A model-based diagnosis (with `node`): healthy references of the same machine, each at
+    /// its own speeds (given, or estimated from it), which narrow what healthy means for this
+    /// machine. Each within ±30% of the measurement's N1 and ±10% of its speed ratio.
+    #[schema(max_items = 8)]
+    pub references: Option<Vec<Reference>>,
 }
 
 /// A diagnosis request as an upload: the signal as a file, optionally a baseline file, and the
@@ -143,6 +150,14 @@ pub struct DiagnosisUpload {
     /// default the first value column.
     #[schema(nullable = false)]
     channel: Option<String>,
+    /// A model-based diagnosis: healthy references of the machine, one file per part, the part
+    /// repeated for each (at most 8); read as `file` is.
+    #[schema(value_type = Option<Vec<String>>, nullable = false)]
+    reference: Option<Vec<Vec<u8>>>,
+    /// The speeds of each `reference`, in order, as `N1_RPM:N2_RPM` (`2000:3160`); empty, or
+    /// fewer parts than references, and the rest are estimated from their spectra.
+    #[schema(nullable = false)]
+    reference_rpm: Option<Vec<String>>,
 }
 
 impl DiagnosisJsonRequest {
@@ -157,6 +172,7 @@ impl DiagnosisJsonRequest {
             system: self.system.clone(),
             node: self.node,
             direction: self.direction,
+            references: self.references.clone().unwrap_or_default(),
         }
     }
 }
@@ -181,8 +197,14 @@ impl DiagnosisJsonRequest {
 /// rubbing at the measured speeds (about 2 s on two cores). That runs as a job: 202 with its
 /// `Location`, or 200 with the ended job within `?wait=`; its progress is the population's.
 /// Further rules, each 422 naming the field: exactly one of `preset` and `system`; the system
-/// is valid, has two rotors and a rub limiter, and `node` exists in it; no `baseline`; the
-/// record lasts at least 4 periods of the beat N2 − N1 (`samples`).
+/// is valid, has two rotors and a rub limiter, and `node` exists in it; the record lasts at
+/// least 4 periods of the beat N2 − N1 (`samples`). `references` (JSON) or repeated
+/// `reference` parts (with `reference_rpm` parts `N1:N2` in the same order) are healthy
+/// records of the same machine at their own speeds, at most 8: the rigs of the population
+/// that read like them there weigh more. Each reference's N1 is within ±30% of the
+/// measurement's and its speed ratio within ±10% (`references[i].n1_rpm`), and it lasts 4 of
+/// its beat periods (`references[i].samples`). A `baseline` is one reference at the
+/// measurement's speeds.
 #[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
@@ -227,9 +249,18 @@ pub async fn create_diagnosis(
     };
     // Parsing, the spectrum and the drawing are work for the blocking pool.
     let answer = off_runtime(move || {
-        let (signal, baseline, parameters) = body.read(config.max_signal_samples)?;
+        let (signal, baseline, mut parameters) = body.read(config.max_signal_samples)?;
         if let Some(node) = parameters.node {
-            let request = model_job(parameters, node, signal, baseline.is_some(), &config)?;
+            if let Some(baseline) = baseline {
+                // A baseline at the measurement's speeds is one reference more.
+                parameters.references.push(Reference {
+                    samples: baseline.samples,
+                    sample_rate_hz: baseline.sample_rate_hz,
+                    n1_rpm: parameters.n1_rpm,
+                    n2_rpm: parameters.n2_rpm,
+                });
+            }
+            let request = model_job(parameters, node, signal, &config)?;
             check_cost(&config, &request)?;
             return Ok(Answer::Job(Box::new(request)));
         }
@@ -328,14 +359,14 @@ fn model_job(
     parameters: DiagnosisParameters,
     node: u32,
     signal: Signal,
-    has_baseline: bool,
     config: &ServiceConfig,
 ) -> Result<JobRequest, ApiError> {
-    if has_baseline {
-        return Err(ApiError::unprocessable(
-            "baseline: a model-based diagnosis (with node) judges against the machine's family, not a baseline; drop one of them",
-        )
-        .with_field("baseline"));
+    if parameters.references.len() > MAX_REFERENCES {
+        return Err(ApiError::unprocessable(format!(
+            "references: {} references; a diagnosis takes at most {MAX_REFERENCES}",
+            parameters.references.len()
+        ))
+        .with_field("references"));
     }
     if parameters.preset.is_none() && parameters.system.is_none() {
         return Err(ApiError::unprocessable(
@@ -356,6 +387,7 @@ fn model_job(
         n2_rpm: parameters.n2_rpm,
         speed_window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
         max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
+        references: parameters.references,
     };
     diagnosis.check(&system)?;
     diagnosis.options(Vec::new())?;
@@ -472,7 +504,7 @@ async fn upload_parts(mut multipart: Multipart) -> Result<Vec<UploadPart>, ApiEr
     let mut parts: Vec<UploadPart> = Vec::new();
     while let Some(field) = multipart.next_field().await.map_err(malformed)? {
         let name = field.name().unwrap_or_default().to_owned();
-        if parts.iter().any(|p| p.name == name) {
+        if parts.iter().any(|p| p.name == name) && !REPEATABLE_PARTS.contains(&name.as_str()) {
             return Err(ApiError::new(
                 Code::DuplicatePart,
                 format!("{name:?}: given twice; each part of an upload is taken once"),
@@ -500,8 +532,11 @@ async fn upload_parts(mut multipart: Multipart) -> Result<Vec<UploadPart>, ApiEr
     Ok(parts)
 }
 
+/// The parts an upload may repeat.
+const REPEATABLE_PARTS: [&str; 2] = ["reference", "reference_rpm"];
+
 /// The parts an upload takes.
-const UPLOAD_PARTS: [&str; 13] = [
+const UPLOAD_PARTS: [&str; 15] = [
     "file",
     "baseline",
     "sample_rate_hz",
@@ -515,6 +550,8 @@ const UPLOAD_PARTS: [&str; 13] = [
     "node",
     "direction",
     "channel",
+    "reference",
+    "reference_rpm",
 ];
 
 /// The parts of an upload read: the signal, the baseline, the parameters.
@@ -524,9 +561,11 @@ fn read_upload(
 ) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
     let mut parameters = DiagnosisParameters::default();
     let (mut channel, mut sample_rate) = (None, None);
+    let mut reference_rpm = Vec::new();
     for UploadPart { name, bytes, .. } in parts.iter().filter(|p| !is_file_part(&p.name)) {
         let text = || String::from_utf8_lossy(bytes).into_owned();
         match name.as_str() {
+            "reference_rpm" => reference_rpm.push(speed_pair(reference_rpm.len(), &text())?),
             "sample_rate_hz" => sample_rate = Some(number::<f64>(name, &text())?),
             "n1_rpm" => parameters.n1_rpm = Some(number(name, &text())?),
             "n2_rpm" => parameters.n2_rpm = Some(number(name, &text())?),
@@ -567,9 +606,45 @@ fn read_upload(
         ApiError::unprocessable("file: the upload has no file part").with_field("file")
     })?;
     let baseline = parse("baseline")?;
+    let references = parts.iter().filter(|p| p.name == "reference");
+    for (index, part) in references.enumerate() {
+        let format = part
+            .file_name
+            .as_deref()
+            .and_then(Format::from_name)
+            .unwrap_or_else(|| Format::sniff(&part.bytes));
+        let signal = read_signal(&part.bytes, format, &read).map_err(|e| {
+            let api = ApiError::from(e);
+            let field = api.field.clone().unwrap_or_else(|| "samples".to_owned());
+            api.with_field(format!("references[{index}].{field}"))
+        })?;
+        let (n1_rpm, n2_rpm) = reference_rpm.get(index).copied().unwrap_or((None, None));
+        parameters.references.push(Reference {
+            samples: signal.samples,
+            sample_rate_hz: signal.sample_rate_hz,
+            n1_rpm,
+            n2_rpm,
+        });
+    }
     Ok((signal, baseline, parameters))
 }
 
 fn is_file_part(name: &str) -> bool {
-    name == "file" || name == "baseline"
+    name == "file" || name == "baseline" || name == "reference"
+}
+
+/// A `reference_rpm` part: `N1_RPM:N2_RPM`, or empty for speeds estimated from the reference.
+fn speed_pair(index: usize, text: &str) -> Result<(Option<f64>, Option<f64>), ApiError> {
+    let text = text.trim();
+    if text.is_empty() {
+        return Ok((None, None));
+    }
+    let field = format!("references[{index}].n1_rpm");
+    let (n1, n2) = text.split_once(':').ok_or_else(|| {
+        ApiError::unprocessable(format!(
+            "{field}: reference_rpm {text:?} is not N1_RPM:N2_RPM (2000:3160)"
+        ))
+        .with_field(field.clone())
+    })?;
+    Ok((Some(number(&field, n1)?), Some(number(&field, n2)?)))
 }

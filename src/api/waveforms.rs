@@ -27,13 +27,21 @@ const CSV: &str = "text/csv";
         ("channel" = u32, Path, description = "The channel, counted from 0 in the job's `waveforms`", maximum = 4095)),
     responses(
         (status = 200, description = "The samples", content((Vec<u8> = "application/octet-stream"), (String = "text/csv"))),
+        (status = 400, description = "A channel that is not a count", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such job or channel", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The job has not succeeded, or kept no waveforms", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_waveform(
     State(state): State<AppState>,
-    Path((id, channel)): Path<(String, u32)>,
+    Path((id, channel)): Path<(String, String)>,
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
+    let channel: u32 = channel.parse().map_err(|_| {
+        ApiError::new(
+            Code::BadQuery,
+            format!("channel: {channel:?} is not a channel number (0, 1, …)"),
+        )
+        .with_field("channel")
+    })?;
     let view = state
         .runner
         .get(&id)

@@ -4,8 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::features::LineReading;
 use super::judge::{AssessmentError, assess};
-use super::population::{Population, PopulationSettings};
+use super::population::{Population, PopulationSettings, ReferencePoint};
+use super::references::{MAX_REFERENCES, Reference, speed_offset_reason};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose};
 use crate::model::{Model, RotorSystem};
 use crate::signal::{BearingGeometry, Spectrum, Window};
@@ -39,6 +41,9 @@ pub struct ModelDiagnosis {
     pub speed_window: f64,
     /// Highest |m| and |n| of a label.
     pub max_order: u32,
+    /// Healthy references of the machine, each at its own speeds (none: the family alone).
+    #[serde(default)]
+    pub references: Vec<Reference>,
 }
 
 impl ModelDiagnosis {
@@ -96,7 +101,56 @@ impl ModelDiagnosis {
         if let (Some(n1), Some(n2)) = (self.n1_rpm, self.n2_rpm) {
             self.check_length(n1 / 60.0, n2 / 60.0)?;
         }
+        self.check_references()?;
         Ok(model)
+    }
+
+    /// Checks the references' given speeds: in pairs, and within the allowed distance of the
+    /// measurement's nominal speeds when both are given. (Estimated speeds are checked once
+    /// they are known.)
+    fn check_references(&self) -> Result<(), AssessmentError> {
+        if self.references.len() > MAX_REFERENCES {
+            return Err(AssessmentError::Machine {
+                field: "references".to_owned(),
+                reason: format!(
+                    "{} references; a diagnosis takes at most {MAX_REFERENCES}",
+                    self.references.len()
+                ),
+            });
+        }
+        for (index, reference) in self.references.iter().enumerate() {
+            let field = |name: &str| format!("references[{index}].{name}");
+            DiagnosisOptions::checked(
+                reference.n1_rpm,
+                reference.n2_rpm,
+                self.speed_window,
+                self.max_order,
+                Vec::new(),
+            )
+            .map_err(|e| AssessmentError::Machine {
+                field: field(e.field()),
+                reason: e.to_string(),
+            })?;
+            if !(reference.sample_rate_hz.is_finite() && reference.sample_rate_hz > 0.0) {
+                return Err(AssessmentError::Machine {
+                    field: field("sample_rate_hz"),
+                    reason: format!(
+                        "must be a positive number of Hz, got {}",
+                        reference.sample_rate_hz
+                    ),
+                });
+            }
+            let given = [self.n1_rpm, self.n2_rpm, reference.n1_rpm, reference.n2_rpm];
+            if let [Some(n1), Some(n2), Some(r1), Some(r2)] = given
+                && let Some(reason) = speed_offset_reason([r1, r2], [n1, n2])
+            {
+                return Err(AssessmentError::Machine {
+                    field: field("n1_rpm"),
+                    reason,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Refuses a record too short to resolve the beat N2 − N1.
@@ -116,9 +170,84 @@ impl ModelDiagnosis {
     }
 }
 
+/// The last [`MAX_VERDICT_RECORD`] seconds of a record, as a spectrum, and their length, s.
+fn verdict_spectrum(samples: &[f64], rate: f64) -> (Spectrum, f64) {
+    let record_time = (samples.len() as f64 / rate).min(MAX_VERDICT_RECORD);
+    let tail = ((record_time * rate).round() as usize).min(samples.len());
+    let spectrum = Spectrum::new(&samples[samples.len() - tail..], rate, Window::Hann);
+    (spectrum, record_time)
+}
+
+/// A reference read: where the population is simulated to compare with it, and its lines.
+struct ReadReference {
+    point: ReferencePoint,
+    spectrum: Spectrum,
+}
+
+impl ModelDiagnosis {
+    /// Reads reference `index`: its speeds refined (or estimated) on its spectrum, within the
+    /// allowed distance of the measured speeds, its record long enough for its beat.
+    fn read_reference(
+        &self,
+        index: usize,
+        bearings: &[BearingGeometry],
+        measured_hz: [f64; 2],
+    ) -> Result<ReadReference, AssessmentError> {
+        let reference = &self.references[index];
+        let field = |name: &str| format!("references[{index}].{name}");
+        let options = DiagnosisOptions::checked(
+            reference.n1_rpm,
+            reference.n2_rpm,
+            self.speed_window,
+            self.max_order,
+            bearings.to_vec(),
+        )
+        .map_err(|e| AssessmentError::Machine {
+            field: field(e.field()),
+            reason: e.to_string(),
+        })?;
+        let rate = reference.sample_rate_hz;
+        let report = diagnose(&reference.samples, rate, None, &options).map_err(|e| {
+            AssessmentError::Machine {
+                field: field(e.field()),
+                reason: e.to_string(),
+            }
+        })?;
+        let speeds_hz = [report.speeds.n1_hz, report.speeds.n2_hz];
+        let rpm = |[a, b]: [f64; 2]| [a * 60.0, b * 60.0];
+        if let Some(reason) = speed_offset_reason(rpm(speeds_hz), rpm(measured_hz)) {
+            return Err(AssessmentError::Machine {
+                field: field("n1_rpm"),
+                reason,
+            });
+        }
+        let beat = (speeds_hz[1] - speeds_hz[0]).abs();
+        let duration = reference.samples.len() as f64 / rate;
+        if duration * beat < MIN_BEAT_PERIODS {
+            return Err(AssessmentError::Machine {
+                field: field("samples"),
+                reason: format!(
+                    "the reference lasts {duration:.3} s; resolving its N2 − N1 = {beat:.3} Hz needs {:.3} s",
+                    MIN_BEAT_PERIODS / beat
+                ),
+            });
+        }
+        let (spectrum, record_time) = verdict_spectrum(&reference.samples, rate);
+        Ok(ReadReference {
+            point: ReferencePoint {
+                speeds_rpm: [speeds_hz[0] * 60.0, speeds_hz[1] * 60.0],
+                record_time,
+                sample_rate_hz: rate.min(MAX_POPULATION_RATE_HZ),
+            },
+            spectrum,
+        })
+    }
+}
+
 /// Diagnoses `measurement` against `system`: labels from the whole record, the verdict from
 /// its last [`MAX_VERDICT_RECORD`] seconds against a population of the family at the refined
-/// speeds. Progress is the population's.
+/// speeds, conditioned on the machine's healthy references when it has any. Progress is the
+/// population's.
 pub fn diagnose_against_model(
     system: &RotorSystem,
     measurement: &ModelDiagnosis,
@@ -126,28 +255,36 @@ pub fn diagnose_against_model(
     progress: Progress<'_>,
 ) -> Result<DiagnosisReport, AssessmentError> {
     let model = measurement.check(system)?;
-    let options = measurement.options(bearing_geometries(&model))?;
+    let bearings = bearing_geometries(&model);
+    let options = measurement.options(bearings.clone())?;
     let rate = measurement.sample_rate_hz;
     let mut report = diagnose(&measurement.samples, rate, None, &options)?;
     let (n1_hz, n2_hz) = (report.speeds.n1_hz, report.speeds.n2_hz);
     measurement.check_length(n1_hz, n2_hz)?;
-    let record_time = measurement.duration().min(MAX_VERDICT_RECORD);
-    let tail = (record_time * rate).round() as usize;
-    let samples =
-        &measurement.samples[measurement.samples.len() - tail.min(measurement.samples.len())..];
-    let spectrum = Spectrum::new(samples, rate, Window::Hann);
+    let references = (0..measurement.references.len())
+        .map(|i| measurement.read_reference(i, &bearings, [n1_hz, n2_hz]))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (spectrum, record_time) = verdict_spectrum(&measurement.samples, rate);
     let settings = PopulationSettings {
         record_time,
         sample_rate_hz: rate.min(MAX_POPULATION_RATE_HZ),
         ..settings
     };
-    let population = Population::simulate(
+    let population = Population::simulate_with_references(
         system,
         [n1_hz * 60.0, n2_hz * 60.0],
         vec![measurement.sensor],
         settings,
+        references.iter().map(|r| r.point).collect(),
         progress,
     )?;
-    report.verdict = assess(&population, 0, &spectrum, &report.verdict);
+    let readings: Vec<LineReading> = references
+        .iter()
+        .map(|r| {
+            let [lp, hp] = r.point.speeds_rpm;
+            LineReading::of(&r.spectrum, lp / 60.0, hp / 60.0)
+        })
+        .collect();
+    report.verdict = assess(&population, 0, &spectrum, &report.verdict, &readings);
     Ok(report)
 }

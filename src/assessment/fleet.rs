@@ -4,8 +4,11 @@
 
 use std::sync::atomic::AtomicBool;
 
+use super::features::LineReading;
 use super::judge::assess;
-use super::population::{Population, PopulationSettings, recording_request, with_noise};
+use super::population::{
+    Population, PopulationSettings, ReferencePoint, recording_request, with_noise,
+};
 use crate::diagnosis::{
     DEFAULT_SPEED_WINDOW, DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum,
 };
@@ -28,6 +31,9 @@ pub struct FleetSettings {
     pub transient_time: f64,
     pub record_time: f64,
     pub sample_rate_hz: f64,
+    /// Healthy references of each rig, as factors of its measurement's LP speed (same κ);
+    /// empty: no references.
+    pub references: Vec<f64>,
 }
 
 /// One sensor's verdicts on one measurement: the model's and the signal-only index's.
@@ -35,6 +41,8 @@ pub struct FleetSettings {
 pub struct SensorVerdicts {
     pub node: u32,
     pub model: Verdict,
+    /// The model's verdict conditioned on the rig's healthy references, when it has any.
+    pub conditioned: Option<Verdict>,
     pub index: Verdict,
 }
 
@@ -90,15 +98,17 @@ pub fn measure(
     ))
 }
 
-/// Diagnoses each sensor's spectrum with the nominal speeds, then against a population at
-/// the refined speeds of the first sensor.
-pub fn diagnose_measurement(
-    system: &RotorSystem,
+/// A healthy reference measurement: each sensor's spectrum, and its nominal speeds, rpm.
+pub struct FleetReference {
+    pub spectra: Vec<Spectrum>,
+    pub nominal_rpm: [f64; 2],
+}
+
+/// Each spectrum diagnosed with the speeds refined from nominal ones.
+fn reports_at(
     spectra: &[Spectrum],
     nominal_rpm: [f64; 2],
-    settings: &FleetSettings,
-    population: &PopulationSettings,
-) -> Result<Vec<SensorVerdicts>, SimulationError> {
+) -> Result<Vec<crate::diagnosis::DiagnosisReport>, SimulationError> {
     let options = DiagnosisOptions {
         speeds: SpeedSource::Nominal {
             n1_hz: nominal_rpm[0] / 60.0,
@@ -107,17 +117,40 @@ pub fn diagnose_measurement(
         },
         ..DiagnosisOptions::default()
     };
-    let reports = spectra
+    Ok(spectra
         .iter()
         .map(|s| diagnose_spectrum(s, None, &options))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, _>>()?)
+}
+
+/// Diagnoses each sensor's spectrum with the nominal speeds, then against a population at
+/// the refined speeds of the first sensor: alone, and conditioned on `references`.
+pub fn diagnose_measurement(
+    system: &RotorSystem,
+    spectra: &[Spectrum],
+    nominal_rpm: [f64; 2],
+    settings: &FleetSettings,
+    population: &PopulationSettings,
+    references: &[FleetReference],
+) -> Result<Vec<SensorVerdicts>, SimulationError> {
+    let reports = reports_at(spectra, nominal_rpm)?;
     let speeds = &reports[0].speeds;
+    let mut points = Vec::new();
+    for reference in references {
+        let refined = &reports_at(&reference.spectra[..1], reference.nominal_rpm)?[0].speeds;
+        points.push(ReferencePoint {
+            speeds_rpm: [refined.n1_hz * 60.0, refined.n2_hz * 60.0],
+            record_time: settings.record_time,
+            sample_rate_hz: settings.sample_rate_hz,
+        });
+    }
     let cancel = AtomicBool::new(false);
-    let population = Population::simulate(
+    let population = Population::simulate_with_references(
         system,
         [speeds.n1_hz * 60.0, speeds.n2_hz * 60.0],
         settings.sensors.clone(),
         population.clone(),
+        points.clone(),
         Progress {
             report: &mut |_| {},
             cancel: &cancel,
@@ -127,10 +160,25 @@ pub fn diagnose_measurement(
         .into_iter()
         .zip(spectra)
         .enumerate()
-        .map(|(k, (report, spectrum))| SensorVerdicts {
-            node: settings.sensors[k].node,
-            model: assess(&population, k, spectrum, &report.verdict),
-            index: report.verdict,
+        .map(|(k, (report, spectrum))| {
+            let readings: Vec<LineReading> = references
+                .iter()
+                .zip(&points)
+                .map(|(r, p)| {
+                    LineReading::of(
+                        &r.spectra[k],
+                        p.speeds_rpm[0] / 60.0,
+                        p.speeds_rpm[1] / 60.0,
+                    )
+                })
+                .collect();
+            SensorVerdicts {
+                node: settings.sensors[k].node,
+                model: assess(&population, k, spectrum, &report.verdict, &[]),
+                conditioned: (!readings.is_empty())
+                    .then(|| assess(&population, k, spectrum, &report.verdict, &readings)),
+                index: report.verdict,
+            }
         })
         .collect())
 }
@@ -152,10 +200,31 @@ pub fn run_fleet(
         let speeds_rpm = [lp, lp * kappa];
         let mut healthy = rubbing.clone();
         healthy.rubs.clear();
+        let references = settings
+            .references
+            .iter()
+            .enumerate()
+            .map(|(r, factor)| {
+                let nominal_rpm = [lp * factor, lp * factor * kappa];
+                let noise_seed = settings.seed ^ ((k as u64 + 1) << 40) ^ (r as u64 + 1);
+                let (spectra, _) = measure(&healthy, nominal_rpm, settings, noise_seed)?;
+                Ok(FleetReference {
+                    spectra,
+                    nominal_rpm,
+                })
+            })
+            .collect::<Result<Vec<_>, SimulationError>>()?;
         for (rub_fitted, rig) in [(false, &healthy), (true, &rubbing)] {
             let noise_seed = settings.seed ^ ((2 * k + usize::from(rub_fitted)) as u64 + 1) << 20;
             let (spectra, contact_fraction) = measure(rig, speeds_rpm, settings, noise_seed)?;
-            let sensors = diagnose_measurement(system, &spectra, speeds_rpm, settings, population)?;
+            let sensors = diagnose_measurement(
+                system,
+                &spectra,
+                speeds_rpm,
+                settings,
+                population,
+                &references,
+            )?;
             let measurement = FleetMeasurement {
                 rig: k,
                 speeds_rpm,

@@ -103,36 +103,62 @@ fn median(values: impl Iterator<Item = f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-fn mean_and_spread(values: &[f64]) -> (f64, f64) {
-    let n = values.len().max(1) as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+/// Weighted mean and spread of `values` (weights `weights`).
+fn mean_and_spread(values: &[f64], weights: &[f64]) -> (f64, f64) {
+    let total = weights.iter().sum::<f64>().max(f64::MIN_POSITIVE);
+    let mean = values.iter().zip(weights).map(|(x, w)| w * x).sum::<f64>() / total;
+    let effective = effective_count(weights);
+    let var = values
+        .iter()
+        .zip(weights)
+        .map(|(x, w)| w * (x - mean).powi(2))
+        .sum::<f64>()
+        / total
+        * effective
+        / (effective - 1.0).max(1.0);
     // A spread below 0.25 log-odds would claim more than tens of rigs can show.
     (mean, var.sqrt().max(0.25))
 }
 
-/// Rows and labels of the rigs whose index satisfies `keep`.
+/// The effective number (Σw)² / Σw² of weighted samples.
+pub fn effective_count(weights: &[f64]) -> f64 {
+    let sum: f64 = weights.iter().sum();
+    let squares: f64 = weights.iter().map(|w| w * w).sum();
+    if squares > 0.0 {
+        sum * sum / squares
+    } else {
+        0.0
+    }
+}
+
+/// Rows, labels and weights of the rigs whose index satisfies `keep`.
 fn training_set<'r>(
     healthy: &'r [(usize, Vec<f64>)],
     rubbing: &'r [(usize, Vec<f64>)],
+    rig_weights: &[f64],
     keep: impl Fn(usize) -> bool,
-) -> (Vec<&'r [f64]>, Vec<bool>) {
+) -> (Vec<&'r [f64]>, Vec<bool>, Vec<f64>) {
     let mut rows: Vec<&[f64]> = Vec::new();
-    let mut labels = Vec::new();
-    for (_, row) in healthy.iter().filter(|(i, _)| keep(*i)) {
-        rows.push(row);
-        labels.push(false);
+    let (mut labels, mut weights) = (Vec::new(), Vec::new());
+    for (class, set) in [(false, healthy), (true, rubbing)] {
+        for (i, row) in set.iter().filter(|(i, _)| keep(*i)) {
+            rows.push(row);
+            labels.push(class);
+            weights.push(rig_weights[*i]);
+        }
     }
-    for (_, row) in rubbing.iter().filter(|(i, _)| keep(*i)) {
-        rows.push(row);
-        labels.push(true);
-    }
-    (rows, labels)
+    (rows, labels, weights)
 }
 
 impl Judge {
     /// Trains on sensor `sensor` (an index into the population's sensors).
     pub fn train(population: &Population, sensor: usize) -> Self {
+        Self::train_weighted(population, sensor, &vec![1.0; population.rigs.len()])
+    }
+
+    /// Trains with each rig weighted by `rig_weights` (its likeness to the machine's
+    /// references).
+    pub fn train_weighted(population: &Population, sensor: usize, rig_weights: &[f64]) -> Self {
         // A rubbing rig that never touched in the record is a healthy one too.
         let healthy: Vec<(usize, Vec<f64>)> = population
             .rigs
@@ -182,52 +208,58 @@ impl Judge {
                 seed: population.settings.seed,
                 node: population.sensors[sensor].node,
                 detection_rate: 0.0,
+                references: population.references.len(),
+                effective_rigs: effective_count(rig_weights),
             },
         };
         if rubbing.len() >= MIN_RUBBING {
-            judge.calibrate(&healthy, &rubbing);
+            judge.calibrate(&healthy, &rubbing, rig_weights);
         }
         judge
     }
 
     /// Fits the classifier, and from cross-validated scores the healthy score distribution
     /// and the detection rate.
-    fn calibrate(&mut self, healthy: &[(usize, Vec<f64>)], rubbing: &[(usize, Vec<f64>)]) {
+    fn calibrate(
+        &mut self,
+        healthy: &[(usize, Vec<f64>)],
+        rubbing: &[(usize, Vec<f64>)],
+        rig_weights: &[f64],
+    ) {
+        // Cross-validated scores with their rigs' weights.
         let (mut healthy_cv, mut rub_cv) = (Vec::new(), Vec::new());
         for fold in 0..FOLDS {
-            let (rows, labels) = training_set(healthy, rubbing, |i| i % FOLDS != fold);
+            let (rows, labels, weights) =
+                training_set(healthy, rubbing, rig_weights, |i| i % FOLDS != fold);
             if !labels.contains(&true) {
                 continue;
             }
-            let model = Logistic::fit(&rows, &labels, &vec![1.0; labels.len()], RIDGE);
-            for (_, row) in healthy.iter().filter(|(i, _)| i % FOLDS == fold) {
-                healthy_cv.push(model.log_odds(row));
-            }
-            for (_, row) in rubbing.iter().filter(|(i, _)| i % FOLDS == fold) {
-                rub_cv.push(model.log_odds(row));
+            let model = Logistic::fit(&rows, &labels, &weights, RIDGE);
+            for (set, scores) in [(healthy, &mut healthy_cv), (rubbing, &mut rub_cv)] {
+                for (i, row) in set.iter().filter(|(i, _)| i % FOLDS == fold) {
+                    scores.push((model.log_odds(row), rig_weights[*i]));
+                }
             }
         }
-        let (rows, labels) = training_set(healthy, rubbing, |_| true);
-        self.classifier = Some(Logistic::fit(
-            &rows,
-            &labels,
-            &vec![1.0; labels.len()],
-            RIDGE,
-        ));
-        self.healthy_scores = mean_and_spread(&healthy_cv);
+        let (rows, labels, weights) = training_set(healthy, rubbing, rig_weights, |_| true);
+        self.classifier = Some(Logistic::fit(&rows, &labels, &weights, RIDGE));
+        let (scores, weights): (Vec<f64>, Vec<f64>) = healthy_cv.iter().copied().unzip();
+        self.healthy_scores = mean_and_spread(&scores, &weights);
         // Platt scaling: the probability of a score, fitted on scores the classifier never
         // saw, so that it means what it says.
-        let scores: Vec<[f64; 1]> = healthy_cv.iter().chain(&rub_cv).map(|&s| [s]).collect();
+        let cv: Vec<(f64, f64)> = healthy_cv.iter().chain(&rub_cv).copied().collect();
+        let scores: Vec<[f64; 1]> = cv.iter().map(|&(s, _)| [s]).collect();
         let rows: Vec<&[f64]> = scores.iter().map(|s| s.as_slice()).collect();
         let labels: Vec<bool> = (0..scores.len()).map(|i| i >= healthy_cv.len()).collect();
-        self.calibration = Some(Logistic::fit(
-            &rows,
-            &labels,
-            &vec![1.0; labels.len()],
-            CALIBRATION_RIDGE,
-        ));
-        let detected = rub_cv.iter().filter(|&&s| self.reads_rub(s)).count();
-        self.summary.detection_rate = detected as f64 / rub_cv.len().max(1) as f64;
+        let weights: Vec<f64> = cv.iter().map(|&(_, w)| w).collect();
+        self.calibration = Some(Logistic::fit(&rows, &labels, &weights, CALIBRATION_RIDGE));
+        let total: f64 = rub_cv.iter().map(|&(_, w)| w).sum();
+        let detected: f64 = rub_cv
+            .iter()
+            .filter(|&&(s, _)| self.reads_rub(s))
+            .map(|&(_, w)| w)
+            .sum();
+        self.summary.detection_rate = detected / total.max(f64::MIN_POSITIVE);
     }
 
     /// The false-alarm rate of log-odds `score`: healthy rigs scoring at least as high.
@@ -439,14 +471,18 @@ const NO_RUB_NOTE: &str = "No rig of the machine's family touches its rub limite
 
 /// Assesses a measurement's `spectrum` at speeds `n1_hz`, `n2_hz` against a population
 /// already simulated, at sensor index `sensor`; `index` is the signal-only verdict.
+/// `references` are the machine's healthy references read at the population's reference
+/// points, in order: the rigs that read like them weigh more.
 pub fn assess(
     population: &Population,
     sensor: usize,
     spectrum: &crate::signal::Spectrum,
     index: &Verdict,
+    references: &[LineReading],
 ) -> Verdict {
     let [lp, hp] = population.speeds_rpm;
     let (n1_hz, n2_hz) = (lp / 60.0, hp / 60.0);
     let reading = LineReading::of(spectrum, n1_hz, n2_hz);
-    Judge::train(population, sensor).verdict(&reading, n1_hz, n2_hz, index)
+    let weights = super::references::rig_weights(population, sensor, references);
+    Judge::train_weighted(population, sensor, &weights).verdict(&reading, n1_hz, n2_hz, index)
 }

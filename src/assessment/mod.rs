@@ -11,16 +11,22 @@ mod features;
 mod fleet;
 mod judge;
 mod population;
+mod references;
 
 pub use diagnose::{MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, diagnose_against_model};
 pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
 pub use fleet::{
-    FleetMeasurement, FleetSettings, SensorVerdicts, diagnose_measurement, measure, run_fleet,
+    FleetMeasurement, FleetReference, FleetSettings, SensorVerdicts, diagnose_measurement, measure,
+    run_fleet,
 };
 pub use judge::{
     AssessmentError, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
-    RUB_PROBABILITY, TYPICAL_HEALTHY_PROBABILITY, TYPICAL_HEALTHY_RATE, assess,
+    RUB_PROBABILITY, TYPICAL_HEALTHY_PROBABILITY, TYPICAL_HEALTHY_RATE, assess, effective_count,
 };
 pub use population::{
-    DEFAULT_RIGS, DEFAULT_SEED, Population, PopulationSettings, Response, Rig, with_noise,
+    DEFAULT_RIGS, DEFAULT_SEED, Population, PopulationSettings, ReferencePoint, Response, Rig,
+    with_noise,
+};
+pub use references::{
+    MAX_RATIO_OFFSET, MAX_REFERENCES, MAX_SPEED_OFFSET, MIN_EFFECTIVE_RIGS, Reference, rig_weights,
 };

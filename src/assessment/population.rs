@@ -61,8 +61,22 @@ pub struct Response {
 pub struct Rig {
     pub healthy: Response,
     pub rubbing: Response,
+    /// Healthy at each of the population's reference points, in their order.
+    pub references: Vec<Response>,
     /// The first rub limiter's drawn clearance, m.
     pub rub_clearance: f64,
+}
+
+/// Where a healthy reference of the machine was recorded: every rig is also simulated
+/// healthy there, to be compared with it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferencePoint {
+    /// LP and HP speed, rpm.
+    pub speeds_rpm: [f64; 2],
+    /// Record length, s.
+    pub record_time: f64,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
 }
 
 /// A population at speeds `speeds_rpm` (LP, HP), recorded at `sensors`.
@@ -71,6 +85,8 @@ pub struct Population {
     pub speeds_rpm: [f64; 2],
     pub sensors: Vec<Channel>,
     pub rigs: Vec<Rig>,
+    /// Where each rig was also simulated healthy, to compare with the machine's references.
+    pub references: Vec<ReferencePoint>,
     pub settings: PopulationSettings,
 }
 
@@ -116,22 +132,22 @@ fn noise_seed(seed: u64, item: usize) -> u64 {
     seed ^ 0x9e37_79b9_7f4a_7c15_u64.wrapping_mul(item as u64 + 1)
 }
 
-/// Simulates `rig` at the population's speeds: each sensor's reading with noise.
+/// Simulates `rig` at `point` after the population's transient: each sensor's reading with
+/// noise.
 fn respond(
     rig: &RotorSystem,
+    point: &ReferencePoint,
     population: &Population,
-    noise: f64,
     noise_seed: u64,
     cancel: &AtomicBool,
 ) -> Result<Response, SimulationError> {
-    let [lp, hp] = population.speeds_rpm;
-    let settings = &population.settings;
+    let [lp, hp] = point.speeds_rpm;
     let request = recording_request(
         rig,
-        population.speeds_rpm,
+        point.speeds_rpm,
         &population.sensors,
-        [settings.transient_time, settings.record_time],
-        settings.sample_rate_hz,
+        [population.settings.transient_time, point.record_time],
+        point.sample_rate_hz,
     );
     let result = simulate(
         rig,
@@ -143,12 +159,13 @@ fn respond(
     )?;
     let mut sampler = RigSampler::new(noise_seed);
     let (n1, n2) = (lp / 60.0, hp / 60.0);
+    let noise = rig.uncertainty().noise;
     let readings = result
         .channels
         .into_iter()
         .map(|c| {
             let samples = with_noise(c.samples.unwrap_or_default(), noise, &mut sampler);
-            let spectrum = Spectrum::new(&samples, settings.sample_rate_hz, Window::Hann);
+            let spectrum = Spectrum::new(&samples, point.sample_rate_hz, Window::Hann);
             LineReading::of(&spectrum, n1, n2)
         })
         .collect();
@@ -170,18 +187,37 @@ impl Population {
         settings: PopulationSettings,
         progress: Progress<'_>,
     ) -> Result<Self, SimulationError> {
+        Self::simulate_with_references(system, speeds_rpm, sensors, settings, Vec::new(), progress)
+    }
+
+    /// [`Population::simulate`], each rig also simulated healthy at every reference point.
+    pub fn simulate_with_references(
+        system: &RotorSystem,
+        speeds_rpm: [f64; 2],
+        sensors: Vec<Channel>,
+        settings: PopulationSettings,
+        references: Vec<ReferencePoint>,
+        progress: Progress<'_>,
+    ) -> Result<Self, SimulationError> {
         let uncertainty = system.uncertainty();
         let mut sampler = RigSampler::new(settings.seed);
         let rubbing = sampler.latin_rigs(system, &uncertainty, settings.rigs);
+        let measured = ReferencePoint {
+            speeds_rpm,
+            record_time: settings.record_time,
+            sample_rate_hz: settings.sample_rate_hz,
+        };
         let mut population = Self {
             speeds_rpm,
             sensors,
             rigs: Vec::new(),
+            references,
             settings,
         };
-        // Work item 2k is rig k healthy, 2k + 1 rig k rubbing. Workers take the next item;
-        // this thread reports each one done.
-        let items = 2 * rubbing.len();
+        // Rig k's work items are k·per (healthy), k·per + 1 (rubbing) and then healthy at each
+        // reference point. Workers take the next item; this thread reports each one done.
+        let per = 2 + population.references.len();
+        let items = per * rubbing.len();
         let next = AtomicUsize::new(0);
         let results = Mutex::new(vec![None; items]);
         let (finished, done) = std::sync::mpsc::channel::<()>();
@@ -189,19 +225,24 @@ impl Population {
             for _ in 0..population.settings.threads.max(1) {
                 let finished = finished.clone();
                 let (next, results, rubbing, population) = (&next, &results, &rubbing, &population);
-                let noise = uncertainty.noise;
+                let measured = &measured;
                 scope.spawn(move || {
                     loop {
                         let item = next.fetch_add(1, Ordering::Relaxed);
                         if item >= items {
                             break;
                         }
-                        let mut rig = rubbing[item / 2].clone();
-                        if item % 2 == 0 {
+                        let (k, slot) = (item / per, item % per);
+                        let mut rig = rubbing[k].clone();
+                        if slot != 1 {
                             rig.rubs.clear();
                         }
+                        let point = match slot {
+                            0 | 1 => measured,
+                            r => &population.references[r - 2],
+                        };
                         let seed = noise_seed(population.settings.seed, item);
-                        let response = respond(&rig, population, noise, seed, progress.cancel);
+                        let response = respond(&rig, point, population, seed, progress.cancel);
                         results.lock().expect("no worker panics")[item] = Some(response);
                         let _ = finished.send(());
                     }
@@ -214,12 +255,15 @@ impl Population {
         });
         let mut responses = results.into_inner().expect("no worker panics").into_iter();
         for rig in &rubbing {
-            let healthy = responses.next().flatten().expect("every item ran")?;
-            let rubbing = responses.next().flatten().expect("every item ran")?;
+            let mut next = || responses.next().flatten().expect("every item ran");
+            let healthy = next()?;
+            let rubbing = next()?;
+            let references = (2..per).map(|_| next()).collect::<Result<_, _>>()?;
             let rub_clearance = rig.rubs.first().map_or(f64::NAN, |r| r.clearance);
             population.rigs.push(Rig {
                 healthy,
                 rubbing,
+                references,
                 rub_clearance,
             });
         }

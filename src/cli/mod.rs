@@ -10,7 +10,9 @@ use std::sync::atomic::AtomicBool;
 use clap::{Args, Parser, Subcommand};
 
 use crate::api::{ServiceConfig, init_logging, openapi_json, start};
-use crate::assessment::{ModelDiagnosis, PopulationSettings, diagnose_against_model};
+use crate::assessment::{
+    MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, diagnose_against_model,
+};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
 use crate::plot::{
@@ -84,9 +86,11 @@ pub struct DiagnoseArgs {
     /// How far from nominal a speed may be refined, as a fraction of it.
     #[arg(long, default_value_t = crate::diagnosis::DEFAULT_SPEED_WINDOW)]
     pub speed_window: f64,
-    /// A healthy measurement at the same speeds to judge against.
-    #[arg(long)]
-    pub baseline: Option<PathBuf>,
+    /// A healthy measurement to judge against, as FILE or FILE@N1_RPM:N2_RPM. Without --node,
+    /// one, at the same speeds (the D index). With --node, repeatable: healthy references of
+    /// the machine at their own speeds (estimated from the file without @), at most 8.
+    #[arg(long, value_parser = parse_baseline)]
+    pub baseline: Vec<BaselineArg>,
     /// Highest |m| and |n| of a combination line m·N1 + n·N2.
     #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_ORDER)]
     pub max_order: u32,
@@ -110,7 +114,7 @@ pub struct DiagnoseArgs {
     pub system: Option<PathBuf>,
     /// The node the signal was measured at: judge the verdict against the machine's physics
     /// (24 rigs of its family simulated healthy and rubbing at the measured speeds).
-    #[arg(long, conflicts_with = "baseline")]
+    #[arg(long)]
     pub node: Option<u32>,
     /// The direction measured at --node.
     #[arg(long, default_value = "y", value_parser = ["x", "y"])]
@@ -475,6 +479,38 @@ fn read_signal_file(path: &PathBuf, options: &ReadOptions) -> Result<Signal, Str
     read_signal(&bytes, format, options).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// A `--baseline` value: the file, and the speeds after `@` when given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BaselineArg {
+    pub path: PathBuf,
+    pub speeds_rpm: Option<(f64, f64)>,
+}
+
+fn parse_baseline(text: &str) -> Result<BaselineArg, String> {
+    let Some((path, speeds)) = text.rsplit_once('@') else {
+        return Ok(BaselineArg {
+            path: text.into(),
+            speeds_rpm: None,
+        });
+    };
+    let pair = speeds.split_once(':').and_then(|(n1, n2)| {
+        let (n1, n2) = (
+            n1.trim().parse::<f64>().ok()?,
+            n2.trim().parse::<f64>().ok()?,
+        );
+        (n1.is_finite() && n2.is_finite() && n1 > 0.0 && n2 > 0.0).then_some((n1, n2))
+    });
+    match pair {
+        Some(speeds) => Ok(BaselineArg {
+            path: path.into(),
+            speeds_rpm: Some(speeds),
+        }),
+        None => Err(format!(
+            "{speeds:?} after @ is not N1_RPM:N2_RPM with positive speeds (2000:3160)"
+        )),
+    }
+}
+
 impl DiagnoseArgs {
     fn diagnose(&self) -> Result<(DiagnosisReport, Spectrum), String> {
         let read = ReadOptions {
@@ -485,11 +521,14 @@ impl DiagnoseArgs {
         };
         let signal = read_signal_file(&self.file, &read)?;
         if let Some(node) = self.node {
-            return self.diagnose_against_model(signal, node);
+            return self.diagnose_against_model(signal, node, &read);
         }
-        let baseline = match &self.baseline {
-            Some(path) => Some(read_signal_file(path, &read)?),
-            None => None,
+        let baseline = match &self.baseline[..] {
+            [] => None,
+            [one] if one.speeds_rpm.is_none() => Some(read_signal_file(&one.path, &read)?),
+            _ => {
+                return Err("--baseline: without --node, one baseline at the measurement's speeds (no @N1:N2); several references at their own speeds need --node and the machine".to_owned());
+            }
         };
         let bearings = if self.preset.is_some() || self.system.is_some() {
             let system = load_system(self.preset.as_deref(), self.system.as_ref())?;
@@ -519,11 +558,38 @@ impl DiagnoseArgs {
 }
 
 impl DiagnoseArgs {
+    /// The `--baseline` files as references: at their given speeds, or at the measurement's
+    /// nominal ones when none are given and the measurement has them.
+    fn references(&self, read: &ReadOptions) -> Result<Vec<Reference>, String> {
+        if self.baseline.len() > MAX_REFERENCES {
+            return Err(format!(
+                "--baseline: {} references; a diagnosis takes at most {MAX_REFERENCES}",
+                self.baseline.len()
+            ));
+        }
+        self.baseline
+            .iter()
+            .map(|b| {
+                let signal = read_signal_file(&b.path, read)?;
+                let (n1_rpm, n2_rpm) = b
+                    .speeds_rpm
+                    .map_or((None, None), |(a, b)| (Some(a), Some(b)));
+                Ok(Reference {
+                    samples: signal.samples,
+                    sample_rate_hz: signal.sample_rate_hz,
+                    n1_rpm,
+                    n2_rpm,
+                })
+            })
+            .collect()
+    }
+
     /// The diagnosis with the verdict from the machine's simulated family.
     fn diagnose_against_model(
         &self,
         signal: Signal,
         node: u32,
+        read: &ReadOptions,
     ) -> Result<(DiagnosisReport, Spectrum), String> {
         let system = load_system(self.preset.as_deref(), self.system.as_ref())
             .map_err(|e| format!("--node needs the machine: {e}"))?;
@@ -542,6 +608,7 @@ impl DiagnoseArgs {
             n2_rpm: self.n2_rpm,
             speed_window: self.speed_window,
             max_order: self.max_order,
+            references: self.references(read)?,
         };
         let cancel = AtomicBool::new(false);
         let report = diagnose_against_model(

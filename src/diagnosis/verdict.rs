@@ -113,6 +113,13 @@ pub struct PopulationSummary {
     /// Rate at which the classifier, cross-validated on the population, called rubbing rigs
     /// rubbing (at this verdict's decision rule).
     pub detection_rate: f64,
+    /// Healthy references of this machine the population was conditioned on (0: none).
+    #[serde(default)]
+    pub references: usize,
+    /// Rigs the verdict rests on after conditioning on the references: the effective number
+    /// (Σw)² / Σw² of the rigs' weights; all the rigs without references.
+    #[serde(default)]
+    pub effective_rigs: f64,
 }
 
 /// A line that drove the verdict.

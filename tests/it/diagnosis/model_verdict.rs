@@ -44,6 +44,7 @@ fn held_out_rigs_read_as_their_truth() {
         transient_time: 2.0,
         record_time: 2.0,
         sample_rate_hz: 5000.0,
+        references: Vec::new(),
     };
     let options = DiagnosisOptions {
         speeds: SpeedSource::Exact {
@@ -74,7 +75,7 @@ fn held_out_rigs_read_as_their_truth() {
             let index = diagnose_spectrum(&spectra[0], None, &options)
                 .unwrap()
                 .verdict;
-            let verdict = assess(&population, 0, &spectra[0], &index);
+            let verdict = assess(&population, 0, &spectra[0], &index, &[]);
             assert_eq!(verdict.basis, Basis::Model);
             let p = verdict.probability.unwrap();
             let far = verdict.false_alarm_rate.unwrap();
