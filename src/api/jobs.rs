@@ -99,7 +99,7 @@ fn waveform_links(record: &JobRecord) -> Option<Vec<WaveformLink>> {
 // It describes `Job::result`, which the store keeps as the JSON the core wrote.
 #[derive(Serialize, ToSchema)]
 #[serde(untagged)]
-#[allow(dead_code)] // Never built: the document is what it is for.
+#[allow(dead_code, clippy::large_enum_variant)] // Never built: the document is what it is for.
 pub enum JobResult {
     Simulation(crate::simulation::SimulationResult),
     Cascade(crate::simulation::CascadeResult),

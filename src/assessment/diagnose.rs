@@ -178,6 +178,18 @@ fn verdict_spectrum(samples: &[f64], rate: f64) -> (Spectrum, f64) {
     (spectrum, record_time)
 }
 
+/// A diagnosis error about reference `index`, its field under `references[index]`.
+fn in_reference(index: usize, error: &crate::diagnosis::DiagnosisError) -> AssessmentError {
+    let text = error.to_string();
+    let reason = text
+        .strip_prefix(&format!("{}: ", error.field()))
+        .unwrap_or(&text);
+    AssessmentError::Machine {
+        field: format!("references[{index}].{}", error.field()),
+        reason: reason.to_owned(),
+    }
+}
+
 /// A reference read: where the population is simulated to compare with it, and its lines.
 struct ReadReference {
     point: ReferencePoint,
@@ -202,17 +214,10 @@ impl ModelDiagnosis {
             self.max_order,
             bearings.to_vec(),
         )
-        .map_err(|e| AssessmentError::Machine {
-            field: field(e.field()),
-            reason: e.to_string(),
-        })?;
+        .map_err(|e| in_reference(index, &e))?;
         let rate = reference.sample_rate_hz;
-        let report = diagnose(&reference.samples, rate, None, &options).map_err(|e| {
-            AssessmentError::Machine {
-                field: field(e.field()),
-                reason: e.to_string(),
-            }
-        })?;
+        let report = diagnose(&reference.samples, rate, None, &options)
+            .map_err(|e| in_reference(index, &e))?;
         let speeds_hz = [report.speeds.n1_hz, report.speeds.n2_hz];
         let rpm = |[a, b]: [f64; 2]| [a * 60.0, b * 60.0];
         if let Some(reason) = speed_offset_reason(rpm(speeds_hz), rpm(measured_hz)) {

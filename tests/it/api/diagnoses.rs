@@ -225,8 +225,18 @@ async fn a_diagnosis_with_its_machine_is_judged_against_the_machines_family() {
         contact > 0.1,
         "the nominal limiter touches at 2400 rpm: {contact}"
     );
+    // A healthy reference of the same machine at other speeds: the preset without its limiter.
+    let mut healthy =
+        serde_json::to_value(rotordiag::model::preset("dual-rotor-rig").unwrap()).unwrap();
+    healthy["rubs"] = json!([]);
+    let reference = json!({"system": healthy, "speeds_rpm": {"lp": 2100, "hp": 3255},
+        "sample_rate_hz": 2000, "channels": [{"node": 7, "direction": "y"}],
+        "include_waveforms": true});
+    let reference =
+        super::waveform(&server, &super::run_to_end(&server, &reference).await, 0).await;
     let body = json!({"samples": samples, "sample_rate_hz": 2000, "preset": "dual-rotor-rig",
-        "node": 7, "n1_rpm": 2400, "n2_rpm": 3720});
+        "node": 7, "n1_rpm": 2400, "n2_rpm": 3720,
+        "references": [{"samples": reference, "sample_rate_hz": 2000, "n1_rpm": 2100, "n2_rpm": 3255}]});
 
     let accepted = server.post_json("/v1/diagnoses", &body).await;
     assert_eq!(accepted.status(), 202);
@@ -252,6 +262,11 @@ async fn a_diagnosis_with_its_machine_is_judged_against_the_machines_family() {
         "{verdict}"
     );
     assert_eq!(verdict["population"]["rigs"], 32, "{verdict}");
+    // Conditioned on the reference: the rigs that read like it there weigh more, and at
+    // least 12 effectively remain.
+    assert_eq!(verdict["population"]["references"], 1, "{verdict}");
+    let effective = verdict["population"]["effective_rigs"].as_f64().unwrap();
+    assert!((12.0..=32.0).contains(&effective), "{verdict}");
     assert!(
         verdict["estimate"]["contact_fraction"]["value"]
             .as_f64()
@@ -315,10 +330,24 @@ async fn a_model_based_diagnosis_refuses_what_it_cannot_judge() {
         ),
         (
             with(
-                json!({"node": 7, "preset": "dual-rotor-rig", "baseline": {"samples": signal, "sample_rate_hz": 1000}}),
+                json!({"node": 7, "preset": "dual-rotor-rig", "references": [{"samples": signal, "sample_rate_hz": 1000, "n1_rpm": 3300, "n2_rpm": 5115}]}),
             ),
-            "baseline",
-            "not a baseline",
+            "references[0].n1_rpm",
+            "at most ±30%",
+        ),
+        (
+            with(
+                json!({"node": 7, "preset": "dual-rotor-rig", "references": [{"samples": signal, "sample_rate_hz": 1000, "n1_rpm": 2400, "n2_rpm": 5000}]}),
+            ),
+            "references[0].n1_rpm",
+            "speed ratio",
+        ),
+        (
+            with(
+                json!({"node": 7, "preset": "dual-rotor-rig", "references": [{"samples": signal, "sample_rate_hz": 1000, "n1_rpm": 2400}]}),
+            ),
+            "references[0].n2_rpm",
+            "give it with n1_rpm",
         ),
         (
             with(json!({"node": 7, "system": skewed})),
@@ -367,5 +396,37 @@ async fn a_model_based_diagnosis_refuses_what_it_cannot_judge() {
     assert_eq!(response.status(), 422);
     let problem: Value = response.json().await.unwrap();
     assert_eq!(problem["field"], "system", "{problem}");
+    // Repeated reference parts, their speeds in reference_rpm parts in the same order.
+    let csv: String = signal.iter().map(|x| format!("{x}\n")).collect();
+    for (speeds, field, words) in [
+        ("2400", "references[1].n1_rpm", "N1_RPM:N2_RPM"),
+        ("4000:6200", "references[1].n1_rpm", "at most ±30%"),
+    ] {
+        let form = Form::new()
+            .part("file", Part::text(csv.clone()).file_name("signal.csv"))
+            .part("reference", Part::text(csv.clone()).file_name("a.csv"))
+            .part("reference", Part::text(csv.clone()).file_name("b.csv"))
+            .text("reference_rpm", "2300:3565")
+            .text("reference_rpm", speeds)
+            .text("sample_rate_hz", "1000")
+            .text("n1_rpm", "2400")
+            .text("n2_rpm", "3720")
+            .text("node", "7")
+            .text("preset", "dual-rotor-rig");
+        let response = server
+            .client
+            .post(server.url("/v1/diagnoses"))
+            .multipart(form)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), 422, "{speeds}");
+        let problem: Value = response.json().await.unwrap();
+        assert_eq!(problem["field"], field, "{problem}");
+        assert!(
+            problem["detail"].as_str().unwrap().contains(words),
+            "{problem}"
+        );
+    }
     server.stop().await;
 }

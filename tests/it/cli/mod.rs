@@ -339,6 +339,11 @@ fn diagnose_refuses_bad_files_on_stderr() {
             with(&["--node", "7", "--preset", "dual-rotor-rig"]),
             "N2 − N1",
         ),
+        (with(&["--baseline", "x.csv@2000"]), "N1_RPM:N2_RPM"),
+        (
+            with(&["--baseline", "a.csv", "--baseline", "b.csv"]),
+            "several references at their own speeds need --node",
+        ),
     ]
     .into_iter()
     .chain(cases);

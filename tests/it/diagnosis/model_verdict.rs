@@ -133,3 +133,61 @@ fn held_out_rigs_read_as_their_truth() {
         "two thirds of the rubs or more read rub:\n{table}"
     );
 }
+
+/// A reference weighs the rigs by how their lines at its speeds read like it: a rig's own
+/// healthy reading there gives that rig the largest weight, and the weights always leave at
+/// least `MIN_EFFECTIVE_RIGS` effective rigs and sum to that effective count.
+#[test]
+fn a_reference_weighs_the_rigs_that_read_like_it() {
+    use rotordiag::assessment::{MIN_EFFECTIVE_RIGS, ReferencePoint, effective_count, rig_weights};
+    let system = preset("dual-rotor-rig").unwrap();
+    let settings = PopulationSettings {
+        rigs: 16,
+        transient_time: 1.0,
+        record_time: 1.0,
+        sample_rate_hz: 2000.0,
+        ..PopulationSettings::default()
+    };
+    let point = ReferencePoint {
+        speeds_rpm: [2000.0, 3160.0],
+        record_time: 1.0,
+        sample_rate_hz: 2000.0,
+    };
+    let cancel = AtomicBool::new(false);
+    let population = Population::simulate_with_references(
+        &system,
+        SPEEDS_RPM,
+        vec![Channel {
+            node: 7,
+            direction: Direction::Y,
+        }],
+        settings,
+        vec![point],
+        Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        },
+    )
+    .unwrap();
+    for rig in [3, 11] {
+        let own = population.rigs[rig].references[0].readings[0].clone();
+        let weights = rig_weights(&population, 0, &[own]);
+        let heaviest = (0..weights.len())
+            .max_by(|&a, &b| weights[a].total_cmp(&weights[b]))
+            .unwrap();
+        assert_eq!(heaviest, rig, "{weights:?}");
+        let effective = effective_count(&weights);
+        assert!(effective >= MIN_EFFECTIVE_RIGS - 1e-9, "{weights:?}");
+        let sum: f64 = weights.iter().sum();
+        assert!(
+            (sum - effective).abs() < 1e-9 * effective,
+            "{sum} {effective}"
+        );
+    }
+    // A reading unlike every rig still leaves a usable, finite weighting.
+    let mut odd = population.rigs[0].references[0].readings[0].clone();
+    odd.log_ratios.iter_mut().for_each(|x| *x += 5.0);
+    let weights = rig_weights(&population, 0, &[odd]);
+    assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
+    assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS - 1e-9);
+}
