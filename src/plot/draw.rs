@@ -862,6 +862,8 @@ pub fn roc_svg(curves: &[RocCurve]) -> Result<String, PlotError> {
         RGBColor(31, 92, 190),
         RGBColor(200, 70, 40),
         RGBColor(40, 150, 70),
+        RGBColor(130, 60, 170),
+        RGBColor(210, 150, 20),
     ];
     let mut svg = String::new();
     {
