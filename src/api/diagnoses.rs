@@ -304,6 +304,23 @@ struct UploadPart {
     bytes: axum::body::Bytes,
 }
 
+impl UploadPart {
+    /// The part read as a signal in the format its file name (or its bytes) says; an error's
+    /// field is put under `prefix`, `fallback` where the reader names none.
+    fn signal(&self, read: &ReadOptions, prefix: &str, fallback: &str) -> Result<Signal, ApiError> {
+        let format = self
+            .file_name
+            .as_deref()
+            .and_then(Format::from_name)
+            .unwrap_or_else(|| Format::sniff(&self.bytes));
+        read_signal(&self.bytes, format, read).map_err(|e| {
+            let api = ApiError::from(e);
+            let field = api.field.clone().unwrap_or_else(|| fallback.to_owned());
+            api.with_field(format!("{prefix}{field}"))
+        })
+    }
+}
+
 /// A diagnosis answered at once, or a model-based one to run as a job.
 enum Answer {
     Now(Response),
@@ -581,47 +598,23 @@ fn read_upload(
     }
     let mut read = read_options(&parameters, channel, cap);
     read.sample_rate_hz = sample_rate;
-    let parse = |part: &str| -> Result<Option<Signal>, ApiError> {
-        let Some(UploadPart {
-            file_name, bytes, ..
-        }) = parts.iter().find(|p| p.name == part)
-        else {
-            return Ok(None);
-        };
-        let format = file_name
-            .as_deref()
-            .and_then(Format::from_name)
-            .unwrap_or_else(|| Format::sniff(bytes));
-        read_signal(bytes, format, &read).map(Some).map_err(|e| {
-            let api = ApiError::from(e);
-            let field = api.field.clone().unwrap_or_else(|| "file".to_owned());
-            api.with_field(if part == "file" {
-                field
-            } else {
-                format!("baseline.{field}")
-            })
-        })
-    };
-    let signal = parse("file")?.ok_or_else(|| {
-        ApiError::unprocessable("file: the upload has no file part").with_field("file")
-    })?;
-    let baseline = parse("baseline")?;
+    let find = |name: &str| parts.iter().find(|p| p.name == name);
+    let signal = find("file")
+        .map(|part| part.signal(&read, "", "file"))
+        .transpose()?
+        .ok_or_else(|| {
+            ApiError::unprocessable("file: the upload has no file part").with_field("file")
+        })?;
+    let baseline = find("baseline")
+        .map(|part| part.signal(&read, "baseline.", "file"))
+        .transpose()?;
     let references = parts.iter().filter(|p| p.name == "reference");
     for (index, part) in references.enumerate() {
-        let format = part
-            .file_name
-            .as_deref()
-            .and_then(Format::from_name)
-            .unwrap_or_else(|| Format::sniff(&part.bytes));
-        let signal = read_signal(&part.bytes, format, &read).map_err(|e| {
-            let api = ApiError::from(e);
-            let field = api.field.clone().unwrap_or_else(|| "samples".to_owned());
-            api.with_field(format!("references[{index}].{field}"))
-        })?;
+        let record = part.signal(&read, &format!("references[{index}]."), "samples")?;
         let (n1_rpm, n2_rpm) = reference_rpm.get(index).copied().unwrap_or((None, None));
         parameters.references.push(Reference {
-            samples: signal.samples,
-            sample_rate_hz: signal.sample_rate_hz,
+            samples: record.samples,
+            sample_rate_hz: record.sample_rate_hz,
             n1_rpm,
             n2_rpm,
         });

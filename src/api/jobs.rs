@@ -11,6 +11,7 @@ use utoipa::{IntoParams, ToSchema};
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
 use crate::jobs::{JobRecord, JobState, JobView};
+use crate::simulation::SimulationRequest;
 
 /// A job. Times are seconds since the Unix epoch.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
@@ -70,29 +71,52 @@ pub struct WaveformLink {
 }
 
 /// The waveform links of a succeeded simulation that kept its samples.
-fn waveform_links(record: &JobRecord) -> Option<Vec<WaveformLink>> {
+pub(super) fn waveform_links(record: &JobRecord) -> Option<Vec<WaveformLink>> {
     if record.kind != "simulation" || record.state != JobState::Succeeded {
         return None;
     }
-    let simulation = record.request.get("simulation")?;
-    if simulation.get("include_waveforms")? != true {
+    let simulation: SimulationRequest =
+        serde_json::from_value(record.request.get("simulation")?.clone()).ok()?;
+    if !simulation.include_waveforms {
         return None;
     }
-    let number = |key: &str| simulation.get(key).and_then(serde_json::Value::as_f64);
-    let (record_time, rate) = (number("record_time")?, number("sample_rate_hz")?);
-    let start = number("transient_time")?;
     let channels = record.result.as_ref()?.get("channels")?.as_array()?;
     let links = channels.iter().enumerate().filter_map(|(index, channel)| {
         Some(WaveformLink {
             node: u32::try_from(channel.get("node")?.as_u64()?).ok()?,
             direction: serde_json::from_value(channel.get("direction")?.clone()).ok()?,
-            samples: (record_time * rate).round() as u64,
-            sample_rate_hz: rate,
-            start_time_s: start,
+            samples: simulation.sample_count() as u64,
+            sample_rate_hz: simulation.sample_rate_hz,
+            start_time_s: simulation.transient_time,
             href: format!("/v1/jobs/{}/waveforms/{index}", record.id),
         })
     });
     Some(links.collect())
+}
+
+/// Job `id` once it has succeeded: 404 when there is none, 409 naming `what` (its plots, its
+/// waveforms) while it has not succeeded.
+pub(super) async fn succeeded_job(
+    state: &AppState,
+    id: &str,
+    what: &str,
+) -> Result<JobRecord, ApiError> {
+    let record = state
+        .runner
+        .get(id)
+        .await?
+        .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))?
+        .record;
+    if record.state != JobState::Succeeded {
+        return Err(ApiError::new(
+            Code::JobNotSucceeded,
+            format!(
+                "job {id} is {}; {what} exist once it has succeeded",
+                record.state.as_str()
+            ),
+        ));
+    }
+    Ok(record)
 }
 
 /// A job's result, as the job's `kind` says: a simulation's or a cascade's.

@@ -154,16 +154,20 @@ async fn drop_unfit_request_id(mut request: Request) -> Request {
     request
 }
 
+/// The body length a request declares (`Content-Length`), bytes.
+fn declared_length(request: &Request) -> Option<u64> {
+    request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok())
+}
+
 /// Answers 413 to a body whose declared length is over the largest any route takes, before
 /// it is read, so that a client waiting on `Expect: 100-continue` gets its answer instead of
 /// a `100 Continue`.
 async fn refuse_oversized_early(limit: usize, request: Request, next: Next) -> Response {
-    let declared = request
-        .headers()
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<u64>().ok());
-    match declared {
+    match declared_length(&request) {
         Some(length) if length > limit as u64 => ApiError::new(
             Code::PayloadTooLarge,
             format!("the body declares {length} bytes; this service takes at most {limit}"),
@@ -213,13 +217,8 @@ async fn bound_bodies(
     request: Request,
     next: Next,
 ) -> Response {
-    let declared = request
-        .headers()
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<usize>().ok());
-    let bytes = match declared {
-        Some(length) => length.min(largest),
+    let bytes = match declared_length(&request) {
+        Some(length) => usize::try_from(length).unwrap_or(usize::MAX).min(largest),
         None if request.headers().contains_key(header::TRANSFER_ENCODING) => largest,
         None => 0,
     };

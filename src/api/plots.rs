@@ -8,8 +8,9 @@ use utoipa::IntoParams;
 
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
+use super::jobs::succeeded_job;
 use crate::diagnosis::DiagnosisReport;
-use crate::jobs::{JobRequest, JobState};
+use crate::jobs::JobRequest;
 use crate::plot::{
     AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_diagnosis,
     plot_simulation,
@@ -106,21 +107,7 @@ pub async fn get_plot(
         .parse::<PlotKind>()
         .map_err(|e| ApiError::new(Code::BadPlot, e.to_string()).with_field("file"))?;
     let options = query.options()?;
-    let view = state
-        .runner
-        .get(&id)
-        .await?
-        .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))?;
-    let record = view.record;
-    if record.state != JobState::Succeeded {
-        return Err(ApiError::new(
-            Code::JobNotSucceeded,
-            format!(
-                "job {id} is {}; its plots exist once it has succeeded",
-                record.state.as_str()
-            ),
-        ));
-    }
+    let record = succeeded_job(&state, &id, "its plots").await?;
     let store = state.runner.store().clone();
     let svg = tokio::task::spawn_blocking(move || -> Result<String, ApiError> {
         let result = record

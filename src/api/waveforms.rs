@@ -9,8 +9,8 @@ use axum::response::{IntoResponse, Response};
 
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
-use super::jobs::Job;
-use crate::jobs::{JobState, waveform_bytes};
+use super::jobs::{succeeded_job, waveform_links};
+use crate::jobs::waveform_bytes;
 
 const OCTETS: &str = "application/octet-stream";
 const CSV: &str = "text/csv";
@@ -42,21 +42,8 @@ pub async fn get_waveform(
         )
         .with_field("channel")
     })?;
-    let view = state
-        .runner
-        .get(&id)
-        .await?
-        .ok_or_else(|| ApiError::not_found(format!("no job with id {id}")))?;
-    if view.record.state != JobState::Succeeded {
-        return Err(ApiError::new(
-            Code::JobNotSucceeded,
-            format!(
-                "job {id} is {}; its waveforms exist once it has succeeded",
-                view.record.state.as_str()
-            ),
-        ));
-    }
-    let links = Job::from(view).waveforms.ok_or_else(|| {
+    let record = succeeded_job(&state, &id, "its waveforms").await?;
+    let links = waveform_links(&record).ok_or_else(|| {
         ApiError::new(
             Code::JobNotSucceeded,
             format!("job {id} kept no waveforms: run a simulation with include_waveforms"),
