@@ -107,23 +107,3 @@ impl Code {
             .expect("codes serialise as strings")
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::Code;
-
-    #[test]
-    fn every_code_has_a_client_or_server_error_status_and_a_title() {
-        for code in [
-            Code::BadQuery,
-            Code::JobEnded,
-            Code::QueueFull,
-            Code::InternalError,
-        ] {
-            assert!(code.status().is_client_error() || code.status().is_server_error());
-            assert!(!code.title().is_empty());
-        }
-        assert_eq!(Code::ValidationFailed.name(), "validation_failed");
-        assert_eq!(Code::ValidationFailed.status().as_u16(), 422);
-    }
-}

@@ -257,39 +257,3 @@ fn pascal_case(snake: &str) -> String {
         })
         .collect()
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn inline_variants_become_named_components() {
-        let mut schemas = json!({
-            "Support": {"oneOf": [
-                {"type": "object", "required": ["node"], "properties": {"node": {"type": "integer"}}},
-                {"type": "string", "enum": ["ground"]},
-                {"$ref": "#/components/schemas/Elsewhere"},
-            ]},
-            "BearingKind": {"oneOf": [
-                {"type": "object", "required": ["stiffness", "type"],
-                 "properties": {"type": {"type": "string", "enum": ["linear"]}}},
-            ]},
-        });
-        name_variants(schemas.as_object_mut().unwrap());
-        assert_eq!(
-            schemas["Support"]["oneOf"][0]["$ref"],
-            "#/components/schemas/SupportNode"
-        );
-        assert_eq!(
-            schemas["Support"]["oneOf"][1]["$ref"],
-            "#/components/schemas/SupportGround"
-        );
-        assert_eq!(
-            schemas["Support"]["oneOf"][2]["$ref"],
-            "#/components/schemas/Elsewhere"
-        );
-        assert_eq!(schemas["SupportGround"]["enum"], json!(["ground"]));
-        assert!(schemas["BearingKindLinear"]["properties"]["type"].is_object());
-        assert_eq!(pascal_case("static_equilibrium"), "StaticEquilibrium");
-    }
-}

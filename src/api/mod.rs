@@ -22,6 +22,7 @@ mod simulations;
 mod transport;
 mod waveforms;
 
+pub use code::Code;
 pub use config::{LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
 pub use openapi::openapi_json;

@@ -5,7 +5,7 @@ mod dynamics;
 mod equilibrium;
 mod presets;
 mod system;
-mod trig;
+pub mod trig;
 mod uncertainty;
 mod validate;
 

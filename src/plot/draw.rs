@@ -100,7 +100,7 @@ fn thin(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 
 /// A tick label: plain for ordinary numbers, `1.5e-6` for small and large ones, to at most
 /// three significant digits and without trailing zeros.
-fn tick(v: f64) -> String {
+pub fn tick(v: f64) -> String {
     let trim = |m: &str| m.trim_end_matches('0').trim_end_matches('.').to_owned();
     let a = v.abs();
     if a == 0.0 || (1e-2..1e4).contains(&a) {
@@ -900,19 +900,4 @@ pub fn roc_svg(curves: &[RocCurve]) -> Result<String, PlotError> {
         root.present().map_err(draw_error)?;
     }
     Ok(svg)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::tick;
-
-    #[test]
-    fn ticks_read_as_numbers() {
-        assert_eq!(tick(0.0), "0");
-        assert_eq!(tick(25.0), "25");
-        assert_eq!(tick(0.30000000000000004), "0.3");
-        assert_eq!(tick(1.5e-5), "1.5e-5");
-        assert_eq!(tick(1e-6), "1e-6");
-        assert_eq!(tick(2.25e5), "2.25e5");
-    }
 }

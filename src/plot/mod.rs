@@ -14,7 +14,7 @@ use crate::signal::Spectrum;
 use crate::simulation::{CascadeResult, Channel, Direction, SimulationResult};
 
 pub use draw::{
-    RocCurve, SpectrumView, Unit, cascade_svg, orbit_svg, roc_svg, spectrum_svg, tracks_svg,
+    RocCurve, SpectrumView, Unit, cascade_svg, orbit_svg, roc_svg, spectrum_svg, tick, tracks_svg,
     waveform_svg,
 };
 

@@ -6,4 +6,6 @@ mod cli;
 mod deploy;
 mod diagnosis;
 mod engine;
+mod jobs;
 mod plots;
+mod signal;

@@ -4,6 +4,7 @@ use reqwest::multipart::{Form, Part};
 use serde_json::{Value, json};
 
 use super::TestServer;
+use rotordiag::api::Code;
 
 pub async fn problem(response: reqwest::Response, status: u16) -> Value {
     assert_eq!(response.status().as_u16(), status);
@@ -291,4 +292,19 @@ async fn arbitrary_and_mutated_multipart_bodies_never_get_a_5xx() {
         );
     }
     server.stop().await;
+}
+
+#[test]
+fn every_code_has_a_client_or_server_error_status_and_a_title() {
+    for code in [
+        Code::BadQuery,
+        Code::JobEnded,
+        Code::QueueFull,
+        Code::InternalError,
+    ] {
+        assert!(code.status().is_client_error() || code.status().is_server_error());
+        assert!(!code.title().is_empty());
+    }
+    assert_eq!(Code::ValidationFailed.name(), "validation_failed");
+    assert_eq!(Code::ValidationFailed.status().as_u16(), 422);
 }

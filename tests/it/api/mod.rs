@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use rotordiag::api::{RunningServer, ServiceConfig, start};
-use serde_json::Value;
+use serde_json::{Value, json};
 
 /// A server on its own database in a fresh folder, which goes when the server does.
 pub struct TestServer {
@@ -261,4 +261,29 @@ async fn responses_carry_a_request_id() {
         .unwrap();
     assert_eq!(given.headers()["x-request-id"], "abc-123");
     server.stop().await;
+}
+
+#[test]
+fn inline_variants_are_named_components() {
+    let document: Value = serde_json::from_str(&rotordiag::api::openapi_json()).unwrap();
+    let schemas = &document["components"]["schemas"];
+    let support: Vec<&str> = schemas["Support"]["oneOf"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|variant| variant["$ref"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        support,
+        [
+            "#/components/schemas/SupportNode",
+            "#/components/schemas/SupportPedestal",
+            "#/components/schemas/SupportGround"
+        ]
+    );
+    assert_eq!(schemas["SupportGround"]["enum"], json!(["ground"]));
+    assert_eq!(
+        schemas["BearingKindLinear"]["properties"]["type"]["enum"],
+        json!(["linear"])
+    );
 }

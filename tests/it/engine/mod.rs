@@ -7,6 +7,7 @@ mod convergence;
 mod equilibrium;
 mod rub_signature;
 mod solver;
+mod trig;
 mod validation;
 
 use std::collections::BTreeMap;

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use rotordiag::model::preset;
 use rotordiag::plot::{
     AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_simulation,
-    waveform_svg,
+    tick, waveform_svg,
 };
 use rotordiag::simulation::{
     CascadeRequest, CascadeResult, Channel, Direction, Progress, SimulationRequest,
@@ -290,4 +290,14 @@ fn a_roc_plot_names_its_axes_and_curves() {
     ] {
         assert!(has(&texts, wanted), "{wanted} not in {texts:?}");
     }
+}
+
+#[test]
+fn ticks_read_as_numbers() {
+    assert_eq!(tick(0.0), "0");
+    assert_eq!(tick(25.0), "25");
+    assert_eq!(tick(0.30000000000000004), "0.3");
+    assert_eq!(tick(1.5e-5), "1.5e-5");
+    assert_eq!(tick(1e-6), "1e-6");
+    assert_eq!(tick(2.25e5), "2.25e5");
 }

@@ -1,0 +1,4 @@
+//! The job store and the runner, below the HTTP layer.
+
+mod runner;
+mod store;

@@ -1,0 +1,145 @@
+use rotordiag::jobs::{JobRecord, JobState, JobStore, SqliteStore};
+
+fn job(id: &str, state: JobState) -> JobRecord {
+    JobRecord {
+        id: id.into(),
+        kind: "simulation".into(),
+        state,
+        request: serde_json::json!({"speeds_rpm": {"lp": 2000}}),
+        created_at: 1.0,
+        started_at: None,
+        finished_at: None,
+        attempts: 0,
+        result: None,
+        error: None,
+    }
+}
+
+#[test]
+fn jobs_survive_reopening_and_list_newest_first() {
+    let dir = std::env::temp_dir().join(format!("rotordiag-store-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("jobs.db");
+    {
+        let store = SqliteStore::open(&path).unwrap();
+        store.save(&job("a", JobState::Queued)).unwrap();
+        store.save(&job("b", JobState::Running)).unwrap();
+        let mut done = job("c", JobState::Succeeded);
+        done.result = Some(serde_json::json!({"ok": true}));
+        store.save(&done).unwrap();
+    }
+    let store = SqliteStore::open(&path).unwrap();
+    let (jobs, total) = store.list(0, 10).unwrap();
+    assert_eq!(total, 3);
+    assert_eq!(
+        jobs.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
+        ["c", "b", "a"]
+    );
+    let unfinished = store.unfinished().unwrap();
+    assert_eq!(
+        unfinished.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
+        ["a", "b"]
+    );
+    assert_eq!(unfinished[0].request["speeds_rpm"]["lp"], 2000);
+    let c = store.get("c").unwrap().unwrap();
+    assert_eq!(c.result, Some(serde_json::json!({"ok": true})));
+    assert!(store.get("nope").unwrap().is_none());
+    let counts = store.count_by_state().unwrap();
+    assert!(counts.contains(&(JobState::Running, 1)) && counts.contains(&(JobState::Failed, 0)));
+    drop(store);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+fn ended(id: &str, finished_at: f64, result_bytes: usize) -> JobRecord {
+    JobRecord {
+        finished_at: Some(finished_at),
+        result: Some(serde_json::json!({"samples": "x".repeat(result_bytes)})),
+        ..job(id, JobState::Succeeded)
+    }
+}
+
+/// The database's size in bytes, read through a connection of its own.
+fn size(path: &std::path::Path) -> i64 {
+    rusqlite::Connection::open(path)
+        .unwrap()
+        .query_row(
+            "SELECT page_count * page_size FROM pragma_page_count(), pragma_page_size()",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap()
+}
+
+#[test]
+fn a_damaged_database_is_refused_at_the_start() {
+    let dir = std::env::temp_dir().join(format!("rotordiag-damaged-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("jobs.db");
+    {
+        let store = SqliteStore::open(&path).unwrap();
+        for k in 0..50 {
+            store.save(&ended(&format!("job{k}"), 1.0, 2000)).unwrap();
+        }
+        rusqlite::Connection::open(&path)
+            .unwrap()
+            .execute_batch("PRAGMA wal_checkpoint(TRUNCATE)")
+            .unwrap();
+    }
+    // 4 KB of garbage over the second page and on: the header still reads as SQLite.
+    let mut bytes = std::fs::read(&path).unwrap();
+    assert!(bytes.len() > 3 * 4096, "{} bytes", bytes.len());
+    for (k, byte) in bytes[4096..8192].iter_mut().enumerate() {
+        *byte = (k * 7 + 13) as u8;
+    }
+    std::fs::write(&path, bytes).unwrap();
+    let error = SqliteStore::open(&path).err().expect("the damage is found");
+    assert!(
+        error.to_string().contains("quick_check") || error.to_string().contains("malformed"),
+        "{error}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn deleted_and_expired_jobs_leave_and_the_file_stays_bounded() {
+    let dir = std::env::temp_dir().join(format!("rotordiag-prune-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("jobs.db");
+    let store = SqliteStore::open(&path).unwrap();
+    store.save(&job("waiting", JobState::Queued)).unwrap();
+    assert!(store.delete("waiting").unwrap());
+    assert!(!store.delete("waiting").unwrap());
+    assert!(store.get("waiting").unwrap().is_none());
+
+    // By age: a job that ended at t = 10 goes when the cut-off passes it; a queued job
+    // stays whatever its age.
+    store.save(&ended("old", 10.0, 10)).unwrap();
+    store.save(&ended("new", 30.0, 10)).unwrap();
+    store.save(&job("queued", JobState::Queued)).unwrap();
+    assert_eq!(store.prune(20.0, 100).unwrap(), 1);
+    assert!(store.get("old").unwrap().is_none() && store.get("new").unwrap().is_some());
+    assert!(store.get("queued").unwrap().is_some());
+
+    // By count, with 100 kB results: 200 jobs through a store that keeps 10 leave it no
+    // larger than twice its size after the first 20.
+    let mut after_twenty = 0;
+    for k in 0..200 {
+        store
+            .save(&ended(&format!("job{k}"), 100.0 + k as f64, 100_000))
+            .unwrap();
+        store.prune(0.0, 10).unwrap();
+        if k == 19 {
+            after_twenty = size(&path);
+        }
+    }
+    let (_, total) = store.list(0, 1).unwrap();
+    assert_eq!(total, 11, "10 ended jobs and the queued one");
+    assert!(store.get("job199").unwrap().is_some() && store.get("job189").unwrap().is_none());
+    assert!(
+        size(&path) <= 2 * after_twenty,
+        "{} > 2 × {after_twenty}",
+        size(&path)
+    );
+    drop(store);
+    std::fs::remove_dir_all(dir).ok();
+}
