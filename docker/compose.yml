@@ -1,6 +1,7 @@
 # The service beside Prometheus and Grafana: docker compose -f docker/compose.yml up --build
 # API page http://localhost:8080/docs, Prometheus http://localhost:9090,
-# Grafana http://localhost:3000 (dashboard "rotordiag", anonymous viewing on).
+# Grafana http://localhost:3000 (dashboards "rotordiag" and "Machine health", anonymous
+# viewing on). Prometheus loads the alerting rules of alerts.yml.
 name: rotordiag
 
 services:
@@ -25,6 +26,7 @@ services:
       - "9090:9090"
     volumes:
       - ./prometheus.yml:/etc/prometheus/prometheus.yml:ro
+      - ./alerts.yml:/etc/prometheus/alerts.yml:ro
     depends_on:
       - rotordiag
 

@@ -21,6 +21,7 @@ pub mod assessment;
 pub mod cli;
 pub mod diagnosis;
 pub mod jobs;
+pub mod machines;
 pub mod model;
 pub mod plot;
 pub mod signal;

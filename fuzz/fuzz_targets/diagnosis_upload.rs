@@ -22,9 +22,9 @@ static APP: LazyLock<axum::Router> = LazyLock::new(|| {
     let folder = std::env::temp_dir().join(format!("rotordiag-fuzz-{}", std::process::id()));
     std::fs::create_dir_all(&folder).expect("a scratch folder");
     let config = ServiceConfig::new("127.0.0.1:0".parse().unwrap(), folder.join("jobs.db"));
-    let store = SqliteStore::open(&config.database).expect("a store");
+    let store = Arc::new(SqliteStore::open(&config.database).expect("a store"));
     let runner = JobRunner::new(
-        Arc::new(store),
+        store.clone(),
         RunnerConfig {
             max_running: 1,
             queue_capacity: 1,
@@ -35,7 +35,7 @@ static APP: LazyLock<axum::Router> = LazyLock::new(|| {
         },
     );
     let _guard = RUNTIME.enter();
-    router(AppState { runner, config: Arc::new(config) }).expect("a router")
+    router(AppState::new(runner, store, config)).expect("a router")
 });
 
 fuzz_target!(|body: &[u8]| {

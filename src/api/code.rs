@@ -38,6 +38,11 @@ pub enum Code {
     JobNotSucceeded,
     /// 409: this plot is not drawn from this job's kind or record.
     PlotUnavailable,
+    /// 409: another machine already has this name.
+    NameTaken,
+    /// 409: the measurement's raw samples are past their retention, so it cannot be drawn or
+    /// diagnosed again.
+    SamplesExpired,
     /// 413: the body is larger than this route's limit.
     PayloadTooLarge,
     /// 413: the signal has more samples than the service takes.
@@ -77,6 +82,8 @@ impl Code {
             Self::JobEnded => (StatusCode::CONFLICT, "Job already ended"),
             Self::JobNotSucceeded => (StatusCode::CONFLICT, "Job has no result"),
             Self::PlotUnavailable => (StatusCode::CONFLICT, "Plot not drawn from this job"),
+            Self::NameTaken => (StatusCode::CONFLICT, "Name already taken"),
+            Self::SamplesExpired => (StatusCode::CONFLICT, "Raw samples no longer kept"),
             Self::PayloadTooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "Body too large"),
             Self::SignalTooLong => (StatusCode::PAYLOAD_TOO_LARGE, "Signal too long"),
             Self::UnsupportedMediaType => {

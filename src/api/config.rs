@@ -121,6 +121,13 @@ pub struct ServiceConfig {
     /// Ended jobs kept at most; past that the oldest are removed.
     #[arg(long, env = "ROTORDIAG_RETENTION_JOBS", default_value_t = 10_000)]
     pub retention_jobs: u64,
+    /// Machines kept at most (each adds its sensors' series to /metrics).
+    #[arg(long, env = "ROTORDIAG_MAX_MACHINES", default_value_t = 1000)]
+    pub max_machines: usize,
+    /// Days a measurement's raw samples are kept for re-diagnosis and plots; its report stays.
+    /// References keep theirs while they are marked.
+    #[arg(long, env = "ROTORDIAG_RAW_RETENTION_DAYS", default_value_t = 90.0)]
+    pub raw_retention_days: f64,
 }
 
 impl ServiceConfig {
@@ -156,6 +163,8 @@ impl ServiceConfig {
             cors_origins: None,
             retention_days: 30.0,
             retention_jobs: 10_000,
+            max_machines: 1000,
+            raw_retention_days: 90.0,
         }
     }
 

@@ -298,16 +298,21 @@ enum DiagnosisBody {
 }
 
 /// One part of an upload: its name, its file name, its bytes.
-struct UploadPart {
-    name: String,
-    file_name: Option<String>,
-    bytes: axum::body::Bytes,
+pub(super) struct UploadPart {
+    pub name: String,
+    pub file_name: Option<String>,
+    pub bytes: axum::body::Bytes,
 }
 
 impl UploadPart {
     /// The part read as a signal in the format its file name (or its bytes) says; an error's
     /// field is put under `prefix`, `fallback` where the reader names none.
-    fn signal(&self, read: &ReadOptions, prefix: &str, fallback: &str) -> Result<Signal, ApiError> {
+    pub(super) fn signal(
+        &self,
+        read: &ReadOptions,
+        prefix: &str,
+        fallback: &str,
+    ) -> Result<Signal, ApiError> {
         let format = self
             .file_name
             .as_deref()
@@ -502,7 +507,7 @@ fn direction(text: &str) -> Result<Direction, ApiError> {
 }
 
 /// A form field as a number.
-fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, ApiError> {
+pub(super) fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, ApiError> {
     text.trim().parse().map_err(|_| {
         ApiError::unprocessable(format!("{name}: {text:?} is not a number")).with_field(name)
     })
@@ -510,7 +515,17 @@ fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, ApiError> {
 
 /// The parts of an upload as they arrive, each name at most once (reading them is all this
 /// does on the runtime).
-async fn upload_parts(mut multipart: Multipart) -> Result<Vec<UploadPart>, ApiError> {
+async fn upload_parts(multipart: Multipart) -> Result<Vec<UploadPart>, ApiError> {
+    read_parts(multipart, &UPLOAD_PARTS, &REPEATABLE_PARTS).await
+}
+
+/// The parts of an upload as they arrive: each one of `allowed`, each at most once unless
+/// `repeatable`.
+pub(super) async fn read_parts(
+    mut multipart: Multipart,
+    allowed: &[&str],
+    repeatable: &[&str],
+) -> Result<Vec<UploadPart>, ApiError> {
     let malformed = |e: axum::extract::multipart::MultipartError| {
         if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::new(Code::PayloadTooLarge, e.body_text())
@@ -521,19 +536,19 @@ async fn upload_parts(mut multipart: Multipart) -> Result<Vec<UploadPart>, ApiEr
     let mut parts: Vec<UploadPart> = Vec::new();
     while let Some(field) = multipart.next_field().await.map_err(malformed)? {
         let name = field.name().unwrap_or_default().to_owned();
-        if parts.iter().any(|p| p.name == name) && !REPEATABLE_PARTS.contains(&name.as_str()) {
+        if parts.iter().any(|p| p.name == name) && !repeatable.contains(&name.as_str()) {
             return Err(ApiError::new(
                 Code::DuplicatePart,
                 format!("{name:?}: given twice; each part of an upload is taken once"),
             )
             .with_field(name));
         }
-        if !UPLOAD_PARTS.contains(&name.as_str()) {
+        if !allowed.contains(&name.as_str()) {
             return Err(ApiError::new(
                 Code::UnknownPart,
                 format!(
                     "{name:?}: not a part this upload takes ({})",
-                    UPLOAD_PARTS.join(", ")
+                    allowed.join(", ")
                 ),
             )
             .with_field(name));

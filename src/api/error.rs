@@ -228,6 +228,9 @@ impl From<DiagnosisError> for ApiError {
 
 impl From<StoreError> for ApiError {
     fn from(error: StoreError) -> Self {
+        if let StoreError::Conflict(reason) = &error {
+            return Self::new(Code::NameTaken, format!("name: {reason}")).with_field("name");
+        }
         // The client learns that the store refused (a full disk, say), not its internals.
         tracing::error!(%error, "job store failure");
         Self::unavailable(

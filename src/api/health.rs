@@ -9,6 +9,7 @@ use utoipa::ToSchema;
 
 use super::AppState;
 use super::error::{ApiError, Code};
+use super::metrics::SensorFigures;
 
 /// A health answer.
 #[derive(Debug, Serialize, ToSchema)]
@@ -65,10 +66,21 @@ pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, ApiEr
     responses((status = 200, description = "Prometheus text exposition format", body = String, content_type = "text/plain")))]
 pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
     let store = state.runner.store().clone();
-    let counts = tokio::task::spawn_blocking(move || store.count_by_state())
-        .await
-        .map_err(ApiError::internal)??;
-    let text = super::metrics::render(&counts, &state.runner);
+    let machines = state.machines.clone();
+    let (counts, figures) = tokio::task::spawn_blocking(move || {
+        let mut figures = Vec::new();
+        for machine in machines.machines()? {
+            for sensor in &machine.spec.sensors {
+                if let Some(latest) = machines.latest(&machine.id, &sensor.name)? {
+                    figures.push(SensorFigures::of(&machine.spec.name, &latest));
+                }
+            }
+        }
+        Ok::<_, crate::jobs::StoreError>((store.count_by_state()?, figures))
+    })
+    .await
+    .map_err(ApiError::internal)??;
+    let text = super::metrics::render(&counts, &state.runner, &figures);
     Ok((
         StatusCode::OK,
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],

@@ -10,7 +10,10 @@ use axum::middleware::Next;
 use axum::response::Response;
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 
+use crate::diagnosis::Reading;
 use crate::jobs::{JobRunner, JobState};
+use crate::machines::{StoredMeasurement, verdict_figures};
+use crate::signal::LineKind;
 
 /// Requests answered, by route and status.
 pub const REQUESTS: &str = "rotordiag_http_requests_total";
@@ -61,8 +64,12 @@ pub async fn track(request: Request, next: Next) -> Response {
     response
 }
 
-/// The exposition text: request metrics, then the job figures.
-pub fn render(counts: &[(JobState, u64)], runner: &JobRunner) -> String {
+/// The exposition text: request metrics, the job figures, then each machine's sensors.
+pub fn render(
+    counts: &[(JobState, u64)],
+    runner: &JobRunner,
+    machines: &[SensorFigures],
+) -> String {
     let mut text = handle().render();
     let _ = writeln!(
         text,
@@ -86,5 +93,133 @@ pub fn render(counts: &[(JobState, u64)], runner: &JobRunner) -> String {
         "# HELP {SIMULATED_SECONDS} Seconds of machine time simulated by jobs that succeeded since start.\n# TYPE {SIMULATED_SECONDS} counter\n{SIMULATED_SECONDS} {}",
         runner.simulated_seconds()
     );
+    render_machines(&mut text, machines);
     text
+}
+
+/// The latest rub probability of each machine's sensor.
+pub const MACHINE_RUB_PROBABILITY: &str = "rotordiag_machine_rub_probability";
+/// The latest estimated contact fraction.
+pub const MACHINE_CONTACT_FRACTION: &str = "rotordiag_machine_contact_fraction";
+/// The latest verdict: 0 healthy, 1 marginal, 2 rub.
+pub const MACHINE_VERDICT: &str = "rotordiag_machine_verdict";
+/// When the latest measurement was taken, s since the Unix epoch.
+pub const MACHINE_LAST_MEASUREMENT: &str = "rotordiag_machine_last_measurement_timestamp_seconds";
+/// The latest spectrum's strongest mixed lines, m.
+pub const MACHINE_MIXED_LINE: &str = "rotordiag_machine_mixed_line_amplitude_metres";
+/// Mixed lines exported per sensor.
+pub const MIXED_LINES_EXPORTED: usize = 6;
+
+/// One sensor's latest figures, as /metrics exports them.
+#[derive(Debug, Clone)]
+pub struct SensorFigures {
+    pub machine: String,
+    pub sensor: String,
+    pub taken_at: f64,
+    pub probability: Option<f64>,
+    pub contact_fraction: Option<f64>,
+    pub reading: Reading,
+    /// The strongest mixed lines: label and amplitude, m.
+    pub mixed_lines: Vec<(String, f64)>,
+}
+
+impl SensorFigures {
+    /// The figures of the latest measurement `m` of `machine`.
+    pub fn of(machine: &str, m: &StoredMeasurement) -> Self {
+        let (probability, contact_fraction) = verdict_figures(&m.report);
+        let mut mixed: Vec<(String, f64)> = m
+            .report
+            .peaks
+            .iter()
+            .filter(|p| p.kind == LineKind::Mixed)
+            .map(|p| (p.label.clone(), p.amplitude))
+            .collect();
+        mixed.sort_by(|a, b| b.1.total_cmp(&a.1));
+        mixed.truncate(MIXED_LINES_EXPORTED);
+        Self {
+            machine: machine.to_owned(),
+            sensor: m.sensor.clone(),
+            taken_at: m.taken_at,
+            probability,
+            contact_fraction,
+            reading: m.report.verdict.reading,
+            mixed_lines: mixed,
+        }
+    }
+}
+
+/// A label value escaped as the exposition format wants it.
+fn label(value: &str) -> String {
+    value
+        .replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
+}
+
+/// A gauge's name, help and value for a sensor.
+type Gauge = (
+    &'static str,
+    &'static str,
+    fn(&SensorFigures) -> Option<f64>,
+);
+
+/// The machine gauges: one series per machine and sensor (per line for the mixed lines), so
+/// their number is bounded by `--max-machines`; a deleted machine's series go with it.
+fn render_machines(text: &mut String, machines: &[SensorFigures]) {
+    let gauges: [Gauge; 4] = [
+        (
+            MACHINE_RUB_PROBABILITY,
+            "The latest measurement's model-based probability of rub, 0 to 1.",
+            |f| f.probability,
+        ),
+        (
+            MACHINE_CONTACT_FRACTION,
+            "The latest measurement's estimated fraction of time in contact, 0 to 1.",
+            |f| f.contact_fraction,
+        ),
+        (
+            MACHINE_VERDICT,
+            "The latest verdict: 0 healthy, 1 marginal, 2 rub.",
+            |f| {
+                Some(match f.reading {
+                    Reading::Healthy => 0.0,
+                    Reading::Marginal => 1.0,
+                    Reading::Rub => 2.0,
+                })
+            },
+        ),
+        (
+            MACHINE_LAST_MEASUREMENT,
+            "When the latest measurement was taken, s since the Unix epoch.",
+            |f| Some(f.taken_at),
+        ),
+    ];
+    for (name, help, value) in gauges {
+        let _ = writeln!(text, "# HELP {name} {help}\n# TYPE {name} gauge");
+        for figures in machines {
+            if let Some(v) = value(figures) {
+                let _ = writeln!(
+                    text,
+                    "{name}{{machine=\"{}\",sensor=\"{}\"}} {v}",
+                    label(&figures.machine),
+                    label(&figures.sensor)
+                );
+            }
+        }
+    }
+    let _ = writeln!(
+        text,
+        "# HELP {MACHINE_MIXED_LINE} The latest spectrum's strongest mixed lines m·N1 + n·N2, m.\n# TYPE {MACHINE_MIXED_LINE} gauge"
+    );
+    for figures in machines {
+        for (line, amplitude) in &figures.mixed_lines {
+            let _ = writeln!(
+                text,
+                "{MACHINE_MIXED_LINE}{{machine=\"{}\",sensor=\"{}\",line=\"{}\"}} {amplitude}",
+                label(&figures.machine),
+                label(&figures.sensor),
+                label(line)
+            );
+        }
+    }
 }

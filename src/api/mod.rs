@@ -14,6 +14,8 @@ mod error;
 mod extract;
 mod health;
 mod jobs;
+mod machines;
+mod measurements;
 mod metrics;
 mod openapi;
 mod plots;
@@ -33,16 +35,43 @@ use std::time::Duration;
 
 use axum::Router;
 use tokio::net::TcpListener;
-use tokio::sync::watch;
+use tokio::sync::{Semaphore, watch};
 use tracing_subscriber::filter::Targets;
 
+use crate::assessment::PopulationCache;
 use crate::jobs::{JobRunner, RunnerConfig, SqliteStore};
+use crate::machines::MachineStore;
 
 /// What every handler shares.
 #[derive(Clone)]
 pub struct AppState {
     pub runner: Arc<JobRunner>,
     pub config: Arc<ServiceConfig>,
+    /// Machines and their measurements, in the same store as the jobs.
+    pub machines: Arc<dyn MachineStore>,
+    /// The populations machines' measurements were judged against lately.
+    pub populations: Arc<PopulationCache>,
+    /// Permits for measurement diagnoses, as many as jobs run at once.
+    pub diagnoses: Arc<Semaphore>,
+}
+
+/// Populations kept for machines' measurements (each a few hundred kB).
+const POPULATIONS_KEPT: usize = 64;
+
+impl AppState {
+    pub fn new(
+        runner: Arc<JobRunner>,
+        machines: Arc<dyn MachineStore>,
+        config: ServiceConfig,
+    ) -> Self {
+        Self {
+            diagnoses: Arc::new(Semaphore::new(config.max_running().max(1))),
+            runner,
+            config: Arc::new(config),
+            machines,
+            populations: Arc::new(PopulationCache::new(POPULATIONS_KEPT)),
+        }
+    }
 }
 
 /// Builds the router with every route, layer and the API documentation.
@@ -83,8 +112,9 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         .await
         .map_err(|e| e.to_string())?
         .map_err(|e| format!("{}: {e}", config.database.display()))?;
+    let store = Arc::new(store);
     let runner = JobRunner::new(
-        Arc::new(store),
+        store.clone(),
         RunnerConfig {
             max_running: config.max_running(),
             queue_capacity: config.queue_capacity,
@@ -109,10 +139,9 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         max_connections: transport::fit_open_files(config.max_connections),
         shutdown_grace: grace,
     };
-    let state = AppState {
-        runner: runner.clone(),
-        config: Arc::new(config),
-    };
+    let raw_retention = config.raw_retention_days.max(0.0) * 86_400.0;
+    let state = AppState::new(runner.clone(), store.clone(), config);
+    let expiry = tokio::spawn(expire_samples_every_hour(store, raw_retention));
     let app = router(state)?;
     let (stop, mut stopped) = watch::channel(false);
     let task = tokio::spawn(async move {
@@ -125,6 +154,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         };
         transport::serve(listener, app, limits, shutdown).await;
         pruning.abort();
+        expiry.abort();
         runner.shutdown(grace).await;
         Ok(())
     });
@@ -191,6 +221,26 @@ async fn prune_every_minute(runner: Arc<JobRunner>) {
         every.tick().await;
         if let Err(error) = runner.prune().await {
             tracing::warn!(%error, "pruning ended jobs failed; the next minute tries again");
+        }
+    }
+}
+
+/// Drops measurements' raw samples past their retention, at the start and every hour after.
+async fn expire_samples_every_hour(store: Arc<SqliteStore>, retention: f64) {
+    let mut every = tokio::time::interval(Duration::from_secs(3600));
+    loop {
+        every.tick().await;
+        let store = store.clone();
+        let cut = crate::machines::now() - retention;
+        match tokio::task::spawn_blocking(move || store.expire_samples(cut)).await {
+            Ok(Ok(0)) => {}
+            Ok(Ok(dropped)) => {
+                tracing::info!(measurements = dropped, "raw samples past retention dropped")
+            }
+            Ok(Err(error)) => {
+                tracing::warn!(%error, "dropping raw samples failed; the next hour tries again")
+            }
+            Err(error) => tracing::warn!(%error, "dropping raw samples panicked"),
         }
     }
 }

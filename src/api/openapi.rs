@@ -21,8 +21,8 @@ use super::auth::{Tokens, cors, require_token};
 use super::error::{ApiError, Code, PROBLEM_JSON};
 use super::extract::JsonLimit;
 use super::{
-    AppState, ServiceConfig, cascades, diagnoses, health, jobs, metrics, plots, presets,
-    simulations, waveforms,
+    AppState, ServiceConfig, cascades, diagnoses, health, jobs, machines, measurements, metrics,
+    plots, presets, simulations, waveforms,
 };
 
 #[derive(OpenApi)]
@@ -38,6 +38,7 @@ use super::{
         (name = "simulations", description = "Simulations of a rotor system, at fixed speeds or as spectrum cascades over speed, run as jobs"),
         (name = "jobs", description = "The jobs: state, progress, results, cancellation"),
         (name = "diagnoses", description = "Diagnoses of measured signals"),
+        (name = "machines", description = "Machines the service remembers: their measurements, each diagnosed against the machine's model and healthy references, and their health"),
         (name = "presets", description = "Preset rotor systems"),
         (name = "health", description = "Liveness, readiness, metrics"),
     )
@@ -57,6 +58,25 @@ fn documented() -> OpenApiRouter<AppState> {
         .routes(routes!(plots::get_plot))
         .routes(routes!(waveforms::get_waveform))
         .routes(routes!(diagnoses::create_diagnosis))
+        .routes(routes!(machines::create_machine, machines::list_machines))
+        .routes(routes!(machines::get_fleet_health))
+        .routes(routes!(
+            machines::get_machine,
+            machines::patch_machine,
+            machines::delete_machine
+        ))
+        .routes(routes!(machines::get_machine_health))
+        .routes(routes!(
+            measurements::create_measurement,
+            measurements::list_measurements
+        ))
+        .routes(routes!(measurements::get_measurement))
+        .routes(routes!(measurements::rediagnose_measurement))
+        .routes(routes!(
+            measurements::mark_reference,
+            measurements::unmark_reference
+        ))
+        .routes(routes!(measurements::measurement_plot))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
         .routes(routes!(health::metrics))

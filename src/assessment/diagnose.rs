@@ -2,10 +2,13 @@
 //! gives it, and the verdict from a population of the machine's family simulated at the
 //! measured speeds.
 
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
 use serde::{Deserialize, Serialize};
 
 use super::features::LineReading;
-use super::judge::{AssessmentError, assess};
+use super::judge::{AssessmentError, assess_at};
 use super::population::{Population, PopulationSettings, ReferencePoint};
 use super::references::{MAX_REFERENCES, Reference, speed_offset_reason};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose};
@@ -259,30 +262,58 @@ pub fn diagnose_against_model(
     settings: PopulationSettings,
     progress: Progress<'_>,
 ) -> Result<DiagnosisReport, AssessmentError> {
+    diagnose_with(system, measurement, settings, progress, None)
+}
+
+/// As [`diagnose_against_model`], with the population taken from `cache` when one was
+/// simulated for the same machine, sensor, references and speeds. For that the population's
+/// speeds are the refined ones snapped to a grid of [`POPULATION_SPEED_STEP`] (0.5%): far
+/// inside a family's spread of natural frequencies, so that the verdict reads the same, while
+/// a stream of measurements at one operating point simulates its population once. The
+/// measurement's lines are still read at its own refined speeds.
+pub fn diagnose_against_model_cached(
+    system: &RotorSystem,
+    measurement: &ModelDiagnosis,
+    settings: PopulationSettings,
+    progress: Progress<'_>,
+    cache: &PopulationCache,
+) -> Result<DiagnosisReport, AssessmentError> {
+    diagnose_with(system, measurement, settings, progress, Some(cache))
+}
+
+fn diagnose_with(
+    system: &RotorSystem,
+    measurement: &ModelDiagnosis,
+    settings: PopulationSettings,
+    progress: Progress<'_>,
+    cache: Option<&PopulationCache>,
+) -> Result<DiagnosisReport, AssessmentError> {
     let model = measurement.check(system)?;
     let bearings = bearing_geometries(&model);
     let options = measurement.options(bearings.clone())?;
     let rate = measurement.sample_rate_hz;
     let mut report = diagnose(&measurement.samples, rate, None, &options)?;
-    let (n1_hz, n2_hz) = (report.speeds.n1_hz, report.speeds.n2_hz);
-    measurement.check_length(n1_hz, n2_hz)?;
+    let measured_hz = [report.speeds.n1_hz, report.speeds.n2_hz];
+    measurement.check_length(measured_hz[0], measured_hz[1])?;
     let references = (0..measurement.references.len())
-        .map(|i| measurement.read_reference(i, &bearings, [n1_hz, n2_hz]))
+        .map(|i| measurement.read_reference(i, &bearings, measured_hz))
         .collect::<Result<Vec<_>, _>>()?;
     let (spectrum, record_time) = verdict_spectrum(&measurement.samples, rate);
-    let settings = PopulationSettings {
-        record_time,
-        sample_rate_hz: rate.min(MAX_POPULATION_RATE_HZ),
-        ..settings
+    let key = PopulationKey {
+        system: serde_json::to_string(system).expect("a rotor system serialises"),
+        sensor: measurement.sensor,
+        speeds_rpm: measured_hz.map(|f| f * 60.0),
+        references: references.iter().map(|r| r.point).collect(),
+        settings: PopulationSettings {
+            record_time,
+            sample_rate_hz: rate.min(MAX_POPULATION_RATE_HZ),
+            ..settings
+        },
     };
-    let population = Population::simulate_with_references(
-        system,
-        [n1_hz * 60.0, n2_hz * 60.0],
-        vec![measurement.sensor],
-        settings,
-        references.iter().map(|r| r.point).collect(),
-        progress,
-    )?;
+    let population = match cache {
+        Some(cache) => cache.population(key.snapped(), system, progress)?,
+        None => Arc::new(key.simulate(system, progress)?),
+    };
     let readings: Vec<LineReading> = references
         .iter()
         .map(|r| {
@@ -290,6 +321,109 @@ pub fn diagnose_against_model(
             LineReading::of(&r.spectrum, lp / 60.0, hp / 60.0)
         })
         .collect();
-    report.verdict = assess(&population, 0, &spectrum, &report.verdict, &readings);
+    report.verdict = assess_at(
+        &population,
+        0,
+        &spectrum,
+        &report.verdict,
+        &readings,
+        measured_hz,
+    );
     Ok(report)
+}
+
+/// Ratio between neighbouring speeds of a cached population's grid.
+pub const POPULATION_SPEED_STEP: f64 = 1.005;
+
+/// What a population is simulated from: the machine (as its JSON), the sensor, the speeds,
+/// the references' points and the settings.
+#[derive(Debug, Clone, PartialEq)]
+struct PopulationKey {
+    system: String,
+    sensor: Channel,
+    speeds_rpm: [f64; 2],
+    references: Vec<ReferencePoint>,
+    settings: PopulationSettings,
+}
+
+impl PopulationKey {
+    /// The key with its speeds on the grid of [`POPULATION_SPEED_STEP`].
+    fn snapped(mut self) -> Self {
+        let step = POPULATION_SPEED_STEP.ln();
+        self.speeds_rpm = self
+            .speeds_rpm
+            .map(|rpm| ((rpm.ln() / step).round() * step).exp());
+        self
+    }
+
+    fn simulate(
+        &self,
+        system: &RotorSystem,
+        progress: Progress<'_>,
+    ) -> Result<Population, AssessmentError> {
+        Ok(Population::simulate_with_references(
+            system,
+            self.speeds_rpm,
+            vec![self.sensor],
+            self.settings.clone(),
+            self.references.clone(),
+            progress,
+        )?)
+    }
+}
+
+/// The populations simulated last, most recent first, at most `capacity` of them.
+pub struct PopulationCache {
+    capacity: usize,
+    entries: Mutex<VecDeque<(PopulationKey, Arc<Population>)>>,
+}
+
+impl PopulationCache {
+    pub fn new(capacity: usize) -> Self {
+        Self {
+            capacity: capacity.max(1),
+            entries: Mutex::new(VecDeque::new()),
+        }
+    }
+
+    /// How many populations it holds.
+    pub fn len(&self) -> usize {
+        self.lock().len()
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<(PopulationKey, Arc<Population>)>> {
+        self.entries
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// The population of `key`, simulated when it is not held. Two callers that miss at once
+    /// both simulate it (the same population: the draws are seeded); the lock is never held
+    /// while simulating.
+    fn population(
+        &self,
+        key: PopulationKey,
+        system: &RotorSystem,
+        progress: Progress<'_>,
+    ) -> Result<Arc<Population>, AssessmentError> {
+        {
+            let mut entries = self.lock();
+            if let Some(at) = entries.iter().position(|(k, _)| *k == key) {
+                let entry = entries.remove(at).expect("found");
+                let population = entry.1.clone();
+                entries.push_front(entry);
+                return Ok(population);
+            }
+        }
+        let population = Arc::new(key.simulate(system, progress)?);
+        let mut entries = self.lock();
+        entries.push_front((key, population.clone()));
+        entries.truncate(self.capacity);
+        Ok(population)
+    }
 }

@@ -480,8 +480,20 @@ pub fn assess(
     index: &Verdict,
     references: &[LineReading],
 ) -> Verdict {
-    let [lp, hp] = population.speeds_rpm;
-    let (n1_hz, n2_hz) = (lp / 60.0, hp / 60.0);
+    let speeds_hz = population.speeds_rpm.map(|rpm| rpm / 60.0);
+    assess_at(population, sensor, spectrum, index, references, speeds_hz)
+}
+
+/// As [`assess`], with the measurement's lines read at `speeds_hz` (N1, N2) rather than at
+/// the population's speeds.
+pub fn assess_at(
+    population: &Population,
+    sensor: usize,
+    spectrum: &crate::signal::Spectrum,
+    index: &Verdict,
+    references: &[LineReading],
+    [n1_hz, n2_hz]: [f64; 2],
+) -> Verdict {
     let reading = LineReading::of(spectrum, n1_hz, n2_hz);
     let weights = super::references::rig_weights(population, sensor, references);
     Judge::train_weighted(population, sensor, &weights).verdict(&reading, n1_hz, n2_hz, index)

@@ -13,7 +13,10 @@ mod judge;
 mod population;
 mod references;
 
-pub use diagnose::{MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, diagnose_against_model};
+pub use diagnose::{
+    MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, POPULATION_SPEED_STEP, PopulationCache,
+    diagnose_against_model, diagnose_against_model_cached,
+};
 pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
 pub use fleet::{
     FleetMeasurement, FleetReference, FleetSettings, SensorVerdicts, diagnose_measurement, measure,
@@ -21,7 +24,8 @@ pub use fleet::{
 };
 pub use judge::{
     AssessmentError, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
-    RUB_PROBABILITY, TYPICAL_HEALTHY_PROBABILITY, TYPICAL_HEALTHY_RATE, assess, effective_count,
+    RUB_PROBABILITY, TYPICAL_HEALTHY_PROBABILITY, TYPICAL_HEALTHY_RATE, assess, assess_at,
+    effective_count,
 };
 pub use population::{
     DEFAULT_RIGS, DEFAULT_SEED, Population, PopulationSettings, ReferencePoint, Response, Rig,
@@ -29,4 +33,5 @@ pub use population::{
 };
 pub use references::{
     MAX_RATIO_OFFSET, MAX_REFERENCES, MAX_SPEED_OFFSET, MIN_EFFECTIVE_RIGS, Reference, rig_weights,
+    speed_offset_reason,
 };

@@ -8,5 +8,6 @@ mod store;
 pub use failure::{FailureCode, JobFailure};
 pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError};
 pub use store::{
-    JobRecord, JobState, JobStore, Retention, SqliteStore, StoreError, waveform_bytes,
+    JobRecord, JobState, JobStore, Retention, SCHEMA_VERSION, SqliteStore, StoreError,
+    waveform_bytes, waveform_samples,
 };

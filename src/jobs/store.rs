@@ -78,6 +78,9 @@ pub enum StoreError {
     Database(#[from] rusqlite::Error),
     #[error("job store: a stored job is unreadable: {0}")]
     Corrupt(String),
+    /// A write that would break a uniqueness rule (a machine's name).
+    #[error("{0}")]
+    Conflict(String),
 }
 
 /// Persistence of jobs.
@@ -129,7 +132,9 @@ pub struct SqliteStore {
     connection: Mutex<Connection>,
 }
 
-const SCHEMA: &str = "
+/// Schema version 1: jobs and their waveforms. Databases made before versions were counted
+/// (user_version 0) already hold these tables, so it only adds what is missing.
+const JOBS_SCHEMA: &str = "
 CREATE TABLE IF NOT EXISTS jobs (
     seq INTEGER PRIMARY KEY AUTOINCREMENT,
     id TEXT NOT NULL UNIQUE,
@@ -152,12 +157,37 @@ CREATE TABLE IF NOT EXISTS waveforms (
 );
 ";
 
+/// The migrations in order: the database's `user_version` is how many it has had.
+const MIGRATIONS: [&str; 2] = [JOBS_SCHEMA, crate::machines::MACHINE_SCHEMA];
+
+/// The schema version this build writes.
+pub const SCHEMA_VERSION: i64 = MIGRATIONS.len() as i64;
+
+/// Brings the database to [`SCHEMA_VERSION`], each migration in its own transaction with the
+/// version it reaches. A database from a newer build is refused, not downgraded.
+fn migrate(connection: &Connection) -> Result<(), StoreError> {
+    let version: i64 = connection.query_row("PRAGMA user_version", [], |r| r.get(0))?;
+    if version > SCHEMA_VERSION {
+        return Err(StoreError::Corrupt(format!(
+            "the database is at schema version {version}, newer than this build's {SCHEMA_VERSION}: run the rotordiag that wrote it"
+        )));
+    }
+    for (done, migration) in MIGRATIONS.iter().enumerate().skip(version as usize) {
+        let transaction = connection.unchecked_transaction()?;
+        transaction.execute_batch(migration)?;
+        transaction.pragma_update(None, "user_version", done as i64 + 1)?;
+        transaction.commit()?;
+    }
+    Ok(())
+}
+
 /// Samples as little-endian f64 bytes, as the store and `GET .../waveforms/{channel}` keep them.
 pub fn waveform_bytes(samples: &[f64]) -> Vec<u8> {
     samples.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-fn waveform_samples(bytes: &[u8]) -> Result<Vec<f64>, StoreError> {
+/// Little-endian f64 bytes back as samples.
+pub fn waveform_samples(bytes: &[u8]) -> Result<Vec<f64>, StoreError> {
     if !bytes.len().is_multiple_of(8) {
         return Err(StoreError::Corrupt(format!(
             "a stored waveform of {} bytes is not whole f64s",
@@ -187,13 +217,14 @@ impl SqliteStore {
                 "the database fails SQLite's quick_check: {check}"
             )));
         }
-        connection.execute_batch(SCHEMA)?;
+        migrate(&connection)?;
         Ok(Self {
             connection: Mutex::new(connection),
         })
     }
 
-    fn with<T>(
+    /// Runs `work` on the connection, under its lock.
+    pub(crate) fn with<T>(
         &self,
         work: impl FnOnce(&Connection) -> Result<T, StoreError>,
     ) -> Result<T, StoreError> {

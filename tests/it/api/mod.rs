@@ -8,6 +8,7 @@ mod diagnoses;
 mod errors;
 mod faults;
 mod hostile;
+pub(crate) mod machines;
 mod schema;
 mod simulations;
 

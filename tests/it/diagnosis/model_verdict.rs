@@ -191,3 +191,77 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
     assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
     assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS - 1e-9);
 }
+
+/// A cached population sits on a 0.5% speed grid (`POPULATION_SPEED_STEP`): a measurement
+/// half a step off the grid reads as against a population at its own speeds, healthy and
+/// rubbing alike.
+#[test]
+fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
+    use crate::api::machines::{RATE_HZ, RATIO, drawn_rig, record};
+    use rotordiag::assessment::{
+        ModelDiagnosis, PopulationCache, diagnose_against_model, diagnose_against_model_cached,
+    };
+    // 2066 rpm: 0.24% above the grid point 2061 rpm, nearly the farthest a speed can be.
+    const LP_RPM: f64 = 2066.0;
+    let system = preset("dual-rotor-rig").unwrap();
+    let settings = PopulationSettings {
+        rigs: 16,
+        ..PopulationSettings::default()
+    };
+    let cache = PopulationCache::new(4);
+    let rig = drawn_rig(91);
+    let mut healthy = rig.clone();
+    healthy.rubs.clear();
+    let mut worn = rig.clone();
+    worn.rubs[0].clearance *= 0.8;
+    for (rig, seed) in [(&healthy, 1), (&worn, 2)] {
+        let (samples, contact) = record(rig, LP_RPM, seed);
+        let measurement = ModelDiagnosis {
+            samples,
+            sample_rate_hz: RATE_HZ,
+            sensor: Channel {
+                node: 7,
+                direction: Direction::Y,
+            },
+            n1_rpm: Some(LP_RPM),
+            n2_rpm: Some(LP_RPM * RATIO),
+            speed_window: 0.02,
+            max_order: 4,
+            references: Vec::new(),
+        };
+        let cancel = AtomicBool::new(false);
+        let run = |cached: bool| {
+            let progress = Progress {
+                report: &mut |_| {},
+                cancel: &cancel,
+            };
+            let report = if cached {
+                diagnose_against_model_cached(
+                    &system,
+                    &measurement,
+                    settings.clone(),
+                    progress,
+                    &cache,
+                )
+            } else {
+                diagnose_against_model(&system, &measurement, settings.clone(), progress)
+            };
+            report.unwrap().verdict
+        };
+        let (exact, snapped) = (run(false), run(true));
+        let (p, q) = (exact.probability.unwrap(), snapped.probability.unwrap());
+        println!(
+            "contact {contact:.2}: exact p = {p:.3} ({:?}), on the grid p = {q:.3} ({:?})",
+            exact.reading, snapped.reading
+        );
+        assert!(
+            (p - q).abs() < 0.1,
+            "contact {contact:.2}: {p} at the measured speeds, {q} on the grid"
+        );
+    }
+    assert_eq!(
+        cache.len(),
+        1,
+        "both records share the grid point's population"
+    );
+}

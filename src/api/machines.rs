@@ -1,0 +1,383 @@
+//! `/v1/machines`: machines the service remembers, and their health for dashboards.
+
+use std::collections::BTreeMap;
+
+use axum::Json;
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+use super::AppState;
+use super::admission::check_size;
+use super::error::{ApiError, Code, Problem};
+use super::extract::{JsonBody, off_runtime};
+use crate::diagnosis::Verdict;
+use crate::machines::{Machine, MachineError, MachineSpec, OperatingRange, Sensor, now, rfc3339};
+use crate::model::RotorSystem;
+
+/// A machine as the service answers it.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct MachineView {
+    pub id: String,
+    pub name: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub system: Option<RotorSystem>,
+    pub sensors: Vec<Sensor>,
+    pub tags: BTreeMap<String, String>,
+    pub operating_range: OperatingRange,
+    /// RFC 3339.
+    pub created_at: String,
+    /// RFC 3339.
+    pub updated_at: String,
+}
+
+impl From<Machine> for MachineView {
+    fn from(machine: Machine) -> Self {
+        let spec = machine.spec;
+        Self {
+            id: machine.id,
+            name: spec.name,
+            preset: spec.preset,
+            system: spec.system,
+            sensors: spec.sensors,
+            tags: spec.tags,
+            operating_range: spec.operating_range,
+            created_at: rfc3339(machine.created_at),
+            updated_at: rfc3339(machine.updated_at),
+        }
+    }
+}
+
+/// Every machine, by name.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct MachineList {
+    pub machines: Vec<MachineView>,
+}
+
+/// Changes to a machine: each field given replaces the machine's (`preset` or `system`
+/// replaces the rotor system whichever it had). Measurements already taken keep their reports;
+/// `rediagnose` judges one again with the machine as it is.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MachinePatch {
+    #[schema(min_length = 1, max_length = 100)]
+    pub name: Option<String>,
+    pub preset: Option<String>,
+    pub system: Option<RotorSystem>,
+    #[schema(min_items = 1, max_items = 32)]
+    pub sensors: Option<Vec<Sensor>>,
+    pub tags: Option<BTreeMap<String, String>>,
+    pub operating_range: Option<OperatingRange>,
+}
+
+impl From<MachineError> for ApiError {
+    fn from(error: MachineError) -> Self {
+        ApiError::unprocessable(error.to_string()).with_field(error.field)
+    }
+}
+
+/// Checks a machine as the service takes it: its own rules, then the size limits.
+fn checked(spec: &MachineSpec, state: &AppState) -> Result<(), ApiError> {
+    let system = spec.check()?;
+    check_size(&state.config, &system)
+}
+
+/// The machine `id`, or 404.
+pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiError> {
+    state
+        .machines
+        .machine(id)?
+        .ok_or_else(|| ApiError::not_found(format!("there is no machine with id {id:?}")))
+}
+
+/// Add a machine: a name, a rotor system (preset or system, with its uncertainty), sensors.
+///
+/// Rules beyond the schema, each 422 naming the field: exactly one of `preset` and `system`;
+/// the system is valid and has two rotors and a rub limiter (a model-based verdict needs
+/// them); each sensor's node exists in it; sensor names are unique; `units` is a displacement
+/// (`m`, `mm`, `um`: velocity and acceleration are refused); names and tags are 1 to 100
+/// printable characters, at most 32 tags; a range has 0 < min_rpm ≤ max_rpm. A name already
+/// taken is 409 `name_taken`. At most `--max-machines` (default 1000) machines.
+#[utoipa::path(post, path = "/v1/machines", tag = "machines",
+    request_body(content = MachineSpec, content_type = "application/json"),
+    responses(
+        (status = 201, description = "Created", body = MachineView, headers(("Location" = String, description = "The machine's URL"))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The name is taken", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An invalid machine, or too many machines", body = Problem, content_type = "application/problem+json")))]
+pub async fn create_machine(
+    State(state): State<AppState>,
+    body: JsonBody,
+) -> Result<Response, ApiError> {
+    let view = off_runtime(move || {
+        let spec: MachineSpec = body.parse()?;
+        checked(&spec, &state)?;
+        let count = state.machines.machines()?.len();
+        if count >= state.config.max_machines {
+            return Err(ApiError::unprocessable(format!(
+                "name: the service keeps at most {} machines (--max-machines); delete one first",
+                state.config.max_machines
+            ))
+            .with_field("name"));
+        }
+        let time = now();
+        let machine = Machine {
+            id: uuid::Uuid::new_v4().to_string(),
+            spec,
+            created_at: time,
+            updated_at: time,
+        };
+        state.machines.create_machine(&machine)?;
+        Ok(MachineView::from(machine))
+    })
+    .await?;
+    let location = format!("/v1/machines/{}", view.id);
+    Ok((
+        StatusCode::CREATED,
+        [(
+            header::LOCATION,
+            HeaderValue::from_str(&location).map_err(ApiError::internal)?,
+        )],
+        Json(view),
+    )
+        .into_response())
+}
+
+/// Every machine, by name.
+#[utoipa::path(get, path = "/v1/machines", tag = "machines",
+    responses((status = 200, description = "The machines", body = MachineList)))]
+pub async fn list_machines(State(state): State<AppState>) -> Result<Json<MachineList>, ApiError> {
+    let machines = off_runtime(move || Ok(state.machines.machines()?)).await?;
+    Ok(Json(MachineList {
+        machines: machines.into_iter().map(MachineView::from).collect(),
+    }))
+}
+
+/// One machine.
+#[utoipa::path(get, path = "/v1/machines/{id}", tag = "machines",
+    params(("id" = String, Path, description = "The machine's id")),
+    responses(
+        (status = 200, description = "The machine", body = MachineView),
+        (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json")))]
+pub async fn get_machine(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<MachineView>, ApiError> {
+    let machine = off_runtime(move || find_machine(&state, &id)).await?;
+    Ok(Json(machine.into()))
+}
+
+/// Change a machine: the fields given replace its own, and the whole is checked as on
+/// creation (422 naming the field; 409 for a name taken).
+#[utoipa::path(patch, path = "/v1/machines/{id}", tag = "machines",
+    params(("id" = String, Path, description = "The machine's id")),
+    request_body(content = MachinePatch, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The machine as changed", body = MachineView),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The name is taken", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An invalid machine", body = Problem, content_type = "application/problem+json")))]
+pub async fn patch_machine(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    body: JsonBody,
+) -> Result<Json<MachineView>, ApiError> {
+    let machine = off_runtime(move || {
+        let patch: MachinePatch = body.parse()?;
+        let mut machine = find_machine(&state, &id)?;
+        let spec = &mut machine.spec;
+        if patch.preset.is_some() || patch.system.is_some() {
+            spec.preset = patch.preset;
+            spec.system = patch.system;
+        }
+        if let Some(name) = patch.name {
+            spec.name = name;
+        }
+        if let Some(sensors) = patch.sensors {
+            spec.sensors = sensors;
+        }
+        if let Some(tags) = patch.tags {
+            spec.tags = tags;
+        }
+        if let Some(range) = patch.operating_range {
+            spec.operating_range = range;
+        }
+        checked(spec, &state)?;
+        machine.updated_at = now();
+        state.machines.update_machine(&machine)?;
+        Ok(machine)
+    })
+    .await?;
+    Ok(Json(machine.into()))
+}
+
+/// Delete a machine with all its measurements, references and reports.
+#[utoipa::path(delete, path = "/v1/machines/{id}", tag = "machines",
+    params(("id" = String, Path, description = "The machine's id")),
+    responses(
+        (status = 204, description = "Deleted"),
+        (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json")))]
+pub async fn delete_machine(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<StatusCode, ApiError> {
+    off_runtime(move || {
+        if state.machines.delete_machine(&id)? {
+            Ok(StatusCode::NO_CONTENT)
+        } else {
+            Err(ApiError::not_found(format!(
+                "there is no machine with id {id:?}"
+            )))
+        }
+    })
+    .await
+}
+
+/// One point of a sensor's trend.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TrendView {
+    /// RFC 3339.
+    pub taken_at: String,
+    /// The model-based probability of rub, 0 to 1.
+    pub probability: Option<f64>,
+    /// The estimated fraction of time in contact, 0 to 1 (0 when it reads healthy).
+    pub contact_fraction: Option<f64>,
+    /// `rub`, `marginal` or `healthy`.
+    pub reading: crate::diagnosis::Reading,
+    /// The measurement's id.
+    pub measurement: String,
+}
+
+/// One sensor's health: its latest verdict and its trend.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SensorHealth {
+    pub sensor: String,
+    /// The latest measurement's verdict, as in its report; none before the first.
+    pub latest: Option<Verdict>,
+    /// When the latest was taken, RFC 3339.
+    pub latest_taken_at: Option<String>,
+    /// The latest measurement's id.
+    pub latest_measurement: Option<String>,
+    /// The newest `trend` measurements (default 100), oldest first.
+    pub trend: Vec<TrendView>,
+}
+
+/// A machine's health.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct MachineHealth {
+    pub machine: String,
+    pub name: String,
+    pub sensors: Vec<SensorHealth>,
+}
+
+/// The fleet's health: every machine's, each sensor's latest verdict with a short trend.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct FleetHealth {
+    pub machines: Vec<MachineHealth>,
+}
+
+/// `?trend=` of a health request.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct HealthQuery {
+    /// How many of the newest measurements each sensor's trend shows (default 100 for one
+    /// machine, 10 for the fleet).
+    #[param(minimum = 0, maximum = 10000)]
+    pub trend: Option<u64>,
+}
+
+fn trend_length(query: &HealthQuery, default: u64) -> Result<u64, ApiError> {
+    match query.trend {
+        Some(n) if n > 10_000 => Err(ApiError::new(
+            Code::BadQuery,
+            format!("trend: at most 10000, got {n}"),
+        )
+        .with_field("trend")),
+        n => Ok(n.unwrap_or(default)),
+    }
+}
+
+fn machine_health(
+    state: &AppState,
+    machine: &Machine,
+    trend: u64,
+) -> Result<MachineHealth, ApiError> {
+    let mut sensors = Vec::new();
+    for sensor in &machine.spec.sensors {
+        let latest = state.machines.latest(&machine.id, &sensor.name)?;
+        let points = state.machines.trend(&machine.id, &sensor.name, trend)?;
+        sensors.push(SensorHealth {
+            sensor: sensor.name.clone(),
+            latest_taken_at: latest.as_ref().map(|m| rfc3339(m.taken_at)),
+            latest_measurement: latest.as_ref().map(|m| m.id.clone()),
+            latest: latest.map(|m| m.report.verdict),
+            trend: points
+                .into_iter()
+                .map(|p| TrendView {
+                    taken_at: rfc3339(p.taken_at),
+                    probability: p.probability,
+                    contact_fraction: p.contact_fraction,
+                    reading: p.reading,
+                    measurement: p.id,
+                })
+                .collect(),
+        });
+    }
+    Ok(MachineHealth {
+        machine: machine.id.clone(),
+        name: machine.spec.name.clone(),
+        sensors,
+    })
+}
+
+/// A machine's health: per sensor the latest verdict and the trend of the rub probability and
+/// the estimated contact fraction.
+#[utoipa::path(get, path = "/v1/machines/{id}/health", tag = "machines",
+    params(("id" = String, Path, description = "The machine's id"), HealthQuery),
+    responses(
+        (status = 200, description = "Its health", body = MachineHealth),
+        (status = 400, description = "A bad query", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json")))]
+pub async fn get_machine_health(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    query: Result<Query<HealthQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Json<MachineHealth>, ApiError> {
+    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
+    let trend = trend_length(&query, 100)?;
+    let health = off_runtime(move || {
+        let machine = find_machine(&state, &id)?;
+        machine_health(&state, &machine, trend)
+    })
+    .await?;
+    Ok(Json(health))
+}
+
+/// The fleet's health: every machine, by name, each sensor's latest verdict and trend.
+#[utoipa::path(get, path = "/v1/machines/health", tag = "machines",
+    params(HealthQuery),
+    responses(
+        (status = 200, description = "Every machine's health", body = FleetHealth),
+        (status = 400, description = "A bad query", body = Problem, content_type = "application/problem+json")))]
+pub async fn get_fleet_health(
+    State(state): State<AppState>,
+    query: Result<Query<HealthQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Json<FleetHealth>, ApiError> {
+    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
+    let trend = trend_length(&query, 10)?;
+    let machines = off_runtime(move || {
+        state
+            .machines
+            .machines()?
+            .iter()
+            .map(|m| machine_health(&state, m, trend))
+            .collect::<Result<Vec<_>, _>>()
+    })
+    .await?;
+    Ok(Json(FleetHealth { machines }))
+}

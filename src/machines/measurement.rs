@@ -1,0 +1,174 @@
+//! A measurement of a machine, diagnosed against the machine's model and its references.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Machine, Sensor};
+use crate::assessment::{
+    AssessmentError, MAX_REFERENCES, ModelDiagnosis, PopulationCache, PopulationSettings,
+    Reference, diagnose_against_model_cached, speed_offset_reason,
+};
+use crate::diagnosis::{
+    DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport, diagnose,
+};
+use crate::model::RotorSystem;
+use crate::simulation::Progress;
+
+/// Most references one diagnosis uses (the nearest in speed first).
+pub const MAX_REFERENCES_USED: usize = MAX_REFERENCES;
+
+/// Why and when a measurement was marked as a healthy reference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ReferenceMark {
+    /// Why it is healthy (`after overhaul, borescope clean`).
+    pub reason: String,
+    /// When it was marked, RFC 3339.
+    pub marked_at: String,
+    /// Whether it was marked although its own verdict read like rub.
+    pub forced: bool,
+}
+
+/// A measurement as it arrives: the sensor, the samples in the sensor's units, the speeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasurementInput {
+    pub sensor: String,
+    pub samples: Vec<f64>,
+    pub sample_rate_hz: f64,
+    /// Nominal speeds, rpm: both, or neither (then estimated from the spectrum).
+    pub n1_rpm: Option<f64>,
+    pub n2_rpm: Option<f64>,
+    /// Seconds since the Unix epoch.
+    pub taken_at: f64,
+}
+
+/// A measurement as the store keeps it. Times are seconds since the Unix epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredMeasurement {
+    pub id: String,
+    pub machine_id: String,
+    pub sensor: String,
+    pub taken_at: f64,
+    pub created_at: f64,
+    pub sample_rate_hz: f64,
+    pub n1_rpm: Option<f64>,
+    pub n2_rpm: Option<f64>,
+    pub sample_count: usize,
+    /// The samples in metres, while they are kept.
+    pub samples: Option<Vec<f64>>,
+    pub report: DiagnosisReport,
+    pub reference: Option<ReferenceMark>,
+    /// The references the report was judged with, by id.
+    pub references_used: Vec<String>,
+}
+
+impl StoredMeasurement {
+    /// The refined speeds of its report, rpm.
+    pub fn speeds_rpm(&self) -> [f64; 2] {
+        [
+            self.report.speeds.n1_hz * 60.0,
+            self.report.speeds.n2_hz * 60.0,
+        ]
+    }
+}
+
+/// Why a measurement is refused.
+pub type MeasurementError = AssessmentError;
+
+fn refused(field: impl Into<String>, reason: impl Into<String>) -> AssessmentError {
+    AssessmentError::Machine {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+/// The references to judge a measurement at `speeds_rpm` with: the sensor's marked references
+/// that still keep their samples, within the allowed distance in speed, nearest in N1 first,
+/// at most [`MAX_REFERENCES_USED`]; never the measurement `excluding`.
+pub fn pick_references<'a>(
+    candidates: &'a [StoredMeasurement],
+    speeds_rpm: [f64; 2],
+    excluding: Option<&str>,
+) -> Vec<&'a StoredMeasurement> {
+    let mut usable: Vec<&StoredMeasurement> = candidates
+        .iter()
+        .filter(|m| m.reference.is_some() && m.samples.is_some())
+        .filter(|m| Some(m.id.as_str()) != excluding)
+        .filter(|m| speed_offset_reason(m.speeds_rpm(), speeds_rpm).is_none())
+        .collect();
+    usable.sort_by(|a, b| {
+        let distance = |m: &StoredMeasurement| (m.speeds_rpm()[0] / speeds_rpm[0]).ln().abs();
+        distance(a).total_cmp(&distance(b))
+    });
+    usable.truncate(MAX_REFERENCES_USED);
+    usable
+}
+
+/// Diagnoses `input` (its samples already in metres) against `machine`: the speeds given or
+/// estimated, checked against the machine's range, then the model-based verdict with the
+/// nearest of `references` (the sensor's marked references). Returns the report and the ids
+/// of the references used.
+#[allow(clippy::too_many_arguments)]
+pub fn diagnose_measurement(
+    machine: &Machine,
+    system: &RotorSystem,
+    sensor: &Sensor,
+    input: &MeasurementInput,
+    references: &[StoredMeasurement],
+    excluding: Option<&str>,
+    settings: PopulationSettings,
+    cache: &PopulationCache,
+    progress: Progress<'_>,
+) -> Result<(DiagnosisReport, Vec<String>), MeasurementError> {
+    let options = DiagnosisOptions::checked(
+        input.n1_rpm,
+        input.n2_rpm,
+        DEFAULT_SPEED_WINDOW,
+        DEFAULT_MAX_ORDER,
+        Vec::new(),
+    )?;
+    // The operating point, given or read off the spectrum, decides the references.
+    let speeds_rpm = match (input.n1_rpm, input.n2_rpm) {
+        (Some(n1), Some(n2)) => [n1, n2],
+        _ => {
+            let first = diagnose(&input.samples, input.sample_rate_hz, None, &options)?;
+            [first.speeds.n1_hz * 60.0, first.speeds.n2_hz * 60.0]
+        }
+    };
+    if let Some((field, reason)) = machine.spec.operating_range.refusal(speeds_rpm) {
+        return Err(refused(field, reason));
+    }
+    let chosen = pick_references(references, speeds_rpm, excluding);
+    let diagnosis = ModelDiagnosis {
+        samples: input.samples.clone(),
+        sample_rate_hz: input.sample_rate_hz,
+        sensor: sensor.channel(),
+        n1_rpm: Some(speeds_rpm[0]),
+        n2_rpm: Some(speeds_rpm[1]),
+        speed_window: DEFAULT_SPEED_WINDOW,
+        max_order: DEFAULT_MAX_ORDER,
+        references: chosen
+            .iter()
+            .map(|m| Reference {
+                samples: m.samples.clone().unwrap_or_default(),
+                sample_rate_hz: m.sample_rate_hz,
+                n1_rpm: Some(m.speeds_rpm()[0]),
+                n2_rpm: Some(m.speeds_rpm()[1]),
+            })
+            .collect(),
+    };
+    let report = diagnose_against_model_cached(system, &diagnosis, settings, progress, cache)
+        .map_err(|e| match e {
+            // A reference's fault is the stored reference's, named by its id.
+            AssessmentError::Machine { field, reason } if field.starts_with("references[") => {
+                let index: usize = field["references[".len()..]
+                    .split(']')
+                    .next()
+                    .and_then(|i| i.parse().ok())
+                    .unwrap_or(0);
+                let id = chosen.get(index).map_or("?", |m| m.id.as_str());
+                refused("reference", format!("the stored reference {id}: {reason}"))
+            }
+            other => other,
+        })?;
+    Ok((report, chosen.iter().map(|m| m.id.clone()).collect()))
+}

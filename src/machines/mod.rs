@@ -1,0 +1,329 @@
+//! Machines the service remembers: a rotor system with its declared uncertainty, its sensors
+//! and tags, and the measurements taken on it, each diagnosed against the machine's model and
+//! its healthy references (the model-based verdict of [`crate::assessment`]) and kept with
+//! its report. No HTTP here: the service and the command line both build on it.
+
+mod measurement;
+mod store;
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::{RotorSystem, preset};
+use crate::simulation::{Channel, Direction};
+
+pub use measurement::{
+    MAX_REFERENCES_USED, MeasurementError, MeasurementInput, ReferenceMark, StoredMeasurement,
+    diagnose_measurement, pick_references,
+};
+pub use store::{
+    MACHINE_SCHEMA, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, verdict_figures,
+};
+
+/// Most sensors a machine has.
+pub const MAX_SENSORS: usize = 32;
+/// Most tags a machine has, and the longest tag key or value and machine or sensor name.
+pub const MAX_TAGS: usize = 32;
+pub const MAX_NAME_LENGTH: usize = 100;
+
+/// One sensor of a machine: a displacement probe at a node, in one direction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct Sensor {
+    /// Its name on the machine, unique there (`7y`, `lp-fan-vertical`).
+    #[cfg_attr(feature = "openapi", schema(min_length = 1, max_length = 100))]
+    pub name: String,
+    /// The model node it measures.
+    pub node: u32,
+    /// `x` horizontal or `y` vertical.
+    pub direction: Direction,
+    /// Its sample rate, Hz: a measurement that gives none, or a file that carries none, takes it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
+    pub sample_rate_hz: Option<f64>,
+    /// The unit of its samples: `m` (default), `mm` or `um` (µm). Only displacement: the
+    /// verdict compares a measurement with simulated displacements, and a velocity or
+    /// acceleration record would need integrating first, which is refused rather than guessed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<String>,
+}
+
+impl Sensor {
+    /// The channel of the model it reads.
+    pub fn channel(&self) -> Channel {
+        Channel {
+            node: self.node,
+            direction: self.direction,
+        }
+    }
+
+    /// Metres per unit of its samples.
+    pub fn metres_per_unit(&self) -> Result<f64, String> {
+        match self.units.as_deref().unwrap_or("m") {
+            "m" => Ok(1.0),
+            "mm" => Ok(1e-3),
+            "um" | "µm" => Ok(1e-6),
+            velocity @ ("m/s" | "mm/s" | "in/s") => Err(format!(
+                "{velocity:?} is a velocity; only displacement sensors (m, mm, um) are diagnosed: integrate the record to displacement first"
+            )),
+            acceleration @ ("m/s2" | "m/s^2" | "g") => Err(format!(
+                "{acceleration:?} is an acceleration; only displacement sensors (m, mm, um) are diagnosed: integrate the record twice to displacement first"
+            )),
+            other => Err(format!(
+                "unknown unit {other:?}; give m, mm or um (displacement)"
+            )),
+        }
+    }
+}
+
+/// A speed range, rpm, both ends included.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct SpeedRange {
+    /// Lowest speed, rpm.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
+    pub min_rpm: f64,
+    /// Highest speed, rpm.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
+    pub max_rpm: f64,
+}
+
+/// Where the machine runs: a measurement whose speeds (given, or estimated) lie outside is
+/// refused.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct OperatingRange {
+    /// The LP rotor's range (N1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n1: Option<SpeedRange>,
+    /// The HP rotor's range (N2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n2: Option<SpeedRange>,
+}
+
+impl OperatingRange {
+    /// Why speeds (N1, N2, rpm) are outside the range, naming the field, if they are.
+    pub fn refusal(&self, [n1, n2]: [f64; 2]) -> Option<(&'static str, String)> {
+        for (field, rpm, range) in [("n1_rpm", n1, self.n1), ("n2_rpm", n2, self.n2)] {
+            if let Some(range) = range
+                && !(range.min_rpm..=range.max_rpm).contains(&rpm)
+            {
+                return Some((
+                    field,
+                    format!(
+                        "{rpm:.1} rpm is outside the machine's range {:.1}–{:.1} rpm",
+                        range.min_rpm, range.max_rpm
+                    ),
+                ));
+            }
+        }
+        None
+    }
+}
+
+/// What a machine is, as it is created or replaced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct MachineSpec {
+    /// A human name, unique among the machines (`rig-3`, `engine 1207 test cell B`).
+    #[cfg_attr(feature = "openapi", schema(min_length = 1, max_length = 100))]
+    pub name: String,
+    /// The rotor system as a preset name (`dual-rotor-rig`), with the preset's uncertainty.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    /// The rotor system itself, with its declared `uncertainty`; instead of `preset`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub system: Option<RotorSystem>,
+    /// Its sensors, at least one, each name unique.
+    #[cfg_attr(feature = "openapi", schema(min_items = 1, max_items = 32))]
+    pub sensors: Vec<Sensor>,
+    /// Free-form tags: site, fleet, serial number.
+    #[serde(default)]
+    pub tags: BTreeMap<String, String>,
+    /// Where it runs; none, and any speeds are taken.
+    #[serde(default)]
+    pub operating_range: OperatingRange,
+}
+
+/// Why a machine is refused: the field at fault and the reason.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct MachineError {
+    pub field: String,
+    pub reason: String,
+}
+
+impl MachineError {
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl MachineSpec {
+    /// The rotor system, from the preset or as given.
+    pub fn rotor_system(&self) -> Result<RotorSystem, MachineError> {
+        match (&self.preset, &self.system) {
+            (Some(name), None) => preset(name).ok_or_else(|| {
+                MachineError::new("preset", format!("there is no preset named {name:?}"))
+            }),
+            (None, Some(system)) => Ok(system.clone()),
+            _ => Err(MachineError::new(
+                "preset",
+                "give exactly one of preset and system",
+            )),
+        }
+    }
+
+    /// Checks the machine: its name, tags and sensors, its system for a model-based verdict
+    /// (two rotors, a rub limiter, every sensor's node), and its range.
+    pub fn check(&self) -> Result<RotorSystem, MachineError> {
+        check_name("name", &self.name)?;
+        if self.tags.len() > MAX_TAGS {
+            return Err(MachineError::new(
+                "tags",
+                format!("{} tags; at most {MAX_TAGS}", self.tags.len()),
+            ));
+        }
+        for (key, value) in &self.tags {
+            check_name(&format!("tags.{key}"), key)?;
+            if value.chars().count() > MAX_NAME_LENGTH {
+                return Err(MachineError::new(
+                    format!("tags.{key}"),
+                    format!("at most {MAX_NAME_LENGTH} characters"),
+                ));
+            }
+        }
+        let system = self.rotor_system()?;
+        self.check_sensors(&system)?;
+        for (field, range) in [
+            ("operating_range.n1", self.operating_range.n1),
+            ("operating_range.n2", self.operating_range.n2),
+        ] {
+            if let Some(r) = range
+                && !(r.min_rpm.is_finite() && r.min_rpm > 0.0 && r.max_rpm >= r.min_rpm)
+            {
+                return Err(MachineError::new(
+                    field,
+                    format!(
+                        "min_rpm must be positive and at most max_rpm, got {}–{}",
+                        r.min_rpm, r.max_rpm
+                    ),
+                ));
+            }
+        }
+        Ok(system)
+    }
+
+    fn check_sensors(&self, system: &RotorSystem) -> Result<(), MachineError> {
+        if self.sensors.is_empty() || self.sensors.len() > MAX_SENSORS {
+            return Err(MachineError::new(
+                "sensors",
+                format!(
+                    "{} sensors; a machine has 1 to {MAX_SENSORS}",
+                    self.sensors.len()
+                ),
+            ));
+        }
+        for (i, sensor) in self.sensors.iter().enumerate() {
+            let field = |name: &str| format!("sensors[{i}].{name}");
+            check_name(&field("name"), &sensor.name)?;
+            if self.sensors[..i].iter().any(|s| s.name == sensor.name) {
+                return Err(MachineError::new(
+                    field("name"),
+                    format!("{:?} names two sensors", sensor.name),
+                ));
+            }
+            sensor
+                .metres_per_unit()
+                .map_err(|reason| MachineError::new(field("units"), reason))?;
+            if let Some(rate) = sensor.sample_rate_hz
+                && !(rate.is_finite() && rate > 0.0)
+            {
+                return Err(MachineError::new(
+                    field("sample_rate_hz"),
+                    format!("must be a positive number of Hz, got {rate}"),
+                ));
+            }
+            // The model-based verdict's own checks: two rotors, a rub limiter, the node.
+            let probe = crate::assessment::ModelDiagnosis {
+                samples: Vec::new(),
+                sample_rate_hz: 1.0,
+                sensor: sensor.channel(),
+                n1_rpm: None,
+                n2_rpm: None,
+                speed_window: crate::diagnosis::DEFAULT_SPEED_WINDOW,
+                max_order: crate::diagnosis::DEFAULT_MAX_ORDER,
+                references: Vec::new(),
+            };
+            if let Err(error) = probe.check(system) {
+                let at = error.field().unwrap_or_else(|| "system".to_owned());
+                let text = error.to_string();
+                let reason = text.strip_prefix(&format!("{at}: ")).unwrap_or(&text);
+                let at = if at == "node" { field("node") } else { at };
+                return Err(MachineError::new(at, reason));
+            }
+        }
+        Ok(())
+    }
+
+    /// The sensor named `name`.
+    pub fn sensor(&self, name: &str) -> Option<&Sensor> {
+        self.sensors.iter().find(|s| s.name == name)
+    }
+}
+
+fn check_name(field: &str, name: &str) -> Result<(), MachineError> {
+    let length = name.chars().count();
+    if name.trim().is_empty() || length > MAX_NAME_LENGTH || name.chars().any(char::is_control) {
+        return Err(MachineError::new(
+            field,
+            format!("must be 1 to {MAX_NAME_LENGTH} printable characters, not blank, got {length}"),
+        ));
+    }
+    Ok(())
+}
+
+/// A machine as the store keeps it. Times are seconds since the Unix epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Machine {
+    pub id: String,
+    pub spec: MachineSpec,
+    pub created_at: f64,
+    pub updated_at: f64,
+}
+
+/// Seconds since the Unix epoch, now.
+pub fn now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// Seconds since the Unix epoch as RFC 3339 in UTC, to the millisecond.
+pub fn rfc3339(seconds: f64) -> String {
+    let nanos = (seconds * 1e9).round() as i128;
+    let nanos = nanos - nanos % 1_000_000;
+    time::OffsetDateTime::from_unix_timestamp_nanos(nanos)
+        .ok()
+        .and_then(|t| {
+            t.format(&time::format_description::well_known::Rfc3339)
+                .ok()
+        })
+        .unwrap_or_else(|| "1970-01-01T00:00:00Z".to_owned())
+}
+
+/// An RFC 3339 time (`2026-12-16T13:04:00Z`, any offset) as seconds since the Unix epoch.
+pub fn parse_rfc3339(text: &str) -> Result<f64, String> {
+    let time =
+        time::OffsetDateTime::parse(text.trim(), &time::format_description::well_known::Rfc3339)
+            .map_err(|e| format!("{text:?} is not an RFC 3339 time (2026-12-16T13:04:00Z): {e}"))?;
+    Ok(time.unix_timestamp_nanos() as f64 / 1e9)
+}

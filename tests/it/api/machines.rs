@@ -1,0 +1,403 @@
+//! Machines over HTTP with a real server: a machine's whole life (references at several
+//! speeds, a stream of measurements from a rig whose rub clearance shrinks, the health trend,
+//! the metrics, deletion), and every refusal with nothing stored.
+
+use std::sync::atomic::AtomicBool;
+
+use rotordiag::assessment::with_noise;
+use rotordiag::model::{RigSampler, RotorSystem, preset};
+use rotordiag::simulation::{Channel, Direction, Progress, SimulationRequest, simulate};
+use serde_json::{Value, json};
+
+use super::TestServer;
+use super::errors::problem;
+
+/// Sample rate of the simulated measurements, Hz: 2 s records of 10 000 samples.
+pub const RATE_HZ: f64 = 5000.0;
+/// The speed ratio N2/N1 of the stream.
+pub const RATIO: f64 = 1.58;
+
+/// A rig of the preset's family, drawn with `seed` (its own stiffnesses, masses, clearance).
+pub fn drawn_rig(seed: u64) -> RotorSystem {
+    let system = preset("dual-rotor-rig").unwrap();
+    RigSampler::new(seed).rig(&system, &system.uncertainty())
+}
+
+/// Node 7's vertical displacement of `rig` at LP speed `lp_rpm` (2 s after a 2 s transient),
+/// with the family's sensor noise, and the record's contact fraction.
+pub fn record(rig: &RotorSystem, lp_rpm: f64, noise_seed: u64) -> (Vec<f64>, f64) {
+    let mut request = SimulationRequest::at_speeds(
+        [("lp".to_owned(), lp_rpm), ("hp".to_owned(), lp_rpm * RATIO)].into(),
+    );
+    request.sample_rate_hz = RATE_HZ;
+    request.include_waveforms = true;
+    request.channels = vec![Channel {
+        node: 7,
+        direction: Direction::Y,
+    }];
+    let cancel = AtomicBool::new(false);
+    let mut result = simulate(
+        rig,
+        &request,
+        Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        },
+    )
+    .unwrap();
+    let samples = result.channels[0].samples.take().unwrap();
+    let noise = rig.uncertainty().noise;
+    let contact = result.rub.first().map_or(0.0, |r| r.contact_fraction);
+    (
+        with_noise(samples, noise, &mut RigSampler::new(noise_seed)),
+        contact,
+    )
+}
+
+/// The machine of these tests: the preset, its node 7 vertical probe, a speed range.
+fn machine_body(name: &str) -> Value {
+    json!({
+        "name": name,
+        "preset": "dual-rotor-rig",
+        "sensors": [{"name": "7y", "node": 7, "direction": "y", "sample_rate_hz": RATE_HZ}],
+        "tags": {"site": "test cell B", "serial": "1207"},
+        "operating_range": {"n1": {"min_rpm": 1500.0, "max_rpm": 2600.0}}
+    })
+}
+
+/// A measurement body of `samples` at LP speed `lp_rpm`.
+fn measurement(samples: &[f64], lp_rpm: f64, taken_at: &str) -> Value {
+    json!({
+        "sensor": "7y",
+        "samples": samples,
+        "n1_rpm": lp_rpm,
+        "n2_rpm": lp_rpm * RATIO,
+        "taken_at": taken_at,
+    })
+}
+
+async fn created(server: &TestServer, path: &str, body: &Value) -> Value {
+    let response = server.post_json(path, body).await;
+    let status = response.status();
+    let location = response.headers().get("location").cloned();
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(status, 201, "{body}");
+    let location = location.expect("a Location").to_str().unwrap().to_owned();
+    assert!(
+        location.ends_with(body["id"].as_str().unwrap()),
+        "{location}"
+    );
+    body
+}
+
+async fn count(server: &TestServer, machine: &str) -> usize {
+    let (status, page) = server
+        .get(&format!("/v1/machines/{machine}/measurements?limit=1000"))
+        .await;
+    assert_eq!(status, 200, "{page}");
+    page["measurements"].as_array().unwrap().len()
+}
+
+/// The value of a series in the exposition text.
+fn gauge(text: &str, series: &str) -> Option<f64> {
+    text.lines()
+        .find_map(|line| line.strip_prefix(series))
+        .and_then(|rest| rest.trim().parse().ok())
+}
+
+/// The alert rule's threshold on the rub probability, read from the rule file.
+fn alert_threshold() -> f64 {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docker/alerts.yml");
+    let rules: Value = serde_yaml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let expr = rules["groups"][0]["rules"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["alert"] == "MachineRubProbabilityHigh")
+        .expect("the rub alert")["expr"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let (metric, threshold) = expr.split_once('>').expect("metric > threshold");
+    assert_eq!(metric.trim(), "rotordiag_machine_rub_probability");
+    threshold.trim().parse().unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
+    let server = TestServer::start("machine-life", |_| {}).await;
+    let machine = created(&server, "/v1/machines", &machine_body("rig-7")).await;
+    let id = machine["id"].as_str().unwrap().to_owned();
+    let measurements = format!("/v1/machines/{id}/measurements");
+    let rig = drawn_rig(77);
+    let mut healthy = rig.clone();
+    healthy.rubs.clear();
+
+    // Three healthy references at their own speeds, each judged against those before it.
+    let mut references = Vec::new();
+    for (k, lp) in [1700.0, 2300.0, 2000.0].into_iter().enumerate() {
+        let (samples, _) = tokio::task::block_in_place(|| record(&healthy, lp, 10 + k as u64));
+        let mut body = measurement(&samples, lp, &format!("2026-12-0{}T08:00:00Z", k + 1));
+        body["reference"] = json!(true);
+        body["reference_reason"] = json!("after overhaul");
+        let stored = created(&server, &measurements, &body).await;
+        assert_eq!(stored["reference"]["reason"], "after overhaul", "{stored}");
+        assert_ne!(stored["report"]["verdict"]["reading"], "rub", "{stored}");
+        assert_eq!(stored["references_used"].as_array().unwrap().len(), k);
+        references.push(stored["id"].as_str().unwrap().to_owned());
+    }
+
+    // The stream: the rig's clearance shrinks step by step, from no contact to 80%.
+    let drawn = rig.rubs[0].clearance;
+    let mut truth = Vec::new();
+    for (k, factor) in [1.5, 1.2, 1.0, 0.9, 0.8, 0.7, 0.6, 0.5]
+        .into_iter()
+        .enumerate()
+    {
+        let mut worn = rig.clone();
+        worn.rubs[0].clearance = drawn * factor;
+        let (samples, contact) =
+            tokio::task::block_in_place(|| record(&worn, 2000.0, 100 + k as u64));
+        truth.push(contact);
+        let taken_at = format!("2026-12-10T{:02}:00:00Z", k + 8);
+        let stored = created(
+            &server,
+            &measurements,
+            &measurement(&samples, 2000.0, &taken_at),
+        )
+        .await;
+        let used = stored["references_used"].as_array().unwrap();
+        assert_eq!(used.len(), 3, "every reference is within reach: {used:?}");
+        println!(
+            "clearance ×{factor}: contact {contact:.2}, read {} p = {}",
+            stored["report"]["verdict"]["reading"], stored["report"]["verdict"]["probability"]
+        );
+    }
+
+    // The trend: healthy while nothing touches, rub once contact is well under way.
+    let (status, health) = server.get(&format!("/v1/machines/{id}/health")).await;
+    assert_eq!(status, 200, "{health}");
+    let sensor = &health["sensors"][0];
+    assert_eq!(sensor["sensor"], "7y");
+    let trend = sensor["trend"].as_array().unwrap();
+    assert_eq!(trend.len(), 11, "3 references and 8 measurements");
+    let stream = &trend[3..];
+    let p = |point: &Value| point["probability"].as_f64().unwrap();
+    let threshold = alert_threshold();
+    for (point, contact) in stream.iter().zip(&truth) {
+        if *contact == 0.0 {
+            assert!(p(point) < threshold, "no contact yet, read {point}");
+            assert_ne!(point["reading"], "rub", "no contact yet, read {point}");
+        }
+        if *contact > 0.5 {
+            assert!(p(point) > threshold, "contact {contact}: {point}");
+            assert_ne!(point["reading"], "healthy", "contact {contact}: {point}");
+        }
+    }
+    assert!(
+        p(&stream[7]) > p(&stream[0]) + 0.4,
+        "the trend rises: {stream:?}"
+    );
+    let contact_estimate = |point: &Value| point["contact_fraction"].as_f64().unwrap_or(0.0);
+    assert!(
+        contact_estimate(&stream[7]) > contact_estimate(&stream[0]),
+        "{stream:?}"
+    );
+    assert_ne!(sensor["latest"]["reading"], "healthy", "{sensor}");
+
+    // The metrics carry the latest verdict, above the alert rule's threshold.
+    let metrics = server
+        .client
+        .get(server.url("/metrics"))
+        .send()
+        .await
+        .unwrap();
+    let text = metrics.text().await.unwrap();
+    let series = "rotordiag_machine_rub_probability{machine=\"rig-7\",sensor=\"7y\"}";
+    let latest = gauge(&text, series).expect("the gauge is exported");
+    assert!(
+        latest > alert_threshold(),
+        "{latest} under the alert threshold"
+    );
+    assert!(text.contains(
+        "rotordiag_machine_mixed_line_amplitude_metres{machine=\"rig-7\",sensor=\"7y\",line="
+    ));
+
+    // A rubbing measurement is no reference, unless forced; refused, nothing is stored.
+    let latest_id = sensor["latest_measurement"].as_str().unwrap();
+    let mark = format!("{measurements}/{latest_id}/reference");
+    let response = server
+        .client
+        .put(server.url(&mark))
+        .json(&json!({"reason": "looks fine"}))
+        .send()
+        .await
+        .unwrap();
+    let refusal = problem(response, 422).await;
+    assert_eq!(refusal["field"], "force", "{refusal}");
+    let (samples, _) = tokio::task::block_in_place(|| {
+        let mut worn = rig.clone();
+        worn.rubs[0].clearance = drawn * 0.5;
+        record(&worn, 2000.0, 999)
+    });
+    let mut body = measurement(&samples, 2000.0, "2026-12-11T08:00:00Z");
+    body["reference"] = json!(true);
+    let refusal = problem(server.post_json(&measurements, &body).await, 422).await;
+    assert_eq!(refusal["field"], "force_reference", "{refusal}");
+    assert!(
+        refusal["detail"]
+            .as_str()
+            .unwrap()
+            .contains("nothing was stored"),
+        "{refusal}"
+    );
+    assert_eq!(count(&server, &id).await, 11);
+
+    // Its report, its plot, a page of the list, a re-diagnosis.
+    let (status, one) = server.get(&format!("{measurements}/{latest_id}")).await;
+    assert_eq!(status, 200);
+    assert_eq!(one["report"]["verdict"]["basis"], "model", "{one}");
+    let plot = server
+        .client
+        .get(server.url(one["plot"].as_str().unwrap()))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(plot.headers()["content-type"], "image/svg+xml");
+    assert!(plot.text().await.unwrap().contains("N2-N1"));
+    let (_, page) = server
+        .get(&format!(
+            "{measurements}?limit=4&since=2026-12-10T00:00:00Z"
+        ))
+        .await;
+    let listed = page["measurements"].as_array().unwrap();
+    assert_eq!(listed.len(), 4);
+    assert_eq!(
+        listed[0]["taken_at"], "2026-12-10T15:00:00Z",
+        "newest first"
+    );
+    let (_, older) = server.get(page["next"].as_str().unwrap()).await;
+    assert_eq!(older["measurements"].as_array().unwrap().len(), 4);
+    assert_eq!(older["measurements"][0]["taken_at"], "2026-12-10T11:00:00Z");
+    let again = server
+        .post_json(
+            &format!("{measurements}/{latest_id}/rediagnose"),
+            &json!({}),
+        )
+        .await;
+    assert_eq!(again.status(), 200);
+    let again: Value = again.json().await.unwrap();
+    // The same machine, references and record: the same verdict.
+    assert_eq!(again["report"]["verdict"], one["report"]["verdict"]);
+
+    // Deleting the machine removes its data, and its series leave /metrics.
+    assert_eq!(
+        server.delete(&format!("/v1/machines/{id}")).await.status(),
+        204
+    );
+    let (status, _) = server.get(&format!("/v1/machines/{id}")).await;
+    assert_eq!(status, 404);
+    let (status, _) = server.get(&format!("{measurements}/{latest_id}")).await;
+    assert_eq!(status, 404);
+    let text = server
+        .client
+        .get(server.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        !text.contains("rig-7"),
+        "the deleted machine's series are gone"
+    );
+    let database = rusqlite::Connection::open(server.folder.join("jobs.db")).unwrap();
+    let rows: i64 = database
+        .query_row("SELECT COUNT(*) FROM measurements", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(rows, 0);
+}
+
+#[tokio::test]
+async fn bad_machines_and_measurements_are_refused_naming_the_field_and_nothing_is_stored() {
+    let server = TestServer::start("machine-refusals", |_| {}).await;
+    let machine = created(&server, "/v1/machines", &machine_body("rig-1")).await;
+    let id = machine["id"].as_str().unwrap();
+    let measurements = format!("/v1/machines/{id}/measurements");
+
+    // A duplicate name.
+    let refusal = problem(
+        server
+            .post_json("/v1/machines", &machine_body("rig-1"))
+            .await,
+        409,
+    )
+    .await;
+    assert_eq!(
+        (refusal["code"].as_str(), refusal["field"].as_str()),
+        (Some("name_taken"), Some("name"))
+    );
+    // Machines that cannot be judged or read.
+    let mut bad = machine_body("rig-2");
+    bad["sensors"][0]["units"] = json!("m/s");
+    let refusal = problem(server.post_json("/v1/machines", &bad).await, 422).await;
+    assert_eq!(refusal["field"], "sensors[0].units", "{refusal}");
+    assert!(
+        refusal["detail"].as_str().unwrap().contains("velocity"),
+        "{refusal}"
+    );
+    let mut bad = machine_body("rig-2");
+    bad["sensors"][0]["node"] = json!(99);
+    let refusal = problem(server.post_json("/v1/machines", &bad).await, 422).await;
+    assert_eq!(refusal["field"], "sensors[0].node", "{refusal}");
+    let mut bad = machine_body("rig-2");
+    let twin = bad["sensors"][0].clone();
+    bad["sensors"].as_array_mut().unwrap().push(twin);
+    let refusal = problem(server.post_json("/v1/machines", &bad).await, 422).await;
+    assert_eq!(refusal["field"], "sensors[1].name", "{refusal}");
+    let (_, list) = server.get("/v1/machines").await;
+    assert_eq!(list["machines"].as_array().unwrap().len(), 1);
+
+    // Measurements: an unknown sensor, speeds outside the range, a bad time.
+    let samples = vec![0.0; 10_000];
+    let mut body = measurement(&samples, 2000.0, "2026-12-10T08:00:00Z");
+    body["sensor"] = json!("5x");
+    let refusal = problem(server.post_json(&measurements, &body).await, 422).await;
+    assert_eq!(refusal["field"], "sensor", "{refusal}");
+    let body = measurement(&samples, 3000.0, "2026-12-10T08:00:00Z");
+    let refusal = problem(server.post_json(&measurements, &body).await, 422).await;
+    assert_eq!(refusal["field"], "n1_rpm", "{refusal}");
+    assert!(
+        refusal["detail"]
+            .as_str()
+            .unwrap()
+            .contains("outside the machine's range")
+    );
+    let body = measurement(&samples, 2000.0, "yesterday");
+    let refusal = problem(server.post_json(&measurements, &body).await, 422).await;
+    assert_eq!(refusal["field"], "taken_at", "{refusal}");
+    assert_eq!(count(&server, id).await, 0);
+
+    // An unknown machine; a bad query.
+    let (status, _) = server.get("/v1/machines/nope/health").await;
+    assert_eq!(status, 404);
+    let response = server
+        .client
+        .get(server.url(&format!("{measurements}?limit=0")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(problem(response, 400).await["field"], "limit");
+    // A patch that breaks the machine is refused whole.
+    let response = server
+        .client
+        .patch(server.url(&format!("/v1/machines/{id}")))
+        .json(&json!({"sensors": []}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(problem(response, 422).await["field"], "sensors");
+    let (_, kept) = server.get(&format!("/v1/machines/{id}")).await;
+    assert_eq!(kept["sensors"].as_array().unwrap().len(), 1);
+}
