@@ -143,3 +143,76 @@ fn deleted_and_expired_jobs_leave_and_the_file_stays_bounded() {
     drop(store);
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// The schema before versions were counted (user_version 0): jobs and waveforms only.
+const SCHEMA_BEFORE_MACHINES: &str = "
+CREATE TABLE jobs (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    kind TEXT NOT NULL,
+    state TEXT NOT NULL,
+    request TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    started_at REAL,
+    finished_at REAL,
+    attempts INTEGER NOT NULL,
+    result TEXT,
+    error TEXT
+);
+CREATE INDEX jobs_state ON jobs (state);
+CREATE TABLE waveforms (
+    job_id TEXT NOT NULL,
+    channel INTEGER NOT NULL,
+    samples BLOB NOT NULL,
+    PRIMARY KEY (job_id, channel)
+);
+INSERT INTO jobs (id, kind, state, request, created_at, attempts, result)
+    VALUES ('old', 'simulation', 'succeeded', '{\"speeds_rpm\": {\"lp\": 2000}}', 1.0, 1, '{\"ok\": true}');
+";
+
+fn version(path: &std::path::Path) -> i64 {
+    rusqlite::Connection::open(path)
+        .unwrap()
+        .query_row("PRAGMA user_version", [], |r| r.get(0))
+        .unwrap()
+}
+
+#[test]
+fn migrations_run_from_an_empty_database_and_from_the_schema_before_machines() {
+    use rotordiag::jobs::SCHEMA_VERSION;
+    use rotordiag::machines::MachineStore;
+    let dir = std::env::temp_dir().join(format!("rotordiag-migrate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+
+    let empty = dir.join("empty.db");
+    let store = SqliteStore::open(&empty).unwrap();
+    assert!(store.machines().unwrap().is_empty());
+    drop(store);
+    assert_eq!(version(&empty), SCHEMA_VERSION);
+
+    let before = dir.join("before.db");
+    rusqlite::Connection::open(&before)
+        .unwrap()
+        .execute_batch(SCHEMA_BEFORE_MACHINES)
+        .unwrap();
+    let store = SqliteStore::open(&before).unwrap();
+    let old = store.get("old").unwrap().expect("the job survives the upgrade");
+    assert_eq!(old.state, JobState::Succeeded);
+    assert_eq!(old.result, Some(serde_json::json!({"ok": true})));
+    assert!(store.machines().unwrap().is_empty(), "the machine tables exist");
+    drop(store);
+    assert_eq!(version(&before), SCHEMA_VERSION);
+    // Opening again changes nothing.
+    let store = SqliteStore::open(&before).unwrap();
+    assert_eq!(store.list(0, 10).unwrap().1, 1);
+    drop(store);
+
+    // A database from a newer build is refused, not touched.
+    rusqlite::Connection::open(&before)
+        .unwrap()
+        .pragma_update(None, "user_version", SCHEMA_VERSION + 1)
+        .unwrap();
+    let error = SqliteStore::open(&before).err().expect("refused");
+    assert!(error.to_string().contains("newer than this build"), "{error}");
+    std::fs::remove_dir_all(dir).ok();
+}
