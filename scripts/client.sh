@@ -15,6 +15,10 @@ trap 'kill "$server" 2>/dev/null; rm -rf "$work"' EXIT
 "$bin/openapi-python-client" generate --path openapi/openapi.json --meta none \
     --output-path "$work/rotordiag_client" >"$work/generate.log" 2>&1 \
     || { cat "$work/generate.log"; exit 1; }
+# The generator types a body of several media types `... | Unset` but imports `Unset` only
+# when the operation also has an optional parameter (create_measurement has none): add it.
+grep -rl '| Unset = UNSET' "$work/rotordiag_client/api" | xargs -r grep -L 'import.*\bUnset\b' \
+    | xargs -r sed -i 's/^from \.\.\.types import UNSET, Response$/from ...types import UNSET, Response, Unset/'
 ./target/debug/rotordiag serve --listen 127.0.0.1:8183 --database "$work/jobs.db" \
     --max-running 1 >"$work/log" 2>&1 &
 server=$!

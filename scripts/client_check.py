@@ -3,6 +3,7 @@ document by openapi-python-client, and fails on the first answer that is not the
 Run by scripts/client.sh, which generates the client and starts the server."""
 
 import io
+import math
 import sys
 import time
 
@@ -10,6 +11,10 @@ from rotordiag_client import Client
 from rotordiag_client.api.diagnoses import create_diagnosis
 from rotordiag_client.api.health import healthz, metrics, readyz
 from rotordiag_client.api.jobs import cancel_job, delete_job, get_job, get_plot, list_jobs
+from rotordiag_client.api.machines import (
+    create_machine, create_measurement, delete_machine, get_fleet_health, get_machine,
+    get_machine_health, get_measurement, list_machines, list_measurements, mark_reference,
+    measurement_plot, patch_machine, rediagnose_measurement, unmark_reference)
 from rotordiag_client.api.presets import get_preset, list_presets
 from rotordiag_client.api.simulations import submit_cascade, submit_simulation
 from rotordiag_client.models import (
@@ -19,7 +24,12 @@ from rotordiag_client.models import (
     DiagnosisUpload,
     Direction,
     JobState,
+    MachinePatch,
+    MachineSpec,
+    MeasurementRequest,
+    MeasurementUpload,
     PresetName,
+    ReferenceRequest,
     SimulationJobRequestPreset,
     SimulationJobRequestPresetSpeedsRpm,
     SimulationJobRequestSystem,
@@ -91,4 +101,47 @@ assert report.verdict is not None
 csv = "\n".join(str(s) for s in samples).encode()
 upload = DiagnosisUpload(file=File(payload=io.BytesIO(csv), file_name="signal.csv"), sample_rate_hz=1000.0)
 expect("create_diagnosis (upload)", create_diagnosis.sync_detailed(client=client, body=upload), 200)
+
+# A machine's life: created, changed, measured (JSON and upload), marked, health, deleted.
+machine_spec = MachineSpec.from_dict({
+    "name": "client-rig", "preset": "dual-rotor-rig",
+    "sensors": [{"name": "7y", "node": 7, "direction": "y", "sample_rate_hz": 2000.0}],
+    "tags": {"site": "lab"}})
+machine = expect("create_machine", create_machine.sync_detailed(client=client, body=machine_spec), 201)
+expect("list_machines", list_machines.sync_detailed(client=client), 200)
+expect("get_machine", get_machine.sync_detailed(machine.id, client=client), 200)
+patch = MachinePatch.from_dict({"tags": {"site": "lab", "serial": "1207"}})
+changed = expect("patch_machine", patch_machine.sync_detailed(machine.id, client=client, body=patch), 200)
+assert changed.tags["serial"] == "1207", changed
+
+# Two seconds of N1, N2 and two mixed lines at 2000 / 3160 rpm, 2 kHz.
+n1, n2 = 2000 / 60, 3160 / 60
+lines = [(n1, 20e-6), (n2, 15e-6), (n2 - n1, 1e-6), (2 * n1 - n2, 0.5e-6)]
+record = [sum(a * math.cos(2 * math.pi * f * k / 2000) for f, a in lines) for k in range(4000)]
+body = MeasurementRequest(sensor="7y", samples=record, n1_rpm=2000.0, n2_rpm=3160.0,
+                          taken_at="2026-12-16T08:00:00Z")
+measured = expect("create_measurement (JSON)",
+                  create_measurement.sync_detailed(machine.id, client=client, body=body), 201)
+assert measured.report.verdict is not None, measured
+csv = "\n".join(str(s) for s in record).encode()
+upload = MeasurementUpload(file=File(payload=io.BytesIO(csv), file_name="record.csv"), sensor="7y",
+                           n1_rpm=2000.0, n2_rpm=3160.0)
+expect("create_measurement (upload)", create_measurement.sync_detailed(machine.id, client=client, body=upload), 201)
+page = expect("list_measurements", list_measurements.sync_detailed(machine.id, client=client, limit=10), 200)
+assert len(page.measurements) == 2, page
+expect("get_measurement", get_measurement.sync_detailed(machine.id, measured.id, client=client), 200)
+drawn = measurement_plot.sync_detailed(machine.id, measured.id, client=client)
+expect("measurement_plot", drawn, 200)
+assert drawn.content.startswith(b"<svg"), drawn.content[:80]
+expect("rediagnose_measurement", rediagnose_measurement.sync_detailed(machine.id, measured.id, client=client), 200)
+mark = ReferenceRequest(reason="after overhaul", force=True)
+marked = expect("mark_reference", mark_reference.sync_detailed(machine.id, measured.id, client=client, body=mark), 200)
+assert marked.reference.reason == "after overhaul", marked
+expect("unmark_reference", unmark_reference.sync_detailed(machine.id, measured.id, client=client), 200)
+health = expect("get_machine_health", get_machine_health.sync_detailed(machine.id, client=client), 200)
+assert len(health.sensors[0].trend) == 2, health
+fleet = expect("get_fleet_health", get_fleet_health.sync_detailed(client=client), 200)
+assert fleet.machines[0].name == "client-rig", fleet
+expect("delete_machine", delete_machine.sync_detailed(machine.id, client=client), 204)
+expect("get_machine (deleted)", get_machine.sync_detailed(machine.id, client=client), 404)
 print("every operation answered through the generated client")

@@ -108,6 +108,7 @@ pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiErr
         (status = 201, description = "Created", body = MachineView, headers(("Location" = String, description = "The machine's URL"))),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The name is taken", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An invalid machine, or too many machines", body = Problem, content_type = "application/problem+json")))]
 pub async fn create_machine(
     State(state): State<AppState>,
@@ -181,6 +182,7 @@ pub async fn get_machine(
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The name is taken", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An invalid machine", body = Problem, content_type = "application/problem+json")))]
 pub async fn patch_machine(
     State(state): State<AppState>,

@@ -46,6 +46,7 @@ pub struct MeasurementRequest {
     #[schema(exclusive_minimum = 0.0)]
     pub n2_rpm: Option<f64>,
     /// When it was taken, RFC 3339; default now.
+    #[schema(format = DateTime)]
     pub taken_at: Option<String>,
     /// Mark it as a healthy reference of the machine at its speeds.
     pub reference: Option<bool>,
@@ -113,6 +114,7 @@ impl From<StoredMeasurement> for MeasurementView {
 
 /// A measurement upload: the signal as a file and the fields of the JSON form as text parts.
 #[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 #[allow(dead_code)] // Never built: the document is what it is for.
 pub struct MeasurementUpload {
     /// The signal: CSV, WAV, or JSON.
@@ -125,7 +127,7 @@ pub struct MeasurementUpload {
     n1_rpm: Option<f64>,
     #[schema(exclusive_minimum = 0.0, nullable = false)]
     n2_rpm: Option<f64>,
-    #[schema(nullable = false)]
+    #[schema(nullable = false, format = DateTime)]
     taken_at: Option<String>,
     /// `true` or `false`.
     #[schema(nullable = false)]
@@ -492,8 +494,10 @@ pub async fn create_measurement(
 #[into_params(parameter_in = Query)]
 pub struct MeasurementListQuery {
     /// Taken at or after, RFC 3339.
+    #[param(format = DateTime)]
     pub since: Option<String>,
     /// Taken before, RFC 3339 (the `next` page moves it).
+    #[param(format = DateTime)]
     pub until: Option<String>,
     /// At most this many (default 100).
     #[param(minimum = 1, maximum = 1000)]
@@ -691,6 +695,7 @@ pub struct ReferenceRequest {
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such machine or measurement", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "Its raw samples are no longer kept, so it cannot serve as a reference", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "It reads like rub and force is not set", body = Problem, content_type = "application/problem+json")))]
 pub async fn mark_reference(
     State(state): State<AppState>,

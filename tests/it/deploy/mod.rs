@@ -68,22 +68,26 @@ fn the_compose_stack_wires_service_prometheus_and_grafana() {
     );
 }
 
-/// Every `rotordiag_*` name in the dashboard's queries.
-fn dashboard_metrics() -> Vec<String> {
-    let dashboard: Value =
-        serde_json::from_str(&read("docker/grafana/dashboards/rotordiag.json")).unwrap();
+/// Every `rotordiag_*` name in a query.
+fn metric_names(expr: &str) -> Vec<String> {
+    expr.match_indices("rotordiag_")
+        .map(|(start, _)| {
+            expr[start..]
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect()
+        })
+        .collect()
+}
+
+/// Every `rotordiag_*` name in a dashboard's queries.
+fn dashboard_metrics(file: &str) -> Vec<String> {
+    let dashboard: Value = serde_json::from_str(&read(file)).unwrap();
     let mut names = Vec::new();
     for panel in dashboard["panels"].as_array().unwrap() {
         assert_eq!(panel["datasource"]["uid"], "prometheus", "{panel}");
         for target in panel["targets"].as_array().unwrap() {
-            let expr = target["expr"].as_str().unwrap();
-            for (start, _) in expr.match_indices("rotordiag_") {
-                let name: String = expr[start..]
-                    .chars()
-                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                    .collect();
-                names.push(name);
-            }
+            names.extend(metric_names(target["expr"].as_str().unwrap()));
         }
     }
     names.sort();
@@ -91,9 +95,62 @@ fn dashboard_metrics() -> Vec<String> {
     names
 }
 
+/// The machine-health dashboard and the alerting rules query only the machine gauges that
+/// /metrics declares, every panel for the machine its selector picks.
+#[tokio::test]
+async fn the_machine_health_dashboard_and_the_alerts_query_declared_gauges() {
+    let file = "docker/grafana/dashboards/machine-health.json";
+    let dashboard: Value = serde_json::from_str(&read(file)).unwrap();
+    assert_eq!(dashboard["title"], "Machine health");
+    let selector = &dashboard["templating"]["list"][0];
+    assert_eq!(selector["name"], "machine");
+    let mut names = dashboard_metrics(file);
+    names.extend(metric_names(selector["definition"].as_str().unwrap()));
+    for panel in dashboard["panels"].as_array().unwrap() {
+        for target in panel["targets"].as_array().unwrap() {
+            let expr = target["expr"].as_str().unwrap();
+            assert!(expr.contains("machine=\"$machine\""), "{expr}");
+        }
+    }
+    let rules = yaml("docker/alerts.yml");
+    for rule in rules["groups"][0]["rules"].as_sequence().unwrap() {
+        names.extend(metric_names(rule["expr"].as_str().unwrap()));
+    }
+    for wanted in [
+        "rotordiag_machine_rub_probability",
+        "rotordiag_machine_contact_fraction",
+        "rotordiag_machine_last_measurement_timestamp_seconds",
+        "rotordiag_machine_mixed_line_amplitude_metres",
+    ] {
+        assert!(
+            names.iter().any(|n| n == wanted),
+            "{wanted} is not shown: {names:?}"
+        );
+    }
+    let folder = std::env::temp_dir().join(format!("rotordiag-gauges-{}", std::process::id()));
+    std::fs::create_dir_all(&folder).unwrap();
+    let config =
+        rotordiag::api::ServiceConfig::new("127.0.0.1:0".parse().unwrap(), folder.join("jobs.db"));
+    let server = rotordiag::api::start(config).await.unwrap();
+    let exported = reqwest::get(format!("http://{}/metrics", server.address))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    for name in &names {
+        assert!(
+            exported.contains(&format!("# TYPE {name} gauge")),
+            "{name} is not declared by /metrics:\n{exported}"
+        );
+    }
+    server.stop().await.unwrap();
+    std::fs::remove_dir_all(folder).ok();
+}
+
 #[tokio::test]
 async fn every_metric_the_dashboard_queries_is_exported() {
-    let names = dashboard_metrics();
+    let names = dashboard_metrics("docker/grafana/dashboards/rotordiag.json");
     for wanted in [
         "rotordiag_http_requests_total",
         "rotordiag_http_request_duration_seconds_bucket",

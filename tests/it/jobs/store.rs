@@ -196,10 +196,16 @@ fn migrations_run_from_an_empty_database_and_from_the_schema_before_machines() {
         .execute_batch(SCHEMA_BEFORE_MACHINES)
         .unwrap();
     let store = SqliteStore::open(&before).unwrap();
-    let old = store.get("old").unwrap().expect("the job survives the upgrade");
+    let old = store
+        .get("old")
+        .unwrap()
+        .expect("the job survives the upgrade");
     assert_eq!(old.state, JobState::Succeeded);
     assert_eq!(old.result, Some(serde_json::json!({"ok": true})));
-    assert!(store.machines().unwrap().is_empty(), "the machine tables exist");
+    assert!(
+        store.machines().unwrap().is_empty(),
+        "the machine tables exist"
+    );
     drop(store);
     assert_eq!(version(&before), SCHEMA_VERSION);
     // Opening again changes nothing.
@@ -213,6 +219,9 @@ fn migrations_run_from_an_empty_database_and_from_the_schema_before_machines() {
         .pragma_update(None, "user_version", SCHEMA_VERSION + 1)
         .unwrap();
     let error = SqliteStore::open(&before).err().expect("refused");
-    assert!(error.to_string().contains("newer than this build"), "{error}");
+    assert!(
+        error.to_string().contains("newer than this build"),
+        "{error}"
+    );
     std::fs::remove_dir_all(dir).ok();
 }
