@@ -121,6 +121,11 @@ pub struct ServiceConfig {
     /// Ended jobs kept at most; past that the oldest are removed.
     #[arg(long, env = "ROTORDIAG_RETENTION_JOBS", default_value_t = 10_000)]
     pub retention_jobs: u64,
+    /// Rigs in the population a machine's measurement is judged against (each simulated
+    /// healthy, rubbing and at every reference): fewer is faster and coarser.
+    #[arg(long, env = "ROTORDIAG_POPULATION_RIGS", default_value_t = crate::assessment::DEFAULT_RIGS,
+        value_parser = population_rigs)]
+    pub population_rigs: usize,
     /// Machines kept at most (each adds its sensors' series to /metrics).
     #[arg(long, env = "ROTORDIAG_MAX_MACHINES", default_value_t = 1000)]
     pub max_machines: usize,
@@ -128,6 +133,14 @@ pub struct ServiceConfig {
     /// References keep theirs while they are marked.
     #[arg(long, env = "ROTORDIAG_RAW_RETENTION_DAYS", default_value_t = 90.0)]
     pub raw_retention_days: f64,
+}
+
+/// `--population-rigs`: 8 to 256.
+fn population_rigs(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(n) if (8..=256).contains(&n) => Ok(n),
+        _ => Err(format!("{text:?}: give 8 to 256 rigs")),
+    }
 }
 
 impl ServiceConfig {
@@ -163,6 +176,7 @@ impl ServiceConfig {
             cors_origins: None,
             retention_days: 30.0,
             retention_jobs: 10_000,
+            population_rigs: crate::assessment::DEFAULT_RIGS,
             max_machines: 1000,
             raw_retention_days: 90.0,
         }

@@ -342,10 +342,11 @@ fn mark_for(
     })
 }
 
-/// The population settings of a machine's diagnoses: the default population on the
+/// The population settings of a machine's diagnoses: `--population-rigs` rigs on the
 /// service's threads.
 fn population_settings(state: &AppState) -> PopulationSettings {
     PopulationSettings {
+        rigs: state.config.population_rigs,
         threads: state.config.max_running().clamp(1, 4),
         ..PopulationSettings::default()
     }

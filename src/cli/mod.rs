@@ -1,5 +1,6 @@
 //! The command line: subcommands that call the same core as the service.
 
+mod client;
 mod healthcheck;
 
 use std::collections::BTreeMap;
@@ -54,6 +55,14 @@ pub enum Command {
     Plot(PlotFileArgs),
     /// Run the HTTP service.
     Serve(ServiceConfig),
+    /// The machines of a running service: list, create, show, delete, measure, references,
+    /// health (through its HTTP API).
+    Machine {
+        #[command(flatten)]
+        connection: client::Connection,
+        #[command(subcommand)]
+        command: client::MachineCommand,
+    },
     /// Check that a running service answers /healthz (for container health checks).
     Healthcheck {
         /// The address the service listens on (0.0.0.0 means this host).
@@ -431,6 +440,10 @@ pub fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Plot(args) => args.draw(),
         Command::Serve(config) => serve(config),
+        Command::Machine {
+            connection,
+            command,
+        } => client::machine(connection, command),
         Command::Healthcheck { listen, timeout } => healthcheck::check(
             listen,
             std::time::Duration::from_secs_f64(timeout.max(0.001)),

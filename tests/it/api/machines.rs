@@ -125,7 +125,8 @@ fn alert_threshold() -> f64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
-    let server = TestServer::start("machine-life", |_| {}).await;
+    // A population of 16 rigs, half the default, to keep the test short.
+    let server = TestServer::start("machine-life", |settings| settings.population_rigs = 16).await;
     let machine = created(&server, "/v1/machines", &machine_body("rig-7")).await;
     let id = machine["id"].as_str().unwrap().to_owned();
     let measurements = format!("/v1/machines/{id}/measurements");

@@ -544,3 +544,105 @@ fn diagnose_checks_its_options_as_the_service_does() {
     let output = rotordiag(&["diagnose", file, "--n1-rpm", "2000", "--n2-rpm", "3160"]);
     assert!(output.status.success(), "{}", stderr(&output));
 }
+
+/// `rotordiag machine …` against a running service with tokens: every answer printed as
+/// JSON, a refusal said in words with its field and a failing exit status.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn machine_commands_talk_to_a_running_service() {
+    use crate::api::TestServer;
+    use crate::api::machines::{RATE_HZ, RATIO, drawn_rig, record};
+    let server = TestServer::start("cli-machines", |settings| {
+        settings.auth_tokens = Some("secret".into());
+    })
+    .await;
+    let url = server.base.clone();
+    let machine = |args: &[&str]| {
+        let mut all = vec!["machine", "--url", &url, "--token", "secret"];
+        all.extend_from_slice(args);
+        tokio::task::block_in_place(|| rotordiag(&all))
+    };
+    let json = |output: &Output| -> serde_json::Value {
+        assert!(output.status.success(), "{}", stderr(output));
+        serde_json::from_slice(&output.stdout).unwrap()
+    };
+    let created = json(&machine(&[
+        "create",
+        "--name",
+        "cli-rig",
+        "--preset",
+        "dual-rotor-rig",
+        "--sensor",
+        "7y:7:y",
+        "--tag",
+        "site=lab",
+    ]));
+    let id = created["id"].as_str().unwrap().to_owned();
+    assert_eq!(created["tags"]["site"], "lab");
+    assert_eq!(json(&machine(&["list"]))["machines"][0]["name"], "cli-rig");
+
+    let mut healthy = drawn_rig(5);
+    healthy.rubs.clear();
+    let (samples, _) = tokio::task::block_in_place(|| record(&healthy, 2000.0, 3));
+    let text: Vec<String> = samples.iter().map(f64::to_string).collect();
+    let file = temp_file("record.csv", &text.join("\n"));
+    let file = file.to_str().unwrap();
+    let (rate, n2) = (RATE_HZ.to_string(), (2000.0 * RATIO).to_string());
+    let measured = json(&machine(&[
+        "measure",
+        &id,
+        file,
+        "--sensor",
+        "7y",
+        "--sample-rate-hz",
+        &rate,
+        "--n1-rpm",
+        "2000",
+        "--n2-rpm",
+        &n2,
+        "--taken-at",
+        "2026-12-16T08:00:00Z",
+    ]));
+    assert_eq!(
+        measured["report"]["verdict"]["basis"], "model",
+        "{measured}"
+    );
+    let health = json(&machine(&["health", &id]));
+    assert_eq!(health["sensors"][0]["trend"].as_array().unwrap().len(), 1);
+    assert_eq!(
+        json(&machine(&["health"]))["machines"][0]["name"],
+        "cli-rig"
+    );
+
+    // Refusals: in words, with the field, and a failing status.
+    let refused = machine(&[
+        "measure",
+        &id,
+        file,
+        "--sensor",
+        "5x",
+        "--sample-rate-hz",
+        &rate,
+    ]);
+    assert!(!refused.status.success());
+    assert!(
+        stderr(&refused).contains("field sensor"),
+        "{}",
+        stderr(&refused)
+    );
+    let unauthorised =
+        tokio::task::block_in_place(|| rotordiag(&["machine", "--url", &url, "list"]));
+    assert!(!unauthorised.status.success());
+    assert!(
+        stderr(&unauthorised).contains("401"),
+        "{}",
+        stderr(&unauthorised)
+    );
+
+    assert!(machine(&["delete", &id]).status.success());
+    assert!(
+        json(&machine(&["list"]))["machines"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+}
