@@ -359,15 +359,7 @@ fn judge(
     input: &MeasurementInput,
     excluding: Option<&str>,
 ) -> Result<(DiagnosisReport, Vec<String>), ApiError> {
-    let system = machine.spec.rotor_system()?;
-    let sensor = machine.spec.sensor(&input.sensor).ok_or_else(|| {
-        ApiError::unprocessable(format!(
-            "sensor: the machine no longer has sensor {:?}",
-            input.sensor
-        ))
-        .with_field("sensor")
-    })?;
-    let references = state.machines.references(&machine.id, &sensor.name)?;
+    let references = state.machines.references(&machine.id, &input.sensor)?;
     let cancel = std::sync::atomic::AtomicBool::new(false);
     let progress = crate::simulation::Progress {
         report: &mut |_| {},
@@ -375,8 +367,6 @@ fn judge(
     };
     Ok(diagnose_measurement(
         machine,
-        &system,
-        sensor,
         input,
         &references,
         excluding,

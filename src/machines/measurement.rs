@@ -10,7 +10,6 @@ use crate::assessment::{
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport, diagnose,
 };
-use crate::model::RotorSystem;
 use crate::simulation::Progress;
 
 /// Most references one diagnosis uses (the nearest in speed first).
@@ -107,11 +106,8 @@ pub fn pick_references<'a>(
 /// estimated, checked against the machine's range, then the model-based verdict with the
 /// nearest of `references` (the sensor's marked references). Returns the report and the ids
 /// of the references used.
-#[allow(clippy::too_many_arguments)]
 pub fn diagnose_measurement(
     machine: &Machine,
-    system: &RotorSystem,
-    sensor: &Sensor,
     input: &MeasurementInput,
     references: &[StoredMeasurement],
     excluding: Option<&str>,
@@ -119,6 +115,16 @@ pub fn diagnose_measurement(
     cache: &PopulationCache,
     progress: Progress<'_>,
 ) -> Result<(DiagnosisReport, Vec<String>), MeasurementError> {
+    let system = machine
+        .spec
+        .rotor_system()
+        .map_err(|e| refused(e.field, e.reason))?;
+    let sensor: &Sensor = machine.spec.sensor(&input.sensor).ok_or_else(|| {
+        refused(
+            "sensor",
+            format!("the machine has no sensor {:?}", input.sensor),
+        )
+    })?;
     let options = DiagnosisOptions::checked(
         input.n1_rpm,
         input.n2_rpm,
@@ -156,7 +162,7 @@ pub fn diagnose_measurement(
             })
             .collect(),
     };
-    let report = diagnose_against_model_cached(system, &diagnosis, settings, progress, cache)
+    let report = diagnose_against_model_cached(&system, &diagnosis, settings, progress, cache)
         .map_err(|e| match e {
             // A reference's fault is the stored reference's, named by its id.
             AssessmentError::Machine { field, reason } if field.starts_with("references[") => {
