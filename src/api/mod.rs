@@ -23,6 +23,7 @@ mod presets;
 mod simulations;
 mod transport;
 mod waveforms;
+mod web;
 
 pub use code::Code;
 pub use config::{LogFormat, ServiceConfig};

@@ -117,6 +117,7 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
     let body_limit = config.upload_body_limit;
     let router = router
         .merge(SwaggerUi::new("/docs").external_url_unchecked("/openapi.json", document))
+        .merge(super::web::routes())
         .fallback(|| async { ApiError::not_found("no such resource") })
         .layer(middleware::from_fn(move |request, next| {
             require_token(tokens.clone(), request, next)

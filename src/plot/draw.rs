@@ -227,14 +227,25 @@ where
                 PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
             });
     }
-    // Name the strongest labelled peaks. A label goes just above its peak, or a row higher
+    // Name the labelled peaks. A label goes just above its peak, or a row higher
     // while it would overlap one already placed; past the last row it is left out.
     let mut named: Vec<&LabelledPeak> = peaks
         .iter()
         .copied()
         .filter(|p| p.kind != LineKind::Unmatched && !p.label.is_empty())
         .collect();
-    named.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));
+    // N1 and N2 first, then the mixed lines (the rub evidence an operator looks for), then
+    // the rest; the strongest first within each.
+    let rank = |kind: LineKind| match kind {
+        LineKind::Fundamental => 0,
+        LineKind::Mixed => 1,
+        _ => 2,
+    };
+    named.sort_by(|a, b| {
+        rank(a.kind)
+            .cmp(&rank(b.kind))
+            .then(b.amplitude.total_cmp(&a.amplitude))
+    });
     const ROWS: i32 = 5;
     const ROW_PX: i32 = 15;
     const CHAR_PX: i32 = 7;

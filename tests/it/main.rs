@@ -9,3 +9,4 @@ mod engine;
 mod jobs;
 mod plots;
 mod signal;
+mod web;

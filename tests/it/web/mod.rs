@@ -1,0 +1,187 @@
+//! The page at `/` in a real headless Chromium (Debian's `chromium` and `chromium-driver`)
+//! against a real server: a rig record diagnosed and its labels drawn, a malformed file's
+//! error in words, a cascade watched to 100%, API strings shown as text. Skipped, saying so,
+//! where no Chromium is installed. With `ROTORDIAG_SCREENSHOTS=DIR` the diagnosis is also
+//! saved as `DIR/diagnose-1400.png` and `DIR/diagnose-390.png` (README, "The page").
+
+mod driver;
+
+use serde_json::{Value, json};
+
+use crate::api::TestServer;
+use driver::Browser;
+
+fn example(name: &str) -> String {
+    format!("{}/docs/examples/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every `<text>` of the drawn spectrum, joined by `|`.
+const SPECTRUM_TEXTS: &str = "return [...document.querySelectorAll('svg#spectrum-plot text')].map(t => t.textContent.trim()).join('|')";
+
+async fn diagnose_the_rig_record(width: u32, height: u32) {
+    let Some(browser) = Browser::start(width, height).await else {
+        return;
+    };
+    let server = TestServer::start("web-diagnose", |_| {}).await;
+    browser.goto(&server.url("/")).await;
+    browser
+        .type_into("#signal-file", &example("rig-node7y.csv"))
+        .await;
+    browser.click("#diagnose-form button[type=submit]").await;
+    let reading = browser
+        .wait_for("const v = document.getElementById('verdict-reading'); return v && v.textContent")
+        .await;
+    assert_eq!(reading, "Verdict: rub", "the paper's point with rub");
+    let texts = browser.wait_for(SPECTRUM_TEXTS).await;
+    let texts = texts.as_str().unwrap();
+    for label in ["N2-N1", "2N1-N2"] {
+        assert!(
+            texts.split('|').any(|t| t == label),
+            "{label} not drawn: {texts}"
+        );
+    }
+    let evidence = browser
+        .script("return document.querySelectorAll('#evidence li').length")
+        .await;
+    assert!(evidence.as_u64().unwrap() > 0);
+    let rows = browser
+        .script("return document.querySelectorAll('#peaks tbody tr').length")
+        .await;
+    assert!(rows.as_u64().unwrap() >= 5, "{rows}");
+    // Sorted by amplitude, largest first, after two clicks.
+    browser.click("#peaks button[data-sort=amplitude]").await;
+    browser.click("#peaks button[data-sort=amplitude]").await;
+    let sorted = browser
+        .script("return [...document.querySelectorAll('#peaks tbody tr td:nth-child(4)')].map(td => Number(td.textContent))")
+        .await;
+    let amplitudes: Vec<f64> = serde_json::from_value(sorted).unwrap();
+    assert!(
+        amplitudes.windows(2).all(|w| w[0] >= w[1]),
+        "{amplitudes:?}"
+    );
+    // Readable at this width: nothing wider than the window.
+    let overflow = browser
+        .script("return document.documentElement.scrollWidth - window.innerWidth")
+        .await;
+    assert!(
+        overflow.as_i64().unwrap() <= 0,
+        "{overflow} px wider than the window"
+    );
+    if let Ok(folder) = std::env::var("ROTORDIAG_SCREENSHOTS") {
+        browser
+            .script("document.querySelectorAll('.scroll').forEach(s => s.scrollLeft = 0); document.getElementById('diagnose-title').scrollIntoView(); return true")
+            .await;
+        let path = format!("{folder}/diagnose-{width}.png");
+        std::fs::write(&path, browser.screenshot().await).unwrap();
+        eprintln!("wrote {path}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_rig_record_is_diagnosed_and_its_labels_drawn_at_desk_width() {
+    diagnose_the_rig_record(1400, 1600).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_rig_record_is_diagnosed_and_its_labels_drawn_on_a_phone() {
+    diagnose_the_rig_record(390, 2400).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_malformed_file_is_answered_in_words_with_its_field() {
+    let Some(browser) = Browser::start(1400, 1000).await else {
+        return;
+    };
+    let server = TestServer::start("web-malformed", |_| {}).await;
+    let file = server.folder.join("broken.csv");
+    std::fs::write(&file, "time_s,node7_y_m\n0.0,1e-6\nzero,two\n").unwrap();
+    browser.goto(&server.url("/")).await;
+    browser
+        .type_into("#signal-file", file.to_str().unwrap())
+        .await;
+    browser.click("#diagnose-form button[type=submit]").await;
+    let shown = browser
+        .wait_for("const e = document.getElementById('diagnose-error'); return !e.hidden && e.textContent")
+        .await;
+    let shown = shown.as_str().unwrap();
+    assert!(shown.contains("Field:"), "{shown}");
+    assert!(
+        shown.contains("line 3") || shown.contains("not a number"),
+        "{shown}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_short_cascade_is_watched_to_the_end_and_drawn() {
+    let Some(browser) = Browser::start(1400, 1200).await else {
+        return;
+    };
+    let server = TestServer::start("web-cascade", |_| {}).await;
+    browser.goto(&server.url("/")).await;
+    browser.click("button[data-tab=simulate]").await;
+    browser.click("input[name=mode][value=cascade]").await;
+    browser
+        .script("document.getElementById('lp-stop').value = '2200'; document.getElementById('steps').value = '4'; document.getElementById('record').value = '0.5'; return true")
+        .await;
+    browser.click("#simulate-form button[type=submit]").await;
+    let status = browser
+        .wait_for("const p = document.getElementById('job-progress'); const s = document.getElementById('job-status').textContent; return p.value === 1 && s.includes('succeeded') && s")
+        .await;
+    assert!(status.as_str().unwrap().contains("100.0%"), "{status}");
+    let titles = browser
+        .wait_for("const t = [...document.querySelectorAll('#job-plots svg text')].map(t => t.textContent).join('|'); return t.includes('Tracked lines') && t")
+        .await;
+    let titles = titles.as_str().unwrap();
+    assert!(titles.contains("Spectrum cascade"), "{titles}");
+    assert!(titles.contains("Tracked lines against speed"), "{titles}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_is_locked_down_and_shows_api_strings_as_text() {
+    let server = TestServer::start("web-security", |_| {}).await;
+    let page = server.client.get(server.url("/")).send().await.unwrap();
+    let headers = page.headers();
+    let policy = headers["content-security-policy"].to_str().unwrap();
+    assert!(
+        policy.contains("script-src 'self'") && !policy.contains("unsafe-inline"),
+        "{policy}"
+    );
+    assert!(policy.contains("default-src 'none'"), "{policy}");
+    assert_eq!(headers["x-content-type-options"], "nosniff");
+    let html = page.text().await.unwrap();
+    assert!(!html.contains("<script>"), "no inline script");
+    let script = server
+        .client
+        .get(server.url("/assets/app.js"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(script.headers()["x-content-type-options"], "nosniff");
+    assert!(
+        !script.text().await.unwrap().contains("innerHTML"),
+        "no HTML from strings"
+    );
+
+    let Some(browser) = Browser::start(1400, 1000).await else {
+        return;
+    };
+    let name = "<img src=x onerror=\"document.title='owned'\">";
+    let created = server
+        .post_json(
+            "/v1/machines",
+            &json!({"name": name, "preset": "dual-rotor-rig",
+                    "sensors": [{"name": "<b>7y</b>", "node": 7, "direction": "y"}]}),
+        )
+        .await;
+    assert_eq!(created.status(), 201);
+    browser.goto(&server.url("/")).await;
+    browser.click("button[data-tab=machines]").await;
+    let shown: Value = browser
+        .wait_for("const h = document.querySelector('#machine-list h3'); return h && [h.textContent, document.querySelectorAll('#machine-list img, #machine-list b').length, document.title]")
+        .await;
+    assert_eq!(
+        shown,
+        json!([name, 0, "rotordiag"]),
+        "the name is text, not markup"
+    );
+}
