@@ -185,3 +185,35 @@ async fn the_page_is_locked_down_and_shows_api_strings_as_text() {
         "the name is text, not markup"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_file_named_like_markup_runs_nothing() {
+    let Some(browser) = Browser::start(1400, 1000).await else {
+        return;
+    };
+    let server = TestServer::start("web-file-name", |_| {}).await;
+    let file = server.folder.join("<img src=x onerror=alert(1)>.csv");
+    std::fs::copy(example("rig-node7y.csv"), &file).unwrap();
+    browser.goto(&server.url("/")).await;
+    // Any alert the page would raise is recorded instead of shown.
+    browser
+        .script(
+            "window.raised = []; window.alert = (m) => window.raised.push(String(m)); return true",
+        )
+        .await;
+    browser
+        .type_into("#signal-file", file.to_str().unwrap())
+        .await;
+    browser.click("#diagnose-form button[type=submit]").await;
+    browser
+        .wait_for("const v = document.getElementById('verdict-reading'); return v && v.textContent")
+        .await;
+    let seen = browser
+        .script("return [document.getElementById('file-name').textContent, document.querySelectorAll('main img').length, window.raised.length]")
+        .await;
+    assert_eq!(
+        seen,
+        json!(["<img src=x onerror=alert(1)>.csv", 0, 0]),
+        "shown as text, nothing ran"
+    );
+}
