@@ -68,14 +68,22 @@ pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse,
     let store = state.runner.store().clone();
     let machines = state.machines.clone();
     let (counts, figures) = tokio::task::spawn_blocking(move || {
-        let mut figures = Vec::new();
-        for machine in machines.machines()? {
-            for sensor in &machine.spec.sensors {
-                if let Some(latest) = machines.latest(&machine.id, &sensor.name)? {
-                    figures.push(SensorFigures::of(&machine.spec.name, &latest));
-                }
-            }
-        }
+        // One query for every sensor's latest, kept where the machine still has the sensor.
+        let named: std::collections::HashMap<String, crate::machines::Machine> = machines
+            .machines()?
+            .into_iter()
+            .map(|m| (m.id.clone(), m))
+            .collect();
+        let mut figures: Vec<SensorFigures> = machines
+            .latest_everywhere()?
+            .iter()
+            .filter_map(|latest| {
+                let machine = named.get(&latest.machine_id)?;
+                machine.spec.sensor(&latest.sensor)?;
+                Some(SensorFigures::of(&machine.spec.name, latest))
+            })
+            .collect();
+        figures.sort_by(|a, b| (&a.machine, &a.sensor).cmp(&(&b.machine, &b.sensor)));
         Ok::<_, crate::jobs::StoreError>((store.count_by_state()?, figures))
     })
     .await

@@ -114,6 +114,9 @@ pub trait MachineStore: Send + Sync {
         machine_id: &str,
         sensor: &str,
     ) -> Result<Option<StoredMeasurement>, StoreError>;
+    /// The newest measurement of every machine's every sensor, without samples, in one query
+    /// (what `/metrics` exports).
+    fn latest_everywhere(&self) -> Result<Vec<StoredMeasurement>, StoreError>;
     /// Drops the samples of measurements stored before `stored_before` (references keep
     /// theirs); returns how many.
     fn expire_samples(&self, stored_before: f64) -> Result<u64, StoreError>;
@@ -473,6 +476,19 @@ impl MachineStore for SqliteStore {
                 false,
             )?;
             Ok(found.into_iter().next())
+        })
+    }
+
+    fn latest_everywhere(&self) -> Result<Vec<StoredMeasurement>, StoreError> {
+        self.with(|c| {
+            measurements_where(
+                c,
+                "seq IN (SELECT seq FROM (SELECT seq, ROW_NUMBER() OVER (
+                     PARTITION BY machine_id, sensor ORDER BY taken_at DESC, seq DESC) AS rank
+                     FROM measurements) WHERE rank = 1)",
+                &[],
+                false,
+            )
         })
     }
 
