@@ -1,7 +1,7 @@
 //! `POST /v1/cascades`: a spectrum cascade over speed as a job.
 
 use axum::Extension;
-use axum::extract::{Query, State};
+use axum::extract::State;
 use axum::response::Response;
 use serde::Deserialize;
 use utoipa::ToSchema;
@@ -9,10 +9,10 @@ use utoipa::ToSchema;
 use super::AppState;
 use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Problem};
-use super::extract::{JsonBody, off_runtime};
+use super::extract::{ApiQuery, JsonBody, off_runtime};
 use super::jobs::Job;
 use super::openapi::RequestSlot;
-use super::simulations::{WaitQuery, check_limits, parse_wait, resolve_system, submit};
+use super::simulations::{WaitQuery, check_limits, checked_wait, resolve_system, submit};
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
 use crate::simulation::{
@@ -133,11 +133,11 @@ impl CascadeJobRequest {
         (status = 503, description = "The queue is full", body = Problem, content_type = "application/problem+json", headers(("Retry-After" = u64, description = "Seconds")))))]
 pub async fn submit_cascade(
     State(state): State<AppState>,
-    query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<WaitQuery>,
     slot: Option<Extension<RequestSlot>>,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
-    let wait = parse_wait(&state, query)?;
+    let wait = checked_wait(&state, query.wait)?;
     let checking = state.clone();
     let request = off_runtime(move || {
         let body: CascadeJobRequest = body.parse()?;

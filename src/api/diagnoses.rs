@@ -1,7 +1,7 @@
 //! `POST /v1/diagnoses`: a measured signal, as a JSON body or a multipart upload, diagnosed at
 //! once.
 
-use axum::extract::{FromRequest, Multipart, Query, Request, State};
+use axum::extract::{FromRequest, Multipart, Request, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use axum::{Extension, Json};
@@ -10,7 +10,7 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
-use super::extract::{body_bytes, is_json, media_type, off_runtime, parse_json};
+use super::extract::{ApiQuery, body_bytes, is_json, media_type, off_runtime, parse_json};
 use super::jobs::Job;
 use super::openapi::RequestSlot;
 use super::plots::SVG;
@@ -221,11 +221,10 @@ impl DiagnosisJsonRequest {
         (status = 503, description = "A model-based diagnosis finds the job queue full", body = Problem, content_type = "application/problem+json", headers(("Retry-After" = u64, description = "Seconds")))))]
 pub async fn create_diagnosis(
     State(state): State<AppState>,
-    query: Result<Query<DiagnosisPlotQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<DiagnosisPlotQuery>,
     slot: Option<Extension<RequestSlot>>,
     request: Request,
 ) -> Result<Response, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     // Checked whether or not this diagnosis becomes a job, as the document says.
     let wait = checked_wait(&state, query.wait)?;
     let scale: AmplitudeScale = query.scale.as_deref().unwrap_or("linear").parse()?;

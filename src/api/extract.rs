@@ -1,9 +1,13 @@
 //! Request extraction that answers every rejection as a problem: JSON bodies with the path of
 //! the offending field, body limits, media types.
 
+use axum::Json;
 use axum::body::Bytes;
-use axum::extract::{FromRequest, Request};
-use axum::http::{HeaderMap, StatusCode, header};
+use axum::extract::{FromRequest, FromRequestParts, Query, Request};
+use axum::http::request::Parts;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::error::{ApiError, Code};
@@ -99,4 +103,28 @@ impl<S: Send + Sync> FromRequest<S> for JsonBody {
         }
         Ok(JsonBody(bytes))
     }
+}
+
+/// A query string as `T`; one that does not parse is 400 `bad_query` with the parser's words.
+pub struct ApiQuery<T>(pub T);
+
+impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        Query::<T>::from_request_parts(parts, state)
+            .await
+            .map(|Query(query)| ApiQuery(query))
+            .map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))
+    }
+}
+
+/// `body` as JSON with `status` and a `Location` of `location`.
+pub fn located(
+    status: StatusCode,
+    location: &str,
+    body: impl Serialize,
+) -> Result<Response, ApiError> {
+    let location = HeaderValue::from_str(location).map_err(ApiError::internal)?;
+    Ok((status, [(header::LOCATION, location)], Json(body)).into_response())
 }

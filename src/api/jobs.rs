@@ -1,7 +1,7 @@
 //! `GET /v1/jobs`, `GET /v1/jobs/{id}`, `POST /v1/jobs/{id}/cancel`, `DELETE /v1/jobs/{id}`.
 
 use axum::Json;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use std::time::Duration;
 
 use axum::http::StatusCode;
@@ -10,6 +10,7 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
+use super::extract::ApiQuery;
 use crate::jobs::{JobRecord, JobState, JobView};
 use crate::simulation::SimulationRequest;
 
@@ -199,9 +200,8 @@ const MAX_LIMIT: u64 = 100;
         (status = 400, description = "Bad paging", body = Problem, content_type = "application/problem+json")))]
 pub async fn list_jobs(
     State(state): State<AppState>,
-    query: Result<Query<PageQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(page): ApiQuery<PageQuery>,
 ) -> Result<Json<JobPage>, ApiError> {
-    let Query(page) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     if !(1..=MAX_LIMIT).contains(&page.limit) {
         return Err(ApiError::new(
             Code::BadQuery,

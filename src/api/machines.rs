@@ -3,16 +3,16 @@
 use std::collections::BTreeMap;
 
 use axum::Json;
-use axum::extract::{Path, Query, State};
-use axum::http::{HeaderValue, StatusCode, header};
-use axum::response::{IntoResponse, Response};
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::response::Response;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::admission::check_size;
 use super::error::{ApiError, Code, Problem};
-use super::extract::{JsonBody, off_runtime};
+use super::extract::{ApiQuery, JsonBody, located, off_runtime};
 use crate::diagnosis::Verdict;
 use crate::machines::{Machine, MachineError, MachineSpec, OperatingRange, Sensor, now, rfc3339};
 use crate::model::RotorSystem;
@@ -86,12 +86,13 @@ fn checked(spec: &MachineSpec, state: &AppState) -> Result<(), ApiError> {
     check_size(&state.config, &system)
 }
 
+fn no_machine(id: &str) -> ApiError {
+    ApiError::not_found(format!("there is no machine with id {id:?}"))
+}
+
 /// The machine `id`, or 404.
 pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiError> {
-    state
-        .machines
-        .machine(id)?
-        .ok_or_else(|| ApiError::not_found(format!("there is no machine with id {id:?}")))
+    state.machines.machine(id)?.ok_or_else(|| no_machine(id))
 }
 
 /// Add a machine: a name, a rotor system (preset or system, with its uncertainty), sensors.
@@ -136,16 +137,11 @@ pub async fn create_machine(
         Ok(MachineView::from(machine))
     })
     .await?;
-    let location = format!("/v1/machines/{}", view.id);
-    Ok((
+    located(
         StatusCode::CREATED,
-        [(
-            header::LOCATION,
-            HeaderValue::from_str(&location).map_err(ApiError::internal)?,
-        )],
-        Json(view),
+        &format!("/v1/machines/{}", view.id),
+        view,
     )
-        .into_response())
 }
 
 /// Every machine, by name.
@@ -232,9 +228,7 @@ pub async fn delete_machine(
         if state.machines.delete_machine(&id)? {
             Ok(StatusCode::NO_CONTENT)
         } else {
-            Err(ApiError::not_found(format!(
-                "there is no machine with id {id:?}"
-            )))
+            Err(no_machine(&id))
         }
     })
     .await
@@ -348,9 +342,8 @@ fn machine_health(
 pub async fn get_machine_health(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    query: Result<Query<HealthQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<HealthQuery>,
 ) -> Result<Json<MachineHealth>, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     let trend = trend_length(&query, 100)?;
     let health = off_runtime(move || {
         let machine = find_machine(&state, &id)?;
@@ -368,9 +361,8 @@ pub async fn get_machine_health(
         (status = 400, description = "A bad query", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_fleet_health(
     State(state): State<AppState>,
-    query: Result<Query<HealthQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<HealthQuery>,
 ) -> Result<Json<FleetHealth>, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     let trend = trend_length(&query, 10)?;
     let machines = off_runtime(move || {
         state

@@ -2,7 +2,7 @@
 //! model and its healthy references and kept with its report.
 
 use axum::Json;
-use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
+use axum::extract::{FromRequest, Multipart, Path, Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
@@ -11,7 +11,7 @@ use utoipa::{IntoParams, ToSchema};
 use super::AppState;
 use super::diagnoses::{UploadPart, number, read_parts};
 use super::error::{ApiError, Code, Problem};
-use super::extract::{JsonBody, body_bytes, is_json, media_type, off_runtime};
+use super::extract::{ApiQuery, JsonBody, body_bytes, is_json, located, media_type, off_runtime};
 use super::machines::find_machine;
 use super::plots::SVG;
 use crate::assessment::PopulationSettings;
@@ -469,15 +469,7 @@ pub async fn create_measurement(
     })
     .await?;
     let location = format!("/v1/machines/{}/measurements/{}", view.machine, view.id);
-    Ok((
-        StatusCode::CREATED,
-        [(
-            header::LOCATION,
-            HeaderValue::from_str(&location).map_err(ApiError::internal)?,
-        )],
-        Json(view),
-    )
-        .into_response())
+    located(StatusCode::CREATED, &location, view)
 }
 
 /// `?since=&until=&limit=` of a measurement list.
@@ -535,9 +527,8 @@ fn time_query(name: &str, text: Option<&str>) -> Result<Option<f64>, ApiError> {
 pub async fn list_measurements(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    query: Result<Query<MeasurementListQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<MeasurementListQuery>,
 ) -> Result<Json<MeasurementPage>, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     let limit = query.limit.unwrap_or(100);
     if !(1..=1000).contains(&limit) {
         return Err(
@@ -757,9 +748,8 @@ pub struct MeasurementPlotQuery {
 pub async fn measurement_plot(
     State(state): State<AppState>,
     Path((id, mid)): Path<(String, String)>,
-    query: Result<Query<MeasurementPlotQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<MeasurementPlotQuery>,
 ) -> Result<Response, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     let scale: AmplitudeScale = query.scale.as_deref().unwrap_or("linear").parse()?;
     let svg = off_runtime(move || {
         let (_, measurement) = find_measurement(&state, &id, &mid)?;

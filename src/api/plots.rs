@@ -1,6 +1,6 @@
 //! `GET /v1/jobs/{id}/plots/{kind}.svg`: a succeeded job's result drawn as SVG.
 
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::{HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
@@ -8,6 +8,7 @@ use utoipa::IntoParams;
 
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
+use super::extract::ApiQuery;
 use super::jobs::succeeded_job;
 use crate::diagnosis::DiagnosisReport;
 use crate::jobs::JobRequest;
@@ -92,9 +93,8 @@ impl PlotQuery {
 pub async fn get_plot(
     State(state): State<AppState>,
     Path((id, file)): Path<(String, String)>,
-    query: Result<Query<PlotQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<PlotQuery>,
 ) -> Result<Response, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
     let kind = file
         .strip_suffix(".svg")
         .ok_or_else(|| {

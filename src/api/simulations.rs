@@ -3,17 +3,17 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use axum::extract::{Query, State};
-use axum::http::{HeaderValue, StatusCode, header};
-use axum::response::{IntoResponse, Response};
-use axum::{Extension, Json};
+use axum::Extension;
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::Response;
 use serde::Deserialize;
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
-use super::extract::{JsonBody, off_runtime};
+use super::extract::{ApiQuery, JsonBody, located, off_runtime};
 use super::jobs::Job;
 use super::openapi::RequestSlot;
 use crate::jobs::JobRequest;
@@ -197,11 +197,11 @@ impl SimulationJobRequest {
         (status = 503, description = "The queue is full", body = Problem, content_type = "application/problem+json", headers(("Retry-After" = u64, description = "Seconds")))))]
 pub async fn submit_simulation(
     State(state): State<AppState>,
-    query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
+    ApiQuery(query): ApiQuery<WaitQuery>,
     slot: Option<Extension<RequestSlot>>,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
-    let wait = parse_wait(&state, query)?;
+    let wait = checked_wait(&state, query.wait)?;
     let checking = state.clone();
     let request = off_runtime(move || {
         let body: SimulationJobRequest = body.parse()?;
@@ -209,15 +209,6 @@ pub async fn submit_simulation(
     })
     .await?;
     submit(&state, request, wait, slot.as_deref()).await
-}
-
-/// The `?wait=` seconds, capped by the service.
-pub(super) fn parse_wait(
-    state: &AppState,
-    query: Result<Query<WaitQuery>, axum::extract::rejection::QueryRejection>,
-) -> Result<Option<f64>, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::new(Code::BadQuery, e.body_text()))?;
-    checked_wait(state, query.wait)
 }
 
 /// `wait` seconds checked (not negative, finite) and capped by the service.
@@ -266,6 +257,6 @@ pub(super) async fn submit(
         }
         _ => Job::from_record(record, 0.0),
     };
-    let location = HeaderValue::from_str(&job.href).map_err(ApiError::internal)?;
-    Ok((status, [(header::LOCATION, location)], Json(job)).into_response())
+    let location = job.href.clone();
+    located(status, &location, job)
 }

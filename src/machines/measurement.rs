@@ -70,9 +70,6 @@ impl StoredMeasurement {
     }
 }
 
-/// Why a measurement is refused.
-pub type MeasurementError = AssessmentError;
-
 fn refused(field: impl Into<String>, reason: impl Into<String>) -> AssessmentError {
     AssessmentError::Machine {
         field: field.into(),
@@ -114,7 +111,7 @@ pub fn diagnose_measurement(
     settings: PopulationSettings,
     cache: &PopulationCache,
     progress: Progress<'_>,
-) -> Result<(DiagnosisReport, Vec<String>), MeasurementError> {
+) -> Result<(DiagnosisReport, Vec<String>), AssessmentError> {
     let system = machine
         .spec
         .rotor_system()

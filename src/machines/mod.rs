@@ -14,8 +14,8 @@ use crate::model::{RotorSystem, preset};
 use crate::simulation::{Channel, Direction};
 
 pub use measurement::{
-    MAX_REFERENCES_USED, MeasurementError, MeasurementInput, ReferenceMark, StoredMeasurement,
-    diagnose_measurement, pick_references,
+    MAX_REFERENCES_USED, MeasurementInput, ReferenceMark, StoredMeasurement, diagnose_measurement,
+    pick_references,
 };
 pub use store::{
     MACHINE_SCHEMA, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, verdict_figures,

@@ -207,13 +207,7 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
     assert_ne!(sensor["latest"]["reading"], "healthy", "{sensor}");
 
     // The metrics carry the latest verdict, above the alert rule's threshold.
-    let metrics = server
-        .client
-        .get(server.url("/metrics"))
-        .send()
-        .await
-        .unwrap();
-    let text = metrics.text().await.unwrap();
+    let text = server.metrics().await;
     let series = "rotordiag_machine_rub_probability{machine=\"rig-7\",sensor=\"7y\"}";
     let latest = gauge(&text, series).expect("the gauge is exported");
     assert!(
@@ -300,15 +294,7 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
     assert_eq!(status, 404);
     let (status, _) = server.get(&format!("{measurements}/{latest_id}")).await;
     assert_eq!(status, 404);
-    let text = server
-        .client
-        .get(server.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = server.metrics().await;
     assert!(
         !text.contains("rig-7"),
         "the deleted machine's series are gone"

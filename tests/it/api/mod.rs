@@ -86,6 +86,12 @@ impl TestServer {
             .unwrap()
     }
 
+    /// The `/metrics` exposition text.
+    pub async fn metrics(&self) -> String {
+        let response = self.client.get(self.url("/metrics")).send().await.unwrap();
+        response.text().await.unwrap()
+    }
+
     pub async fn delete(&self, path: &str) -> reqwest::Response {
         self.client.delete(self.url(path)).send().await.unwrap()
     }
@@ -189,15 +195,7 @@ async fn health_readiness_metrics_and_docs_answer() {
     let (status, ready) = server.get("/readyz").await;
     assert_eq!(status, 200);
     assert_eq!(ready["status"], "ready");
-    let metrics = server
-        .client
-        .get(server.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let metrics = server.metrics().await;
     for name in [
         "rotordiag_http_requests_total",
         "rotordiag_http_request_duration_seconds_bucket",

@@ -6,6 +6,8 @@ use std::path::Path;
 
 use serde_json::Value;
 
+use crate::api::TestServer;
+
 fn read(path: &str) -> String {
     std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(path))
         .unwrap_or_else(|e| panic!("{path}: {e}"))
@@ -127,25 +129,15 @@ async fn the_machine_health_dashboard_and_the_alerts_query_declared_gauges() {
             "{wanted} is not shown: {names:?}"
         );
     }
-    let folder = std::env::temp_dir().join(format!("rotordiag-gauges-{}", std::process::id()));
-    std::fs::create_dir_all(&folder).unwrap();
-    let config =
-        rotordiag::api::ServiceConfig::new("127.0.0.1:0".parse().unwrap(), folder.join("jobs.db"));
-    let server = rotordiag::api::start(config).await.unwrap();
-    let exported = reqwest::get(format!("http://{}/metrics", server.address))
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let mut server = TestServer::start("gauges", |_| {}).await;
+    let exported = server.metrics().await;
     for name in &names {
         assert!(
             exported.contains(&format!("# TYPE {name} gauge")),
             "{name} is not declared by /metrics:\n{exported}"
         );
     }
-    server.stop().await.unwrap();
-    std::fs::remove_dir_all(folder).ok();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -163,19 +155,9 @@ async fn every_metric_the_dashboard_queries_is_exported() {
             "the dashboard does not show {wanted}: {names:?}"
         );
     }
-    let folder = std::env::temp_dir().join(format!("rotordiag-deploy-{}", std::process::id()));
-    std::fs::create_dir_all(&folder).unwrap();
-    let config =
-        rotordiag::api::ServiceConfig::new("127.0.0.1:0".parse().unwrap(), folder.join("jobs.db"));
-    let server = rotordiag::api::start(config).await.unwrap();
-    let base = format!("http://{}", server.address);
-    reqwest::get(format!("{base}/healthz")).await.unwrap();
-    let exported = reqwest::get(format!("{base}/metrics"))
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let mut server = TestServer::start("deploy", |_| {}).await;
+    server.get("/healthz").await;
+    let exported = server.metrics().await;
     for name in &names {
         let found = exported.lines().any(|line| {
             !line.starts_with('#')
@@ -186,8 +168,7 @@ async fn every_metric_the_dashboard_queries_is_exported() {
             "the dashboard queries {name}, which /metrics does not export:\n{exported}"
         );
     }
-    server.stop().await.unwrap();
-    std::fs::remove_dir_all(folder).ok();
+    server.stop().await;
 }
 
 #[test]
