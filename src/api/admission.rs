@@ -61,9 +61,6 @@ fn balls(system: &RotorSystem) -> u64 {
 /// Right-hand-side evaluations per simulated second of the adaptive integrator at rtol 1e-6,
 /// as measured on the preset (`cargo bench --bench simulate`).
 const EVALUATIONS_PER_SECOND: f64 = 100_000.0;
-/// Evaluations per step: Dormand–Prince (first same as last), and RK4.
-const DOPRI_EVALUATIONS_PER_STEP: f64 = 6.0;
-const RK4_EVALUATIONS_PER_STEP: f64 = 4.0;
 
 /// Wall time of one right-hand-side evaluation, s: a fixed part, a part per degree of freedom
 /// and one per ball (about 0.2 µs for the preset's 22 and 32).
@@ -71,15 +68,17 @@ fn evaluation_seconds(system: &RotorSystem) -> f64 {
     (30.0 + 4.0 * degrees_of_freedom(system) as f64 + 3.0 * balls(system) as f64) * 1e-9
 }
 
-/// Evaluations per simulated second: adaptive steps grow as rtol^(1/5) (a fifth-order
-/// method) and are at most `max_step` long; fixed steps are what they are.
+/// Evaluations per simulated second: adaptive steps grow as rtol^(1/(q+1)) (q the order of
+/// the error estimate) and are at most `max_step` long; fixed steps are what they are.
 fn evaluations_per_second(solver: &SolverSettings) -> f64 {
-    match solver.method {
-        Method::DormandPrince => {
-            let by_tolerance = EVALUATIONS_PER_SECOND * (1e-6 / solver.rtol).powf(0.2);
-            by_tolerance.max(DOPRI_EVALUATIONS_PER_STEP / solver.max_step)
+    let per_step = solver.method.evaluations_per_step();
+    match solver.method.error_order() {
+        Some(order) => {
+            let growth = 1.0 / (f64::from(order) + 1.0);
+            let by_tolerance = EVALUATIONS_PER_SECOND * (1e-6 / solver.rtol).powf(growth);
+            by_tolerance.max(per_step / solver.max_step)
         }
-        Method::Rk4 => RK4_EVALUATIONS_PER_STEP / solver.fixed_step,
+        None => per_step / solver.fixed_step,
     }
 }
 

@@ -12,7 +12,7 @@
 //! r > δ before the crossing is located uses its own ṙ (floored at v_min) as ṙ⁻, which is the
 //! value the crossing will set.
 
-use super::trig::sin_cos;
+use super::trig::{sin_cos, sin_cos_lanes};
 use super::validate::{GRAVITY, Model};
 use crate::solver::{DenseStep, OdeSystem};
 
@@ -79,6 +79,29 @@ impl BallLoop {
     }
 }
 
+/// Phase angles the right-hand side evaluates together, four abreast.
+const MAX_PHASES: usize = 16;
+
+/// sin and cos of the phase angles at one time (rotors, then cages).
+struct Phases<'a> {
+    sin: [f64; MAX_PHASES],
+    cos: [f64; MAX_PHASES],
+    /// For a system with more phases than [`MAX_PHASES`]: its rates and the time.
+    rates: &'a [f64],
+    t: f64,
+}
+
+impl Phases<'_> {
+    #[inline(always)]
+    fn get(&self, k: usize) -> (f64, f64) {
+        if k < MAX_PHASES {
+            (self.sin[k], self.cos[k])
+        } else {
+            sin_cos(self.rates[k] * self.t)
+        }
+    }
+}
+
 /// Unbalance in the form the hot loop wants.
 #[derive(Debug, Clone)]
 struct UnbalanceLoop {
@@ -127,6 +150,8 @@ pub struct RotorDynamics<'m> {
     balls: Vec<BallLoop>,
     unbalances: Vec<UnbalanceLoop>,
     rubs: Vec<RubLoop>,
+    /// Phase rates, rad/s: the rotor speeds, then each ball bearing's cage speed.
+    phase_rates: Vec<f64>,
     /// Statistics count from this time on.
     record_start: f64,
     /// The CPU has AVX2 and FMA: the right-hand side runs its wide build.
@@ -142,7 +167,7 @@ impl<'m> RotorDynamics<'m> {
             model.rotor_ids.len(),
             "one speed per rotor"
         );
-        let balls = model
+        let balls: Vec<BallLoop> = model
             .ball_bearings
             .iter()
             .map(|b| {
@@ -184,6 +209,11 @@ impl<'m> RotorDynamics<'m> {
             })
             .collect();
         let g = if model.gravity { GRAVITY } else { 0.0 };
+        let phase_rates = rotor_speeds
+            .iter()
+            .copied()
+            .chain(balls.iter().map(|b| b.cage_speed))
+            .collect();
         Self {
             model,
             rotor_speeds: rotor_speeds.to_vec(),
@@ -192,6 +222,7 @@ impl<'m> RotorDynamics<'m> {
             balls,
             unbalances,
             rubs,
+            phase_rates,
             record_start,
             wide_lanes: wide_lanes(),
         }
@@ -234,9 +265,17 @@ impl<'m> RotorDynamics<'m> {
 
     /// Radius of rub `k`'s node at fraction `theta` of `step`.
     fn radius(&self, k: usize, step: &DenseStep, theta: f64) -> f64 {
+        self.radius_squared(k, step, theta).sqrt()
+    }
+
+    /// r² of rub `k`'s node at fraction `theta` of `step` (the crossing tests need no root).
+    fn radius_squared(&self, k: usize, step: &DenseStep, theta: f64) -> f64 {
         let b = self.rubs[k].body;
-        step.component(2 * b, theta)
-            .hypot(step.component(2 * b + 1, theta))
+        let (x, y) = (
+            step.component(2 * b, theta),
+            step.component(2 * b + 1, theta),
+        );
+        x * x + y * y
     }
 
     /// Radial speed ṙ of rub `k`'s node at fraction `theta` of `step`.
@@ -258,7 +297,7 @@ impl<'m> RotorDynamics<'m> {
     /// bisection on the dense output to 1e-12 of the step.
     fn crossing_outward(&self, k: usize, step: &DenseStep) -> Option<f64> {
         let delta = self.rubs[k].clearance;
-        let outside = |theta: f64| self.radius(k, step, theta) > delta;
+        let outside = |theta: f64| self.radius_squared(k, step, theta) > delta * delta;
         // Probe inside the step too, so that a short contact within one step is not missed.
         let probes = [0.25, 0.5, 0.75, 1.0];
         let mut lo = 0.0;
@@ -283,6 +322,28 @@ impl<'m> RotorDynamics<'m> {
 }
 
 impl RotorDynamics<'_> {
+    /// sin and cos of every phase angle at time `t`, four at a time.
+    #[inline(always)]
+    fn phases(&self, t: f64) -> Phases<'_> {
+        let mut phases = Phases {
+            sin: [0.0; MAX_PHASES],
+            cos: [0.0; MAX_PHASES],
+            rates: &self.phase_rates,
+            t,
+        };
+        let used = self.phase_rates.len().min(MAX_PHASES);
+        for chunk in 0..used.div_ceil(4) {
+            let mut angles = [0.0; 4];
+            for (l, angle) in angles.iter_mut().enumerate() {
+                *angle = self.phase_rates.get(4 * chunk + l).map_or(0.0, |w| w * t);
+            }
+            let (sin, cos) = sin_cos_lanes(angles);
+            phases.sin[4 * chunk..4 * chunk + 4].copy_from_slice(&sin);
+            phases.cos[4 * chunk..4 * chunk + 4].copy_from_slice(&cos);
+        }
+        phases
+    }
+
     /// The right-hand side compiled for AVX2 and FMA: the balls four abreast in one register.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
@@ -326,34 +387,26 @@ impl RotorDynamics<'_> {
             }
         }
 
+        // Every phase angle at once: the rotors' ω t, then each ball bearing's cage ω_c t.
+        let phases = self.phases(t);
+        let rotors = self.rotor_speeds.len();
+
         // Unbalances: m e ω² (cos, sin)(ω t + φ).
-        let mut phase = [(0.0, 1.0); 4];
-        let rotor_phase: &[(f64, f64)] = if self.rotor_speeds.len() <= phase.len() {
-            for (slot, w) in phase.iter_mut().zip(&self.rotor_speeds) {
-                *slot = sin_cos(w * t);
-            }
-            &phase[..self.rotor_speeds.len()]
-        } else {
-            &[]
-        };
         for u in &self.unbalances {
-            let (s, c) = rotor_phase
-                .get(u.rotor)
-                .copied()
-                .unwrap_or_else(|| sin_cos(self.rotor_speeds[u.rotor] * t));
+            let (s, c) = phases.get(u.rotor);
             acc[2 * u.body] += u.force * (c * u.cos_phase - s * u.sin_phase);
             acc[2 * u.body + 1] += u.force * (s * u.cos_phase + c * u.sin_phase);
         }
 
         // Ball bearings: Hertzian ball loads with clearance.
-        for bb in &self.balls {
+        for (k, bb) in self.balls.iter().enumerate() {
             let (ix, iy) = (2 * bb.inner, 2 * bb.inner + 1);
             let (mut u, mut v) = (pos[ix], pos[iy]);
             if let Some(o) = bb.outer {
                 u -= pos[2 * o];
                 v -= pos[2 * o + 1];
             }
-            let (fx, fy) = bb.load_sum(u, v, sin_cos(bb.cage_speed * t));
+            let (fx, fy) = bb.load_sum(u, v, phases.get(rotors + k));
             let (fx, fy) = (fx * bb.contact_stiffness, fy * bb.contact_stiffness);
             acc[ix] -= fx;
             acc[iy] -= fy;
@@ -469,12 +522,12 @@ impl RotorDynamics<'_> {
     fn crossing_inward(&self, k: usize, step: &DenseStep, theta_end: f64) -> f64 {
         let delta = self.rubs[k].clearance;
         let (mut lo, mut hi) = (0.0, theta_end);
-        if self.radius(k, step, lo) <= delta {
+        if self.radius_squared(k, step, lo) <= delta * delta {
             return 0.0;
         }
         while hi - lo > 1e-9 {
             let mid = 0.5 * (lo + hi);
-            if self.radius(k, step, mid) > delta {
+            if self.radius_squared(k, step, mid) > delta * delta {
                 lo = mid;
             } else {
                 hi = mid;

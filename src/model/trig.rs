@@ -14,15 +14,38 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() >= REDUCIBLE {
         return x.sin_cos();
     }
+    reduced(x)
+}
+
+/// (sin, cos) of four angles at once, branch-free, so that the compiler keeps them in one
+/// vector register: the right-hand side's phases (rotors and cages) go through it together.
+#[inline(always)]
+pub fn sin_cos_lanes(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+    if x.iter().any(|v| v.abs() >= REDUCIBLE) {
+        let pairs = x.map(f64::sin_cos);
+        return (pairs.map(|p| p.0), pairs.map(|p| p.1));
+    }
+    let mut sin = [0.0; 4];
+    let mut cos = [0.0; 4];
+    for l in 0..4 {
+        (sin[l], cos[l]) = reduced(x[l]);
+    }
+    (sin, cos)
+}
+
+/// (sin x, cos x) for |x| < 2^20, without a branch on the quadrant: the quadrant n mod 4
+/// swaps the kernel's pair (odd n) and sets the signs (bit 1 of n for sin, of n + 1 for cos).
+#[inline(always)]
+fn reduced(x: f64) -> (f64, f64) {
     let n = (x * std::f64::consts::FRAC_2_PI).round();
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
     let (s, c) = kernel(r);
-    match (n as i64) & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    let q = n as i64;
+    let odd = q & 1 == 1;
+    let (sin_base, cos_base) = if odd { (c, s) } else { (s, c) };
+    let sin_sign = if q & 2 == 0 { 1.0 } else { -1.0 };
+    let cos_sign = if (q + 1) & 2 == 0 { 1.0 } else { -1.0 };
+    (sin_sign * sin_base, cos_sign * cos_base)
 }
 
 /// (sin r, cos r) for |r| ≤ π/4 (fdlibm's __kernel_sin and __kernel_cos coefficients).

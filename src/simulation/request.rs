@@ -54,7 +54,9 @@ impl std::str::FromStr for Channel {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverSettings {
-    /// The integrator: `dormand_prince` (adaptive, the default) or `rk4` (fixed step, the reference).
+    /// The integrator: `dormand_prince` (adaptive 5(4), the default: the cheapest for the
+    /// accuracy on this model), `tsitouras` 5(4), `verner` 6(5), `dop853` 8(5,3), or `rk4`
+    /// (fixed step, the reference).
     pub method: Method,
     /// Relative tolerance (Dormand–Prince).
     #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]

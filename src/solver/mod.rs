@@ -1,10 +1,12 @@
 //! Time integration of first-order systems y' = f(t, y) with discrete state.
 //!
-//! Two methods share one driver interface, [`integrate`]:
+//! The methods share one driver interface, [`integrate`]:
 //!
-//! - [`Method::DormandPrince`]: the embedded Runge–Kutta pair 5(4) of Dormand and Prince with
-//!   Hairer's PI step-size controller and 4th-order dense output (Hairer, Nørsett & Wanner,
-//!   *Solving ODEs I*, §II.4–II.6, code `DOPRI5`). The default.
+//! - Embedded explicit Runge–Kutta pairs with Hairer's PI step-size controller and their dense
+//!   output, one loop for every [`tableau::Tableau`]: [`Method::DormandPrince`] 5(4) (Hairer,
+//!   Nørsett & Wanner, *Solving ODEs I*, §II.4–II.6, code `DOPRI5`; the default),
+//!   [`Method::Tsitouras`] 5(4), [`Method::Verner`] 6(5) and [`Method::Dop853`]. `cargo bench
+//!   --bench solvers` compares their cost for the accuracy on the rotor model.
 //! - [`Method::Rk4`]: the classical fixed-step Runge–Kutta method, kept as a slow reference;
 //!   its dense output is the cubic Hermite interpolant of each step.
 //!
@@ -14,16 +16,18 @@
 //! dense output, and it is told of every accepted step, so that its discrete state changes only
 //! between steps.
 
+mod explicit;
 // The stage loops index several vectors in step; zipped iterators would only hide that.
 #[allow(clippy::needless_range_loop)]
-mod dopri5;
-#[allow(clippy::needless_range_loop)]
 mod rk4;
+pub mod tableau;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
+
+use tableau::Tableau;
 
 /// A first-order system y' = f(t, y), with optional discrete state updated between steps.
 pub trait OdeSystem {
@@ -47,47 +51,56 @@ pub trait OdeSystem {
     }
 }
 
-/// The dense output of one step from `t0` to `t0 + h`:
-/// y(t0 + θh) = r1 + θ (r2 + (1 − θ) (r3 + θ (r4 + (1 − θ) r5))) (Hairer's `CONTD5`; with
-/// r5 = 0 this is the cubic Hermite interpolant).
+/// The dense output of one step from `t0` to `t0 + h`, a polynomial in θ:
+/// y(t0 + θh) = c_0 + θ c_1 + … + θ^p c_p, with c_0 the state at the step's start.
 #[derive(Debug, Clone)]
 pub struct DenseStep {
     pub t0: f64,
     pub h: f64,
-    r: [Vec<f64>; 5],
+    dimension: usize,
+    degree: usize,
+    /// c_0, c_1, …, c_p, each of `dimension` components, one after the other.
+    coefficients: Vec<f64>,
 }
 
 impl DenseStep {
-    fn new(dimension: usize) -> Self {
+    fn new(dimension: usize, degree: usize) -> Self {
         Self {
             t0: 0.0,
             h: 0.0,
-            r: std::array::from_fn(|_| vec![0.0; dimension]),
+            dimension,
+            degree,
+            coefficients: vec![0.0; dimension * (degree + 1)],
         }
     }
 
     /// Sets the step up as the cubic Hermite interpolant of (y0, f0) and (y1, f1).
     fn set_hermite(&mut self, t0: f64, h: f64, y0: &[f64], f0: &[f64], y1: &[f64], f1: &[f64]) {
+        debug_assert_eq!(self.degree, 3);
         self.t0 = t0;
         self.h = h;
-        let [r1, r2, r3, r4, r5] = &mut self.r;
-        for i in 0..y0.len() {
+        let n = self.dimension;
+        let (c0, rest) = self.coefficients.split_at_mut(n);
+        let (c1, rest) = rest.split_at_mut(n);
+        let (c2, c3) = rest.split_at_mut(n);
+        for i in 0..n {
             let diff = y1[i] - y0[i];
-            let slope0 = h * f0[i] - diff;
-            r1[i] = y0[i];
-            r2[i] = diff;
-            r3[i] = slope0;
-            r4[i] = diff - h * f1[i] - slope0;
-            r5[i] = 0.0;
+            c0[i] = y0[i];
+            c1[i] = h * f0[i];
+            c2[i] = 3.0 * diff - 2.0 * h * f0[i] - h * f1[i];
+            c3[i] = h * (f0[i] + f1[i]) - 2.0 * diff;
         }
     }
 
     /// Component `i` of the state at fraction `theta` of the step.
     #[inline]
     pub fn component(&self, i: usize, theta: f64) -> f64 {
-        let [r1, r2, r3, r4, r5] = &self.r;
-        let one_minus = 1.0 - theta;
-        r1[i] + theta * (r2[i] + one_minus * (r3[i] + theta * (r4[i] + one_minus * r5[i])))
+        let n = self.dimension;
+        let mut value = self.coefficients[self.degree * n + i];
+        for power in (0..self.degree).rev() {
+            value = value * theta + self.coefficients[power * n + i];
+        }
+        value
     }
 
     /// The whole state at fraction `theta` of the step.
@@ -111,8 +124,39 @@ pub enum Method {
     /// Adaptive Dormand–Prince 5(4) with dense output.
     #[default]
     DormandPrince,
+    /// Adaptive Tsitouras 5(4) with its dense output.
+    Tsitouras,
+    /// Adaptive Verner 6(5) ("most efficient") with a 5th-order dense output.
+    Verner,
+    /// Adaptive DOP853, 8th order with 5th- and 3rd-order error estimates, 7th-order dense
+    /// output.
+    Dop853,
     /// Fixed-step classical RK4, the reference.
     Rk4,
+}
+
+impl Method {
+    /// Right-hand-side evaluations per accepted step (first same as last, dense output
+    /// included).
+    pub fn evaluations_per_step(self) -> f64 {
+        self.tableau().map_or(4.0, |t| (t.stages + t.extra) as f64)
+    }
+
+    /// Order of the adaptive method's error estimate; none for the fixed-step reference.
+    pub fn error_order(self) -> Option<u32> {
+        self.tableau().map(|t| t.error_order)
+    }
+
+    /// The tableau of an adaptive method; none for the fixed-step reference.
+    fn tableau(self) -> Option<&'static Tableau> {
+        match self {
+            Self::DormandPrince => Some(&tableau::DORMAND_PRINCE),
+            Self::Tsitouras => Some(&tableau::TSITOURAS),
+            Self::Verner => Some(&tableau::VERNER),
+            Self::Dop853 => Some(&tableau::DOP853),
+            Self::Rk4 => None,
+        }
+    }
 }
 
 /// Integration settings. Error control (Dormand–Prince) keeps each step's local error e_i
@@ -240,9 +284,9 @@ pub fn integrate(
         max_steps: options.max_steps,
         divergence_bound: options.divergence_bound,
     };
-    let result = match options.method {
-        Method::DormandPrince => dopri5::integrate(system, t0, y0, t_end, options, &mut driver),
-        Method::Rk4 => rk4::integrate(system, t0, y0, t_end, options, &mut driver),
+    let result = match options.method.tableau() {
+        Some(tableau) => explicit::integrate(tableau, system, t0, y0, t_end, options, &mut driver),
+        None => rk4::integrate(system, t0, y0, t_end, options, &mut driver),
     };
     driver.stats.wall_seconds = started.elapsed().as_secs_f64();
     result.map(|()| driver.stats).map_err(|reason| SolverError {

@@ -2,6 +2,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use rotordiag::solver::tableau::{self, Tableau};
 use rotordiag::solver::{
     DenseStep, Hooks, IntegratorOptions, Method, OdeSystem, SampleGrid, SolverError,
     SolverStatistics, StopReason, Tolerances, integrate,
@@ -111,6 +112,12 @@ fn dense_output_follows_the_exact_oscillation() {
     for (method, rtol, tolerance) in [
         (Method::DormandPrince, 1e-6, 2e-5),
         (Method::DormandPrince, 1e-9, 2e-8),
+        (Method::Tsitouras, 1e-6, 2e-5),
+        (Method::Tsitouras, 1e-9, 2e-8),
+        (Method::Verner, 1e-6, 2e-5),
+        (Method::Verner, 1e-9, 2e-8),
+        (Method::Dop853, 1e-6, 2e-5),
+        (Method::Dop853, 1e-9, 2e-8),
         // RK4's global error at h = 1 ms: about T ω⁵ h⁴ / 120 = 2.8e-6.
         (Method::Rk4, 1.0, 5e-6),
     ] {
@@ -165,7 +172,13 @@ fn rk4_converges_at_fourth_order() {
 
 #[test]
 fn a_blow_up_is_an_error_not_nan() {
-    for method in [Method::DormandPrince, Method::Rk4] {
+    for method in [
+        Method::DormandPrince,
+        Method::Tsitouras,
+        Method::Verner,
+        Method::Dop853,
+        Method::Rk4,
+    ] {
         let cancel = AtomicBool::new(false);
         let (samples, _, result) = solve(
             &mut BlowUp,
@@ -270,6 +283,91 @@ fn a_step_is_cut_at_a_located_event() {
             assert!(
                 (y - k as f64 / 10.0).abs() < 1e-12,
                 "{method:?}: {samples:?}"
+            );
+        }
+    }
+}
+
+/// The four embedded pairs, by name.
+fn tableaux() -> [(&'static str, &'static Tableau, usize); 4] {
+    [
+        ("Dormand-Prince", &tableau::DORMAND_PRINCE, 5),
+        ("Tsitouras", &tableau::TSITOURAS, 5),
+        ("Verner", &tableau::VERNER, 6),
+        ("DOP853", &tableau::DOP853, 8),
+    ]
+}
+
+/// Σ_i b_i Π… for the trees of order ≤ 4, and the quadrature conditions Σ b c^(q−1) = 1/q
+/// up to the method's order: the coefficients as typed satisfy the order conditions.
+#[test]
+fn every_pair_satisfies_its_order_conditions() {
+    for (name, t, order) in tableaux() {
+        let s = t.stages;
+        let (b, c) = (t.weights(), &t.c[..s]);
+        let a = |i: usize, j: usize| t.a[i].get(j).copied().unwrap_or(0.0);
+        for i in 0..t.total_stages() {
+            let row: f64 = t.a[i].iter().sum();
+            assert!(
+                (row - t.c[i]).abs() < 1e-12,
+                "{name}: row {i} sums to {row}"
+            );
+        }
+        for q in 1..=order {
+            let sum: f64 = (0..s).map(|i| b[i] * c[i].powi(q as i32 - 1)).sum();
+            let want = 1.0 / q as f64;
+            assert!(
+                (sum - want).abs() < 1e-12,
+                "{name}: Σ b c^{} = {sum}",
+                q - 1
+            );
+        }
+        let ac = |i: usize| (0..i).map(|j| a(i, j) * c[j]).sum::<f64>();
+        let ac2 = |i: usize| (0..i).map(|j| a(i, j) * c[j] * c[j]).sum::<f64>();
+        let aac = |i: usize| (0..i).map(|j| a(i, j) * ac(j)).sum::<f64>();
+        let trees: [(&str, f64, f64); 4] = [
+            ("Σ b a c", (0..s).map(|i| b[i] * ac(i)).sum(), 1.0 / 6.0),
+            (
+                "Σ b c a c",
+                (0..s).map(|i| b[i] * c[i] * ac(i)).sum(),
+                1.0 / 8.0,
+            ),
+            ("Σ b a c²", (0..s).map(|i| b[i] * ac2(i)).sum(), 1.0 / 12.0),
+            ("Σ b a a c", (0..s).map(|i| b[i] * aac(i)).sum(), 1.0 / 24.0),
+        ];
+        for (tree, sum, want) in trees {
+            assert!(
+                (sum - want).abs() < 1e-12,
+                "{name}: {tree} = {sum}, {want} wanted"
+            );
+        }
+        // The embedded solution is consistent too: the error weights sum to 0.
+        let error: f64 = t.error.iter().sum();
+        assert!(error.abs() < 1e-12, "{name}: error weights sum to {error}");
+    }
+}
+
+/// The dense output starts at y_n with slope f(y_n) and ends at the step's solution.
+#[test]
+fn every_dense_output_joins_the_steps() {
+    for (name, t, _) in tableaux() {
+        assert_eq!(
+            t.dense.len(),
+            t.total_stages(),
+            "{name}: a dense row per stage"
+        );
+        for (i, row) in t.dense.iter().enumerate() {
+            let slope = if i == 0 { 1.0 } else { 0.0 };
+            assert!(
+                (row[0] - slope).abs() < 1e-12,
+                "{name}: stage {i} slope {}",
+                row[0]
+            );
+            let at_end: f64 = row.iter().sum();
+            let weight = t.weights().get(i).copied().unwrap_or(0.0);
+            assert!(
+                (at_end - weight).abs() < 1e-10,
+                "{name}: stage {i} weighs {at_end} at θ = 1, b = {weight}"
             );
         }
     }

@@ -1,0 +1,293 @@
+//! Embedded explicit Runge–Kutta pairs with PI step control and dense output.
+//!
+//! One loop serves every [`Tableau`]: the stages, the error norm of the embedded pair, the
+//! step-size controller and the dense output. The controller and the starting step follow
+//! Hairer's `DOPRI5` (Hairer, Nørsett & Wanner, *Solving ODEs I*, 2nd ed., §II.4 and the PI
+//! controller of §IV.2 with β = 0.04, safety 0.9, step ratios within [0.2, 10]); the error
+//! norm is the root mean square of the scaled local error, or DOP853's combination of its two
+//! estimators.
+
+use super::tableau::Tableau;
+use super::{DenseStep, Driver, IntegratorOptions, OdeSystem, StopReason};
+
+const SAFETY: f64 = 0.9;
+const BETA: f64 = 0.04;
+const MIN_RATIO: f64 = 0.2;
+const MAX_RATIO: f64 = 10.0;
+
+/// Stage and work vectors, allocated once per integration.
+struct Work {
+    k: Vec<Vec<f64>>,
+    y_stage: Vec<f64>,
+    y_new: Vec<f64>,
+    error_low: Vec<f64>,
+    dense: DenseStep,
+}
+
+/// What a step's error control decided.
+enum Outcome {
+    Accept(f64),
+    Reject(f64),
+}
+
+pub(super) fn integrate(
+    tableau: &Tableau,
+    system: &mut dyn OdeSystem,
+    mut t: f64,
+    y: &mut [f64],
+    t_end: f64,
+    options: &IntegratorOptions,
+    driver: &mut Driver<'_>,
+) -> Result<(), StopReason> {
+    let n = system.dimension();
+    let s = tableau.stages;
+    let exponent = 1.0 / (f64::from(tableau.error_order) + 1.0) - 0.75 * BETA;
+    let mut w = Work {
+        k: vec![vec![0.0; n]; tableau.total_stages()],
+        y_stage: vec![0.0; n],
+        y_new: vec![0.0; n],
+        error_low: vec![0.0; n],
+        dense: DenseStep::new(n, tableau.dense_degree()),
+    };
+    driver.check_state(t, y)?;
+    system.rhs(t, y, &mut w.k[0]);
+    driver.stats.rhs_evaluations += 1;
+    let mut h = initial_step(tableau, system, t, y, options, &mut w, driver).min(t_end - t);
+    let mut previous_error: f64 = 1e-4;
+    let mut rejected_last = false;
+
+    while t < t_end {
+        driver.before_step(t)?;
+        // Stretch the step to the end rather than leave a sliver for a last step.
+        let last = t + 1.01 * h >= t_end;
+        if last {
+            h = t_end - t;
+        }
+        if h <= 1e-14 * t.abs().max(1.0) {
+            if t_end - t <= 1e-14 * t.abs().max(1.0) {
+                break;
+            }
+            return Err(StopReason::StepSizeTooSmall { t, h });
+        }
+        stages(tableau, system, t, y, h, &mut w);
+        driver.stats.rhs_evaluations += s as u64;
+
+        let error = match error_norm(tableau, h, y, &mut w, options) {
+            Outcome::Reject(ratio) => {
+                driver.stats.rejected_steps += 1;
+                h *= ratio;
+                rejected_last = true;
+                continue;
+            }
+            Outcome::Accept(error) => error,
+        };
+
+        // Accepted: build the dense output, let the system cut the step at an event.
+        driver.stats.accepted_steps += 1;
+        fill_dense(tableau, system, t, h, y, &mut w);
+        driver.stats.rhs_evaluations += tableau.extra as u64;
+        let theta_end = match system.locate_event(&w.dense) {
+            Some(theta) if theta < 1.0 => {
+                driver.stats.events += 1;
+                w.dense.state(theta, &mut w.y_new);
+                theta
+            }
+            _ => 1.0,
+        };
+        driver.check_state(w.dense.time(theta_end), &w.y_new)?;
+        let changed = system.accept_step(&w.dense, theta_end);
+        driver.after_step(&w.dense, theta_end);
+
+        let t_new = if theta_end < 1.0 {
+            w.dense.time(theta_end)
+        } else {
+            t + h
+        };
+        y.copy_from_slice(&w.y_new);
+        if theta_end < 1.0 || changed {
+            system.rhs(t_new, y, &mut w.k[0]);
+            driver.stats.rhs_evaluations += 1;
+        } else {
+            // First same as last.
+            w.k.swap(0, s);
+        }
+        t = if last && theta_end >= 1.0 {
+            t_end
+        } else {
+            t_new
+        };
+
+        // PI step-size control.
+        let error = error.max(1e-10);
+        let mut ratio = error.powf(exponent) / previous_error.powf(BETA) / SAFETY;
+        ratio = ratio.clamp(1.0 / MAX_RATIO, 1.0 / MIN_RATIO);
+        let mut h_new = h / ratio;
+        if rejected_last {
+            h_new = h_new.min(h);
+        }
+        previous_error = error.max(1e-4);
+        rejected_last = false;
+        h = h_new.min(options.max_step);
+    }
+    Ok(())
+}
+
+/// `out` = y + h Σ_j row_j k_j.
+#[inline]
+fn combine(y: &[f64], h: f64, row: &[f64], k: &[Vec<f64>], out: &mut [f64]) {
+    // The first stage's term comes with the copy of y: one pass fewer over `out`.
+    let ha = h * row[0];
+    for ((o, yv), kv) in out.iter_mut().zip(y).zip(&k[0]) {
+        *o = yv + ha * kv;
+    }
+    for (a, kj) in row.iter().zip(k).skip(1) {
+        if *a != 0.0 {
+            let ha = h * a;
+            for (o, kv) in out.iter_mut().zip(kj) {
+                *o += ha * kv;
+            }
+        }
+    }
+}
+
+/// Computes k_2 … k_s (k_1 is in `w.k[0]`), the solution in `w.y_new` and f there.
+fn stages(tableau: &Tableau, system: &dyn OdeSystem, t: f64, y: &[f64], h: f64, w: &mut Work) {
+    let s = tableau.stages;
+    for i in 1..s {
+        combine(y, h, tableau.a[i], &w.k[..i], &mut w.y_stage);
+        system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut w.k[i]);
+    }
+    combine(y, h, tableau.weights(), &w.k[..s], &mut w.y_new);
+    system.rhs(t + h, &w.y_new, &mut w.k[s]);
+}
+
+/// The step's scaled error norm, or the ratio to shrink a rejected step by.
+fn error_norm(
+    tableau: &Tableau,
+    h: f64,
+    y: &[f64],
+    w: &mut Work,
+    options: &IntegratorOptions,
+) -> Outcome {
+    let tol = &options.tolerances;
+    let k = &w.k[..=tableau.stages];
+    let estimate = &mut w.y_stage;
+    estimate.fill(0.0);
+    for (e, kj) in tableau.error.iter().zip(k) {
+        if *e != 0.0 {
+            for (v, kv) in estimate.iter_mut().zip(kj) {
+                *v += e * kv;
+            }
+        }
+    }
+    if let Some(low) = tableau.error_low {
+        w.error_low.fill(0.0);
+        for (e, kj) in low.iter().zip(k) {
+            if *e != 0.0 {
+                for (v, kv) in w.error_low.iter_mut().zip(kj) {
+                    *v += e * kv;
+                }
+            }
+        }
+    }
+    let (mut sum, mut sum_low) = (0.0, 0.0);
+    let mut finite = true;
+    for i in 0..y.len() {
+        let scale = tol.atol[i] + tol.rtol * y[i].abs().max(w.y_new[i].abs());
+        sum += (estimate[i] / scale).powi(2);
+        sum_low += (w.error_low[i] / scale).powi(2);
+        finite &= w.y_new[i].is_finite();
+    }
+    let n = y.len() as f64;
+    let error = if tableau.error_low.is_some() {
+        // DOP853: err5² / √(err5² + 0.01 err3²), which behaves as an 8th-order estimate.
+        let denominator = ((sum + 0.01 * sum_low) * n).sqrt();
+        if denominator > 0.0 {
+            h * sum / denominator
+        } else {
+            0.0
+        }
+    } else {
+        h * (sum / n).sqrt()
+    };
+    if !finite || !error.is_finite() {
+        // A blow-up inside the step: retry far smaller.
+        return Outcome::Reject(MIN_RATIO);
+    }
+    if error > 1.0 {
+        let exponent = 1.0 / (f64::from(tableau.error_order) + 1.0) - 0.75 * BETA;
+        return Outcome::Reject(1.0 / (error.powf(exponent) / SAFETY).min(1.0 / MIN_RATIO));
+    }
+    Outcome::Accept(error)
+}
+
+/// Evaluates the extra stages, if any, and fills the dense output of the step just taken.
+fn fill_dense(tableau: &Tableau, system: &dyn OdeSystem, t: f64, h: f64, y: &[f64], w: &mut Work) {
+    for i in tableau.stages + 1..tableau.total_stages() {
+        combine(y, h, tableau.a[i], &w.k[..i], &mut w.y_stage);
+        system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut w.k[i]);
+    }
+    let dense = &mut w.dense;
+    dense.t0 = t;
+    dense.h = h;
+    let n = y.len();
+    let (start, powers) = dense.coefficients.split_at_mut(n);
+    start.copy_from_slice(y);
+    powers.fill(0.0);
+    for (row, ki) in tableau.dense.iter().zip(&w.k) {
+        for (power, d) in powers.chunks_exact_mut(n).zip(row.iter()) {
+            if *d != 0.0 {
+                let hd = h * d;
+                for (p, kv) in power.iter_mut().zip(ki) {
+                    *p += hd * kv;
+                }
+            }
+        }
+    }
+}
+
+/// Hairer's starting step guess (`HINIT`): an explicit Euler step of size h0 from the norms of
+/// y and f, refined with the second derivative it reveals.
+fn initial_step(
+    tableau: &Tableau,
+    system: &dyn OdeSystem,
+    t: f64,
+    y: &[f64],
+    options: &IntegratorOptions,
+    w: &mut Work,
+    driver: &mut Driver<'_>,
+) -> f64 {
+    let tol = &options.tolerances;
+    let n = y.len() as f64;
+    let scale = |i: usize, v: f64| tol.atol[i] + tol.rtol * v.abs();
+    let norm = |v: &[f64], base: &[f64]| {
+        (v.iter()
+            .enumerate()
+            .map(|(i, x)| (x / scale(i, base[i])).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    };
+    let dnf = norm(&w.k[0], y);
+    let dny = norm(y, y);
+    let mut h0 = if dnf <= 1e-10 || dny <= 1e-10 {
+        1e-6
+    } else {
+        0.01 * dny / dnf
+    };
+    h0 = h0.min(options.max_step);
+    combine(y, h0, &[1.0], &w.k[..1], &mut w.y_stage);
+    system.rhs(t + h0, &w.y_stage, &mut w.k[1]);
+    driver.stats.rhs_evaluations += 1;
+    let second: f64 = (0..y.len())
+        .map(|i| ((w.k[1][i] - w.k[0][i]) / scale(i, y[i])).powi(2))
+        .sum();
+    let der2 = (second / n).sqrt() / h0;
+    let der = dnf.max(der2);
+    let h1 = if der <= 1e-15 {
+        (h0 * 1e-3).max(1e-6)
+    } else {
+        (0.01 / der).powf(1.0 / (f64::from(tableau.error_order) + 1.0))
+    };
+    (100.0 * h0).min(h1).min(options.max_step)
+}
