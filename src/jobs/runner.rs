@@ -572,6 +572,7 @@ impl JobRunner {
     /// nothing after this, and what it was saving is removed.
     pub async fn delete(&self, id: &str, grace: Duration) -> Result<bool, RunnerError> {
         let live = self.live().get(id).cloned();
+        let running = live.is_some();
         if let Some(live) = live {
             live.deleted.store(true, Ordering::SeqCst);
             live.cancel.store(true, Ordering::SeqCst);
@@ -580,7 +581,9 @@ impl JobRunner {
         }
         let store = self.store.clone();
         let key = id.to_owned();
-        blocking(move || store.delete(&key)).await
+        // A job still running when asked existed, even if its own task, seeing the flag as it
+        // saved, removed the row first.
+        Ok(blocking(move || store.delete(&key)).await? || running)
     }
 
     /// Waits up to `timeout` for a job to end; whether it did.

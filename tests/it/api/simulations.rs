@@ -129,6 +129,27 @@ async fn a_deleted_job_is_gone_whether_it_ran_or_had_ended() {
     server.stop().await;
 }
 
+/// A delete right behind a cancel meets the job's task as it saves its cancelled state; the
+/// task, seeing the delete, removes the row itself. The delete still answers 204 (the job
+/// existed), never 404 (found by the generated client's run in CI).
+#[tokio::test]
+async fn a_delete_right_after_a_cancel_answers_204() {
+    let mut server = TestServer::start("cancel-delete", |_| {}).await;
+    for round in 0..12 {
+        let job = submit(&server, &simulation(50.0)).await;
+        let id = job["id"].as_str().unwrap();
+        if round % 2 == 1 {
+            server.wait_for_job(id, LIMIT, is_state("running")).await;
+        }
+        let cancel = server.cancel(id).await;
+        assert_eq!(cancel.status(), 202, "round {round}");
+        let delete = server.delete(&format!("/v1/jobs/{id}")).await;
+        assert_eq!(delete.status(), 204, "round {round}");
+        assert_eq!(server.get(&format!("/v1/jobs/{id}")).await.0, 404);
+    }
+    server.stop().await;
+}
+
 #[tokio::test]
 async fn ended_jobs_past_the_retention_leave_by_count_and_by_age() {
     let mut server = TestServer::start("retention", |c| {
