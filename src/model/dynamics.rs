@@ -3,8 +3,9 @@
 //! The state is `[X, Ẋ]` with X = (x, y) of every body (nodes, then pedestals). Stiffness and
 //! damping are applied element by element (a chain per rotor plus supports), never as a dense
 //! matrix. The right-hand side allocates nothing and takes one `sin_cos` per rotor and per ball
-//! bearing: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from it and a table of the balls'
-//! offsets, so the balls are independent of each other and evaluated four abreast.
+//! bearing, four at a time: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from it and a
+//! table of the balls' offsets, so the balls are independent of each other, and four bearings
+//! are evaluated abreast, one per lane.
 //!
 //! The rub limiter's impact speed ṙ⁻ is discrete state outside the ODE state. It is set when the
 //! node's radius r crosses the clearance δ outward, at the crossing located on the dense output
@@ -13,20 +14,24 @@
 //! value the crossing will set.
 
 use super::trig::{sin_cos, sin_cos_lanes};
-use super::validate::{GRAVITY, Model};
+use super::validate::{BallBearing, GRAVITY, Model};
 use crate::solver::{DenseStep, OdeSystem};
 
-/// Ball bearing data in the form the hot loop wants.
+/// Up to [`LANES`] ball bearings side by side, one per lane, in the form the hot loop wants:
+/// step k of the loop takes ball k of every bearing at once, so each lane sums its own
+/// bearing's loads and no sum runs across lanes.
 #[derive(Debug, Clone)]
-struct BallLoop {
-    inner: usize,
-    outer: Option<usize>,
-    contact_stiffness: f64,
-    radial_clearance: f64,
-    cage_speed: f64,
-    /// cos and sin of each ball's offset 2π (k − 1)/N_b from the first, padded with balls
-    /// that never load (cos = sin = 0) to a multiple of [`LANES`].
-    offsets: Vec<[f64; LANES]>,
+struct BearingLanes {
+    /// Bearings in use (the lanes past them carry no balls).
+    used: usize,
+    inner: [usize; LANES],
+    outer: [Option<usize>; LANES],
+    contact_stiffness: [f64; LANES],
+    radial_clearance: [f64; LANES],
+    cage_speed: [f64; LANES],
+    /// Per ball step: cos and sin of each lane's ball offset 2π (k − 1)/N_b from its first
+    /// ball, zero past a bearing's last ball (such a ball never loads).
+    offsets_cos: Vec<[f64; LANES]>,
     offsets_sin: Vec<[f64; LANES]>,
 }
 
@@ -42,63 +47,65 @@ fn wide_lanes() -> bool {
     }
 }
 
-/// Balls evaluated side by side: independent of each other, so the compiler vectorises them.
+/// Bearings evaluated side by side: independent of each other, so the compiler vectorises them.
 const LANES: usize = 4;
 
-impl BallLoop {
-    /// Ball offsets in lanes of [`LANES`], padded with zero directions.
-    fn offsets(balls: usize) -> (Vec<[f64; LANES]>, Vec<[f64; LANES]>) {
-        let chunks = balls.div_ceil(LANES);
-        let mut cos = vec![[0.0; LANES]; chunks];
-        let mut sin = vec![[0.0; LANES]; chunks];
-        for k in 0..balls {
-            let angle = std::f64::consts::TAU * k as f64 / balls as f64;
-            (sin[k / LANES][k % LANES], cos[k / LANES][k % LANES]) = angle.sin_cos();
-        }
-        (cos, sin)
+impl BearingLanes {
+    /// The model's ball bearings in groups of [`LANES`], at the given rotor speeds.
+    fn groups(bearings: &[BallBearing], rotor_speeds: &[f64]) -> Vec<Self> {
+        bearings
+            .chunks(LANES)
+            .map(|chunk| {
+                let steps = chunk.iter().map(|b| b.balls as usize).max().unwrap_or(0);
+                let mut group = Self {
+                    used: chunk.len(),
+                    inner: [0; LANES],
+                    outer: [None; LANES],
+                    contact_stiffness: [0.0; LANES],
+                    radial_clearance: [0.0; LANES],
+                    cage_speed: [0.0; LANES],
+                    offsets_cos: vec![[0.0; LANES]; steps],
+                    offsets_sin: vec![[0.0; LANES]; steps],
+                };
+                for (l, b) in chunk.iter().enumerate() {
+                    group.inner[l] = b.inner;
+                    group.outer[l] = b.outer;
+                    group.contact_stiffness[l] = b.contact_stiffness;
+                    group.radial_clearance[l] = b.radial_clearance;
+                    group.cage_speed[l] = b.cage_speed(rotor_speeds);
+                    let balls = b.balls as usize;
+                    for k in 0..balls {
+                        let angle = std::f64::consts::TAU * k as f64 / balls as f64;
+                        (group.offsets_sin[k][l], group.offsets_cos[k][l]) = angle.sin_cos();
+                    }
+                }
+                group
+            })
+            .collect()
     }
 
-    /// Σ over the balls of max(δ_k, 0)^1.5 (cos θ_k, sin θ_k), δ_k = u cos θ_k + v sin θ_k − c,
-    /// with θ_k = θ_1 + offset_k. Branch-free; a padded ball has δ = −c ≤ 0 (the clearance is
-    /// never negative) and so no load.
+    /// Each lane's Σ over its balls of k_c max(δ_k, 0)^1.5 (cos θ_k, sin θ_k), with
+    /// δ_k = u cos θ_k + v sin θ_k − c and θ_k = ω_c t + offset_k. Branch-free.
     #[inline(always)]
-    fn load_sum(&self, u: f64, v: f64, (s1, c1): (f64, f64)) -> (f64, f64) {
+    fn loads(&self, u: [f64; LANES], v: [f64; LANES], t: f64) -> ([f64; LANES], [f64; LANES]) {
+        let (s1, c1) = sin_cos_lanes(self.cage_speed.map(|w| w * t));
         let mut fx = [0.0; LANES];
         let mut fy = [0.0; LANES];
-        for (co, so) in self.offsets.iter().zip(&self.offsets_sin) {
+        for (co, so) in self.offsets_cos.iter().zip(&self.offsets_sin) {
             for l in 0..LANES {
-                let c = c1 * co[l] - s1 * so[l];
-                let s = s1 * co[l] + c1 * so[l];
-                let deflection = (u * c + v * s - self.radial_clearance).max(0.0);
+                let c = c1[l] * co[l] - s1[l] * so[l];
+                let s = s1[l] * co[l] + c1[l] * so[l];
+                let deflection = (u[l] * c + v[l] * s - self.radial_clearance[l]).max(0.0);
                 let load = deflection * deflection.sqrt();
                 fx[l] += load * c;
                 fy[l] += load * s;
             }
         }
-        (fx.iter().sum(), fy.iter().sum())
-    }
-}
-
-/// Phase angles the right-hand side evaluates together, four abreast.
-const MAX_PHASES: usize = 16;
-
-/// sin and cos of the phase angles at one time (rotors, then cages).
-struct Phases<'a> {
-    sin: [f64; MAX_PHASES],
-    cos: [f64; MAX_PHASES],
-    /// For a system with more phases than [`MAX_PHASES`]: its rates and the time.
-    rates: &'a [f64],
-    t: f64,
-}
-
-impl Phases<'_> {
-    #[inline(always)]
-    fn get(&self, k: usize) -> (f64, f64) {
-        if k < MAX_PHASES {
-            (self.sin[k], self.cos[k])
-        } else {
-            sin_cos(self.rates[k] * self.t)
+        for l in 0..LANES {
+            fx[l] *= self.contact_stiffness[l];
+            fy[l] *= self.contact_stiffness[l];
         }
+        (fx, fy)
     }
 }
 
@@ -147,11 +154,9 @@ pub struct RotorDynamics<'m> {
     rotor_speeds: Vec<f64>,
     inverse_mass: Vec<f64>,
     weight: Vec<f64>,
-    balls: Vec<BallLoop>,
+    bearings: Vec<BearingLanes>,
     unbalances: Vec<UnbalanceLoop>,
     rubs: Vec<RubLoop>,
-    /// Phase rates, rad/s: the rotor speeds, then each ball bearing's cage speed.
-    phase_rates: Vec<f64>,
     /// Statistics count from this time on.
     record_start: f64,
     /// The CPU has AVX2 and FMA: the right-hand side runs its wide build.
@@ -167,22 +172,7 @@ impl<'m> RotorDynamics<'m> {
             model.rotor_ids.len(),
             "one speed per rotor"
         );
-        let balls: Vec<BallLoop> = model
-            .ball_bearings
-            .iter()
-            .map(|b| {
-                let (offsets, offsets_sin) = BallLoop::offsets(b.balls as usize);
-                BallLoop {
-                    inner: b.inner,
-                    outer: b.outer,
-                    contact_stiffness: b.contact_stiffness,
-                    radial_clearance: b.radial_clearance,
-                    cage_speed: b.cage_speed(rotor_speeds),
-                    offsets,
-                    offsets_sin,
-                }
-            })
-            .collect();
+        let bearings = BearingLanes::groups(&model.ball_bearings, rotor_speeds);
         let unbalances = model
             .unbalances
             .iter()
@@ -209,20 +199,14 @@ impl<'m> RotorDynamics<'m> {
             })
             .collect();
         let g = if model.gravity { GRAVITY } else { 0.0 };
-        let phase_rates = rotor_speeds
-            .iter()
-            .copied()
-            .chain(balls.iter().map(|b| b.cage_speed))
-            .collect();
         Self {
             model,
             rotor_speeds: rotor_speeds.to_vec(),
             inverse_mass: model.mass.iter().map(|m| 1.0 / m).collect(),
             weight: model.mass.iter().map(|m| m * g).collect(),
-            balls,
+            bearings,
             unbalances,
             rubs,
-            phase_rates,
             record_start,
             wide_lanes: wide_lanes(),
         }
@@ -322,26 +306,14 @@ impl<'m> RotorDynamics<'m> {
 }
 
 impl RotorDynamics<'_> {
-    /// sin and cos of every phase angle at time `t`, four at a time.
+    /// sin and cos of the first four rotors' phases ω t, four at a time.
     #[inline(always)]
-    fn phases(&self, t: f64) -> Phases<'_> {
-        let mut phases = Phases {
-            sin: [0.0; MAX_PHASES],
-            cos: [0.0; MAX_PHASES],
-            rates: &self.phase_rates,
-            t,
-        };
-        let used = self.phase_rates.len().min(MAX_PHASES);
-        for chunk in 0..used.div_ceil(4) {
-            let mut angles = [0.0; 4];
-            for (l, angle) in angles.iter_mut().enumerate() {
-                *angle = self.phase_rates.get(4 * chunk + l).map_or(0.0, |w| w * t);
-            }
-            let (sin, cos) = sin_cos_lanes(angles);
-            phases.sin[4 * chunk..4 * chunk + 4].copy_from_slice(&sin);
-            phases.cos[4 * chunk..4 * chunk + 4].copy_from_slice(&cos);
+    fn rotor_phases(&self, t: f64) -> ([f64; LANES], [f64; LANES]) {
+        let mut angles = [0.0; LANES];
+        for (angle, w) in angles.iter_mut().zip(&self.rotor_speeds) {
+            *angle = w * t;
         }
-        phases
+        sin_cos_lanes(angles)
     }
 
     /// The right-hand side compiled for AVX2 and FMA: the balls four abreast in one register.
@@ -357,11 +329,13 @@ impl RotorDynamics<'_> {
         let nd = self.degrees_of_freedom();
         let (pos, vel) = state.split_at(nd);
         let (dpos, acc) = dydt.split_at_mut(nd);
-        dpos.copy_from_slice(vel);
 
-        // Absolute damping and weight.
+        // Ẋ = V, absolute damping and weight, body by body (the copy of V in this loop, not
+        // a call to memcpy for a few dozen numbers).
         let damping = &self.model.damping;
         for b in 0..damping.len() {
+            dpos[2 * b] = vel[2 * b];
+            dpos[2 * b + 1] = vel[2 * b + 1];
             acc[2 * b] = -damping[b] * vel[2 * b];
             acc[2 * b + 1] = -damping[b] * vel[2 * b + 1] - self.weight[b];
         }
@@ -387,32 +361,35 @@ impl RotorDynamics<'_> {
             }
         }
 
-        // Every phase angle at once: the rotors' ω t, then each ball bearing's cage ω_c t.
-        let phases = self.phases(t);
-        let rotors = self.rotor_speeds.len();
-
         // Unbalances: m e ω² (cos, sin)(ω t + φ).
+        let (sin, cos) = self.rotor_phases(t);
         for u in &self.unbalances {
-            let (s, c) = phases.get(u.rotor);
+            let (s, c) = if u.rotor < LANES {
+                (sin[u.rotor], cos[u.rotor])
+            } else {
+                sin_cos(self.rotor_speeds[u.rotor] * t)
+            };
             acc[2 * u.body] += u.force * (c * u.cos_phase - s * u.sin_phase);
             acc[2 * u.body + 1] += u.force * (s * u.cos_phase + c * u.sin_phase);
         }
 
-        // Ball bearings: Hertzian ball loads with clearance.
-        for (k, bb) in self.balls.iter().enumerate() {
-            let (ix, iy) = (2 * bb.inner, 2 * bb.inner + 1);
-            let (mut u, mut v) = (pos[ix], pos[iy]);
-            if let Some(o) = bb.outer {
-                u -= pos[2 * o];
-                v -= pos[2 * o + 1];
+        // Ball bearings: Hertzian ball loads with clearance, four bearings abreast.
+        for group in &self.bearings {
+            let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
+            for l in 0..group.used {
+                let (i, o) = (group.inner[l], group.outer[l]);
+                u[l] = pos[2 * i] - o.map_or(0.0, |o| pos[2 * o]);
+                v[l] = pos[2 * i + 1] - o.map_or(0.0, |o| pos[2 * o + 1]);
             }
-            let (fx, fy) = bb.load_sum(u, v, phases.get(rotors + k));
-            let (fx, fy) = (fx * bb.contact_stiffness, fy * bb.contact_stiffness);
-            acc[ix] -= fx;
-            acc[iy] -= fy;
-            if let Some(o) = bb.outer {
-                acc[2 * o] += fx;
-                acc[2 * o + 1] += fy;
+            let (fx, fy) = group.loads(u, v, t);
+            for l in 0..group.used {
+                let i = group.inner[l];
+                acc[2 * i] -= fx[l];
+                acc[2 * i + 1] -= fy[l];
+                if let Some(o) = group.outer[l] {
+                    acc[2 * o] += fx[l];
+                    acc[2 * o + 1] += fy[l];
+                }
             }
         }
 
@@ -422,9 +399,9 @@ impl RotorDynamics<'_> {
             let (x, y) = (pos[ix], pos[iy]);
             let (normal, r) = Self::normal_force(rub, x, y, vel[ix], vel[iy]);
             if normal > 0.0 {
-                let tangential = rub.friction * normal;
-                acc[ix] -= (normal * x - tangential * y) / r;
-                acc[iy] -= (normal * y + tangential * x) / r;
+                let (normal, tangential) = (normal / r, rub.friction * normal / r);
+                acc[ix] -= normal * x - tangential * y;
+                acc[iy] -= normal * y + tangential * x;
             }
         }
 

@@ -196,8 +196,29 @@ impl Browser {
 }
 
 impl Drop for Browser {
+    /// Ends the session first, so that chromedriver closes Chromium: killing chromedriver alone
+    /// leaves the browser's processes behind (60 of them after one run of the web tests).
     fn drop(&mut self) {
+        let _ = end_session(&self.session);
         let _ = self.driver.kill();
         let _ = self.driver.wait();
     }
+}
+
+/// `DELETE {session}` over a plain socket (Drop cannot await), waiting for the answer, which
+/// chromedriver sends once the browser has quit.
+fn end_session(session: &str) -> std::io::Result<()> {
+    use std::io::{Read, Write};
+    let invalid = || std::io::Error::other(format!("not a session address: {session}"));
+    let rest = session.strip_prefix("http://").ok_or_else(invalid)?;
+    let (host, path) = rest.split_once('/').ok_or_else(invalid)?;
+    let mut stream = std::net::TcpStream::connect(host)?;
+    stream.set_read_timeout(Some(Duration::from_secs(10)))?;
+    write!(
+        stream,
+        "DELETE /{path} HTTP/1.1\r\nHost: {host}\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+    )?;
+    let mut answer = Vec::new();
+    stream.read_to_end(&mut answer)?;
+    Ok(())
 }
