@@ -332,12 +332,16 @@ impl RotorDynamics<'_> {
 
         // Ẋ = V, absolute damping and weight, body by body (the copy of V in this loop, not
         // a call to memcpy for a few dozen numbers).
-        let damping = &self.model.damping;
-        for b in 0..damping.len() {
-            dpos[2 * b] = vel[2 * b];
-            dpos[2 * b + 1] = vel[2 * b + 1];
-            acc[2 * b] = -damping[b] * vel[2 * b];
-            acc[2 * b + 1] = -damping[b] * vel[2 * b + 1] - self.weight[b];
+        let bodies = dpos
+            .chunks_exact_mut(2)
+            .zip(acc.chunks_exact_mut(2))
+            .zip(vel.chunks_exact(2))
+            .zip(self.model.damping.iter().zip(&self.weight));
+        for (((dp, a), v), (damping, weight)) in bodies {
+            dp[0] = v[0];
+            dp[1] = v[1];
+            a[0] = -damping * v[0];
+            a[1] = -damping * v[1] - weight;
         }
 
         // Shaft segments, linear bearings and pedestal supports.

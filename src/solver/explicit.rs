@@ -33,6 +33,40 @@ enum Outcome {
 pub(super) fn integrate(
     tableau: &Tableau,
     system: &mut dyn OdeSystem,
+    t: f64,
+    y: &mut [f64],
+    t_end: f64,
+    options: &IntegratorOptions,
+    driver: &mut Driver<'_>,
+) -> Result<(), StopReason> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU reports AVX2 and FMA.
+        return unsafe { integrate_avx2(tableau, system, t, y, t_end, options, driver) };
+    }
+    integrate_on(tableau, system, t, y, t_end, options, driver)
+}
+
+/// The integration loop compiled for AVX2 (the stage sums four components abreast). Rust
+/// never fuses a multiply and an add on its own, so the results are those of the plain build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn integrate_avx2(
+    tableau: &Tableau,
+    system: &mut dyn OdeSystem,
+    t: f64,
+    y: &mut [f64],
+    t_end: f64,
+    options: &IntegratorOptions,
+    driver: &mut Driver<'_>,
+) -> Result<(), StopReason> {
+    integrate_on(tableau, system, t, y, t_end, options, driver)
+}
+
+#[inline(always)]
+fn integrate_on(
+    tableau: &Tableau,
+    system: &mut dyn OdeSystem,
     mut t: f64,
     y: &mut [f64],
     t_end: f64,
@@ -132,36 +166,79 @@ pub(super) fn integrate(
     Ok(())
 }
 
-/// `out` = y + h Σ_j row_j k_j.
-#[inline]
-fn combine(y: &[f64], h: f64, row: &[f64], k: &[Vec<f64>], out: &mut [f64]) {
-    // The first stage's term comes with the copy of y: one pass fewer over `out`.
-    let ha = h * row[0];
-    for ((o, yv), kv) in out.iter_mut().zip(y).zip(&k[0]) {
-        *o = yv + ha * kv;
-    }
-    for (a, kj) in row.iter().zip(k).skip(1) {
+/// Stages of the largest tableau (DOP853: 12, the solution's and 3 extra).
+const MAX_TERMS: usize = 16;
+
+/// `out` = y + h Σ_j row_j k_j (y = 0 when `y` is none), in one pass over the components
+/// whatever the number of terms: the nonzero terms go to a kernel that knows their count.
+#[inline(always)]
+fn combine(y: Option<&[f64]>, h: f64, row: &[f64], k: &[Vec<f64>], out: &mut [f64]) {
+    let mut coefficients = [0.0; MAX_TERMS];
+    let mut vectors: [&[f64]; MAX_TERMS] = [&[]; MAX_TERMS];
+    let mut count = 0;
+    for (a, kj) in row.iter().zip(k) {
         if *a != 0.0 {
-            let ha = h * a;
-            for (o, kv) in out.iter_mut().zip(kj) {
-                *o += ha * kv;
+            coefficients[count] = h * a;
+            vectors[count] = kj;
+            count += 1;
+        }
+    }
+    let (c, v) = (&coefficients[..count], &vectors[..count]);
+    macro_rules! kernel {
+        ($($n:literal)*) => {
+            match count {
+                $($n => sum_of::<$n>(y, c, v, out),)*
+                _ => unreachable!("at most {MAX_TERMS} stages"),
+            }
+        };
+    }
+    kernel!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+}
+
+/// `out` = y + Σ_j c_j v_j over exactly `J` terms: the compiler unrolls the terms and
+/// vectorises over the components.
+#[inline(always)]
+fn sum_of<const J: usize>(y: Option<&[f64]>, c: &[f64], v: &[&[f64]], out: &mut [f64]) {
+    let n = out.len();
+    let c: [f64; J] = std::array::from_fn(|j| c[j]);
+    let v: [&[f64]; J] = std::array::from_fn(|j| &v[j][..n]);
+    match y {
+        Some(y) => {
+            let y = &y[..n];
+            for i in 0..n {
+                let mut sum = y[i];
+                for j in 0..J {
+                    sum += c[j] * v[j][i];
+                }
+                out[i] = sum;
+            }
+        }
+        None => {
+            for i in 0..n {
+                let mut sum = 0.0;
+                for j in 0..J {
+                    sum += c[j] * v[j][i];
+                }
+                out[i] = sum;
             }
         }
     }
 }
 
 /// Computes k_2 … k_s (k_1 is in `w.k[0]`), the solution in `w.y_new` and f there.
+#[inline(always)]
 fn stages(tableau: &Tableau, system: &dyn OdeSystem, t: f64, y: &[f64], h: f64, w: &mut Work) {
     let s = tableau.stages;
     for i in 1..s {
-        combine(y, h, tableau.a[i], &w.k[..i], &mut w.y_stage);
+        combine(Some(y), h, tableau.a[i], &w.k[..i], &mut w.y_stage);
         system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut w.k[i]);
     }
-    combine(y, h, tableau.weights(), &w.k[..s], &mut w.y_new);
+    combine(Some(y), h, tableau.weights(), &w.k[..s], &mut w.y_new);
     system.rhs(t + h, &w.y_new, &mut w.k[s]);
 }
 
 /// The step's scaled error norm, or the ratio to shrink a rejected step by.
+#[inline(always)]
 fn error_norm(
     tableau: &Tableau,
     h: f64,
@@ -172,23 +249,9 @@ fn error_norm(
     let tol = &options.tolerances;
     let k = &w.k[..=tableau.stages];
     let estimate = &mut w.y_stage;
-    estimate.fill(0.0);
-    for (e, kj) in tableau.error.iter().zip(k) {
-        if *e != 0.0 {
-            for (v, kv) in estimate.iter_mut().zip(kj) {
-                *v += e * kv;
-            }
-        }
-    }
+    combine(None, 1.0, tableau.error, k, estimate);
     if let Some(low) = tableau.error_low {
-        w.error_low.fill(0.0);
-        for (e, kj) in low.iter().zip(k) {
-            if *e != 0.0 {
-                for (v, kv) in w.error_low.iter_mut().zip(kj) {
-                    *v += e * kv;
-                }
-            }
-        }
+        combine(None, 1.0, low, k, &mut w.error_low);
     }
     let (mut sum, mut sum_low) = (0.0, 0.0);
     let mut finite = true;
@@ -222,9 +285,10 @@ fn error_norm(
 }
 
 /// Evaluates the extra stages, if any, and fills the dense output of the step just taken.
+#[inline(always)]
 fn fill_dense(tableau: &Tableau, system: &dyn OdeSystem, t: f64, h: f64, y: &[f64], w: &mut Work) {
     for i in tableau.stages + 1..tableau.total_stages() {
-        combine(y, h, tableau.a[i], &w.k[..i], &mut w.y_stage);
+        combine(Some(y), h, tableau.a[i], &w.k[..i], &mut w.y_stage);
         system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut w.k[i]);
     }
     let dense = &mut w.dense;
@@ -233,16 +297,8 @@ fn fill_dense(tableau: &Tableau, system: &dyn OdeSystem, t: f64, h: f64, y: &[f6
     let n = y.len();
     let (start, powers) = dense.coefficients.split_at_mut(n);
     start.copy_from_slice(y);
-    powers.fill(0.0);
-    for (row, ki) in tableau.dense.iter().zip(&w.k) {
-        for (power, d) in powers.chunks_exact_mut(n).zip(row.iter()) {
-            if *d != 0.0 {
-                let hd = h * d;
-                for (p, kv) in power.iter_mut().zip(ki) {
-                    *p += hd * kv;
-                }
-            }
-        }
+    for (power, column) in powers.chunks_exact_mut(n).zip(tableau.dense) {
+        combine(None, h, column, &w.k, power);
     }
 }
 
@@ -276,7 +332,7 @@ fn initial_step(
         0.01 * dny / dnf
     };
     h0 = h0.min(options.max_step);
-    combine(y, h0, &[1.0], &w.k[..1], &mut w.y_stage);
+    combine(Some(y), h0, &[1.0], &w.k[..1], &mut w.y_stage);
     system.rhs(t + h0, &w.y_stage, &mut w.k[1]);
     driver.stats.rhs_evaluations += 1;
     let second: f64 = (0..y.len())

@@ -351,19 +351,23 @@ fn every_pair_satisfies_its_order_conditions() {
 #[test]
 fn every_dense_output_joins_the_steps() {
     for (name, t, _) in tableaux() {
-        assert_eq!(
-            t.dense.len(),
-            t.total_stages(),
-            "{name}: a dense row per stage"
-        );
-        for (i, row) in t.dense.iter().enumerate() {
-            let slope = if i == 0 { 1.0 } else { 0.0 };
-            assert!(
-                (row[0] - slope).abs() < 1e-12,
-                "{name}: stage {i} slope {}",
-                row[0]
+        for (power, row) in t.dense.iter().enumerate() {
+            let stages = row.len();
+            assert_eq!(
+                stages,
+                t.total_stages(),
+                "{name}: θ^{} weighs every stage",
+                power + 1
             );
-            let at_end: f64 = row.iter().sum();
+        }
+        for i in 0..t.total_stages() {
+            let slope = t.dense[0][i];
+            let want = if i == 0 { 1.0 } else { 0.0 };
+            assert!(
+                (slope - want).abs() < 1e-12,
+                "{name}: stage {i} slope {slope}"
+            );
+            let at_end: f64 = t.dense.iter().map(|row| row[i]).sum();
             let weight = t.weights().get(i).copied().unwrap_or(0.0);
             assert!(
                 (at_end - weight).abs() < 1e-10,
