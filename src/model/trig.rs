@@ -33,18 +33,20 @@ pub fn sin_cos_lanes(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     (sin, cos)
 }
 
-/// (sin x, cos x) for |x| < 2^20, without a branch on the quadrant: the quadrant n mod 4
-/// swaps the kernel's pair (odd n) and sets the signs (bit 1 of n for sin, of n + 1 for cos).
+/// (sin x, cos x) for |x| < 2^20, without a branch on the quadrant: the quadrant m = n mod 4
+/// swaps the kernel's pair (m odd) and sets the signs (m ≥ 2 for sin, m = 1 or 2 for cos).
+/// m is found in floating point (n is an exact integer there), so four lanes stay in one
+/// register: AVX2 has no conversion of doubles to 64-bit integers.
 #[inline(always)]
 fn reduced(x: f64) -> (f64, f64) {
     let n = (x * std::f64::consts::FRAC_2_PI).round();
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
     let (s, c) = kernel(r);
-    let q = n as i64;
-    let odd = q & 1 == 1;
+    let m = n - 4.0 * (0.25 * n).floor();
+    let odd = m == 1.0 || m == 3.0;
     let (sin_base, cos_base) = if odd { (c, s) } else { (s, c) };
-    let sin_sign = if q & 2 == 0 { 1.0 } else { -1.0 };
-    let cos_sign = if (q + 1) & 2 == 0 { 1.0 } else { -1.0 };
+    let sin_sign = if m >= 2.0 { -1.0 } else { 1.0 };
+    let cos_sign = if m == 1.0 || m == 2.0 { -1.0 } else { 1.0 };
     (sin_sign * sin_base, cos_sign * cos_base)
 }
 
