@@ -4,6 +4,10 @@
 //! 2 s transient + 2 s record), the wall time per simulated second (median of 7 runs, one
 //! thread), the cost of one right-hand-side evaluation of the equations of motion, and the
 //! throughput of a model-based verdict's population (simulations per second on two threads).
+//!
+//! With `ROTORDIAG_BENCH_ONCE=1` it runs the simulation once and stops: the run to count
+//! under `valgrind --tool=callgrind` or to profile under `perf record`, whose figures do not
+//! wander with the machine's load as the wall times do.
 
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
@@ -32,9 +36,10 @@ fn main() {
     let simulated = request.transient_time + request.record_time;
     let cancel = AtomicBool::new(false);
 
+    let once = std::env::var_os("ROTORDIAG_BENCH_ONCE").is_some();
     let mut per_second = Vec::new();
     let mut last = None;
-    for _ in 0..7 {
+    for _ in 0..if once { 1 } else { 7 } {
         let started = Instant::now();
         let result = simulate(
             &system,
@@ -49,6 +54,10 @@ fn main() {
         last = Some(result);
     }
     let result = last.expect("ran");
+    if once {
+        println!("one run: {:?}", result.solver);
+        return;
+    }
     let stats = result.solver;
     println!(
         "simulate dual-rotor-rig with rub, lp 2000 rpm, hp 3160 rpm, rtol 1e-6, {simulated} s simulated:"

@@ -15,7 +15,7 @@
 
 use super::trig::{sin_cos, sin_cos_lanes};
 use super::validate::{BallBearing, GRAVITY, Model};
-use crate::solver::{DenseStep, OdeSystem};
+use crate::solver::{DenseStep, OdeSystem, wide_lanes};
 
 /// Up to [`LANES`] ball bearings side by side, one per lane, in the form the hot loop wants:
 /// step k of the loop takes ball k of every bearing at once, so each lane sums its own
@@ -33,18 +33,6 @@ struct BearingLanes {
     /// ball, zero past a bearing's last ball (such a ball never loads).
     offsets_cos: Vec<[f64; LANES]>,
     offsets_sin: Vec<[f64; LANES]>,
-}
-
-/// Whether this CPU runs the right-hand side's AVX2 + FMA build.
-fn wide_lanes() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// Bearings evaluated side by side: independent of each other, so the compiler vectorises them.

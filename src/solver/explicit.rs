@@ -75,7 +75,7 @@ fn integrate_on(
 ) -> Result<(), StopReason> {
     let n = system.dimension();
     let s = tableau.stages;
-    let exponent = 1.0 / (f64::from(tableau.error_order) + 1.0) - 0.75 * BETA;
+    let exponent = controller_exponent(tableau);
     let mut w = Work {
         k: vec![vec![0.0; n]; tableau.total_stages()],
         y_stage: vec![0.0; n],
@@ -166,6 +166,11 @@ fn integrate_on(
     Ok(())
 }
 
+/// The PI controller's exponent on the error: 1/(q + 1) − 0.75 β.
+fn controller_exponent(tableau: &Tableau) -> f64 {
+    1.0 / (f64::from(tableau.error_order) + 1.0) - 0.75 * BETA
+}
+
 /// Stages of the largest tableau (DOP853: 12, the solution's and 3 extra).
 const MAX_TERMS: usize = 16;
 
@@ -248,22 +253,22 @@ fn error_norm(
 ) -> Outcome {
     let tol = &options.tolerances;
     let k = &w.k[..=tableau.stages];
+    let scale = |i: usize| tol.atol[i] + tol.rtol * y[i].abs().max(w.y_new[i].abs());
     let estimate = &mut w.y_stage;
     combine(None, 1.0, tableau.error, k, estimate);
-    if let Some(low) = tableau.error_low {
-        combine(None, 1.0, low, k, &mut w.error_low);
-    }
-    let (mut sum, mut sum_low) = (0.0, 0.0);
-    let mut finite = true;
-    for i in 0..y.len() {
-        let scale = tol.atol[i] + tol.rtol * y[i].abs().max(w.y_new[i].abs());
-        sum += (estimate[i] / scale).powi(2);
-        sum_low += (w.error_low[i] / scale).powi(2);
-        finite &= w.y_new[i].is_finite();
-    }
+    let sum: f64 = estimate
+        .iter()
+        .enumerate()
+        .map(|(i, e)| (e / scale(i)).powi(2))
+        .sum();
+    let finite = w.y_new.iter().all(|v| v.is_finite());
     let n = y.len() as f64;
-    let error = if tableau.error_low.is_some() {
+    let error = if let Some(low) = tableau.error_low {
         // DOP853: err5² / √(err5² + 0.01 err3²), which behaves as an 8th-order estimate.
+        combine(None, 1.0, low, k, &mut w.error_low);
+        let sum_low: f64 = (0..y.len())
+            .map(|i| (w.error_low[i] / scale(i)).powi(2))
+            .sum();
         let denominator = ((sum + 0.01 * sum_low) * n).sqrt();
         if denominator > 0.0 {
             h * sum / denominator
@@ -278,8 +283,8 @@ fn error_norm(
         return Outcome::Reject(MIN_RATIO);
     }
     if error > 1.0 {
-        let exponent = 1.0 / (f64::from(tableau.error_order) + 1.0) - 0.75 * BETA;
-        return Outcome::Reject(1.0 / (error.powf(exponent) / SAFETY).min(1.0 / MIN_RATIO));
+        let shrink = (error.powf(controller_exponent(tableau)) / SAFETY).min(1.0 / MIN_RATIO);
+        return Outcome::Reject(1.0 / shrink);
     }
     Outcome::Accept(error)
 }

@@ -29,6 +29,19 @@ use serde::{Deserialize, Serialize};
 
 use tableau::Tableau;
 
+/// Whether this CPU runs the AVX2 + FMA builds of the hot loops (the integrator's and the
+/// rotor model's right-hand side); a plain build runs elsewhere.
+pub fn wide_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// A first-order system y' = f(t, y), with optional discrete state updated between steps.
 pub trait OdeSystem {
     /// Length of the state vector.
