@@ -30,9 +30,14 @@ fn installed() -> Option<(&'static str, &'static str)> {
 
 impl Browser {
     /// A browser window `width` × `height` CSS pixels, or `None` (with the reason said) where
-    /// no Chromium is installed.
+    /// no Chromium is installed, unless `ROTORDIAG_REQUIRE_BROWSER` asks for one.
     pub async fn start(width: u32, height: u32) -> Option<Self> {
         let Some((driver, chromium)) = installed() else {
+            // CI installs Chromium: there a missing browser is a failure, not a skip.
+            assert!(
+                std::env::var_os("ROTORDIAG_REQUIRE_BROWSER").is_none(),
+                "ROTORDIAG_REQUIRE_BROWSER is set and no Chromium is installed"
+            );
             eprintln!(
                 "skipped: no Chromium here (apt-get install chromium chromium-driver; .ci/run does)"
             );
