@@ -8,6 +8,39 @@ use clap::{Args, ValueEnum};
 
 use crate::jobs::Retention;
 
+/// The store `--database` selects.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Database {
+    /// An SQLite file: the embedded default, for one replica.
+    Sqlite(PathBuf),
+    /// A PostgreSQL URL, shared by replicas.
+    Postgres(String),
+}
+
+impl Database {
+    /// How it is named in messages: a URL without its password.
+    pub fn display(&self) -> String {
+        match self {
+            Self::Sqlite(path) => path.display().to_string(),
+            Self::Postgres(url) => redact_password(url),
+        }
+    }
+}
+
+/// `url` with the password of its user part replaced by `***`.
+pub fn redact_password(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_owned();
+    };
+    let Some((user_part, host_part)) = rest.rsplit_once('@') else {
+        return url.to_owned();
+    };
+    match user_part.split_once(':') {
+        Some((user, _)) => format!("{scheme}://{user}:***@{host_part}"),
+        None => url.to_owned(),
+    }
+}
+
 /// How log lines are written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum LogFormat {
@@ -23,9 +56,23 @@ pub struct ServiceConfig {
     /// Address to listen on.
     #[arg(long, env = "ROTORDIAG_LISTEN", default_value = "127.0.0.1:8080")]
     pub listen: SocketAddr,
-    /// The SQLite file that keeps every job.
-    #[arg(long, env = "ROTORDIAG_DATABASE", default_value = "rotordiag.db")]
-    pub database: PathBuf,
+    /// Where jobs, machines and measurements are kept: an SQLite file (one replica), or a
+    /// `postgres://user:password@host:port/database` URL that replicas share.
+    #[arg(
+        long,
+        env = "ROTORDIAG_DATABASE",
+        default_value = "rotordiag.db",
+        hide_env_values = true
+    )]
+    pub database: String,
+    /// This replica's name in jobs it runs (default: the host's name); a random suffix keeps
+    /// each start's leases its own.
+    #[arg(long, env = "ROTORDIAG_REPLICA_NAME")]
+    pub replica_name: Option<String>,
+    /// How long a replica's claim on a running job lasts without renewal, s; renewed every
+    /// third of it. A replica that dies leaves its jobs to another this long after.
+    #[arg(long, env = "ROTORDIAG_LEASE_SECONDS", default_value_t = 15.0)]
+    pub lease_seconds: f64,
     /// Jobs running at once (default: the number of cores).
     #[arg(long, env = "ROTORDIAG_MAX_RUNNING")]
     pub max_running: Option<usize>,
@@ -144,11 +191,14 @@ fn population_rigs(text: &str) -> Result<usize, String> {
 }
 
 impl ServiceConfig {
-    /// The defaults, listening on `listen` and keeping jobs in `database`.
-    pub fn new(listen: SocketAddr, database: PathBuf) -> Self {
+    /// The defaults, listening on `listen` and keeping jobs in `database` (a file path or a
+    /// `postgres://` URL).
+    pub fn new(listen: SocketAddr, database: impl AsRef<std::ffi::OsStr>) -> Self {
         Self {
             listen,
-            database,
+            database: database.as_ref().to_string_lossy().into_owned(),
+            replica_name: None,
+            lease_seconds: 15.0,
             max_running: None,
             queue_capacity: 64,
             json_body_limit: 4 << 20,
@@ -180,6 +230,34 @@ impl ServiceConfig {
             max_machines: 1000,
             raw_retention_days: 90.0,
         }
+    }
+
+    /// The store `--database` names, or why it names none: a `postgres://` (or
+    /// `postgresql://`) URL, or else a file path for SQLite; any other URL scheme is refused
+    /// rather than taken for a file name.
+    pub fn store(&self) -> Result<Database, String> {
+        let text = self.database.trim();
+        if text.is_empty() {
+            return Err("--database: give an SQLite file path or a postgres:// URL".to_owned());
+        }
+        match text.split_once("://") {
+            Some(("postgres" | "postgresql", _)) => Ok(Database::Postgres(text.to_owned())),
+            Some((scheme, _)) if !scheme.contains('/') => Err(format!(
+                "--database: {scheme}:// is not a database this service knows; give an SQLite file path or a postgres:// URL"
+            )),
+            _ => Ok(Database::Sqlite(PathBuf::from(text))),
+        }
+    }
+
+    /// The lease on running jobs, or why the setting makes none.
+    pub fn lease(&self) -> Result<Duration, String> {
+        if !(self.lease_seconds >= 0.3 && self.lease_seconds <= 3600.0) {
+            return Err(format!(
+                "--lease-seconds: must be 0.3 to 3600 s, got {}",
+                self.lease_seconds
+            ));
+        }
+        Ok(Duration::from_secs_f64(self.lease_seconds))
     }
 
     /// The job retention, or why the settings do not make one.

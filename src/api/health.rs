@@ -16,10 +16,10 @@ use super::metrics::SensorFigures;
 pub struct Health {
     /// `ok` (alive) or `ready`.
     pub status: String,
-    /// Jobs waiting to run.
+    /// Jobs waiting to run, in the whole store (every replica's queue).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub queue_depth: Option<usize>,
-    /// Jobs running.
+    pub queue_depth: Option<u64>,
+    /// Jobs running on this replica.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub running: Option<usize>,
 }
@@ -55,7 +55,7 @@ pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, ApiEr
         .map_err(|e| ApiError::unavailable(Code::StoreUnavailable, e.to_string(), 5))?;
     Ok(Json(Health {
         status: "ready".into(),
-        queue_depth: Some(state.runner.queue_depth()),
+        queue_depth: Some(state.runner.queue_depth().await?),
         running: Some(state.runner.running()),
     }))
 }

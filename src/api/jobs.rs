@@ -31,8 +31,13 @@ pub struct Job {
     pub started_at: Option<f64>,
     /// When it ended, s since the Unix epoch.
     pub finished_at: Option<f64>,
-    /// How many times the job has been started (more than 1 after a restart).
+    /// How many times the job has been started (more than 1 after a restart, or after the
+    /// replica running it died).
     pub attempts: u32,
+    /// The replica that runs the job, or ran it last: its name and a suffix unique to its
+    /// start. Absent while the job has never started.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub replica: Option<String>,
     /// Why the job failed: a code, the field at fault, the detail, and the integrator's
     /// statistics when it stopped.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -144,6 +149,7 @@ impl Job {
             started_at: record.started_at,
             finished_at: record.finished_at,
             attempts: record.attempts,
+            replica: record.replica,
             error: record.error,
             result: record.result,
         }

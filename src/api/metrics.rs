@@ -80,12 +80,15 @@ pub fn render(
     }
     let _ = writeln!(
         text,
-        "# HELP {QUEUE_DEPTH} Jobs waiting to run.\n# TYPE {QUEUE_DEPTH} gauge\n{QUEUE_DEPTH} {}",
-        runner.queue_depth()
+        "# HELP {QUEUE_DEPTH} Jobs waiting to run, in the whole store.\n# TYPE {QUEUE_DEPTH} gauge\n{QUEUE_DEPTH} {}",
+        counts
+            .iter()
+            .find(|(state, _)| *state == JobState::Queued)
+            .map_or(0, |(_, n)| *n)
     );
     let _ = writeln!(
         text,
-        "# HELP {RUNNING} Jobs running.\n# TYPE {RUNNING} gauge\n{RUNNING} {}",
+        "# HELP {RUNNING} Jobs running on this replica.\n# TYPE {RUNNING} gauge\n{RUNNING} {}",
         runner.running()
     );
     let _ = writeln!(

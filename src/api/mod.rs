@@ -26,7 +26,7 @@ mod waveforms;
 mod web;
 
 pub use code::Code;
-pub use config::{LogFormat, ServiceConfig};
+pub use config::{Database, LogFormat, ServiceConfig, redact_password};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
 pub use openapi::openapi_json;
 
@@ -40,7 +40,7 @@ use tokio::sync::{Semaphore, watch};
 use tracing_subscriber::filter::Targets;
 
 use crate::assessment::PopulationCache;
-use crate::jobs::{JobRunner, RunnerConfig, SqliteStore};
+use crate::jobs::{JobRunner, JobStore, PgStore, RunnerConfig, SqliteStore, replica_name};
 use crate::machines::MachineStore;
 
 /// What every handler shares.
@@ -108,14 +108,10 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     let header_read_timeout = config.header_read_timeout()?;
     // Settings that can refuse the start are checked before any job is resumed.
     auth::Tokens::from_config(&config)?;
-    let database = config.database.clone();
-    let store = tokio::task::spawn_blocking(move || SqliteStore::open(&database))
-        .await
-        .map_err(|e| e.to_string())?
-        .map_err(|e| format!("{}: {e}", config.database.display()))?;
-    let store = Arc::new(store);
+    let lease = config.lease()?;
+    let (jobs, machines) = open_store(&config.store()?).await?;
     let runner = JobRunner::new(
-        store.clone(),
+        jobs,
         RunnerConfig {
             max_running: config.max_running(),
             queue_capacity: config.queue_capacity,
@@ -123,13 +119,13 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
             retention,
             max_job_time,
             max_result_bytes: config.max_job_memory,
+            lease,
+            poll_interval: RunnerConfig::POLL_INTERVAL,
         },
+        replica_name(config.replica_name.as_deref()),
     );
     let pruning = tokio::spawn(prune_every_minute(runner.clone()));
-    let recovered = runner.recover().await.map_err(|e| e.to_string())?;
-    if recovered > 0 {
-        tracing::info!(jobs = recovered, "resumed jobs left by the previous run");
-    }
+    runner.start().map_err(|e| e.to_string())?;
     let listener = TcpListener::bind(config.listen)
         .await
         .map_err(|e| format!("cannot listen on {}: {e}", config.listen))?;
@@ -141,8 +137,9 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         shutdown_grace: grace,
     };
     let raw_retention = config.raw_retention_days.max(0.0) * 86_400.0;
-    let state = AppState::new(runner.clone(), store.clone(), config);
-    let expiry = tokio::spawn(expire_samples_every_hour(store, raw_retention));
+    let replica = runner.replica().to_owned();
+    let state = AppState::new(runner.clone(), machines.clone(), config);
+    let expiry = tokio::spawn(expire_samples_every_hour(machines, raw_retention));
     let app = router(state)?;
     let (stop, mut stopped) = watch::channel(false);
     let task = tokio::spawn(async move {
@@ -161,6 +158,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     });
     tracing::info!(
         %address,
+        %replica,
         max_connections = limits.max_connections,
         header_read_timeout_s = header_read_timeout.as_secs_f64(),
         "rotordiag listening"
@@ -170,6 +168,28 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         stop,
         task,
     })
+}
+
+/// The stores `database` names: one object behind both traits. Never a fallback: a database
+/// that cannot be opened is the error, with its cause.
+async fn open_store(
+    database: &Database,
+) -> Result<(Arc<dyn JobStore>, Arc<dyn MachineStore>), String> {
+    let named = database.display();
+    let target = database.clone();
+    let opened = tokio::task::spawn_blocking(move || match target {
+        Database::Sqlite(path) => SqliteStore::open(&path).map(|s| {
+            let s = Arc::new(s);
+            (s.clone() as Arc<dyn JobStore>, s as Arc<dyn MachineStore>)
+        }),
+        Database::Postgres(url) => PgStore::open(&url).map(|s| {
+            let s = Arc::new(s);
+            (s.clone() as Arc<dyn JobStore>, s as Arc<dyn MachineStore>)
+        }),
+    })
+    .await
+    .map_err(|e| e.to_string())?;
+    opened.map_err(|e| format!("--database {named}: {e}"))
 }
 
 /// SIGINT or SIGTERM.
@@ -227,7 +247,7 @@ async fn prune_every_minute(runner: Arc<JobRunner>) {
 }
 
 /// Drops measurements' raw samples past their retention, at the start and every hour after.
-async fn expire_samples_every_hour(store: Arc<SqliteStore>, retention: f64) {
+async fn expire_samples_every_hour(store: Arc<dyn MachineStore>, retention: f64) {
     let mut every = tokio::time::interval(Duration::from_secs(3600));
     loop {
         every.tick().await;

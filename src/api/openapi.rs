@@ -92,7 +92,7 @@ fn openapi_document(api: &utoipa::openapi::OpenApi, config: &ServiceConfig) -> s
 /// `openapi/openapi.json` holds).
 pub fn openapi_json() -> String {
     let (_, api) = documented().split_for_parts();
-    let defaults = ServiceConfig::new(([127, 0, 0, 1], 8080).into(), "rotordiag.db".into());
+    let defaults = ServiceConfig::new(([127, 0, 0, 1], 8080).into(), "rotordiag.db");
     serde_json::to_string_pretty(&openapi_document(&api, &defaults))
         .expect("the OpenAPI document serialises")
         + "\n"

@@ -1,13 +1,16 @@
 //! Jobs: long computations run on the blocking pool, their queue, and the store that keeps
 //! every accepted job across restarts.
 
+mod execute;
 mod failure;
+mod postgres;
 mod runner;
 mod store;
 
 pub use failure::{FailureCode, JobFailure};
-pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError};
+pub use postgres::PgStore;
+pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError, replica_name};
 pub use store::{
-    JobRecord, JobState, JobStore, Retention, SCHEMA_VERSION, SqliteStore, StoreError,
-    waveform_bytes, waveform_samples,
+    CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
+    SCHEMA_VERSION, SqliteStore, StoreError, waveform_bytes, waveform_samples,
 };

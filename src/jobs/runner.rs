@@ -1,31 +1,31 @@
-//! The job runner: simulations as jobs on the blocking pool, a bounded number at once, a
-//! bounded queue, progress and cancellation through the engine's hooks, every state change in
-//! the store.
+//! The job runner of one replica: jobs taken from the store's shared queue, a bounded number
+//! at once, run on the blocking pool with progress and cancellation through the engine's
+//! hooks, every state change in the store.
 //!
-//! Lifecycle: `submit` saves the job as queued and starts a task that waits for a run permit,
-//! saves it as running, simulates on the blocking pool and saves the result (succeeded,
-//! failed with the error, or cancelled). On shutdown the running jobs are stopped and saved
-//! back as queued, so that the next start runs them again; a job started
+//! Lifecycle: `submit` saves the job as queued and wakes the dispatcher. The dispatcher, with
+//! a run permit free, claims the oldest claimable job from the store (any replica's), runs it
+//! and ends it in the store (succeeded, failed with the error, or cancelled) if it still holds
+//! the lease, which a heartbeat renews while it runs. On shutdown the running jobs are stopped
+//! and released to the queue, so that another replica, or the next start, runs them again. A
+//! replica that dies leaves its leases to run out; another claims the jobs then. A job started
 //! [`RunnerConfig::max_attempts`] times without ending is failed with that reason instead.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::sync::{Arc, Mutex, Weak};
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
-use tokio::sync::{Semaphore, watch};
+use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore, watch};
 
+use super::execute::{Controls, Failure, execute};
 use super::failure::{FailureCode, JobFailure};
-use super::store::{JobRecord, JobState, JobStore, Retention, StoreError};
-use crate::assessment::{
-    AssessmentError, DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings,
-    diagnose_against_model,
+use super::store::{
+    CancelOutcome, JobEvent, JobRecord, JobState, JobStore, Lease, Retention, StoreError, now,
 };
+use crate::assessment::{DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings};
 use crate::model::RotorSystem;
-use crate::simulation::{
-    CascadeError, CascadeRequest, Progress, SimulationError, SimulationRequest, cascade, simulate,
-};
+use crate::simulation::{CascadeRequest, SimulationRequest};
 
 /// What a job does, as stored: everything needed to run it again after a restart.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,11 +86,11 @@ impl JobRequest {
 /// Runner settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunnerConfig {
-    /// Jobs running at once.
+    /// Jobs running at once on this replica.
     pub max_running: usize,
-    /// Jobs waiting to run before submissions are refused.
+    /// Jobs waiting to run, in the whole store, before submissions are refused.
     pub queue_capacity: usize,
-    /// Starts after which an unfinished job (interrupted by restarts) is failed.
+    /// Starts after which an unfinished job (its replica stopped or died each time) is failed.
     pub max_attempts: u32,
     /// How long ended jobs are kept. The store is pruned as each job ends, and every minute.
     pub retention: Retention,
@@ -99,6 +99,18 @@ pub struct RunnerConfig {
     /// Largest result a job may keep, bytes of JSON, counted as it is written (waveforms are
     /// kept apart and do not count).
     pub max_result_bytes: usize,
+    /// How long a claim holds a job without renewal; renewed every third of it. A dead
+    /// replica's jobs run again elsewhere this long after its last renewal.
+    pub lease: Duration,
+    /// How often an idle replica looks for claimable jobs (and a waiting request for its
+    /// job's end) when no event wakes it.
+    pub poll_interval: Duration,
+}
+
+impl RunnerConfig {
+    /// The defaults for lease and poll: 15 s and 1 s.
+    pub const LEASE: Duration = Duration::from_secs(15);
+    pub const POLL_INTERVAL: Duration = Duration::from_secs(1);
 }
 
 /// Why the runner refused or failed.
@@ -119,17 +131,15 @@ pub enum RunnerError {
     Task(String),
 }
 
-/// A job in memory while it is queued or running.
+/// A job running on this replica.
 struct LiveJob {
-    cancel: AtomicBool,
-    /// Set by `delete`: the job's task saves nothing more, and removes what it saved last.
+    controls: Controls,
+    /// Set by `delete`: the job's task writes nothing more.
     deleted: AtomicBool,
     /// Set when the job ran past the wall-clock limit (and `cancel` with it).
     timed_out: AtomicBool,
-    /// Set once the job holds a run permit and is about to be saved as running.
-    started: AtomicBool,
-    /// Fraction done, as f64 bits.
-    progress: AtomicU64,
+    /// Set when the lease was lost: another replica runs the job, or it was deleted.
+    lost: AtomicBool,
     done: watch::Sender<bool>,
 }
 
@@ -141,24 +151,24 @@ pub struct JobView {
     pub progress: f64,
 }
 
-/// Runs jobs; one per service.
+/// Runs jobs; one per replica.
 pub struct JobRunner {
     store: Arc<dyn JobStore>,
     config: RunnerConfig,
+    /// This replica's name in the store: its claims and leases.
+    replica: String,
     permits: Arc<Semaphore>,
-    waiting: AtomicUsize,
     running: AtomicUsize,
     live: Mutex<HashMap<String, Arc<LiveJob>>>,
     shutting_down: AtomicBool,
     /// Seconds simulated by succeeded jobs since start, as f64 bits.
     simulated_seconds: AtomicU64,
+    /// Job tasks not yet done.
     idle: watch::Sender<usize>,
-}
-
-fn now() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
+    /// A job may be claimable: the dispatcher looks now rather than at its next poll.
+    wake: Notify,
+    /// Counts the job ends this replica has seen or heard of; waiters look again on a change.
+    ended: watch::Sender<u64>,
 }
 
 /// Runs a store call on the blocking pool.
@@ -172,18 +182,31 @@ async fn blocking<T: Send + 'static>(
 }
 
 impl JobRunner {
-    pub fn new(store: Arc<dyn JobStore>, config: RunnerConfig) -> Arc<Self> {
+    /// A runner for the replica named `replica`: unique among the replicas sharing the store,
+    /// and new at every start (see [`replica_name`]).
+    pub fn new(store: Arc<dyn JobStore>, config: RunnerConfig, replica: String) -> Arc<Self> {
         Arc::new(Self {
             store,
             permits: Arc::new(Semaphore::new(config.max_running.max(1))),
             config,
-            waiting: AtomicUsize::new(0),
+            replica,
             running: AtomicUsize::new(0),
             live: Mutex::new(HashMap::new()),
             shutting_down: AtomicBool::new(false),
             simulated_seconds: AtomicU64::new(0f64.to_bits()),
             idle: watch::channel(0).0,
+            wake: Notify::new(),
+            ended: watch::channel(0).0,
         })
+    }
+
+    /// Starts taking jobs from the queue, and hearing what other replicas do.
+    pub fn start(self: &Arc<Self>) -> Result<(), RunnerError> {
+        let runner = Arc::downgrade(self);
+        self.store
+            .listen(Arc::new(move |event| on_event(&runner, event)))?;
+        tokio::spawn(self.clone().dispatch());
+        Ok(())
     }
 
     fn live(&self) -> std::sync::MutexGuard<'_, HashMap<String, Arc<LiveJob>>> {
@@ -192,17 +215,23 @@ impl JobRunner {
             .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    /// Jobs waiting for a run permit.
-    pub fn queue_depth(&self) -> usize {
-        self.waiting.load(Ordering::Relaxed)
+    /// This replica's name, as jobs it runs carry it.
+    pub fn replica(&self) -> &str {
+        &self.replica
     }
 
-    /// Jobs running now.
+    /// Jobs waiting to run, in the whole store.
+    pub async fn queue_depth(&self) -> Result<u64, RunnerError> {
+        let store = self.store.clone();
+        blocking(move || queued(store.as_ref())).await
+    }
+
+    /// Jobs running now on this replica.
     pub fn running(&self) -> usize {
         self.running.load(Ordering::Relaxed)
     }
 
-    /// Seconds of machine time simulated by jobs that succeeded since the start.
+    /// Seconds of machine time simulated by jobs that succeeded here since the start.
     pub fn simulated_seconds(&self) -> f64 {
         f64::from_bits(self.simulated_seconds.load(Ordering::Relaxed))
     }
@@ -211,107 +240,146 @@ impl JobRunner {
         &self.store
     }
 
-    /// Accepts a job: saves it as queued and schedules it.
+    /// Accepts a job: saves it as queued, unless the store already holds
+    /// [`RunnerConfig::queue_capacity`] queued jobs, and wakes the dispatcher.
     pub async fn submit(self: &Arc<Self>, request: JobRequest) -> Result<JobRecord, RunnerError> {
-        if self.shutting_down.load(Ordering::Relaxed) {
+        if self.is_shutting_down() {
             return Err(RunnerError::ShuttingDown);
         }
-        // Reserve a queue place first, so that concurrent submissions cannot overfill it.
         let capacity = self.config.queue_capacity;
-        if self
-            .waiting
-            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |w| {
-                (w < capacity).then_some(w + 1)
-            })
-            .is_err()
-        {
+        let record = JobRecord::queued(
+            uuid::Uuid::new_v4().to_string(),
+            request.kind(),
+            serde_json::to_value(&request).expect("job requests serialise"),
+            now(),
+        );
+        let (store, saved) = (self.store.clone(), record.clone());
+        let accepted = blocking(move || {
+            if queued(store.as_ref())? >= capacity as u64 {
+                return Ok(false);
+            }
+            store.save(&saved).map(|()| true)
+        })
+        .await?;
+        if !accepted {
             return Err(RunnerError::QueueFull { capacity });
         }
-        let record = JobRecord {
-            id: uuid::Uuid::new_v4().to_string(),
-            kind: request.kind().to_owned(),
-            state: JobState::Queued,
-            request: serde_json::to_value(&request).expect("job requests serialise"),
-            created_at: now(),
-            started_at: None,
-            finished_at: None,
-            attempts: 0,
-            result: None,
-            error: None,
-        };
-        let store = self.store.clone();
-        let saved = record.clone();
-        if let Err(e) = blocking(move || store.save(&saved)).await {
-            self.waiting.fetch_sub(1, Ordering::AcqRel);
-            return Err(e);
-        }
-        self.schedule(record.clone(), request);
+        self.wake.notify_one();
         Ok(record)
     }
 
-    /// Schedules every job the store holds as queued or running (after a restart).
-    pub async fn recover(self: &Arc<Self>) -> Result<usize, RunnerError> {
-        let store = self.store.clone();
-        let unfinished = blocking(move || store.unfinished()).await?;
-        let mut scheduled = 0;
-        for mut record in unfinished {
-            let request = serde_json::from_value::<JobRequest>(record.request.clone())
-                .map_err(|e| {
-                    let detail = format!("the stored request cannot be read: {e}");
-                    JobFailure::new(FailureCode::InvalidRequest, detail)
-                })
-                .and_then(|request| {
-                    if record.attempts >= self.config.max_attempts {
-                        let detail = format!(
-                            "interrupted by a restart {} times without finishing",
-                            record.attempts
-                        );
-                        Err(JobFailure::new(FailureCode::Interrupted, detail))
-                    } else {
-                        Ok(request)
+    /// Claims and starts jobs while permits are free, until the shutdown.
+    async fn dispatch(self: Arc<Self>) {
+        loop {
+            let Ok(permit) = self.permits.clone().acquire_owned().await else {
+                return;
+            };
+            if self.is_shutting_down() {
+                return;
+            }
+            let (store, replica) = (self.store.clone(), self.replica.clone());
+            let (lease, attempts) = (self.config.lease.as_secs_f64(), self.config.max_attempts);
+            match blocking(move || store.claim(&replica, lease, attempts)).await {
+                Ok(Some(record)) => self.launch(record, permit),
+                Ok(None) => {
+                    drop(permit);
+                    tokio::select! {
+                        () = self.wake.notified() => {}
+                        () = tokio::time::sleep(self.config.poll_interval) => {}
                     }
-                });
-            match request {
-                Ok(request) => {
-                    self.waiting.fetch_add(1, Ordering::AcqRel);
-                    record.state = JobState::Queued;
-                    self.schedule(record, request);
-                    scheduled += 1;
                 }
-                Err(reason) => {
-                    record.state = JobState::Failed;
-                    record.finished_at = Some(now());
-                    record.error = Some(reason);
-                    self.save(record).await?;
+                Err(error) => {
+                    drop(permit);
+                    tracing::warn!(%error, "claiming a job failed; trying again");
+                    tokio::time::sleep(self.config.poll_interval).await;
                 }
             }
         }
-        Ok(scheduled)
     }
 
-    /// Starts the task that runs `record` once a permit is free. The caller has counted it
-    /// in `waiting`.
-    fn schedule(self: &Arc<Self>, record: JobRecord, request: JobRequest) {
+    /// Runs a claimed job in its own task, with `permit` and as many more as its speeds can
+    /// use and are free now.
+    fn launch(self: &Arc<Self>, record: JobRecord, permit: OwnedSemaphorePermit) {
+        let request = serde_json::from_value::<JobRequest>(record.request.clone());
+        let extra = request
+            .as_ref()
+            .map_or(0, |r| r.points().min(self.config.max_running.max(1)) - 1);
+        let permits: Vec<_> = std::iter::once(permit)
+            .chain((0..extra).map_while(|_| self.permits.clone().try_acquire_owned().ok()))
+            .collect();
         let live = Arc::new(LiveJob {
-            cancel: AtomicBool::new(false),
+            controls: Controls {
+                cancel: AtomicBool::new(false),
+                progress: AtomicU64::new(0f64.to_bits()),
+            },
             deleted: AtomicBool::new(false),
             timed_out: AtomicBool::new(false),
-            started: AtomicBool::new(false),
-            progress: AtomicU64::new(0f64.to_bits()),
+            lost: AtomicBool::new(false),
             done: watch::channel(false).0,
         });
         self.live().insert(record.id.clone(), live.clone());
         self.idle.send_modify(|n| *n += 1);
+        self.running.fetch_add(1, Ordering::AcqRel);
         let runner = self.clone();
         tokio::spawn(async move {
             let id = record.id.clone();
-            if let Err(e) = runner.run(record, request, &live).await {
+            let heartbeat = tokio::spawn(runner.clone().heartbeat(id.clone(), live.clone()));
+            let outcome = match request {
+                Ok(request) => runner.run(record, request, &live, permits.len()).await,
+                Err(error) => runner.unreadable(record, &error).await,
+            };
+            if let Err(e) = outcome {
                 tracing::error!(job = %id, error = %e, "job could not be run");
             }
+            heartbeat.abort();
+            drop(permits);
+            runner.running.fetch_sub(1, Ordering::AcqRel);
             live.done.send_replace(true);
             runner.live().remove(&id);
+            runner.ended.send_modify(|n| *n = n.wrapping_add(1));
             runner.idle.send_modify(|n| *n -= 1);
         });
+    }
+
+    /// Renews a running job's lease every third of it, with its progress; stops the job when
+    /// a cancel is asked for or the lease is lost.
+    async fn heartbeat(self: Arc<Self>, id: String, live: Arc<LiveJob>) {
+        let every = self.config.lease / 3;
+        loop {
+            tokio::time::sleep(every).await;
+            let progress = f64::from_bits(live.controls.progress.load(Ordering::Relaxed));
+            let (store, replica, key) = (self.store.clone(), self.replica.clone(), id.clone());
+            let lease = self.config.lease.as_secs_f64();
+            match blocking(move || store.renew(&key, &replica, lease, progress)).await {
+                Ok(Lease::Held { cancel_requested }) => {
+                    if cancel_requested {
+                        live.controls.cancel.store(true, Ordering::SeqCst);
+                    }
+                }
+                Ok(Lease::Lost) => {
+                    tracing::warn!(job = %id, "lease lost: the job was deleted or another replica runs it; stopping here");
+                    live.lost.store(true, Ordering::SeqCst);
+                    live.controls.cancel.store(true, Ordering::SeqCst);
+                    return;
+                }
+                Err(error) => {
+                    tracing::warn!(job = %id, %error, "renewing the lease failed; trying again")
+                }
+            }
+        }
+    }
+
+    /// Ends a claimed job whose stored request no longer reads.
+    async fn unreadable(
+        &self,
+        mut record: JobRecord,
+        error: &serde_json::Error,
+    ) -> Result<(), RunnerError> {
+        record.state = JobState::Failed;
+        record.finished_at = Some(now());
+        let detail = format!("the stored request cannot be read: {error}");
+        record.error = Some(JobFailure::new(FailureCode::InvalidRequest, detail));
+        self.finish(record, Vec::new()).await
     }
 
     async fn run(
@@ -319,66 +387,33 @@ impl JobRunner {
         mut record: JobRecord,
         request: JobRequest,
         live: &Arc<LiveJob>,
+        threads: usize,
     ) -> Result<(), RunnerError> {
-        // A cascade takes a run permit per worker thread, up to the runner's limit.
-        let threads = request.points().clamp(1, self.config.max_running.max(1));
-        let permit = self
-            .permits
-            .clone()
-            .acquire_many_owned(threads as u32)
-            .await;
-        self.waiting.fetch_sub(1, Ordering::AcqRel);
-        let Ok(_permit) = permit else {
-            return Ok(());
-        };
-        if self.shutting_down.load(Ordering::Relaxed) {
-            // Left queued in the store: the next start runs it.
-            return Ok(());
-        }
-        if live.cancel.load(Ordering::SeqCst) {
-            record.state = JobState::Cancelled;
-            record.finished_at = Some(now());
-            return self.persist(live, record, false).await;
-        }
-        live.started.store(true, Ordering::SeqCst);
-        record.state = JobState::Running;
-        record.started_at = Some(now());
-        record.attempts += 1;
-        self.persist(live, record.clone(), false).await?;
-        self.running.fetch_add(1, Ordering::AcqRel);
         let simulated = request.simulated_seconds();
         let worker = live.clone();
         let max_result_bytes = self.config.max_result_bytes;
         let mut task = tokio::task::spawn_blocking(move || {
-            execute(&request, &worker, threads, max_result_bytes)
+            execute(&request, &worker.controls, threads, max_result_bytes)
         });
         let outcome = match tokio::time::timeout(self.config.max_job_time, &mut task).await {
             Ok(outcome) => outcome,
             Err(_) => {
                 // The engine checks the flag between steps, so the task ends promptly.
                 live.timed_out.store(true, Ordering::SeqCst);
-                live.cancel.store(true, Ordering::SeqCst);
+                live.controls.cancel.store(true, Ordering::SeqCst);
                 task.await
             }
         };
-        self.running.fetch_sub(1, Ordering::AcqRel);
+        if live.deleted.load(Ordering::SeqCst) || live.lost.load(Ordering::SeqCst) {
+            return Ok(());
+        }
         record.finished_at = Some(now());
+        let mut waveforms = Vec::new();
         match outcome {
-            Ok(Ok(computed)) if !computed.waveforms.is_empty() => {
-                let (store, id) = (self.store.clone(), record.id.clone());
-                let waveforms = computed.waveforms;
-                match blocking(move || store.save_waveforms(&id, &waveforms)).await {
-                    Ok(()) => self.succeeded(&mut record, computed.result, simulated, live),
-                    Err(error) => {
-                        record.state = JobState::Failed;
-                        record.error = Some(JobFailure::new(
-                            FailureCode::ResultNotSaved,
-                            format!("the waveforms could not be saved: {error}"),
-                        ));
-                    }
-                }
+            Ok(Ok(computed)) => {
+                waveforms = computed.waveforms;
+                self.succeeded(&mut record, computed.result, simulated);
             }
-            Ok(Ok(computed)) => self.succeeded(&mut record, computed.result, simulated, live),
             Ok(Err(Failure::Cancelled)) if live.timed_out.load(Ordering::SeqCst) => {
                 record.state = JobState::Failed;
                 let limit = self.config.max_job_time.as_secs_f64();
@@ -389,14 +424,14 @@ impl JobRunner {
                     ),
                 ));
             }
-            Ok(Err(Failure::Cancelled)) if self.shutting_down.load(Ordering::Relaxed) => {
-                // Stopped by the shutdown, not by a user: queued again for the next start.
-                record.state = JobState::Queued;
-                record.finished_at = None;
+            Ok(Err(Failure::Cancelled)) if self.is_shutting_down() => {
+                // Stopped by the shutdown, not by a user: another replica, or the next
+                // start, runs it again.
+                let (store, replica, id) = (self.store.clone(), self.replica.clone(), record.id);
+                blocking(move || store.release(&id, &replica)).await?;
+                return Ok(());
             }
-            Ok(Err(Failure::Cancelled)) => {
-                record.state = JobState::Cancelled;
-            }
+            Ok(Err(Failure::Cancelled)) => record.state = JobState::Cancelled,
             Ok(Err(Failure::Error(reason))) => {
                 record.state = JobState::Failed;
                 record.error = Some(reason);
@@ -408,20 +443,15 @@ impl JobRunner {
                 record.error = Some(JobFailure::new(FailureCode::Internal, detail));
             }
         }
-        self.persist(live, record, true).await
+        self.finish(record, waveforms).await?;
+        self.prune().await.map(|_| ())
     }
 
     /// Marks a job succeeded with its result and counts its simulated seconds.
-    fn succeeded(
-        &self,
-        record: &mut JobRecord,
-        result: serde_json::Value,
-        simulated: f64,
-        live: &LiveJob,
-    ) {
+    fn succeeded(&self, record: &mut JobRecord, result: serde_json::Value, simulated: f64) {
         record.state = JobState::Succeeded;
         record.result = Some(result);
-        live.progress.store(1f64.to_bits(), Ordering::Relaxed);
+        record.progress = 1.0;
         let _ = self
             .simulated_seconds
             .fetch_update(Ordering::AcqRel, Ordering::Acquire, |bits| {
@@ -429,28 +459,29 @@ impl JobRunner {
             });
     }
 
-    /// Saves a job's new state unless it has been deleted, and removes it again when it was
-    /// deleted while the save ran; an ended job then makes room under the retention.
-    async fn persist(
-        &self,
-        live: &LiveJob,
-        record: JobRecord,
-        ended: bool,
-    ) -> Result<(), RunnerError> {
-        if live.deleted.load(Ordering::SeqCst) {
-            return Ok(());
-        }
-        let id = record.id.clone();
-        if ended {
-            self.save_final(record).await?;
-        } else {
-            self.save(record).await?;
-        }
-        if live.deleted.load(Ordering::SeqCst) {
-            let store = self.store.clone();
-            blocking(move || store.delete(&id)).await?;
-        } else if ended {
-            self.prune().await?;
+    /// Ends a job in the store; when the store refuses it (a full disk refuses a large result
+    /// first), ends it as failed with the reason instead, so that it does not stay running.
+    async fn finish(&self, record: JobRecord, waveforms: Vec<Vec<f64>>) -> Result<(), RunnerError> {
+        let (store, replica, attempt) = (self.store.clone(), self.replica.clone(), record.clone());
+        let ended = match blocking(move || store.finish(&attempt, &replica, &waveforms)).await {
+            Ok(ended) => ended,
+            Err(error) => {
+                tracing::error!(job = %record.id, %error, "the job's end could not be saved");
+                let failed = JobRecord {
+                    state: JobState::Failed,
+                    result: None,
+                    error: Some(JobFailure::new(
+                        FailureCode::ResultNotSaved,
+                        format!("the result could not be saved: {error}"),
+                    )),
+                    ..record.clone()
+                };
+                let (store, replica) = (self.store.clone(), self.replica.clone());
+                blocking(move || store.finish(&failed, &replica, &[])).await?
+            }
+        };
+        if !ended {
+            tracing::warn!(job = %record.id, "the lease was lost before the job ended: it was deleted, or another replica runs it; this run's end is dropped");
         }
         Ok(())
     }
@@ -466,51 +497,24 @@ impl JobRunner {
         Ok(removed)
     }
 
-    async fn save(&self, record: JobRecord) -> Result<(), RunnerError> {
-        let store = self.store.clone();
-        blocking(move || store.save(&record)).await
-    }
-
-    /// Saves an ended job; when the store refuses it (a full disk refuses a large result
-    /// first), saves it as failed with the reason instead, so that it does not stay running.
-    async fn save_final(&self, record: JobRecord) -> Result<(), RunnerError> {
-        let attempt = record.clone();
-        match self.save(attempt).await {
-            Ok(()) => Ok(()),
-            Err(error) if record.state != JobState::Queued => {
-                tracing::error!(job = %record.id, %error, "the job's end could not be saved");
-                let failed = JobRecord {
-                    state: JobState::Failed,
-                    result: None,
-                    error: Some(JobFailure::new(
-                        FailureCode::ResultNotSaved,
-                        format!("the result could not be saved: {error}"),
-                    )),
-                    ..record
-                };
-                self.save(failed).await
-            }
-            Err(error) => Err(error),
-        }
-    }
-
     /// Whether the runner has stopped taking jobs.
     pub fn is_shutting_down(&self) -> bool {
         self.shutting_down.load(Ordering::Relaxed)
     }
 
-    /// A record with its live progress: 1 once succeeded, the engine's fraction while running.
+    /// A record with its progress: 1 once succeeded, the engine's fraction while it runs
+    /// here, what its replica last reported while it runs elsewhere.
     fn view(&self, record: JobRecord) -> JobView {
         let progress = match record.state {
             JobState::Succeeded => 1.0,
-            _ => self.live().get(&record.id).map_or(0.0, |live| {
-                f64::from_bits(live.progress.load(Ordering::Relaxed))
+            _ => self.live().get(&record.id).map_or(record.progress, |live| {
+                f64::from_bits(live.controls.progress.load(Ordering::Relaxed))
             }),
         };
         JobView { record, progress }
     }
 
-    /// A job with its live progress.
+    /// A job with its progress.
     pub async fn get(&self, id: &str) -> Result<Option<JobView>, RunnerError> {
         let store = self.store.clone();
         let key = id.to_owned();
@@ -525,197 +529,128 @@ impl JobRunner {
         Ok((records.into_iter().map(|r| self.view(r)).collect(), total))
     }
 
-    /// Cancels a queued or running job. A queued job ends as cancelled at once; a running one
-    /// stops at its next step.
+    /// Cancels a queued or running job, wherever it runs. A queued job ends as cancelled at
+    /// once; a running one stops at its next step.
     pub async fn cancel(&self, id: &str) -> Result<(), RunnerError> {
-        let live = self.live().get(id).cloned();
-        match live {
-            // Saved as ended, its task not yet gone.
-            Some(_)
-                if self
-                    .get(id)
-                    .await?
-                    .is_some_and(|v| v.record.state.is_final()) =>
-            {
-                self.cancel_ended(id).await
-            }
-            Some(live) => {
-                live.cancel.store(true, Ordering::SeqCst);
-                if !live.started.load(Ordering::SeqCst) {
-                    // Still waiting for a permit: it ends now; its task will find the flag.
-                    if let Some(view) = self.get(id).await? {
-                        let mut record = view.record;
-                        record.state = JobState::Cancelled;
-                        record.finished_at = Some(now());
-                        self.save(record).await?;
-                    }
-                }
+        let (store, key) = (self.store.clone(), id.to_owned());
+        match blocking(move || store.request_cancel(&key, now())).await? {
+            CancelOutcome::NotFound => Err(RunnerError::NotFound { id: id.to_owned() }),
+            CancelOutcome::AlreadyEnded(state) => Err(RunnerError::AlreadyEnded {
+                id: id.to_owned(),
+                state,
+            }),
+            CancelOutcome::Cancelled => {
+                self.ended.send_modify(|n| *n = n.wrapping_add(1));
                 Ok(())
             }
-            None => self.cancel_ended(id).await,
+            CancelOutcome::Requested => {
+                // Here at once; elsewhere by the store's event or the next lease renewal.
+                self.stop_here(id);
+                Ok(())
+            }
         }
     }
 
-    /// The answer to cancelling a job that is not live: it has ended, or it does not exist.
-    async fn cancel_ended(&self, id: &str) -> Result<(), RunnerError> {
-        match self.get(id).await? {
-            None => Err(RunnerError::NotFound { id: id.to_owned() }),
-            Some(view) => Err(RunnerError::AlreadyEnded {
-                id: id.to_owned(),
-                state: view.record.state,
-            }),
+    /// Stops a job if it runs on this replica.
+    fn stop_here(&self, id: &str) {
+        if let Some(live) = self.live().get(id) {
+            live.controls.cancel.store(true, Ordering::SeqCst);
         }
     }
 
-    /// Removes a job and its result, cancelling it first if it is queued or running; whether
-    /// there was one. A running job is waited for up to `grace` to stop; its task saves
-    /// nothing after this, and what it was saving is removed.
+    /// Removes a job and its result, stopping it first if it runs; whether there was one. A
+    /// job running here is waited for up to `grace` to stop, and writes nothing after this; one
+    /// running elsewhere loses its lease and its replica stops it.
     pub async fn delete(&self, id: &str, grace: Duration) -> Result<bool, RunnerError> {
         let live = self.live().get(id).cloned();
         let running = live.is_some();
         if let Some(live) = live {
             live.deleted.store(true, Ordering::SeqCst);
-            live.cancel.store(true, Ordering::SeqCst);
+            live.controls.cancel.store(true, Ordering::SeqCst);
             let mut done = live.done.subscribe();
             let _ = tokio::time::timeout(grace, done.wait_for(|d| *d)).await;
         }
         let store = self.store.clone();
         let key = id.to_owned();
-        // A job still running when asked existed, even if its own task, seeing the flag as it
-        // saved, removed the row first.
-        Ok(blocking(move || store.delete(&key)).await? || running)
+        let existed = blocking(move || store.delete(&key)).await?;
+        self.ended.send_modify(|n| *n = n.wrapping_add(1));
+        Ok(existed || running)
     }
 
-    /// Waits up to `timeout` for a job to end; whether it did.
+    /// Waits up to `timeout` for a job to end, wherever it runs; whether it did (a job that
+    /// is gone has ended). Woken by ends this replica sees or hears of, and looks again every
+    /// poll interval.
     pub async fn wait(&self, id: &str, timeout: Duration) -> bool {
-        let Some(live) = self.live().get(id).cloned() else {
-            return true;
-        };
-        let mut done = live.done.subscribe();
-        tokio::time::timeout(timeout, done.wait_for(|d| *d))
-            .await
-            .is_ok()
+        let deadline = tokio::time::Instant::now() + timeout;
+        let mut ended = self.ended.subscribe();
+        loop {
+            match self.get(id).await {
+                Ok(Some(view)) if !view.record.state.is_final() => {}
+                Ok(_) => return true,
+                Err(error) => tracing::warn!(job = %id, %error, "reading a waited-for job failed"),
+            }
+            let now = tokio::time::Instant::now();
+            if now >= deadline {
+                return false;
+            }
+            let poll = self.config.poll_interval.min(deadline - now);
+            tokio::select! {
+                changed = ended.changed() => {
+                    if changed.is_err() {
+                        tokio::time::sleep(poll).await;
+                    }
+                }
+                () = tokio::time::sleep(poll) => {}
+            }
+        }
     }
 
     /// Stops taking jobs, stops the running ones and waits up to `grace` for their tasks to
-    /// save them back as queued.
+    /// release them to the queue.
     pub async fn shutdown(&self, grace: Duration) {
         self.shutting_down.store(true, Ordering::Relaxed);
         for live in self.live().values() {
-            live.cancel.store(true, Ordering::Relaxed);
+            live.controls.cancel.store(true, Ordering::Relaxed);
         }
         self.permits.close();
+        self.wake.notify_one();
         let mut idle = self.idle.subscribe();
         let _ = tokio::time::timeout(grace, idle.wait_for(|n| *n == 0)).await;
     }
 }
 
-/// How a job's computation ended without a result.
-enum Failure {
-    Cancelled,
-    Error(JobFailure),
+/// Jobs queued in the store.
+fn queued(store: &dyn JobStore) -> Result<u64, StoreError> {
+    Ok(store
+        .count_by_state()?
+        .into_iter()
+        .find(|(state, _)| *state == JobState::Queued)
+        .map_or(0, |(_, n)| n))
 }
 
-impl From<SimulationError> for Failure {
-    fn from(error: SimulationError) -> Self {
-        match error {
-            error if error.is_cancelled() => Self::Cancelled,
-            other => Self::Error((&other).into()),
-        }
-    }
-}
-
-impl From<AssessmentError> for Failure {
-    fn from(error: AssessmentError) -> Self {
-        match error {
-            error if error.is_cancelled() => Self::Cancelled,
-            AssessmentError::Simulation(e) => e.into(),
-            other => Self::Error((&other).into()),
-        }
-    }
-}
-
-impl From<CascadeError> for Failure {
-    fn from(error: CascadeError) -> Self {
-        match error {
-            CascadeError::Simulation(e) => e.into(),
-            other => Self::Error((&other).into()),
-        }
-    }
-}
-
-/// A job's computation done: its result as JSON, and the waveforms kept apart from it.
-struct Computed {
-    result: serde_json::Value,
-    waveforms: Vec<Vec<f64>>,
-}
-
-/// Counts the bytes written to it.
-struct ByteCount(usize);
-
-impl std::io::Write for ByteCount {
-    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
-        self.0 += bytes.len();
-        Ok(bytes.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
-/// A result as JSON, once its size, counted as it is written, is within `max_bytes`.
-fn kept_result(result: &impl Serialize, max_bytes: usize) -> Result<serde_json::Value, Failure> {
-    let mut count = ByteCount(0);
-    serde_json::to_writer(&mut count, result).expect("results serialise");
-    if count.0 > max_bytes {
-        return Err(Failure::Error(JobFailure::new(
-            FailureCode::ResultTooLarge,
-            format!(
-                "the result is {} bytes of JSON; this service keeps at most {max_bytes} per job (--max-job-memory)",
-                count.0
-            ),
-        )));
-    }
-    Ok(serde_json::to_value(result).expect("results serialise"))
-}
-
-/// Runs a job's computation on `threads` threads.
-fn execute(
-    request: &JobRequest,
-    live: &LiveJob,
-    threads: usize,
-    max_result_bytes: usize,
-) -> Result<Computed, Failure> {
-    let mut report = |fraction: f64| {
-        live.progress.store(fraction.to_bits(), Ordering::Relaxed);
+/// What the runner does when another replica acts.
+fn on_event(runner: &Weak<JobRunner>, event: JobEvent) {
+    let Some(runner) = runner.upgrade() else {
+        return;
     };
-    let progress = Progress {
-        report: &mut report,
-        cancel: &live.cancel,
-    };
-    let mut waveforms = Vec::new();
-    let result = match request {
-        JobRequest::Simulation { system, simulation } => {
-            let mut result = simulate(system, simulation, progress)?;
-            // Samples are kept apart, as binary, and served from their own resource.
-            waveforms = result
-                .channels
-                .iter_mut()
-                .filter_map(|c| c.samples.take())
-                .collect();
-            kept_result(&result, max_result_bytes)?
-        }
-        JobRequest::Cascade { system, cascade: c } => {
-            kept_result(&cascade(system, c, threads, progress)?, max_result_bytes)?
-        }
-        JobRequest::Diagnosis { system, diagnosis } => {
-            let settings = PopulationSettings {
-                threads,
-                ..PopulationSettings::default()
-            };
-            let report = diagnose_against_model(system, diagnosis, settings, progress)?;
-            kept_result(&report, max_result_bytes)?
-        }
-    };
-    Ok(Computed { result, waveforms })
+    match event {
+        JobEvent::Queued => runner.wake.notify_one(),
+        JobEvent::Ended(_) => runner.ended.send_modify(|n| *n = n.wrapping_add(1)),
+        JobEvent::Cancel(id) => runner.stop_here(&id),
+    }
+}
+
+/// A replica name, unique to this start: `base` (the host's name when none is given) and a
+/// random suffix, so that a replica restarted under the same name never holds the leases of
+/// its previous life.
+pub fn replica_name(base: Option<&str>) -> String {
+    let host = base.map(str::to_owned).unwrap_or_else(|| {
+        std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .map(|h| h.trim().to_owned())
+            .ok()
+            .filter(|h| !h.is_empty())
+            .unwrap_or_else(|| "rotordiag".to_owned())
+    });
+    let suffix = uuid::Uuid::new_v4().simple().to_string();
+    format!("{host}-{}", &suffix[..8])
 }

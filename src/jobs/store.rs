@@ -1,7 +1,14 @@
-//! The job store: every accepted job, its request, state, timings and result.
+//! The job store: every accepted job, its request, state, timings and result, and the queue
+//! the runners of every replica take jobs from.
 //!
-//! [`JobStore`] is the seam where a networked database will replace [`SqliteStore`] when the
-//! service scales out. Calls are blocking; the runner makes them on the blocking pool.
+//! [`JobStore`] has two implementations: [`SqliteStore`], the embedded default for one
+//! replica, and [`super::PgStore`], shared by replicas. Calls are blocking; the runner makes
+//! them on the blocking pool.
+//!
+//! The queue: a replica *claims* the oldest queued job and holds a *lease* on it that it
+//! renews while the job runs. A job whose lease has run out (its replica died) is claimable
+//! again; every claim counts an attempt. Ending, renewing and releasing a job are fenced by the
+//! lease: a replica that has lost it writes nothing.
 
 use std::path::Path;
 use std::sync::Mutex;
@@ -68,7 +75,67 @@ pub struct JobRecord {
     pub result: Option<serde_json::Value>,
     /// Why it failed.
     pub error: Option<JobFailure>,
+    /// The replica that holds it (running) or held it last.
+    pub replica: Option<String>,
+    /// Fraction done as its replica last reported it, 0 to 1.
+    pub progress: f64,
 }
+
+impl JobRecord {
+    /// A job just accepted: queued, never started.
+    pub fn queued(id: String, kind: &str, request: serde_json::Value, created_at: f64) -> Self {
+        Self {
+            id,
+            kind: kind.to_owned(),
+            state: JobState::Queued,
+            request,
+            created_at,
+            started_at: None,
+            finished_at: None,
+            attempts: 0,
+            result: None,
+            error: None,
+            replica: None,
+            progress: 0.0,
+        }
+    }
+}
+
+/// What cancelling found, as [`JobStore::request_cancel`] reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CancelOutcome {
+    /// No such job.
+    NotFound,
+    /// It was queued and is now cancelled.
+    Cancelled,
+    /// It is running; its replica is asked to stop it.
+    Requested,
+    /// It had already ended.
+    AlreadyEnded(JobState),
+}
+
+/// What a running job's replica learns when it renews the lease.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lease {
+    /// Still held; whether a cancel has been asked for.
+    Held { cancel_requested: bool },
+    /// Lost: the job was deleted, or its lease ran out and another replica claimed it.
+    Lost,
+}
+
+/// Something another replica did that this one may wait on (see [`JobStore::listen`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum JobEvent {
+    /// A job was queued: a replica with room may claim it.
+    Queued,
+    /// A job ended or was deleted.
+    Ended(String),
+    /// A running job is to be stopped (cancelled or deleted).
+    Cancel(String),
+}
+
+/// A callback for [`JobEvent`]s.
+pub type EventSink = std::sync::Arc<dyn Fn(JobEvent) + Send + Sync>;
 
 /// Why the store failed.
 #[derive(Debug, thiserror::Error)]
@@ -76,6 +143,14 @@ pub struct JobRecord {
 pub enum StoreError {
     #[error("job store: {0}")]
     Database(#[from] rusqlite::Error),
+    #[error("job store (PostgreSQL): {0}")]
+    Postgres(#[from] postgres::Error),
+    /// No connection from the pool in time: the database is down or every connection busy.
+    #[error("job store (PostgreSQL): {0}")]
+    Pool(String),
+    /// The database cannot serve this build (a newer schema, say).
+    #[error("job store: {0}")]
+    Incompatible(String),
     #[error("job store: a stored job is unreadable: {0}")]
     Corrupt(String),
     /// A write that would break a uniqueness rule (a machine's name).
@@ -83,16 +158,52 @@ pub enum StoreError {
     Conflict(String),
 }
 
-/// Persistence of jobs.
+/// Persistence of jobs, and their queue.
 pub trait JobStore: Send + Sync {
-    /// Writes a job, new or changed.
+    /// Writes a job, new or changed (a new job is queued with it).
     fn save(&self, job: &JobRecord) -> Result<(), StoreError>;
+    /// Claims the oldest claimable job for `replica`: a queued one, or a running one whose
+    /// lease has run out. It becomes running, with one more attempt and a lease of
+    /// `lease_seconds`. A claimable job with `max_attempts` starts already is failed
+    /// (`interrupted`) instead, and one whose cancel was asked for is cancelled; the next is
+    /// looked at.
+    fn claim(
+        &self,
+        replica: &str,
+        lease_seconds: f64,
+        max_attempts: u32,
+    ) -> Result<Option<JobRecord>, StoreError>;
+    /// Extends the lease on a job `replica` holds to `lease_seconds` from now, and keeps its
+    /// progress (0 to 1).
+    fn renew(
+        &self,
+        id: &str,
+        replica: &str,
+        lease_seconds: f64,
+        progress: f64,
+    ) -> Result<Lease, StoreError>;
+    /// Ends a job `replica` holds: its final state, result or error and its waveforms (one per
+    /// channel), in one transaction. False, and nothing written, when the lease is lost.
+    fn finish(
+        &self,
+        job: &JobRecord,
+        replica: &str,
+        waveforms: &[Vec<f64>],
+    ) -> Result<bool, StoreError>;
+    /// Puts a job `replica` holds back in the queue (a shutdown); its attempt stays counted.
+    fn release(&self, id: &str, replica: &str) -> Result<bool, StoreError>;
+    /// Cancels a queued job at once (ended at `now`), or asks a running job's replica to stop.
+    fn request_cancel(&self, id: &str, now: f64) -> Result<CancelOutcome, StoreError>;
+    /// Calls `sink` with what other replicas do, as long as the store lives. A store only one
+    /// replica uses has nothing to tell (the default).
+    fn listen(&self, sink: EventSink) -> Result<(), StoreError> {
+        let _ = sink;
+        Ok(())
+    }
     /// One job by id.
     fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError>;
     /// Jobs newest first, without their requests and results, and the total count.
     fn list(&self, offset: u64, limit: u64) -> Result<(Vec<JobRecord>, u64), StoreError>;
-    /// Jobs not yet ended (queued or running), oldest first.
-    fn unfinished(&self) -> Result<Vec<JobRecord>, StoreError>;
     /// How many jobs are in each state.
     fn count_by_state(&self) -> Result<Vec<(JobState, u64)>, StoreError>;
     /// Whether the store answers.
@@ -103,10 +214,7 @@ pub trait JobStore: Send + Sync {
     /// `ended_before` (s since the Unix epoch) and those beyond the newest `keep` ended jobs.
     /// Returns how many went. Queued and running jobs are never removed.
     fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError>;
-    /// Keeps a job's recorded waveforms (one per channel, in the result's channel order),
-    /// apart from its result; they go when the job does.
-    fn save_waveforms(&self, id: &str, channels: &[Vec<f64>]) -> Result<(), StoreError>;
-    /// One channel's waveform of a job, when it was kept.
+    /// One channel's waveform of a job, when it was kept (see [`JobStore::finish`]).
     fn waveform(&self, id: &str, channel: usize) -> Result<Option<Vec<f64>>, StoreError>;
 }
 
@@ -157,8 +265,17 @@ CREATE TABLE IF NOT EXISTS waveforms (
 );
 ";
 
+/// Schema version 3: the queue's columns. A running job left by version 2 has no lease, so it
+/// is claimable at once.
+const QUEUE_SCHEMA: &str = "
+ALTER TABLE jobs ADD COLUMN replica TEXT;
+ALTER TABLE jobs ADD COLUMN lease_until REAL;
+ALTER TABLE jobs ADD COLUMN cancel_requested INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE jobs ADD COLUMN progress REAL NOT NULL DEFAULT 0;
+";
+
 /// The migrations in order: the database's `user_version` is how many it has had.
-const MIGRATIONS: [&str; 2] = [JOBS_SCHEMA, crate::machines::MACHINE_SCHEMA];
+const MIGRATIONS: [&str; 3] = [JOBS_SCHEMA, crate::machines::MACHINE_SCHEMA, QUEUE_SCHEMA];
 
 /// The schema version this build writes.
 pub const SCHEMA_VERSION: i64 = MIGRATIONS.len() as i64;
@@ -168,7 +285,7 @@ pub const SCHEMA_VERSION: i64 = MIGRATIONS.len() as i64;
 fn migrate(connection: &Connection) -> Result<(), StoreError> {
     let version: i64 = connection.query_row("PRAGMA user_version", [], |r| r.get(0))?;
     if version > SCHEMA_VERSION {
-        return Err(StoreError::Corrupt(format!(
+        return Err(StoreError::Incompatible(format!(
             "the database is at schema version {version}, newer than this build's {SCHEMA_VERSION}: run the rotordiag that wrote it"
         )));
     }
@@ -243,8 +360,8 @@ fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, StoreEr
 }
 
 /// Columns of a full row, in the order `row_to_job` reads them.
-const COLUMNS: &str =
-    "id, kind, state, request, created_at, started_at, finished_at, attempts, result, error";
+const COLUMNS: &str = "id, kind, state, request, created_at, started_at, finished_at, attempts, \
+    result, error, replica, progress";
 
 fn row_to_job(row: &rusqlite::Row<'_>) -> rusqlite::Result<(JobRecord, String, Option<String>)> {
     let state: String = row.get(2)?;
@@ -264,6 +381,8 @@ fn row_to_job(row: &rusqlite::Row<'_>) -> rusqlite::Result<(JobRecord, String, O
             error: row
                 .get::<_, Option<String>>(9)?
                 .map(|text| JobFailure::from_stored(&text)),
+            replica: row.get(10)?,
+            progress: row.get(11)?,
         },
         request,
         result,
@@ -277,14 +396,248 @@ fn complete(parts: (JobRecord, String, Option<String>)) -> Result<JobRecord, Sto
     Ok(job)
 }
 
+/// Counts by state name as a count for every state (0 for those missing).
+pub(crate) fn every_state(counts: &[(String, i64)]) -> Vec<(JobState, u64)> {
+    JobState::ALL
+        .into_iter()
+        .map(|state| {
+            let count = counts
+                .iter()
+                .find(|(s, _)| s == state.as_str())
+                .map_or(0, |(_, n)| n.unsigned_abs());
+            (state, count)
+        })
+        .collect()
+}
+
+/// Seconds since the Unix epoch by this host's clock.
+pub(crate) fn now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// What a claim does with a claimable job: the job as it is to be written, and whether it
+/// runs (false: it ended, cancelled or out of attempts).
+pub(crate) fn on_claim(
+    mut job: JobRecord,
+    cancel_requested: bool,
+    replica: &str,
+    max_attempts: u32,
+    now: f64,
+) -> (JobRecord, bool) {
+    if cancel_requested {
+        job.state = JobState::Cancelled;
+        job.finished_at = Some(now);
+        return (job, false);
+    }
+    if job.attempts >= max_attempts {
+        job.state = JobState::Failed;
+        job.finished_at = Some(now);
+        job.error = Some(JobFailure::new(
+            super::FailureCode::Interrupted,
+            format!(
+                "started {} times without finishing (its replica stopped or died each time)",
+                job.attempts
+            ),
+        ));
+        return (job, false);
+    }
+    job.state = JobState::Running;
+    job.started_at = Some(now);
+    job.attempts += 1;
+    job.replica = Some(replica.to_owned());
+    job.progress = 0.0;
+    (job, true)
+}
+
+fn failure_text(job: &JobRecord) -> Option<String> {
+    job.error
+        .as_ref()
+        .map(|e| serde_json::to_string(e).expect("failures serialise"))
+}
+
+impl SqliteStore {
+    /// The oldest claimable job and whether its cancel was asked for.
+    fn next_claimable(c: &Connection, now: f64) -> Result<Option<(JobRecord, bool)>, StoreError> {
+        c.query_row(
+            &format!(
+                "SELECT {COLUMNS}, cancel_requested FROM jobs
+                 WHERE state = 'queued' OR (state = 'running' AND (lease_until IS NULL OR lease_until < ?1))
+                 ORDER BY seq LIMIT 1"
+            ),
+            [now],
+            |row| Ok((row_to_job(row)?, row.get::<_, bool>(12)?)),
+        )
+        .optional()?
+        .map(|(parts, cancel)| Ok((complete(parts)?, cancel)))
+        .transpose()
+    }
+
+    /// Writes what a claim decided, with the lease when the job runs.
+    fn write_claimed(
+        c: &Connection,
+        job: &JobRecord,
+        lease_until: Option<f64>,
+    ) -> Result<(), StoreError> {
+        c.execute(
+            "UPDATE jobs SET state = ?2, started_at = ?3, finished_at = ?4, attempts = ?5,
+                 error = ?6, replica = ?7, progress = ?8, lease_until = ?9 WHERE id = ?1",
+            params![
+                job.id,
+                job.state.as_str(),
+                job.started_at,
+                job.finished_at,
+                job.attempts,
+                failure_text(job),
+                job.replica,
+                job.progress,
+                lease_until,
+            ],
+        )?;
+        Ok(())
+    }
+}
+
 impl JobStore for SqliteStore {
+    fn claim(
+        &self,
+        replica: &str,
+        lease_seconds: f64,
+        max_attempts: u32,
+    ) -> Result<Option<JobRecord>, StoreError> {
+        self.with(|c| {
+            loop {
+                let now = now();
+                // IMMEDIATE: the write lock from the start, so that a second process on the same
+                // file cannot claim the same row.
+                c.execute_batch("BEGIN IMMEDIATE")?;
+                let outcome = Self::next_claimable(c, now).and_then(|found| {
+                    let Some((job, cancel)) = found else {
+                        return Ok(None);
+                    };
+                    let (job, runs) = on_claim(job, cancel, replica, max_attempts, now);
+                    Self::write_claimed(c, &job, runs.then_some(now + lease_seconds))?;
+                    Ok(Some((job, runs)))
+                });
+                match outcome {
+                    Ok(found) => {
+                        c.execute_batch("COMMIT")?;
+                        match found {
+                            None => return Ok(None),
+                            Some((job, true)) => return Ok(Some(job)),
+                            Some((_, false)) => continue,
+                        }
+                    }
+                    Err(error) => {
+                        c.execute_batch("ROLLBACK")?;
+                        return Err(error);
+                    }
+                }
+            }
+        })
+    }
+
+    fn renew(
+        &self,
+        id: &str,
+        replica: &str,
+        lease_seconds: f64,
+        progress: f64,
+    ) -> Result<Lease, StoreError> {
+        self.with(|c| {
+            let cancel: Option<bool> = c
+                .query_row(
+                    "UPDATE jobs SET lease_until = ?3, progress = ?4
+                     WHERE id = ?1 AND replica = ?2 AND state = 'running' RETURNING cancel_requested",
+                    params![id, replica, now() + lease_seconds, progress],
+                    |r| r.get(0),
+                )
+                .optional()?;
+            Ok(cancel.map_or(Lease::Lost, |cancel_requested| Lease::Held { cancel_requested }))
+        })
+    }
+
+    fn finish(
+        &self,
+        job: &JobRecord,
+        replica: &str,
+        waveforms: &[Vec<f64>],
+    ) -> Result<bool, StoreError> {
+        self.with(|c| {
+            let transaction = c.unchecked_transaction()?;
+            let ended = transaction.execute(
+                "UPDATE jobs SET state = ?3, finished_at = ?4, result = ?5, error = ?6,
+                     progress = ?7, lease_until = NULL
+                 WHERE id = ?1 AND replica = ?2 AND state = 'running'",
+                params![
+                    job.id,
+                    replica,
+                    job.state.as_str(),
+                    job.finished_at,
+                    job.result.as_ref().map(|r| r.to_string()),
+                    failure_text(job),
+                    job.progress,
+                ],
+            )? == 1;
+            if ended {
+                let mut statement = transaction.prepare(
+                    "INSERT OR REPLACE INTO waveforms (job_id, channel, samples) VALUES (?1, ?2, ?3)",
+                )?;
+                for (channel, samples) in waveforms.iter().enumerate() {
+                    statement.execute(params![job.id, channel as i64, waveform_bytes(samples)])?;
+                }
+            }
+            transaction.commit()?;
+            Ok(ended)
+        })
+    }
+
+    fn release(&self, id: &str, replica: &str) -> Result<bool, StoreError> {
+        self.with(|c| {
+            Ok(c.execute(
+                "UPDATE jobs SET state = 'queued', lease_until = NULL, progress = 0
+                 WHERE id = ?1 AND replica = ?2 AND state = 'running'",
+                params![id, replica],
+            )? == 1)
+        })
+    }
+
+    fn request_cancel(&self, id: &str, now: f64) -> Result<CancelOutcome, StoreError> {
+        self.with(|c| {
+            let transaction = c.unchecked_transaction()?;
+            let state: Option<String> = transaction
+                .query_row("SELECT state FROM jobs WHERE id = ?1", [id], |r| r.get(0))
+                .optional()?;
+            let outcome = match state.as_deref().and_then(JobState::parse) {
+                None => CancelOutcome::NotFound,
+                Some(JobState::Queued) => {
+                    transaction.execute(
+                        "UPDATE jobs SET state = 'cancelled', finished_at = ?2 WHERE id = ?1",
+                        params![id, now],
+                    )?;
+                    CancelOutcome::Cancelled
+                }
+                Some(JobState::Running) => {
+                    transaction
+                        .execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?1", [id])?;
+                    CancelOutcome::Requested
+                }
+                Some(ended) => CancelOutcome::AlreadyEnded(ended),
+            };
+            transaction.commit()?;
+            Ok(outcome)
+        })
+    }
+
     fn save(&self, job: &JobRecord) -> Result<(), StoreError> {
         self.with(|c| {
             c.execute(
-                "INSERT INTO jobs (id, kind, state, request, created_at, started_at, finished_at, attempts, result, error)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)
+                "INSERT INTO jobs (id, kind, state, request, created_at, started_at, finished_at,
+                     attempts, result, error, replica, progress)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)
                  ON CONFLICT (id) DO UPDATE SET state = ?3, started_at = ?6, finished_at = ?7,
-                     attempts = ?8, result = ?9, error = ?10",
+                     attempts = ?8, result = ?9, error = ?10, replica = ?11, progress = ?12",
                 params![
                     job.id,
                     job.kind,
@@ -295,7 +648,11 @@ impl JobStore for SqliteStore {
                     job.finished_at,
                     job.attempts,
                     job.result.as_ref().map(|r| r.to_string()),
-                    job.error.as_ref().map(|e| serde_json::to_string(e).expect("failures serialise")),
+                    job.error
+                        .as_ref()
+                        .map(|e| serde_json::to_string(e).expect("failures serialise")),
+                    job.replica,
+                    job.progress,
                 ],
             )?;
             Ok(())
@@ -324,7 +681,8 @@ impl JobStore for SqliteStore {
                 i64::try_from(offset).unwrap_or(i64::MAX),
             );
             let mut statement = c.prepare(
-                "SELECT id, kind, state, 'null', created_at, started_at, finished_at, attempts, NULL, error
+                "SELECT id, kind, state, 'null', created_at, started_at, finished_at, attempts, NULL, error,
+                     replica, progress
                  FROM jobs ORDER BY seq DESC LIMIT ?1 OFFSET ?2",
             )?;
             let jobs = statement
@@ -335,34 +693,13 @@ impl JobStore for SqliteStore {
         })
     }
 
-    fn unfinished(&self) -> Result<Vec<JobRecord>, StoreError> {
-        self.with(|c| {
-            let mut statement = c.prepare(&format!(
-                "SELECT {COLUMNS} FROM jobs WHERE state IN ('queued', 'running') ORDER BY seq"
-            ))?;
-            statement
-                .query_map([], row_to_job)?
-                .map(|row| row.map_err(StoreError::from).and_then(complete))
-                .collect()
-        })
-    }
-
     fn count_by_state(&self) -> Result<Vec<(JobState, u64)>, StoreError> {
         self.with(|c| {
             let mut statement = c.prepare("SELECT state, COUNT(*) FROM jobs GROUP BY state")?;
             let counts = statement
                 .query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?)))?
                 .collect::<Result<Vec<_>, _>>()?;
-            Ok(JobState::ALL
-                .into_iter()
-                .map(|state| {
-                    let count = counts
-                        .iter()
-                        .find(|(s, _)| s == state.as_str())
-                        .map_or(0, |(_, n)| n.unsigned_abs());
-                    (state, count)
-                })
-                .collect())
+            Ok(every_state(&counts))
         })
     }
 
@@ -374,18 +711,6 @@ impl JobStore for SqliteStore {
         self.with(|c| {
             c.execute("DELETE FROM waveforms WHERE job_id = ?1", [id])?;
             Ok(c.execute("DELETE FROM jobs WHERE id = ?1", [id])? > 0)
-        })
-    }
-
-    fn save_waveforms(&self, id: &str, channels: &[Vec<f64>]) -> Result<(), StoreError> {
-        self.with(|c| {
-            let mut statement = c.prepare(
-                "INSERT OR REPLACE INTO waveforms (job_id, channel, samples) VALUES (?1, ?2, ?3)",
-            )?;
-            for (channel, samples) in channels.iter().enumerate() {
-                statement.execute(params![id, channel as i64, waveform_bytes(samples)])?;
-            }
-            Ok(())
         })
     }
 

@@ -4,6 +4,7 @@
 //! its report. No HTTP here: the service and the command line both build on it.
 
 mod measurement;
+mod postgres;
 mod store;
 
 use std::collections::BTreeMap;

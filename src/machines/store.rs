@@ -238,11 +238,20 @@ pub fn verdict_figures(report: &DiagnosisReport) -> (Option<f64>, Option<f64>) {
     (verdict.probability, contact)
 }
 
-fn reading_text(reading: Reading) -> &'static str {
+pub(crate) fn reading_text(reading: Reading) -> &'static str {
     match reading {
         Reading::Rub => "rub",
         Reading::Marginal => "marginal",
         Reading::Healthy => "healthy",
+    }
+}
+
+/// A stored reading back; anything else reads healthy, as [`reading_text`] never writes it.
+pub(crate) fn reading_from_text(text: &str) -> Reading {
+    match text {
+        "rub" => Reading::Rub,
+        "marginal" => Reading::Marginal,
+        _ => Reading::Healthy,
     }
 }
 
@@ -252,11 +261,7 @@ fn row_to_summary(row: &rusqlite::Row<'_>) -> rusqlite::Result<MeasurementSummar
         id: row.get(0)?,
         sensor: row.get(1)?,
         taken_at: row.get(2)?,
-        reading: match reading.as_str() {
-            "rub" => Reading::Rub,
-            "marginal" => Reading::Marginal,
-            _ => Reading::Healthy,
-        },
+        reading: reading_from_text(&reading),
         probability: row.get(4)?,
         contact_fraction: row.get(5)?,
         reference: row.get::<_, Option<String>>(6)?.is_some(),

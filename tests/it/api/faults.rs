@@ -101,7 +101,11 @@ async fn a_sigkill_while_jobs_run_loses_nothing() {
 async fn an_unusable_database_path_is_a_clear_start_up_error() {
     let folder = folder("bad-db");
     let mut settings = config(&folder);
-    settings.database = folder.join("no-such-folder").join("jobs.db");
+    settings.database = folder
+        .join("no-such-folder")
+        .join("jobs.db")
+        .display()
+        .to_string();
     let error = rotordiag::api::start(settings)
         .await
         .err()

@@ -189,8 +189,12 @@ async fn a_job_past_the_wall_clock_limit_fails_with_its_reason() {
             retention: Retention::DEFAULT,
             max_job_time: Duration::from_millis(300),
             max_result_bytes: 1 << 30,
+            lease: RunnerConfig::LEASE,
+            poll_interval: RunnerConfig::POLL_INTERVAL,
         },
+        "test".to_owned(),
     );
+    runner.start().unwrap();
     let mut simulation = rotordiag::simulation::SimulationRequest::at_speeds(
         [("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into(),
     );

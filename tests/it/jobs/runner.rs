@@ -2,8 +2,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use rotordiag::jobs::{
-    FailureCode, JobRecord, JobRequest, JobRunner, JobState, JobStore, Retention, RunnerConfig,
-    SqliteStore, StoreError,
+    CancelOutcome, FailureCode, JobRecord, JobRequest, JobRunner, JobState, JobStore, Lease,
+    Retention, RunnerConfig, SqliteStore, StoreError,
 };
 use rotordiag::simulation::SimulationRequest;
 
@@ -13,22 +13,50 @@ struct FullDisk(SqliteStore);
 
 impl JobStore for FullDisk {
     fn save(&self, job: &JobRecord) -> Result<(), StoreError> {
+        self.0.save(job)
+    }
+    fn claim(
+        &self,
+        replica: &str,
+        lease_seconds: f64,
+        max_attempts: u32,
+    ) -> Result<Option<JobRecord>, StoreError> {
+        self.0.claim(replica, lease_seconds, max_attempts)
+    }
+    fn renew(
+        &self,
+        id: &str,
+        replica: &str,
+        lease_seconds: f64,
+        progress: f64,
+    ) -> Result<Lease, StoreError> {
+        self.0.renew(id, replica, lease_seconds, progress)
+    }
+    fn finish(
+        &self,
+        job: &JobRecord,
+        replica: &str,
+        waveforms: &[Vec<f64>],
+    ) -> Result<bool, StoreError> {
         if job.result.is_some() {
             return Err(StoreError::Database(rusqlite::Error::SqliteFailure(
                 rusqlite::ffi::Error::new(rusqlite::ffi::SQLITE_FULL),
                 Some("database or disk is full".into()),
             )));
         }
-        self.0.save(job)
+        self.0.finish(job, replica, waveforms)
+    }
+    fn release(&self, id: &str, replica: &str) -> Result<bool, StoreError> {
+        self.0.release(id, replica)
+    }
+    fn request_cancel(&self, id: &str, now: f64) -> Result<CancelOutcome, StoreError> {
+        self.0.request_cancel(id, now)
     }
     fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
         self.0.get(id)
     }
     fn list(&self, offset: u64, limit: u64) -> Result<(Vec<JobRecord>, u64), StoreError> {
         self.0.list(offset, limit)
-    }
-    fn unfinished(&self) -> Result<Vec<JobRecord>, StoreError> {
-        self.0.unfinished()
     }
     fn count_by_state(&self) -> Result<Vec<(JobState, u64)>, StoreError> {
         self.0.count_by_state()
@@ -41,9 +69,6 @@ impl JobStore for FullDisk {
     }
     fn prune(&self, ended_before: f64, keep: u64) -> Result<u64, StoreError> {
         self.0.prune(ended_before, keep)
-    }
-    fn save_waveforms(&self, id: &str, channels: &[Vec<f64>]) -> Result<(), StoreError> {
-        self.0.save_waveforms(id, channels)
     }
     fn waveform(&self, id: &str, channel: usize) -> Result<Option<Vec<f64>>, StoreError> {
         self.0.waveform(id, channel)
@@ -64,8 +89,12 @@ async fn a_result_the_store_cannot_take_fails_the_job_with_the_reason() {
             retention: Retention::DEFAULT,
             max_job_time: Duration::from_secs(600),
             max_result_bytes: 1 << 30,
+            lease: RunnerConfig::LEASE,
+            poll_interval: RunnerConfig::POLL_INTERVAL,
         },
+        "test".to_owned(),
     );
+    runner.start().unwrap();
     let mut simulation =
         SimulationRequest::at_speeds([("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into());
     simulation.transient_time = 0.1;

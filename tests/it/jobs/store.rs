@@ -1,17 +1,10 @@
 use rotordiag::jobs::{JobRecord, JobState, JobStore, SqliteStore};
 
 fn job(id: &str, state: JobState) -> JobRecord {
+    let request = serde_json::json!({"speeds_rpm": {"lp": 2000}});
     JobRecord {
-        id: id.into(),
-        kind: "simulation".into(),
         state,
-        request: serde_json::json!({"speeds_rpm": {"lp": 2000}}),
-        created_at: 1.0,
-        started_at: None,
-        finished_at: None,
-        attempts: 0,
-        result: None,
-        error: None,
+        ..JobRecord::queued(id.into(), "simulation", request, 1.0)
     }
 }
 
@@ -35,12 +28,10 @@ fn jobs_survive_reopening_and_list_newest_first() {
         jobs.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
         ["c", "b", "a"]
     );
-    let unfinished = store.unfinished().unwrap();
     assert_eq!(
-        unfinished.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
-        ["a", "b"]
+        store.get("a").unwrap().unwrap().request["speeds_rpm"]["lp"],
+        2000
     );
-    assert_eq!(unfinished[0].request["speeds_rpm"]["lp"], 2000);
     let c = store.get("c").unwrap().unwrap();
     assert_eq!(c.result, Some(serde_json::json!({"ok": true})));
     assert!(store.get("nope").unwrap().is_none());

@@ -1,0 +1,292 @@
+//! Machines and their measurements in PostgreSQL: [`MachineStore`] on [`PgStore`], the same
+//! queries as SQLite's with jsonb for specs and reports.
+
+use postgres::Row;
+use postgres::error::SqlState;
+use postgres::types::ToSql;
+
+use super::Machine;
+use super::measurement::StoredMeasurement;
+use super::store::{
+    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, reading_from_text,
+    reading_text, verdict_figures,
+};
+use crate::jobs::{PgStore, StoreError, waveform_bytes, waveform_samples};
+
+fn corrupt(error: impl std::fmt::Display) -> StoreError {
+    StoreError::Corrupt(error.to_string())
+}
+
+fn json<T: serde::Serialize>(value: &T) -> serde_json::Value {
+    serde_json::to_value(value).expect("stored values serialise")
+}
+
+/// A unique-name violation as [`StoreError::Conflict`].
+fn name_conflict(error: postgres::Error, name: &str) -> StoreError {
+    if error.code() == Some(&SqlState::UNIQUE_VIOLATION) {
+        StoreError::Conflict(format!("a machine named {name:?} exists"))
+    } else {
+        StoreError::Postgres(error)
+    }
+}
+
+fn row_to_machine(row: &Row) -> Result<Machine, StoreError> {
+    Ok(Machine {
+        id: row.try_get(0)?,
+        spec: serde_json::from_value(row.try_get(1)?).map_err(corrupt)?,
+        created_at: row.try_get(2)?,
+        updated_at: row.try_get(3)?,
+    })
+}
+
+const MEASUREMENT_COLUMNS: &str = "id, machine_id, sensor, taken_at, created_at, sample_rate_hz, \
+    n1_rpm, n2_rpm, sample_count, samples, report, reference, references_used";
+
+fn row_to_measurement(row: &Row) -> Result<StoredMeasurement, StoreError> {
+    let samples: Option<Vec<u8>> = row.try_get(9)?;
+    let reference: Option<serde_json::Value> = row.try_get(11)?;
+    Ok(StoredMeasurement {
+        id: row.try_get(0)?,
+        machine_id: row.try_get(1)?,
+        sensor: row.try_get(2)?,
+        taken_at: row.try_get(3)?,
+        created_at: row.try_get(4)?,
+        sample_rate_hz: row.try_get(5)?,
+        n1_rpm: row.try_get(6)?,
+        n2_rpm: row.try_get(7)?,
+        sample_count: usize::try_from(row.try_get::<_, i64>(8)?).unwrap_or(0),
+        samples: samples.map(|b| waveform_samples(&b)).transpose()?,
+        report: serde_json::from_value(row.try_get(10)?).map_err(corrupt)?,
+        reference: reference
+            .map(|r| serde_json::from_value(r).map_err(corrupt))
+            .transpose()?,
+        references_used: serde_json::from_value(row.try_get(12)?).map_err(corrupt)?,
+    })
+}
+
+const SUMMARY_COLUMNS: &str =
+    "id, sensor, taken_at, reading, probability, contact_fraction, reference IS NOT NULL";
+
+fn row_to_summary(row: &Row) -> Result<MeasurementSummary, StoreError> {
+    Ok(MeasurementSummary {
+        id: row.try_get(0)?,
+        sensor: row.try_get(1)?,
+        taken_at: row.try_get(2)?,
+        reading: reading_from_text(row.try_get(3)?),
+        probability: row.try_get(4)?,
+        contact_fraction: row.try_get(5)?,
+        reference: row.try_get(6)?,
+    })
+}
+
+fn bigint(value: u64) -> i64 {
+    i64::try_from(value).unwrap_or(i64::MAX)
+}
+
+impl PgStore {
+    /// Measurements matching `condition` (their samples only `with_samples`).
+    fn measurements_where(
+        &self,
+        condition: &str,
+        arguments: &[&(dyn ToSql + Sync)],
+        with_samples: bool,
+    ) -> Result<Vec<StoredMeasurement>, StoreError> {
+        let columns = if with_samples {
+            MEASUREMENT_COLUMNS.to_owned()
+        } else {
+            MEASUREMENT_COLUMNS.replace("samples,", "NULL::bytea,")
+        };
+        let rows = self.connection()?.query(
+            &format!("SELECT {columns} FROM measurements WHERE {condition}"),
+            arguments,
+        )?;
+        rows.iter().map(row_to_measurement).collect()
+    }
+
+    fn summaries(
+        &self,
+        query: &str,
+        arguments: &[&(dyn ToSql + Sync)],
+    ) -> Result<Vec<MeasurementSummary>, StoreError> {
+        let rows = self.connection()?.query(query, arguments)?;
+        rows.iter().map(row_to_summary).collect()
+    }
+}
+
+impl MachineStore for PgStore {
+    fn create_machine(&self, machine: &Machine) -> Result<(), StoreError> {
+        self.connection()?
+            .execute(
+                "INSERT INTO machines (id, name, spec, created_at, updated_at) VALUES ($1, $2, $3, $4, $5)",
+                &[&machine.id, &machine.spec.name, &json(&machine.spec), &machine.created_at, &machine.updated_at],
+            )
+            .map_err(|e| name_conflict(e, &machine.spec.name))?;
+        Ok(())
+    }
+
+    fn update_machine(&self, machine: &Machine) -> Result<(), StoreError> {
+        self.connection()?
+            .execute(
+                "UPDATE machines SET name = $2, spec = $3, updated_at = $4 WHERE id = $1",
+                &[
+                    &machine.id,
+                    &machine.spec.name,
+                    &json(&machine.spec),
+                    &machine.updated_at,
+                ],
+            )
+            .map_err(|e| name_conflict(e, &machine.spec.name))?;
+        Ok(())
+    }
+
+    fn machine(&self, id: &str) -> Result<Option<Machine>, StoreError> {
+        self.connection()?
+            .query_opt(
+                "SELECT id, spec, created_at, updated_at FROM machines WHERE id = $1",
+                &[&id],
+            )?
+            .map(|row| row_to_machine(&row))
+            .transpose()
+    }
+
+    fn machines(&self) -> Result<Vec<Machine>, StoreError> {
+        // Byte order, as SQLite sorts, whatever the database's collation.
+        let rows = self.connection()?.query(
+            "SELECT id, spec, created_at, updated_at FROM machines ORDER BY name COLLATE \"C\"",
+            &[],
+        )?;
+        rows.iter().map(row_to_machine).collect()
+    }
+
+    fn delete_machine(&self, id: &str) -> Result<bool, StoreError> {
+        // Its measurements go with it (ON DELETE CASCADE).
+        Ok(self
+            .connection()?
+            .execute("DELETE FROM machines WHERE id = $1", &[&id])?
+            > 0)
+    }
+
+    fn save_measurement(&self, m: &StoredMeasurement) -> Result<(), StoreError> {
+        let (probability, contact) = verdict_figures(&m.report);
+        let samples = m.samples.as_deref().map(waveform_bytes);
+        let count = i64::try_from(m.sample_count).unwrap_or(i64::MAX);
+        let reading = reading_text(m.report.verdict.reading);
+        let reference = m.reference.as_ref().map(json);
+        self.connection()?.execute(
+            "INSERT INTO measurements (id, machine_id, sensor, taken_at, created_at, sample_rate_hz,
+                 n1_rpm, n2_rpm, sample_count, samples, report, reading, probability,
+                 contact_fraction, reference, references_used)
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)
+             ON CONFLICT (id) DO UPDATE SET samples = $10, report = $11, reading = $12,
+                 probability = $13, contact_fraction = $14, reference = $15,
+                 references_used = $16",
+            &[
+                &m.id,
+                &m.machine_id,
+                &m.sensor,
+                &m.taken_at,
+                &m.created_at,
+                &m.sample_rate_hz,
+                &m.n1_rpm,
+                &m.n2_rpm,
+                &count,
+                &samples,
+                &json(&m.report),
+                &reading,
+                &probability,
+                &contact,
+                &reference,
+                &json(&m.references_used),
+            ],
+        )?;
+        Ok(())
+    }
+
+    fn measurement(
+        &self,
+        machine_id: &str,
+        id: &str,
+    ) -> Result<Option<StoredMeasurement>, StoreError> {
+        let found =
+            self.measurements_where("machine_id = $1 AND id = $2", &[&machine_id, &id], true)?;
+        Ok(found.into_iter().next())
+    }
+
+    fn measurements(
+        &self,
+        machine_id: &str,
+        query: &MeasurementQuery,
+    ) -> Result<Vec<MeasurementSummary>, StoreError> {
+        let (since, until) = (
+            query.since.unwrap_or(f64::NEG_INFINITY),
+            query.until.unwrap_or(f64::INFINITY),
+        );
+        self.summaries(
+            &format!(
+                "SELECT {SUMMARY_COLUMNS} FROM measurements
+                 WHERE machine_id = $1 AND taken_at >= $2 AND taken_at < $3
+                 ORDER BY taken_at DESC, seq DESC LIMIT $4"
+            ),
+            &[&machine_id, &since, &until, &bigint(query.limit)],
+        )
+    }
+
+    fn references(
+        &self,
+        machine_id: &str,
+        sensor: &str,
+    ) -> Result<Vec<StoredMeasurement>, StoreError> {
+        self.measurements_where(
+            "machine_id = $1 AND sensor = $2 AND reference IS NOT NULL ORDER BY taken_at",
+            &[&machine_id, &sensor],
+            true,
+        )
+    }
+
+    fn trend(
+        &self,
+        machine_id: &str,
+        sensor: &str,
+        limit: u64,
+    ) -> Result<Vec<TrendPoint>, StoreError> {
+        let mut points = self.summaries(
+            &format!(
+                "SELECT {SUMMARY_COLUMNS} FROM measurements WHERE machine_id = $1 AND sensor = $2
+                 ORDER BY taken_at DESC, seq DESC LIMIT $3"
+            ),
+            &[&machine_id, &sensor, &bigint(limit)],
+        )?;
+        points.reverse();
+        Ok(points)
+    }
+
+    fn latest(
+        &self,
+        machine_id: &str,
+        sensor: &str,
+    ) -> Result<Option<StoredMeasurement>, StoreError> {
+        let found = self.measurements_where(
+            "machine_id = $1 AND sensor = $2 ORDER BY taken_at DESC, seq DESC LIMIT 1",
+            &[&machine_id, &sensor],
+            false,
+        )?;
+        Ok(found.into_iter().next())
+    }
+
+    fn latest_everywhere(&self) -> Result<Vec<StoredMeasurement>, StoreError> {
+        self.measurements_where(
+            "seq IN (SELECT DISTINCT ON (machine_id, sensor) seq FROM measurements
+                     ORDER BY machine_id, sensor, taken_at DESC, seq DESC)",
+            &[],
+            false,
+        )
+    }
+
+    fn expire_samples(&self, stored_before: f64) -> Result<u64, StoreError> {
+        Ok(self.connection()?.execute(
+            "UPDATE measurements SET samples = NULL
+             WHERE created_at < $1 AND reference IS NULL AND samples IS NOT NULL",
+            &[&stored_before],
+        )?)
+    }
+}
