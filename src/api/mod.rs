@@ -125,7 +125,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         replica_name(config.replica_name.as_deref()),
     );
     let pruning = tokio::spawn(prune_every_minute(runner.clone()));
-    runner.start().map_err(|e| e.to_string())?;
+    runner.start().await.map_err(|e| e.to_string())?;
     let listener = TcpListener::bind(config.listen)
         .await
         .map_err(|e| format!("cannot listen on {}: {e}", config.listen))?;

@@ -101,7 +101,8 @@ const POOL_SIZE: u32 = 8;
 
 /// A PostgreSQL database shared by replicas.
 pub struct PgStore {
-    pool: Pool<PostgresConnectionManager<NoTls>>,
+    /// Always there but while the store is dropped.
+    pool: Option<Pool<PostgresConnectionManager<NoTls>>>,
     config: postgres::Config,
     /// Set when the store goes: the listener thread ends.
     closed: Arc<AtomicBool>,
@@ -110,6 +111,13 @@ pub struct PgStore {
 impl Drop for PgStore {
     fn drop(&mut self) {
         self.closed.store(true, Ordering::Relaxed);
+        // The synchronous client runs a runtime of its own to close a connection, which
+        // cannot start on an async runtime's thread, where the service's last reference may
+        // go: the pool is dropped on a thread of its own.
+        if let Some(pool) = self.pool.take() {
+            let closing = std::thread::spawn(move || drop(pool));
+            let _ = closing.join();
+        }
     }
 }
 
@@ -140,7 +148,7 @@ impl PgStore {
             .build(PostgresConnectionManager::new(config.clone(), NoTls))
             .map_err(|e| StoreError::Pool(e.to_string()))?;
         Ok(Self {
-            pool,
+            pool: Some(pool),
             config,
             closed: Arc::new(AtomicBool::new(false)),
         })
@@ -150,8 +158,11 @@ impl PgStore {
     pub(crate) fn connection(
         &self,
     ) -> Result<PooledConnection<PostgresConnectionManager<NoTls>>, StoreError> {
-        self.pool
-            .get()
+        let pool = self
+            .pool
+            .as_ref()
+            .expect("the pool lives as long as the store");
+        pool.get()
             .map_err(|e| StoreError::Pool(format!("no database connection within 10 s: {e}")))
     }
 }

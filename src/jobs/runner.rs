@@ -201,10 +201,10 @@ impl JobRunner {
     }
 
     /// Starts taking jobs from the queue, and hearing what other replicas do.
-    pub fn start(self: &Arc<Self>) -> Result<(), RunnerError> {
+    pub async fn start(self: &Arc<Self>) -> Result<(), RunnerError> {
         let runner = Arc::downgrade(self);
-        self.store
-            .listen(Arc::new(move |event| on_event(&runner, event)))?;
+        let store = self.store.clone();
+        blocking(move || store.listen(Arc::new(move |event| on_event(&runner, event)))).await?;
         tokio::spawn(self.clone().dispatch());
         Ok(())
     }

@@ -143,7 +143,7 @@ pub type EventSink = std::sync::Arc<dyn Fn(JobEvent) + Send + Sync>;
 pub enum StoreError {
     #[error("job store: {0}")]
     Database(#[from] rusqlite::Error),
-    #[error("job store (PostgreSQL): {0}")]
+    #[error("job store (PostgreSQL): {}", with_causes(.0))]
     Postgres(#[from] postgres::Error),
     /// No connection from the pool in time: the database is down or every connection busy.
     #[error("job store (PostgreSQL): {0}")]
@@ -156,6 +156,22 @@ pub enum StoreError {
     /// A write that would break a uniqueness rule (a machine's name).
     #[error("{0}")]
     Conflict(String),
+}
+
+/// An error and its causes, `: `-separated (the PostgreSQL client keeps the reason a
+/// connection failed, "connection refused" or "password authentication failed", in the
+/// cause, not in its own message).
+fn with_causes(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(next) = cause {
+        let said = next.to_string();
+        if !text.contains(&said) {
+            text = format!("{text}: {said}");
+        }
+        cause = next.source();
+    }
+    text
 }
 
 /// Persistence of jobs, and their queue.

@@ -7,6 +7,8 @@ mod deploy;
 mod diagnosis;
 mod engine;
 mod jobs;
+mod pg;
 mod plots;
+mod replicas;
 mod signal;
 mod web;

@@ -194,7 +194,7 @@ async fn a_job_past_the_wall_clock_limit_fails_with_its_reason() {
         },
         "test".to_owned(),
     );
-    runner.start().unwrap();
+    runner.start().await.unwrap();
     let mut simulation = rotordiag::simulation::SimulationRequest::at_speeds(
         [("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into(),
     );

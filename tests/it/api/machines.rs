@@ -299,11 +299,16 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
         !text.contains("rig-7"),
         "the deleted machine's series are gone"
     );
-    let database = rusqlite::Connection::open(server.folder.join("jobs.db")).unwrap();
-    let rows: i64 = database
-        .query_row("SELECT COUNT(*) FROM measurements", [], |r| r.get(0))
-        .unwrap();
-    assert_eq!(rows, 0);
+    // On SQLite, the file holds none of its rows (PostgreSQL's ON DELETE CASCADE is the
+    // conformance suite's to show).
+    let file = server.folder.join("jobs.db");
+    if file.exists() {
+        let database = rusqlite::Connection::open(file).unwrap();
+        let rows: i64 = database
+            .query_row("SELECT COUNT(*) FROM measurements", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(rows, 0);
+    }
 }
 
 #[tokio::test]

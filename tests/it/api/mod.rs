@@ -44,9 +44,17 @@ fn uuid_like() -> u128 {
         .as_nanos()
 }
 
-/// The default settings on port 0 with the database in `folder`.
+/// The default settings on port 0 with the database in `folder`: an SQLite file there, or,
+/// with `ROTORDIAG_TEST_STORE=postgres`, a database of the test cluster named after it (the
+/// same for a server restarted on the same folder).
 pub fn config(folder: &std::path::Path) -> ServiceConfig {
-    ServiceConfig::new("127.0.0.1:0".parse().unwrap(), folder.join("jobs.db"))
+    let listen = "127.0.0.1:0".parse().unwrap();
+    if std::env::var("ROTORDIAG_TEST_STORE").as_deref() == Ok("postgres") {
+        let name = folder.file_name().unwrap().to_string_lossy();
+        let cluster = crate::pg::cluster().expect("ROTORDIAG_TEST_STORE=postgres needs PostgreSQL");
+        return ServiceConfig::new(listen, cluster.database(&name));
+    }
+    ServiceConfig::new(listen, folder.join("jobs.db"))
 }
 
 impl TestServer {

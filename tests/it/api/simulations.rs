@@ -163,13 +163,25 @@ async fn ended_jobs_past_the_retention_leave_by_count_and_by_age() {
         assert_eq!(job["state"], "succeeded", "{job}");
         ids.push(job["id"].as_str().unwrap().to_owned());
     }
-    // By count: the oldest of three went as the third ended.
-    assert_eq!(server.get(&format!("/v1/jobs/{}", ids[0])).await.0, 404);
+    // By count: the oldest of three goes as the third ends (a replica prunes right after it
+    // writes the end, which a waiter on another connection may see first).
+    let started = std::time::Instant::now();
+    while server.get(&format!("/v1/jobs/{}", ids[0])).await.0 != 404 {
+        assert!(started.elapsed() < LIMIT, "the oldest job was not pruned");
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
     assert_eq!(server.get(&format!("/v1/jobs/{}", ids[2])).await.0, 200);
     // By age: a second later, the next job's end removes the two left.
     tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
     let last: Value = run_to_end(&server, &simulation(1.1)).await;
-    let (_, page) = server.get("/v1/jobs").await;
+    let started = std::time::Instant::now();
+    let page = loop {
+        let (_, page) = server.get("/v1/jobs").await;
+        if page["total"] == 1 || started.elapsed() > LIMIT {
+            break page;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    };
     assert_eq!(page["total"], 1, "{page}");
     assert_eq!(page["jobs"][0]["id"], last["id"]);
     server.stop().await;

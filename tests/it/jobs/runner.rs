@@ -94,7 +94,7 @@ async fn a_result_the_store_cannot_take_fails_the_job_with_the_reason() {
         },
         "test".to_owned(),
     );
-    runner.start().unwrap();
+    runner.start().await.unwrap();
     let mut simulation =
         SimulationRequest::at_speeds([("lp".to_owned(), 2000.0), ("hp".to_owned(), 3160.0)].into());
     simulation.transient_time = 0.1;

@@ -218,72 +218,71 @@ fn migrations_run_from_an_empty_database_and_from_the_schema_before_machines() {
 }
 
 /// The latest measurement of each machine's each sensor, in one query, ties broken by the
-/// order of storing; a deleted machine's measurements go with it.
+/// order of storing; a deleted machine's measurements go with it. Both stores.
 #[test]
 fn the_latest_measurement_of_every_sensor_is_found_in_one_query() {
     use rotordiag::diagnosis::{DiagnosisOptions, diagnose};
-    use rotordiag::machines::{Machine, MachineSpec, MachineStore, StoredMeasurement};
-    let dir = std::env::temp_dir().join(format!("rotordiag-latest-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let store = SqliteStore::open(&dir.join("store.db")).unwrap();
-    let spec: MachineSpec = serde_json::from_value(serde_json::json!({
+    use rotordiag::machines::{Machine, MachineSpec, StoredMeasurement};
+    super::conformance::each_store("latest", |store, name| {
+        let spec: MachineSpec = serde_json::from_value(serde_json::json!({
         "name": "rig", "preset": "dual-rotor-rig",
         "sensors": [{"name": "7y", "node": 7, "direction": "y"}, {"name": "5y", "node": 5, "direction": "y"}]
     }))
     .unwrap();
-    let machine = Machine {
-        id: "m".into(),
-        spec,
-        created_at: 0.0,
-        updated_at: 0.0,
-    };
-    store.create_machine(&machine).unwrap();
-    let tones: Vec<f64> = (0..2000)
-        .map(|k| {
-            let t = k as f64 / 1000.0;
-            (std::f64::consts::TAU * 33.3 * t).sin()
-                + 0.5 * (std::f64::consts::TAU * 52.7 * t).sin()
-        })
-        .collect();
-    let report = diagnose(&tones, 1000.0, None, &DiagnosisOptions::default()).unwrap();
-    let measurement = |id: &str, sensor: &str, taken_at: f64| StoredMeasurement {
-        id: id.into(),
-        machine_id: "m".into(),
-        sensor: sensor.into(),
-        taken_at,
-        created_at: taken_at,
-        sample_rate_hz: 1000.0,
-        n1_rpm: None,
-        n2_rpm: None,
-        sample_count: 0,
-        samples: None,
-        report: report.clone(),
-        reference: None,
-        references_used: Vec::new(),
-    };
-    for (id, sensor, taken_at) in [
-        ("a", "7y", 1.0),
-        ("b", "7y", 3.0),
-        ("c", "5y", 2.0),
-        ("d", "7y", 3.0),
-        ("e", "5y", 1.0),
-    ] {
-        store
-            .save_measurement(&measurement(id, sensor, taken_at))
-            .unwrap();
-    }
-    let mut latest: Vec<(String, String)> = store
-        .latest_everywhere()
-        .unwrap()
-        .into_iter()
-        .map(|m| (m.sensor, m.id))
-        .collect();
-    latest.sort();
-    assert_eq!(
-        latest,
-        [("5y".into(), "c".into()), ("7y".into(), "d".into())]
-    );
-    assert!(store.delete_machine("m").unwrap());
-    assert!(store.latest_everywhere().unwrap().is_empty());
-    std::fs::remove_dir_all(dir).ok();
+        let machine = Machine {
+            id: "m".into(),
+            spec,
+            created_at: 0.0,
+            updated_at: 0.0,
+        };
+        store.create_machine(&machine).unwrap();
+        let tones: Vec<f64> = (0..2000)
+            .map(|k| {
+                let t = k as f64 / 1000.0;
+                (std::f64::consts::TAU * 33.3 * t).sin()
+                    + 0.5 * (std::f64::consts::TAU * 52.7 * t).sin()
+            })
+            .collect();
+        let report = diagnose(&tones, 1000.0, None, &DiagnosisOptions::default()).unwrap();
+        let measurement = |id: &str, sensor: &str, taken_at: f64| StoredMeasurement {
+            id: id.into(),
+            machine_id: "m".into(),
+            sensor: sensor.into(),
+            taken_at,
+            created_at: taken_at,
+            sample_rate_hz: 1000.0,
+            n1_rpm: None,
+            n2_rpm: None,
+            sample_count: 0,
+            samples: None,
+            report: report.clone(),
+            reference: None,
+            references_used: Vec::new(),
+        };
+        for (id, sensor, taken_at) in [
+            ("a", "7y", 1.0),
+            ("b", "7y", 3.0),
+            ("c", "5y", 2.0),
+            ("d", "7y", 3.0),
+            ("e", "5y", 1.0),
+        ] {
+            store
+                .save_measurement(&measurement(id, sensor, taken_at))
+                .unwrap();
+        }
+        let mut latest: Vec<(String, String)> = store
+            .latest_everywhere()
+            .unwrap()
+            .into_iter()
+            .map(|m| (m.sensor, m.id))
+            .collect();
+        latest.sort();
+        assert_eq!(
+            latest,
+            [("5y".into(), "c".into()), ("7y".into(), "d".into())],
+            "{name}"
+        );
+        assert!(store.delete_machine("m").unwrap());
+        assert!(store.latest_everywhere().unwrap().is_empty(), "{name}");
+    });
 }

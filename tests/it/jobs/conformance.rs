@@ -1,0 +1,338 @@
+//! One store conformance suite, run against SQLite and against the test's PostgreSQL: the
+//! queue (claims, leases, fencing, attempts, cancel, release), results and waveforms, and the
+//! machines' measurements. A behaviour either store lacks fails here.
+
+use std::collections::HashSet;
+use std::sync::Arc;
+use std::time::Duration;
+
+use rotordiag::jobs::{
+    CancelOutcome, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease, PgStore,
+    SqliteStore,
+};
+use rotordiag::machines::MachineStore;
+
+/// Both stores' traits in one object.
+pub trait Store: JobStore + MachineStore {}
+impl<T: JobStore + MachineStore> Store for T {}
+
+/// Runs `check` on a fresh SQLite store and, where PostgreSQL is there, on a fresh
+/// PostgreSQL database; `check` gets the store and its name for messages.
+pub fn each_store(test: &str, check: impl Fn(Arc<dyn Store>, &str)) {
+    let dir = std::env::temp_dir().join(format!(
+        "rotordiag-conformance-{}-{test}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sqlite: Arc<dyn Store> = Arc::new(SqliteStore::open(&dir.join("jobs.db")).unwrap());
+    check(sqlite, "sqlite");
+    std::fs::remove_dir_all(&dir).ok();
+    if let Some(url) = crate::pg::database(&format!("conformance_{test}")) {
+        let postgres: Arc<dyn Store> = Arc::new(PgStore::open(&url).unwrap());
+        check(postgres, "postgres");
+    }
+}
+
+fn queued(id: &str) -> JobRecord {
+    JobRecord::queued(
+        id.into(),
+        "simulation",
+        serde_json::json!({"kind": "simulation", "n": id}),
+        1.0,
+    )
+}
+
+const LEASE: f64 = 30.0;
+
+#[test]
+fn claims_take_the_oldest_job_once_and_count_the_attempt() {
+    each_store("claims_oldest", |store, name| {
+        for id in ["a", "b", "c"] {
+            store.save(&queued(id)).unwrap();
+        }
+        let first = store.claim("r1", LEASE, 3).unwrap().unwrap();
+        assert_eq!(
+            (first.id.as_str(), first.state, first.attempts),
+            ("a", JobState::Running, 1),
+            "{name}"
+        );
+        assert_eq!(first.replica.as_deref(), Some("r1"), "{name}");
+        assert_eq!(
+            store.claim("r2", LEASE, 3).unwrap().unwrap().id,
+            "b",
+            "{name}"
+        );
+        assert_eq!(
+            store.claim("r1", LEASE, 3).unwrap().unwrap().id,
+            "c",
+            "{name}"
+        );
+        assert!(store.claim("r2", LEASE, 3).unwrap().is_none(), "{name}");
+        let stored = store.get("a").unwrap().unwrap();
+        assert_eq!(
+            (stored.state, stored.attempts),
+            (JobState::Running, 1),
+            "{name}"
+        );
+        assert_eq!(stored.replica.as_deref(), Some("r1"), "{name}");
+    });
+}
+
+#[test]
+fn concurrent_claims_never_take_a_job_twice() {
+    each_store("concurrent_claims", |store, name| {
+        for k in 0..60 {
+            store.save(&queued(&format!("job-{k:02}"))).unwrap();
+        }
+        let claimers: Vec<_> = (0..4)
+            .map(|r| {
+                let store = store.clone();
+                std::thread::spawn(move || {
+                    let mut mine = Vec::new();
+                    while let Some(job) = store.claim(&format!("r{r}"), LEASE, 3).unwrap() {
+                        mine.push(job.id);
+                    }
+                    mine
+                })
+            })
+            .collect();
+        let claimed: Vec<String> = claimers
+            .into_iter()
+            .flat_map(|c| c.join().unwrap())
+            .collect();
+        let distinct: HashSet<&String> = claimed.iter().collect();
+        assert_eq!(claimed.len(), 60, "{name}: every job claimed");
+        assert_eq!(distinct.len(), 60, "{name}: none twice");
+    });
+}
+
+#[test]
+fn a_lapsed_lease_passes_the_job_on_and_fences_the_old_holder() {
+    each_store("lapsed_lease", |store, name| {
+        store.save(&queued("j")).unwrap();
+        store.claim("old", 0.3, 3).unwrap().unwrap();
+        assert_eq!(
+            store.renew("j", "other", 0.3, 0.1).unwrap(),
+            Lease::Lost,
+            "{name}"
+        );
+        assert_eq!(
+            store.renew("j", "old", 0.3, 0.25).unwrap(),
+            Lease::Held {
+                cancel_requested: false
+            },
+            "{name}"
+        );
+        assert_eq!(store.get("j").unwrap().unwrap().progress, 0.25, "{name}");
+        assert!(
+            store.claim("new", LEASE, 3).unwrap().is_none(),
+            "{name}: held"
+        );
+        std::thread::sleep(Duration::from_millis(500));
+        let again = store
+            .claim("new", LEASE, 3)
+            .unwrap()
+            .expect("claimable once lapsed");
+        assert_eq!(
+            (again.attempts, again.replica.as_deref()),
+            (2, Some("new")),
+            "{name}"
+        );
+        assert_eq!(
+            store.renew("j", "old", LEASE, 0.5).unwrap(),
+            Lease::Lost,
+            "{name}"
+        );
+        let mut ended = again.clone();
+        ended.state = JobState::Succeeded;
+        ended.finished_at = Some(9.0);
+        ended.result = Some(serde_json::json!({"by": "old"}));
+        assert!(!store.finish(&ended, "old", &[]).unwrap(), "{name}: fenced");
+        ended.result = Some(serde_json::json!({"by": "new"}));
+        assert!(
+            store.finish(&ended, "new", &[vec![1.0, -2.5]]).unwrap(),
+            "{name}"
+        );
+        assert!(
+            !store.finish(&ended, "new", &[]).unwrap(),
+            "{name}: ends once"
+        );
+        let stored = store.get("j").unwrap().unwrap();
+        assert_eq!(stored.state, JobState::Succeeded, "{name}");
+        assert_eq!(
+            stored.result,
+            Some(serde_json::json!({"by": "new"})),
+            "{name}"
+        );
+        assert_eq!(
+            store.waveform("j", 0).unwrap(),
+            Some(vec![1.0, -2.5]),
+            "{name}"
+        );
+        assert!(
+            store.claim("x", LEASE, 3).unwrap().is_none(),
+            "{name}: ended"
+        );
+    });
+}
+
+#[test]
+fn a_job_out_of_attempts_fails_when_it_would_be_claimed_again() {
+    each_store("attempts", |store, name| {
+        store.save(&queued("j")).unwrap();
+        store.save(&queued("k")).unwrap();
+        for attempt in 1..=2 {
+            let job = store.claim("r", 0.2, 2).unwrap().unwrap();
+            assert_eq!((job.id.as_str(), job.attempts), ("j", attempt), "{name}");
+            assert!(store.release("j", "r").unwrap(), "{name}");
+        }
+        // j has had its 2 starts: the claim fails it and takes k.
+        let next = store.claim("r", 0.2, 2).unwrap().unwrap();
+        assert_eq!(next.id, "k", "{name}");
+        let failed = store.get("j").unwrap().unwrap();
+        assert_eq!(failed.state, JobState::Failed, "{name}");
+        assert_eq!(
+            failed.error.unwrap().code,
+            FailureCode::Interrupted,
+            "{name}"
+        );
+        assert!(
+            !store.release("k", "someone-else").unwrap(),
+            "{name}: fenced"
+        );
+    });
+}
+
+#[test]
+fn cancel_ends_a_queued_job_and_asks_a_running_one_to_stop() {
+    each_store("cancel", |store, name| {
+        assert_eq!(
+            store.request_cancel("none", 5.0).unwrap(),
+            CancelOutcome::NotFound,
+            "{name}"
+        );
+        store.save(&queued("q")).unwrap();
+        store.save(&queued("r")).unwrap();
+        store.claim("rep", LEASE, 3).unwrap().unwrap();
+        assert_eq!(
+            store.request_cancel("r", 5.0).unwrap(),
+            CancelOutcome::Cancelled,
+            "{name}"
+        );
+        let cancelled = store.get("r").unwrap().unwrap();
+        assert_eq!(
+            (cancelled.state, cancelled.finished_at),
+            (JobState::Cancelled, Some(5.0))
+        );
+        assert_eq!(
+            store.request_cancel("q", 6.0).unwrap(),
+            CancelOutcome::Requested,
+            "{name}"
+        );
+        assert_eq!(
+            store.renew("q", "rep", LEASE, 0.5).unwrap(),
+            Lease::Held {
+                cancel_requested: true
+            },
+            "{name}"
+        );
+        assert_eq!(
+            store.request_cancel("r", 7.0).unwrap(),
+            CancelOutcome::AlreadyEnded(JobState::Cancelled),
+            "{name}"
+        );
+        // A job whose replica died with a cancel pending ends cancelled, not run again.
+        store.save(&queued("d")).unwrap();
+        store.claim("dies", 0.2, 3).unwrap().unwrap();
+        store.request_cancel("d", 8.0).unwrap();
+        std::thread::sleep(Duration::from_millis(400));
+        assert!(store.claim("rep", LEASE, 3).unwrap().is_none(), "{name}");
+        assert_eq!(
+            store.get("d").unwrap().unwrap().state,
+            JobState::Cancelled,
+            "{name}"
+        );
+    });
+}
+
+#[test]
+fn deleting_a_job_takes_its_waveforms_and_its_lease() {
+    each_store("delete", |store, name| {
+        store.save(&queued("j")).unwrap();
+        let mut job = store.claim("r", LEASE, 3).unwrap().unwrap();
+        assert!(store.delete("j").unwrap(), "{name}");
+        assert_eq!(
+            store.renew("j", "r", LEASE, 0.5).unwrap(),
+            Lease::Lost,
+            "{name}"
+        );
+        job.state = JobState::Succeeded;
+        assert!(!store.finish(&job, "r", &[vec![1.0]]).unwrap(), "{name}");
+        assert!(store.get("j").unwrap().is_none(), "{name}");
+        assert!(store.waveform("j", 0).unwrap().is_none(), "{name}");
+        assert!(!store.delete("j").unwrap(), "{name}");
+    });
+}
+
+#[test]
+fn lists_counts_and_pruning_agree() {
+    each_store("lists", |store, name| {
+        for (k, id) in ["a", "b", "c", "d"].into_iter().enumerate() {
+            let mut job = queued(id);
+            if k < 3 {
+                job.state = JobState::Succeeded;
+                job.finished_at = Some(10.0 + k as f64);
+            }
+            store.save(&job).unwrap();
+        }
+        let (page, total) = store.list(1, 2).unwrap();
+        let ids: Vec<&str> = page.iter().map(|j| j.id.as_str()).collect();
+        assert_eq!((ids, total), (vec!["c", "b"], 4), "{name}");
+        assert_eq!(store.list(u64::MAX, u64::MAX).unwrap().0.len(), 0, "{name}");
+        let counts = store.count_by_state().unwrap();
+        assert!(
+            counts.contains(&(JobState::Succeeded, 3)),
+            "{name}: {counts:?}"
+        );
+        assert!(
+            counts.contains(&(JobState::Queued, 1)),
+            "{name}: {counts:?}"
+        );
+        // Ended before 10.5, or beyond the newest 1 ended: a and b go, c and d stay.
+        assert_eq!(store.prune(10.5, 1).unwrap(), 2, "{name}");
+        let (left, _) = store.list(0, 10).unwrap();
+        let ids: Vec<&str> = left.iter().map(|j| j.id.as_str()).collect();
+        assert_eq!(ids, ["d", "c"], "{name}");
+        store.ping().unwrap();
+    });
+}
+
+/// What another replica does reaches a listener; SQLite, one replica's store, says nothing.
+#[test]
+fn postgres_tells_listeners_what_other_replicas_do() {
+    let Some(url) = crate::pg::database("conformance_listen") else {
+        return;
+    };
+    let listener = PgStore::open(&url).unwrap();
+    let (sender, events) = std::sync::mpsc::channel();
+    let sender = std::sync::Mutex::new(sender);
+    listener
+        .listen(Arc::new(move |event| {
+            let _ = sender.lock().unwrap().send(event);
+        }))
+        .unwrap();
+    let other = PgStore::open(&url).unwrap();
+    other.save(&queued("j")).unwrap();
+    let next = |what: &str| {
+        events
+            .recv_timeout(Duration::from_secs(10))
+            .unwrap_or_else(|_| panic!("no event for {what}"))
+    };
+    assert_eq!(next("queued"), JobEvent::Queued);
+    let mut job = other.claim("r", LEASE, 3).unwrap().unwrap();
+    other.request_cancel("j", 1.0).unwrap();
+    assert_eq!(next("cancel"), JobEvent::Cancel("j".into()));
+    job.state = JobState::Cancelled;
+    other.finish(&job, "r", &[]).unwrap();
+    assert_eq!(next("ended"), JobEvent::Ended("j".into()));
+}

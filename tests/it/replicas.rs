@@ -1,0 +1,438 @@
+//! Replicas over one PostgreSQL database, each a real `rotordiag serve` process: a replica
+//! killed mid-run loses nothing; a bad database is refused at the start; and (run by hand,
+//! `--ignored`) the throughput and claim-latency table of the README.
+
+use std::collections::{HashMap, HashSet};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use postgres::types::ToSql;
+use serde_json::{Value, json};
+
+use crate::pg::off_runtime;
+
+/// A `rotordiag serve` process on a port of its own.
+struct Replica {
+    child: Child,
+    base: String,
+}
+
+impl Drop for Replica {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn serve(database: &str, name: &str, extra: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_rotordiag"));
+    command
+        .args(["serve", "--database", database, "--replica-name", name])
+        .args(extra)
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null());
+    command
+}
+
+/// Starts a replica and waits until it is ready.
+async fn replica(database: &str, name: &str, extra: &[&str]) -> Replica {
+    let port = free_port();
+    let listen = format!("127.0.0.1:{port}");
+    let mut args = vec!["--listen", listen.as_str()];
+    args.extend_from_slice(extra);
+    let child = serve(database, name, &args)
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("rotordiag starts");
+    let replica = Replica {
+        child,
+        base: format!("http://{listen}"),
+    };
+    let client = reqwest::Client::new();
+    let started = Instant::now();
+    while !client
+        .get(format!("{}/readyz", replica.base))
+        .send()
+        .await
+        .is_ok_and(|r| r.status() == 200)
+    {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "{name} never got ready"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    replica
+}
+
+/// A connection of the test's own to the replicas' database; each call runs off the async
+/// runtime.
+struct Db(Option<postgres::Client>);
+
+impl Db {
+    fn connect(url: &str) -> Self {
+        Self(Some(off_runtime(|| {
+            postgres::Client::connect(url, postgres::NoTls).unwrap()
+        })))
+    }
+
+    fn query(&mut self, sql: &str, params: &[&(dyn ToSql + Sync)]) -> Vec<postgres::Row> {
+        let client = self.0.as_mut().expect("connected");
+        off_runtime(|| client.query(sql, params).unwrap())
+    }
+}
+
+impl Drop for Db {
+    fn drop(&mut self) {
+        let client = self.0.take();
+        off_runtime(move || drop(client));
+    }
+}
+
+/// Counts each job's `ended` notifications: one per end written. Listening once this returns.
+fn count_ends(url: &str, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<HashMap<String, u32>> {
+    let url = url.to_owned();
+    let (listening, ready) = std::sync::mpsc::channel();
+    let counter = std::thread::spawn(move || {
+        let mut client = postgres::Client::connect(&url, postgres::NoTls).unwrap();
+        client.batch_execute("LISTEN rotordiag_jobs").unwrap();
+        listening.send(()).unwrap();
+        use postgres::fallible_iterator::FallibleIterator;
+        let mut ends = HashMap::new();
+        while !stop.load(Ordering::Relaxed) {
+            let mut notifications = client.notifications();
+            let mut batch = notifications.timeout_iter(Duration::from_millis(200));
+            while let Ok(Some(n)) = batch.next() {
+                if let Some(id) = n.payload().strip_prefix("ended:") {
+                    *ends.entry(id.to_owned()).or_insert(0) += 1;
+                }
+            }
+        }
+        ends
+    });
+    ready.recv().unwrap();
+    counter
+}
+
+/// A short simulation: about a tenth of a second of this build's time.
+fn short_job(k: usize, simulated: f64) -> Value {
+    json!({
+        "preset": "dual-rotor-rig",
+        "speeds_rpm": {"lp": 2000 + k % 50, "hp": 3160},
+        "transient_time": simulated / 2.0,
+        "record_time": simulated / 2.0,
+        "channels": [{"node": 7, "direction": "y"}],
+    })
+}
+
+async fn submit_all(bases: &[&str], count: usize, simulated: f64) -> Vec<String> {
+    let client = reqwest::Client::new();
+    let mut ids = Vec::with_capacity(count);
+    for k in 0..count {
+        let base = bases[k % bases.len()];
+        let response = client
+            .post(format!("{base}/v1/simulations"))
+            .json(&short_job(k, simulated))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), 202);
+        let job: Value = response.json().await.unwrap();
+        ids.push(job["id"].as_str().unwrap().to_owned());
+    }
+    ids
+}
+
+fn count_in(db: &mut Db, state: &str) -> i64 {
+    db.query("SELECT COUNT(*) FROM jobs WHERE state = $1", &[&state])[0].get(0)
+}
+
+/// Waits until `done` jobs have succeeded.
+async fn until_succeeded(db: &mut Db, done: i64, limit: Duration) {
+    let started = Instant::now();
+    while count_in(db, "succeeded") < done {
+        assert!(
+            started.elapsed() < limit,
+            "fewer than {done} jobs succeeded in {limit:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// SIGKILLs replica `a`, and returns the jobs it was running then.
+fn kill_and_see(a: &mut Replica, db: &mut Db) -> HashSet<String> {
+    a.child.kill().unwrap();
+    a.child.wait().unwrap();
+    db.query(
+        "SELECT id FROM jobs WHERE state = 'running' AND replica LIKE 'a-%'",
+        &[],
+    )
+    .iter()
+    .map(|r| r.get(0))
+    .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_killed_replica_loses_nothing() {
+    let Some(url) = crate::pg::database("replicas_kill") else {
+        return;
+    };
+    let flags = [
+        "--lease-seconds",
+        "2",
+        "--max-running",
+        "2",
+        "--queue-capacity",
+        "1000",
+    ];
+    let mut a = replica(&url, "a", &flags).await;
+    let b = replica(&url, "b", &flags).await;
+    let stop = Arc::new(AtomicBool::new(false));
+    let ends = count_ends(&url, stop.clone());
+    let mut client = Db::connect(&url);
+
+    let ids = submit_all(&[&a.base, &b.base], 200, 1.5).await;
+    let mut died = HashSet::new();
+    for done in [40, 110] {
+        until_succeeded(&mut client, done, Duration::from_secs(300)).await;
+        let running_there = kill_and_see(&mut a, &mut client);
+        assert!(
+            !running_there.is_empty(),
+            "the kill at {done} caught no running job"
+        );
+        died.extend(running_there);
+        a = replica(&url, "a", &flags).await;
+    }
+    until_succeeded(&mut client, 200, Duration::from_secs(300)).await;
+    stop.store(true, Ordering::Relaxed);
+    let ends = ends.join().unwrap();
+
+    let rows = client.query(
+        "SELECT id, state, attempts, result IS NOT NULL FROM jobs",
+        &[],
+    );
+    assert_eq!(rows.len(), 200, "no job lost or added");
+    let mut rerun = HashSet::new();
+    for row in &rows {
+        let (id, state, attempts, has_result): (String, String, i32, bool) =
+            (row.get(0), row.get(1), row.get(2), row.get(3));
+        assert_eq!(state, "succeeded", "{id}");
+        assert!(has_result, "{id}: its result is kept");
+        assert_eq!(ends.get(&id), Some(&1), "{id} ended once");
+        if attempts > 1 {
+            rerun.insert(id);
+        }
+    }
+    assert!(ids.iter().all(|id| ends.contains_key(id)));
+    assert_eq!(
+        rerun, died,
+        "run again exactly the jobs the killed replica was running"
+    );
+    let mut replicas = client
+        .query("SELECT DISTINCT split_part(replica, '-', 1) FROM jobs", &[])
+        .iter()
+        .map(|r| r.get::<_, String>(0))
+        .collect::<Vec<_>>();
+    replicas.sort();
+    assert_eq!(replicas, ["a", "b"], "both replicas ran jobs");
+    println!(
+        "kill test: 200 jobs accepted, 200 succeeded, each ended once, {} results kept; 2 SIGKILLs caught {} running jobs, each run again (attempts 2), no other job ran twice",
+        rows.len(),
+        died.len()
+    );
+    drop(b);
+}
+
+/// The start's error for `database`, with what it says.
+fn refused(database: &str) -> String {
+    let output = serve(database, "refused", &["--listen", "127.0.0.1:0"])
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    assert!(!output.status.success(), "{database} was not refused");
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+#[test]
+fn a_bad_database_is_refused_at_the_start_never_replaced_by_sqlite() {
+    let Some(cluster) = crate::pg::cluster() else {
+        return;
+    };
+    let closed = format!("postgres://postgres:x@127.0.0.1:{}/postgres", free_port());
+    let said = refused(&closed);
+    assert!(
+        said.contains("--database") && said.to_lowercase().contains("refused"),
+        "{said}"
+    );
+    assert!(!said.contains(":x@"), "the password is not printed: {said}");
+
+    let said = refused(&cluster.url_with("postgres", "wrong-password"));
+    assert!(said.contains("password authentication failed"), "{said}");
+
+    let url = cluster.database("replicas_newer_schema");
+    drop(rotordiag::jobs::PgStore::open(&url).unwrap());
+    Db::connect(&url).query("UPDATE rotordiag_schema SET version = 99", &[]);
+    let said = refused(&url);
+    assert!(
+        said.contains("schema version 99, newer than this build"),
+        "{said}"
+    );
+
+    let said = refused("mysql://localhost/jobs");
+    assert!(
+        said.contains("mysql:// is not a database this service knows"),
+        "{said}"
+    );
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// The README's scale table: jobs per second with 1, 2 and 4 replicas on this machine (short
+/// jobs, so that the queue is what is measured), and the claim latency (submitted to started)
+/// of jobs submitted one at a time to an idle fleet. Run by hand:
+/// `cargo test --release --test it replicas::throughput -- --ignored --nocapture`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "a measurement, not a test: run it by hand"]
+async fn throughput_with_1_2_and_4_replicas() {
+    println!("| replicas | jobs | wall, s | jobs/s | claim p50, ms | claim p99, ms |");
+    println!("|---|---|---|---|---|---|");
+    for n in [1usize, 2, 4] {
+        let Some(url) = crate::pg::database(&format!("replicas_scale_{n}")) else {
+            return;
+        };
+        let flags = ["--max-running", "1", "--queue-capacity", "10000"];
+        let mut fleet = Vec::new();
+        for k in 0..n {
+            fleet.push(replica(&url, &format!("r{k}"), &flags).await);
+        }
+        let bases: Vec<&str> = fleet.iter().map(|r| r.base.as_str()).collect();
+        let mut client = Db::connect(&url);
+        let count = 400;
+        let started = Instant::now();
+        submit_all(&bases, count, 0.02).await;
+        until_succeeded(&mut client, count as i64, Duration::from_secs(600)).await;
+        let wall = started.elapsed().as_secs_f64();
+        let latencies = claim_latencies(&bases, &mut client).await;
+        println!(
+            "| {n} | {count} | {wall:.2} | {:.0} | {:.1} | {:.1} |",
+            count as f64 / wall,
+            percentile(&latencies, 0.5),
+            percentile(&latencies, 0.99)
+        );
+    }
+}
+
+/// Submits 100 jobs one at a time, each waited for, and returns their claim latencies
+/// (started minus created), ms, sorted.
+async fn claim_latencies(bases: &[&str], client: &mut Db) -> Vec<f64> {
+    let http = reqwest::Client::new();
+    let mut latencies = Vec::new();
+    for k in 0..100 {
+        let base = bases[k % bases.len()];
+        let job: Value = http
+            .post(format!("{base}/v1/simulations?wait=30"))
+            .json(&short_job(k, 0.02))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        let id = job["id"].as_str().unwrap();
+        let rows = client.query(
+            "SELECT started_at - created_at FROM jobs WHERE id = $1",
+            &[&id],
+        );
+        latencies.push(rows[0].get::<_, f64>(0) * 1000.0);
+    }
+    latencies.sort_by(f64::total_cmp);
+    latencies
+}
+
+/// Every replica answers the same for a job, naming the replica that runs it; a cancel sent
+/// to the other replica stops it there.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_replica_answers_the_same_and_cancel_reaches_the_runner() {
+    let Some(url) = crate::pg::database("replicas_same_answer") else {
+        return;
+    };
+    let flags = ["--lease-seconds", "2", "--max-running", "1"];
+    let a = replica(&url, "a", &flags).await;
+    let b = replica(&url, "b", &flags).await;
+    let http = reqwest::Client::new();
+    // A long job submitted to a, then looked at, waited on and cancelled through b.
+    let job: Value = http
+        .post(format!("{}/v1/simulations", a.base))
+        .json(&short_job(0, 60.0))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let id = job["id"].as_str().unwrap().to_owned();
+    let started = Instant::now();
+    let running = loop {
+        let seen: Value = http
+            .get(format!("{}/v1/jobs/{id}", b.base))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if seen["state"] == "running" {
+            break seen;
+        }
+        assert!(started.elapsed() < Duration::from_secs(30), "{seen}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    let runner = running["replica"].as_str().unwrap().to_owned();
+    let from_a: Value = http
+        .get(format!("{}/v1/jobs/{id}", a.base))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(from_a["replica"], runner.as_str());
+    assert_eq!(from_a["state"], "running");
+    let other = if runner.starts_with("a-") { &b } else { &a };
+    let cancel = http
+        .post(format!("{}/v1/jobs/{id}/cancel", other.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        cancel.status(),
+        202,
+        "cancel accepted by the replica not running it"
+    );
+    let ended = loop {
+        let url = format!("{}/v1/jobs/{id}", other.base);
+        let seen: Value = http.get(url).send().await.unwrap().json().await.unwrap();
+        if seen["state"] != "running" || started.elapsed() > Duration::from_secs(30) {
+            break seen;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    assert_eq!(ended["state"], "cancelled", "{ended}");
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "the 60 s job stopped early"
+    );
+}
