@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Builds and runs the image here, with podman and local base images (no registry is reachable
 # and there is no Docker engine), then checks /healthz, one simulation job, one cascade and its
-# plot, and one diagnosis through the published port, and removes what it started.
+# plot, and one diagnosis through the published port; then the replicas stack of
+# docker/compose.replicas.yml on the same image (docker/replicas-smoke-test.sh); and removes
+# what it started.
 #
 #   bash docker/smoke-test.sh
 #
@@ -144,5 +146,9 @@ step "the job survives in the volume"
 podman restart "$container" >/dev/null 2>>"$cache/run.log" || { cat "$cache/run.log"; exit 1; }
 for _ in $(seq 100); do curl -sf "localhost:$port/healthz" >/dev/null && break; sleep 0.2; done
 curl -sf "localhost:$port/v1/jobs" | python3 -c 'import json, sys; print("jobs after a restart:", json.load(sys.stdin)["total"])'
+
+step "the replicas stack on this image (docker/replicas-smoke-test.sh)"
+podman stop "$container" >/dev/null 2>&1 || true
+bash docker/replicas-smoke-test.sh "$image"
 
 step "done: removing the container, its volume and the image"

@@ -71,6 +71,60 @@ fn the_compose_stack_wires_service_prometheus_and_grafana() {
 }
 
 /// Every `rotordiag_*` name in a query.
+/// The replicas stack: every replica on the postgres service's database under a name of its
+/// own, nginx and Prometheus pointing at exactly the replicas, the smoke test's override
+/// naming only services the stack has.
+#[test]
+fn the_replicas_stack_points_nginx_and_prometheus_at_every_replica() {
+    let mut compose = yaml("docker/compose.replicas.yml");
+    compose.apply_merge().unwrap();
+    let services = compose["services"].as_mapping().unwrap();
+    let mut replicas: Vec<String> = Vec::new();
+    let mut names = std::collections::HashSet::new();
+    for (name, service) in services {
+        let environment = &service["environment"];
+        let Some(database) = environment["ROTORDIAG_DATABASE"].as_str() else {
+            continue;
+        };
+        assert!(database.starts_with("postgres://") && database.contains("@postgres:5432/"));
+        let replica = environment["ROTORDIAG_REPLICA_NAME"].as_str().unwrap();
+        assert!(names.insert(replica.to_owned()), "{replica} named twice");
+        replicas.push(format!("{}:8080", name.as_str().unwrap()));
+    }
+    replicas.sort();
+    assert_eq!(replicas, ["rotordiag-1:8080", "rotordiag-2:8080"]);
+
+    let nginx = read("docker/nginx.conf");
+    let mut upstream: Vec<String> = nginx
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("server "))
+        .filter(|l| !l.ends_with('{'))
+        .map(|l| {
+            l.split_whitespace()
+                .next()
+                .unwrap()
+                .trim_end_matches(';')
+                .to_owned()
+        })
+        .collect();
+    upstream.sort();
+    assert_eq!(upstream, replicas, "nginx balances over every replica");
+    let balancer = &compose["services"]["balancer"];
+    assert!(
+        strings(&balancer["volumes"]).contains(&"./nginx.conf:/etc/nginx/nginx.conf:ro".to_owned())
+    );
+
+    let prometheus = yaml("docker/prometheus.replicas.yml");
+    let mut targets = strings(&prometheus["scrape_configs"][0]["static_configs"][0]["targets"]);
+    targets.sort();
+    assert_eq!(targets, replicas, "Prometheus scrapes every replica");
+
+    let local = yaml("docker/local/compose.override.yml");
+    for (name, _) in local["services"].as_mapping().unwrap() {
+        assert!(services.contains_key(name), "{name:?} is not in the stack");
+    }
+}
+
 fn metric_names(expr: &str) -> Vec<String> {
     expr.match_indices("rotordiag_")
         .map(|(start, _)| {
