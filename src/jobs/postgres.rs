@@ -90,8 +90,21 @@ CREATE INDEX measurements_by_time ON measurements (machine_id, taken_at);
 CREATE INDEX measurements_by_sensor ON measurements (machine_id, sensor, taken_at);
 ";
 
+/// Version 3: results and reports compressed with lz4 rather than pglz where the server has
+/// it (measured on a 4 MB cascade result: stored in 0.99 MB against pglz's 1.01 MB, written in
+/// 45 ms against 95 ms; README, "Replicas"). A server built without lz4 keeps pglz.
+const LZ4_SCHEMA: &str = "
+DO $$ BEGIN
+    ALTER TABLE jobs ALTER COLUMN result SET COMPRESSION lz4;
+    ALTER TABLE jobs ALTER COLUMN request SET COMPRESSION lz4;
+    ALTER TABLE measurements ALTER COLUMN report SET COMPRESSION lz4;
+EXCEPTION WHEN feature_not_supported THEN
+    RAISE NOTICE 'lz4 is not built in: results stay compressed with pglz';
+END $$;
+";
+
 /// The migrations in order; `rotordiag_schema.version` is how many the database has had.
-const MIGRATIONS: [&str; 2] = [JOBS_SCHEMA, MACHINE_SCHEMA];
+const MIGRATIONS: [&str; 3] = [JOBS_SCHEMA, MACHINE_SCHEMA, LZ4_SCHEMA];
 
 /// The schema version this build writes.
 pub const PG_SCHEMA_VERSION: i32 = MIGRATIONS.len() as i32;

@@ -336,3 +336,33 @@ fn postgres_tells_listeners_what_other_replicas_do() {
     other.finish(&job, "r", &[]).unwrap();
     assert_eq!(next("ended"), JobEvent::Ended("j".into()));
 }
+
+/// PostgreSQL's migrations reach this build's version, once, with lz4 on the results.
+#[test]
+fn postgres_migrations_reach_this_version_with_lz4_results() {
+    let Some(url) = crate::pg::database("conformance_migrations") else {
+        return;
+    };
+    drop(PgStore::open(&url).unwrap());
+    drop(PgStore::open(&url).unwrap());
+    let mut client = postgres::Client::connect(&url, postgres::NoTls).unwrap();
+    let version: i32 = client
+        .query_one("SELECT version FROM rotordiag_schema", &[])
+        .unwrap()
+        .get(0);
+    assert_eq!(version, 3);
+    let rows: i64 = client
+        .query_one("SELECT COUNT(*) FROM rotordiag_schema", &[])
+        .unwrap()
+        .get(0);
+    assert_eq!(rows, 1);
+    let compression: i8 = client
+        .query_one(
+            "SELECT attcompression FROM pg_attribute
+             WHERE attrelid = 'jobs'::regclass AND attname = 'result'",
+            &[],
+        )
+        .unwrap()
+        .get(0);
+    assert_eq!(compression as u8, b'l', "results compressed with lz4");
+}
