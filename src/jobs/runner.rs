@@ -301,9 +301,9 @@ impl JobRunner {
     /// use and are free now.
     fn launch(self: &Arc<Self>, record: JobRecord, permit: OwnedSemaphorePermit) {
         let request = serde_json::from_value::<JobRequest>(record.request.clone());
-        let extra = request
-            .as_ref()
-            .map_or(0, |r| r.points().min(self.config.max_running.max(1)) - 1);
+        let extra = request.as_ref().map_or(0, |r| {
+            r.points().min(self.config.max_running).saturating_sub(1)
+        });
         let permits: Vec<_> = std::iter::once(permit)
             .chain((0..extra).map_while(|_| self.permits.clone().try_acquire_owned().ok()))
             .collect();
@@ -318,6 +318,10 @@ impl JobRunner {
             done: watch::channel(false).0,
         });
         self.live().insert(record.id.clone(), live.clone());
+        if self.is_shutting_down() {
+            // Claimed as the shutdown began: it goes straight back to the queue.
+            live.controls.cancel.store(true, Ordering::SeqCst);
+        }
         self.idle.send_modify(|n| *n += 1);
         self.running.fetch_add(1, Ordering::AcqRel);
         let runner = self.clone();
