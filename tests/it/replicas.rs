@@ -362,10 +362,10 @@ async fn claim_latencies(bases: &[&str], client: &mut Db) -> Vec<f64> {
     latencies
 }
 
-/// Every replica answers the same for a job, naming the replica that runs it; a cancel sent
-/// to the other replica stops it there.
+/// Every replica answers the same for a job, naming the replica that runs it; `?wait=` on one
+/// replica ends when the job ends on the other; a cancel sent to the other replica stops it.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn every_replica_answers_the_same_and_cancel_reaches_the_runner() {
+async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
     let Some(url) = crate::pg::database("replicas_same_answer") else {
         return;
     };
@@ -411,7 +411,27 @@ async fn every_replica_answers_the_same_and_cancel_reaches_the_runner() {
         .unwrap();
     assert_eq!(from_a["replica"], runner.as_str());
     assert_eq!(from_a["state"], "running");
-    let other = if runner.starts_with("a-") { &b } else { &a };
+    let (busy, other) = if runner.starts_with("a-") {
+        (&a, &b)
+    } else {
+        (&b, &a)
+    };
+    // The busy replica has no free run permit: a job submitted to it with ?wait= runs on the
+    // other, and the wait ends on the other's end.
+    let response = http
+        .post(format!("{}/v1/simulations?wait=30", busy.base))
+        .json(&short_job(1, 0.2))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 200, "the wait saw the end elsewhere");
+    let short: Value = response.json().await.unwrap();
+    assert_eq!(short["state"], "succeeded", "{short}");
+    let elsewhere = short["replica"].as_str().unwrap();
+    assert!(
+        !elsewhere.starts_with(&runner[..2]),
+        "{elsewhere} is not {runner}"
+    );
     let cancel = http
         .post(format!("{}/v1/jobs/{id}/cancel", other.base))
         .send()
