@@ -21,8 +21,9 @@ static RUNTIME: LazyLock<tokio::runtime::Runtime> = LazyLock::new(|| {
 static APP: LazyLock<axum::Router> = LazyLock::new(|| {
     let folder = std::env::temp_dir().join(format!("rotordiag-fuzz-{}", std::process::id()));
     std::fs::create_dir_all(&folder).expect("a scratch folder");
-    let config = ServiceConfig::new("127.0.0.1:0".parse().unwrap(), folder.join("jobs.db"));
-    let store = Arc::new(SqliteStore::open(&config.database).expect("a store"));
+    let database = folder.join("jobs.db");
+    let config = ServiceConfig::new("127.0.0.1:0".parse().unwrap(), &database);
+    let store = Arc::new(SqliteStore::open(&database).expect("a store"));
     let runner = JobRunner::new(
         store.clone(),
         RunnerConfig {
@@ -32,7 +33,10 @@ static APP: LazyLock<axum::Router> = LazyLock::new(|| {
             retention: Retention::DEFAULT,
             max_job_time: std::time::Duration::from_secs(60),
             max_result_bytes: 1 << 30,
+            lease: RunnerConfig::LEASE,
+            poll_interval: RunnerConfig::POLL_INTERVAL,
         },
+        "fuzz".to_owned(),
     );
     let _guard = RUNTIME.enter();
     router(AppState::new(runner, store, config)).expect("a router")
