@@ -27,6 +27,16 @@ impl Database {
     }
 }
 
+/// Whether `text` reads as libpq's `host=… dbname=…` form, which must not be taken for an
+/// SQLite file name.
+fn looks_like_libpq_keywords(text: &str) -> bool {
+    const KEYWORDS: [&str; 6] = ["host", "hostaddr", "port", "dbname", "user", "password"];
+    text.split_whitespace().any(|word| {
+        word.split_once('=')
+            .is_some_and(|(key, _)| KEYWORDS.contains(&key))
+    })
+}
+
 /// `url` with the password of its user part replaced by `***`.
 pub fn redact_password(url: &str) -> String {
     let Some((scheme, rest)) = url.split_once("://") else {
@@ -244,6 +254,9 @@ impl ServiceConfig {
             Some(("postgres" | "postgresql", _)) => Ok(Database::Postgres(text.to_owned())),
             Some((scheme, _)) if !scheme.contains('/') => Err(format!(
                 "--database: {scheme}:// is not a database this service knows; give an SQLite file path or a postgres:// URL"
+            )),
+            _ if looks_like_libpq_keywords(text) => Err(format!(
+                "--database: {text:?} looks like a PostgreSQL key=value connection string; give it as a URL, postgres://user:password@host:port/database (a file path selects SQLite)"
             )),
             _ => Ok(Database::Sqlite(PathBuf::from(text))),
         }

@@ -294,6 +294,79 @@ fn a_bad_database_is_refused_at_the_start_never_replaced_by_sqlite() {
         said.contains("mysql:// is not a database this service knows"),
         "{said}"
     );
+    let said = refused("host=localhost dbname=rotordiag user=rotordiag");
+    assert!(said.contains("key=value connection string"), "{said}");
+}
+
+/// A replica stopped with SIGTERM puts its running job back in the queue at once: the other
+/// replica runs it long before the lease (60 s) could have run out.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stopped_replica_hands_its_job_to_another_at_once() {
+    let Some(url) = crate::pg::database("replicas_sigterm") else {
+        return;
+    };
+    let flags = ["--lease-seconds", "60", "--max-running", "1"];
+    let mut a = replica(&url, "a", &flags).await;
+    let mut b = replica(&url, "b", &flags).await;
+    let http = reqwest::Client::new();
+    let job: Value = http
+        .post(format!("{}/v1/simulations", a.base))
+        .json(&short_job(0, 6.0))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let id = job["id"].as_str().unwrap().to_owned();
+    let mut db = Db::connect(&url);
+    let holder = |db: &mut Db| -> Option<String> {
+        db.query(
+            "SELECT replica FROM jobs WHERE id = $1 AND state = 'running'",
+            &[&id],
+        )
+        .first()
+        .map(|r| r.get(0))
+    };
+    let started = Instant::now();
+    let first = loop {
+        if let Some(replica) = holder(&mut db) {
+            break replica;
+        }
+        assert!(started.elapsed() < Duration::from_secs(30), "never ran");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    let (stopped, base) = if first.starts_with("a-") {
+        (&mut a, b.base.clone())
+    } else {
+        (&mut b, a.base.clone())
+    };
+    let pid = stopped.child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    stopped.child.wait().unwrap();
+    let stopped_at = Instant::now();
+    let done = loop {
+        let url = format!("{base}/v1/jobs/{id}");
+        let seen: Value = http.get(url).send().await.unwrap().json().await.unwrap();
+        if seen["state"] == "succeeded" || stopped_at.elapsed() > Duration::from_secs(50) {
+            break seen;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    assert_eq!(done["state"], "succeeded", "{done}");
+    assert_eq!(done["attempts"], 2, "{done}");
+    assert_ne!(done["replica"].as_str(), Some(first.as_str()), "{done}");
+    println!(
+        "SIGTERM: the job went from {first} to {} and succeeded {:.1} s after the stop",
+        done["replica"],
+        stopped_at.elapsed().as_secs_f64()
+    );
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
