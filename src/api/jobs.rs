@@ -23,7 +23,8 @@ pub struct Job {
     pub kind: String,
     /// Where the job is in its life.
     pub state: JobState,
-    /// Fraction of the simulated time done, 0 to 1.
+    /// Fraction of the simulated time done, 0 to 1, as the replica running the job last
+    /// stored it (every second): the same from every replica.
     pub progress: f64,
     /// When the job was submitted, s since the Unix epoch.
     pub created_at: f64,

@@ -83,6 +83,9 @@ impl JobRequest {
     }
 }
 
+/// How often a running job's progress is stored (with its lease), at the longest.
+pub const PROGRESS_INTERVAL: Duration = Duration::from_secs(1);
+
 /// Runner settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunnerConfig {
@@ -345,10 +348,11 @@ impl JobRunner {
         });
     }
 
-    /// Renews a running job's lease every third of it, with its progress; stops the job when
-    /// a cancel is asked for or the lease is lost.
+    /// Renews a running job's lease every third of it, and at least every
+    /// [`PROGRESS_INTERVAL`], with its progress; stops the job when a cancel is asked for or
+    /// the lease is lost.
     async fn heartbeat(self: Arc<Self>, id: String, live: Arc<LiveJob>) {
-        let every = self.config.lease / 3;
+        let every = (self.config.lease / 3).min(PROGRESS_INTERVAL);
         loop {
             tokio::time::sleep(every).await;
             let progress = f64::from_bits(live.controls.progress.load(Ordering::Relaxed));
@@ -506,14 +510,12 @@ impl JobRunner {
         self.shutting_down.load(Ordering::Relaxed)
     }
 
-    /// A record with its progress: 1 once succeeded, the engine's fraction while it runs
-    /// here, what its replica last reported while it runs elsewhere.
+    /// A record with its progress: 1 once succeeded, else what its replica last stored (at
+    /// most [`PROGRESS_INTERVAL`] old), so that every replica answers the same.
     fn view(&self, record: JobRecord) -> JobView {
         let progress = match record.state {
             JobState::Succeeded => 1.0,
-            _ => self.live().get(&record.id).map_or(record.progress, |live| {
-                f64::from_bits(live.controls.progress.load(Ordering::Relaxed))
-            }),
+            _ => record.progress,
         };
         JobView { record, progress }
     }

@@ -484,6 +484,22 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
         .unwrap();
     assert_eq!(from_a["replica"], runner.as_str());
     assert_eq!(from_a["state"], "running");
+    // The whole answer, progress included, is the same from both (a renewal, once a second,
+    // may fall between two reads: then the next pair).
+    let mut pairs = Vec::new();
+    for _ in 0..10 {
+        let url_a = format!("{}/v1/jobs/{id}", a.base);
+        let url_b = format!("{}/v1/jobs/{id}", b.base);
+        let seen_a: Value = http.get(url_a).send().await.unwrap().json().await.unwrap();
+        let seen_b: Value = http.get(url_b).send().await.unwrap().json().await.unwrap();
+        let same = seen_a == seen_b;
+        pairs.push((seen_a, seen_b));
+        if same {
+            break;
+        }
+    }
+    let (last_a, last_b) = pairs.last().unwrap();
+    assert_eq!(last_a, last_b, "the replicas answer differently");
     let (busy, other) = if runner.starts_with("a-") {
         (&a, &b)
     } else {
