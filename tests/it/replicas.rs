@@ -500,6 +500,30 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
     }
     let (last_a, last_b) = pairs.last().unwrap();
     assert_eq!(last_a, last_b, "the replicas answer differently");
+    // A machine made through one replica is the other's too, and its name is taken there.
+    let machine = json!({
+        "name": "rig-shared",
+        "preset": "dual-rotor-rig",
+        "sensors": [{"name": "7y", "node": 7, "direction": "y", "sample_rate_hz": 2000.0}]
+    });
+    let made = http
+        .post(format!("{}/v1/machines", a.base))
+        .json(&machine)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(made.status(), 201);
+    let made: Value = made.json().await.unwrap();
+    let url = format!("{}/v1/machines/{}", b.base, made["id"].as_str().unwrap());
+    let seen: Value = http.get(url).send().await.unwrap().json().await.unwrap();
+    assert_eq!(seen["name"], "rig-shared", "{seen}");
+    let again = http
+        .post(format!("{}/v1/machines", b.base))
+        .json(&machine)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(again.status(), 409, "the name is taken in the shared store");
     let (busy, other) = if runner.starts_with("a-") {
         (&a, &b)
     } else {
