@@ -13,6 +13,8 @@ use super::{TestServer, config, folder, is_state, simulation};
 fn spawn_service(database: &std::path::Path) -> (Child, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_rotordiag"))
         .args(["serve", "--listen", "127.0.0.1:0", "--max-running", "2"])
+        // The restarted process runs the killed one's jobs once their leases run out.
+        .args(["--lease-seconds", "2"])
         .arg("--database")
         .arg(database)
         .env("ROTORDIAG_LOG_FORMAT", "json")
