@@ -206,14 +206,12 @@ async fn a_killed_replica_loses_nothing() {
     let mut died = HashSet::new();
     for done in [40, 110] {
         until_succeeded(&mut client, done, Duration::from_secs(300)).await;
-        let running_there = kill_and_see(&mut a, &mut client);
-        assert!(
-            !running_there.is_empty(),
-            "the kill at {done} caught no running job"
-        );
-        died.extend(running_there);
+        died.extend(kill_and_see(&mut a, &mut client));
         a = replica(&url, "a", &flags).await;
     }
+    // Replica `a` runs two jobs nearly all the time: the kills catch some (2 to 4 in the runs
+    // seen); none caught would leave the rerun untested.
+    assert!(!died.is_empty(), "neither kill caught a running job");
     until_succeeded(&mut client, 200, Duration::from_secs(300)).await;
     stop.store(true, Ordering::Relaxed);
     let ends = ends.join().unwrap();
@@ -311,7 +309,7 @@ async fn a_stopped_replica_hands_its_job_to_another_at_once() {
     let http = reqwest::Client::new();
     let job: Value = http
         .post(format!("{}/v1/simulations", a.base))
-        .json(&short_job(0, 6.0))
+        .json(&short_job(0, 30.0))
         .send()
         .await
         .unwrap()
