@@ -38,7 +38,7 @@ fn looks_like_libpq_keywords(text: &str) -> bool {
 }
 
 /// `url` with the password of its user part replaced by `***`.
-pub fn redact_password(url: &str) -> String {
+fn redact_password(url: &str) -> String {
     let Some((scheme, rest)) = url.split_once("://") else {
         return url.to_owned();
     };

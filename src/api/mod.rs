@@ -26,7 +26,7 @@ mod waveforms;
 mod web;
 
 pub use code::Code;
-pub use config::{Database, LogFormat, ServiceConfig, redact_password};
+pub use config::{Database, LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
 pub use openapi::openapi_json;
 
@@ -178,18 +178,20 @@ async fn open_store(
     let named = database.display();
     let target = database.clone();
     let opened = tokio::task::spawn_blocking(move || match target {
-        Database::Sqlite(path) => SqliteStore::open(&path).map(|s| {
-            let s = Arc::new(s);
-            (s.clone() as Arc<dyn JobStore>, s as Arc<dyn MachineStore>)
-        }),
-        Database::Postgres(url) => PgStore::open(&url).map(|s| {
-            let s = Arc::new(s);
-            (s.clone() as Arc<dyn JobStore>, s as Arc<dyn MachineStore>)
-        }),
+        Database::Sqlite(path) => SqliteStore::open(&path).map(both_traits),
+        Database::Postgres(url) => PgStore::open(&url).map(both_traits),
     })
     .await
     .map_err(|e| e.to_string())?;
     opened.map_err(|e| format!("--database {named}: {e}"))
+}
+
+/// One store as both its jobs and its machines.
+fn both_traits<S: JobStore + MachineStore + 'static>(
+    store: S,
+) -> (Arc<dyn JobStore>, Arc<dyn MachineStore>) {
+    let store = Arc::new(store);
+    (store.clone(), store)
 }
 
 /// SIGINT or SIGTERM.

@@ -9,6 +9,7 @@ mod store;
 
 pub use failure::{FailureCode, JobFailure};
 pub use postgres::PgStore;
+pub(crate) use postgres::bigint;
 pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError, replica_name};
 pub use store::{
     CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,

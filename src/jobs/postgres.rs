@@ -215,10 +215,7 @@ fn row_to_job(row: &Row) -> Result<JobRecord, StoreError> {
     Ok(JobRecord {
         id: row.try_get(0)?,
         kind: row.try_get(1)?,
-        state: JobState::ALL
-            .into_iter()
-            .find(|s| s.as_str() == state)
-            .unwrap_or(JobState::Failed),
+        state: JobState::parse(&state).unwrap_or(JobState::Failed),
         request: row.try_get(3)?,
         created_at: row.try_get(4)?,
         started_at: row.try_get(5)?,
@@ -250,8 +247,8 @@ fn notify(transaction: &mut Transaction<'_>, payload: &str) -> Result<(), StoreE
     Ok(())
 }
 
-/// Page bounds as PostgreSQL's bigint.
-fn bigint(value: u64) -> i64 {
+/// Page bounds and counts as PostgreSQL's bigint.
+pub(crate) fn bigint(value: u64) -> i64 {
     i64::try_from(value).unwrap_or(i64::MAX)
 }
 
@@ -427,7 +424,7 @@ impl JobStore for PgStore {
             .query_opt("SELECT state FROM jobs WHERE id = $1 FOR UPDATE", &[&id])?
             .map(|row| row.try_get(0))
             .transpose()?;
-        let state = state.and_then(|s| JobState::ALL.into_iter().find(|x| x.as_str() == s));
+        let state = state.as_deref().and_then(JobState::parse);
         let outcome = match state {
             None => CancelOutcome::NotFound,
             Some(JobState::Queued) => {
@@ -549,42 +546,47 @@ fn listen_until_closed(
     sink: &EventSink,
 ) {
     while !closed.load(Ordering::Relaxed) {
-        let mut failed = false;
-        {
-            let mut notifications = client.notifications();
-            let mut batch = notifications.timeout_iter(Duration::from_secs(1));
-            loop {
-                match batch.next() {
-                    Ok(Some(notification)) => deliver(notification.payload(), sink),
-                    Ok(None) => break,
-                    Err(error) => {
-                        tracing::warn!(%error, "the store's listener lost its connection");
-                        failed = true;
-                        break;
-                    }
-                }
-            }
+        if forward_for_a_second(&mut client, sink) {
+            continue;
         }
-        if failed || client.is_closed() {
-            loop {
-                if closed.load(Ordering::Relaxed) {
-                    return;
-                }
-                std::thread::sleep(Duration::from_secs(1));
-                match listening_client(config) {
-                    Ok(fresh) => {
-                        client = fresh;
-                        // What was missed while away: waiters and the dispatcher look again.
-                        sink(JobEvent::Queued);
-                        break;
-                    }
-                    Err(error) => {
-                        tracing::warn!(%error, "the store's listener cannot reconnect yet")
-                    }
-                }
+        let Some(fresh) = reconnect(config, closed) else {
+            return;
+        };
+        client = fresh;
+        // What was missed while away: the dispatcher and the waiters look again.
+        sink(JobEvent::Queued);
+    }
+}
+
+/// Forwards what arrives within a second; false when the connection is lost.
+fn forward_for_a_second(client: &mut Client, sink: &EventSink) -> bool {
+    let mut notifications = client.notifications();
+    let mut batch = notifications.timeout_iter(Duration::from_secs(1));
+    loop {
+        match batch.next() {
+            Ok(Some(notification)) => deliver(notification.payload(), sink),
+            Ok(None) => break,
+            Err(error) => {
+                tracing::warn!(%error, "the store's listener lost its connection");
+                return false;
             }
         }
     }
+    drop(batch);
+    drop(notifications);
+    !client.is_closed()
+}
+
+/// Tries to listen again every second until it can, or the store closes (None).
+fn reconnect(config: &postgres::Config, closed: &AtomicBool) -> Option<Client> {
+    while !closed.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_secs(1));
+        match listening_client(config) {
+            Ok(client) => return Some(client),
+            Err(error) => tracing::warn!(%error, "the store's listener cannot reconnect yet"),
+        }
+    }
+    None
 }
 
 /// A notification's payload as events.

@@ -14,6 +14,7 @@ use std::path::Path;
 use std::sync::Mutex;
 
 use super::failure::JobFailure;
+pub(crate) use crate::machines::now;
 use rusqlite::{Connection, OptionalExtension, params};
 use serde::{Deserialize, Serialize};
 
@@ -48,7 +49,7 @@ impl JobState {
         }
     }
 
-    fn parse(text: &str) -> Option<Self> {
+    pub(crate) fn parse(text: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|s| s.as_str() == text)
     }
 
@@ -424,13 +425,6 @@ pub(crate) fn every_state(counts: &[(String, i64)]) -> Vec<(JobState, u64)> {
             (state, count)
         })
         .collect()
-}
-
-/// Seconds since the Unix epoch by this host's clock.
-pub(crate) fn now() -> f64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// What a claim does with a claimable job: the job as it is to be written, and whether it

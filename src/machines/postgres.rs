@@ -8,14 +8,10 @@ use postgres::types::ToSql;
 use super::Machine;
 use super::measurement::StoredMeasurement;
 use super::store::{
-    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, reading_from_text,
+    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, corrupt, reading_from_text,
     reading_text, verdict_figures,
 };
-use crate::jobs::{PgStore, StoreError, waveform_bytes, waveform_samples};
-
-fn corrupt(error: impl std::fmt::Display) -> StoreError {
-    StoreError::Corrupt(error.to_string())
-}
+use crate::jobs::{PgStore, StoreError, bigint, waveform_bytes, waveform_samples};
 
 fn json<T: serde::Serialize>(value: &T) -> serde_json::Value {
     serde_json::to_value(value).expect("stored values serialise")
@@ -77,10 +73,6 @@ fn row_to_summary(row: &Row) -> Result<MeasurementSummary, StoreError> {
         contact_fraction: row.try_get(5)?,
         reference: row.try_get(6)?,
     })
-}
-
-fn bigint(value: u64) -> i64 {
-    i64::try_from(value).unwrap_or(i64::MAX)
 }
 
 impl PgStore {

@@ -122,7 +122,7 @@ pub trait MachineStore: Send + Sync {
     fn expire_samples(&self, stored_before: f64) -> Result<u64, StoreError>;
 }
 
-fn corrupt(error: impl std::fmt::Display) -> StoreError {
+pub(super) fn corrupt(error: impl std::fmt::Display) -> StoreError {
     StoreError::Corrupt(error.to_string())
 }
 

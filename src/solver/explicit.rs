@@ -40,8 +40,8 @@ pub(super) fn integrate(
     driver: &mut Driver<'_>,
 ) -> Result<(), StopReason> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU reports AVX2 and FMA.
+    if super::wide_lanes() {
+        // SAFETY: `wide_lanes` holds only where the CPU reports AVX2 and FMA.
         return unsafe { integrate_avx2(tableau, system, t, y, t_end, options, driver) };
     }
     integrate_on(tableau, system, t, y, t_end, options, driver)

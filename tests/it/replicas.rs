@@ -17,6 +17,25 @@ use crate::pg::off_runtime;
 struct Replica {
     child: Child,
     base: String,
+    http: reqwest::Client,
+}
+
+impl Replica {
+    /// `GET path` as JSON.
+    async fn get(&self, path: &str) -> Value {
+        let response = self.http.get(format!("{}{path}", self.base)).send().await;
+        response.unwrap().json().await.unwrap()
+    }
+
+    /// `POST path` with a JSON body, or none.
+    async fn post(&self, path: &str, body: Option<&Value>) -> reqwest::Response {
+        let request = self.http.post(format!("{}{path}", self.base));
+        let request = match body {
+            Some(body) => request.json(body),
+            None => request,
+        };
+        request.send().await.unwrap()
+    }
 }
 
 impl Drop for Replica {
@@ -58,10 +77,11 @@ async fn replica(database: &str, name: &str, extra: &[&str]) -> Replica {
     let replica = Replica {
         child,
         base: format!("http://{listen}"),
+        http: reqwest::Client::new(),
     };
-    let client = reqwest::Client::new();
     let started = Instant::now();
-    while !client
+    while !replica
+        .http
         .get(format!("{}/readyz", replica.base))
         .send()
         .await
@@ -125,7 +145,7 @@ fn count_ends(url: &str, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<HashM
     counter
 }
 
-/// A short simulation: about a tenth of a second of this build's time.
+/// A simulation of `simulated` seconds of machine time, at an LP speed that varies with `k`.
 fn short_job(k: usize, simulated: f64) -> Value {
     json!({
         "preset": "dual-rotor-rig",
@@ -136,17 +156,14 @@ fn short_job(k: usize, simulated: f64) -> Value {
     })
 }
 
-async fn submit_all(bases: &[&str], count: usize, simulated: f64) -> Vec<String> {
-    let client = reqwest::Client::new();
+/// Submits `count` jobs, one after another, to the replicas in turn; their ids.
+async fn submit_all(fleet: &[&Replica], count: usize, simulated: f64) -> Vec<String> {
     let mut ids = Vec::with_capacity(count);
     for k in 0..count {
-        let base = bases[k % bases.len()];
-        let response = client
-            .post(format!("{base}/v1/simulations"))
-            .json(&short_job(k, simulated))
-            .send()
-            .await
-            .unwrap();
+        let job = short_job(k, simulated);
+        let response = fleet[k % fleet.len()]
+            .post("/v1/simulations", Some(&job))
+            .await;
         assert_eq!(response.status(), 202);
         let job: Value = response.json().await.unwrap();
         ids.push(job["id"].as_str().unwrap().to_owned());
@@ -202,7 +219,7 @@ async fn a_killed_replica_loses_nothing() {
     let ends = count_ends(&url, stop.clone());
     let mut client = Db::connect(&url);
 
-    let ids = submit_all(&[&a.base, &b.base], 200, 1.5).await;
+    let ids = submit_all(&[&a, &b], 200, 1.5).await;
     let mut died = HashSet::new();
     for done in [40, 110] {
         until_succeeded(&mut client, done, Duration::from_secs(300)).await;
@@ -306,13 +323,9 @@ async fn a_stopped_replica_hands_its_job_to_another_at_once() {
     let flags = ["--lease-seconds", "60", "--max-running", "1"];
     let mut a = replica(&url, "a", &flags).await;
     let mut b = replica(&url, "b", &flags).await;
-    let http = reqwest::Client::new();
-    let job: Value = http
-        .post(format!("{}/v1/simulations", a.base))
-        .json(&short_job(0, 30.0))
-        .send()
+    let job: Value = a
+        .post("/v1/simulations", Some(&short_job(0, 30.0)))
         .await
-        .unwrap()
         .json()
         .await
         .unwrap();
@@ -334,10 +347,10 @@ async fn a_stopped_replica_hands_its_job_to_another_at_once() {
         assert!(started.elapsed() < Duration::from_secs(30), "never ran");
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
-    let (stopped, base) = if first.starts_with("a-") {
-        (&mut a, b.base.clone())
+    let (stopped, survivor) = if first.starts_with("a-") {
+        (&mut a, &b)
     } else {
-        (&mut b, a.base.clone())
+        (&mut b, &a)
     };
     let pid = stopped.child.id().to_string();
     assert!(
@@ -350,8 +363,7 @@ async fn a_stopped_replica_hands_its_job_to_another_at_once() {
     stopped.child.wait().unwrap();
     let stopped_at = Instant::now();
     let done = loop {
-        let url = format!("{base}/v1/jobs/{id}");
-        let seen: Value = http.get(url).send().await.unwrap().json().await.unwrap();
+        let seen = survivor.get(&format!("/v1/jobs/{id}")).await;
         if seen["state"] == "succeeded" || stopped_at.elapsed() > Duration::from_secs(50) {
             break seen;
         }
@@ -389,14 +401,14 @@ async fn throughput_with_1_2_and_4_replicas() {
         for k in 0..n {
             fleet.push(replica(&url, &format!("r{k}"), &flags).await);
         }
-        let bases: Vec<&str> = fleet.iter().map(|r| r.base.as_str()).collect();
+        let fleet: Vec<&Replica> = fleet.iter().collect();
         let mut client = Db::connect(&url);
         let count = 400;
         let started = Instant::now();
-        submit_all(&bases, count, 0.02).await;
+        submit_all(&fleet, count, 0.02).await;
         until_succeeded(&mut client, count as i64, Duration::from_secs(600)).await;
         let wall = started.elapsed().as_secs_f64();
-        let latencies = claim_latencies(&bases, &mut client).await;
+        let latencies = claim_latencies(&fleet, &mut client).await;
         println!(
             "| {n} | {count} | {wall:.2} | {:.0} | {:.1} | {:.1} |",
             count as f64 / wall,
@@ -408,17 +420,12 @@ async fn throughput_with_1_2_and_4_replicas() {
 
 /// Submits 100 jobs one at a time, each waited for, and returns their claim latencies
 /// (started minus created), ms, sorted.
-async fn claim_latencies(bases: &[&str], client: &mut Db) -> Vec<f64> {
-    let http = reqwest::Client::new();
+async fn claim_latencies(fleet: &[&Replica], client: &mut Db) -> Vec<f64> {
     let mut latencies = Vec::new();
     for k in 0..100 {
-        let base = bases[k % bases.len()];
-        let job: Value = http
-            .post(format!("{base}/v1/simulations?wait=30"))
-            .json(&short_job(k, 0.02))
-            .send()
+        let job: Value = fleet[k % fleet.len()]
+            .post("/v1/simulations?wait=30", Some(&short_job(k, 0.02)))
             .await
-            .unwrap()
             .json()
             .await
             .unwrap();
@@ -443,28 +450,17 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
     let flags = ["--lease-seconds", "2", "--max-running", "1"];
     let a = replica(&url, "a", &flags).await;
     let b = replica(&url, "b", &flags).await;
-    let http = reqwest::Client::new();
     // A long job submitted to a, then looked at, waited on and cancelled through b.
-    let job: Value = http
-        .post(format!("{}/v1/simulations", a.base))
-        .json(&short_job(0, 60.0))
-        .send()
+    let job: Value = a
+        .post("/v1/simulations", Some(&short_job(0, 60.0)))
         .await
-        .unwrap()
         .json()
         .await
         .unwrap();
     let id = job["id"].as_str().unwrap().to_owned();
     let started = Instant::now();
     let running = loop {
-        let seen: Value = http
-            .get(format!("{}/v1/jobs/{id}", b.base))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let seen: Value = b.get(&format!("/v1/jobs/{id}")).await;
         if seen["state"] == "running" {
             break seen;
         }
@@ -472,24 +468,15 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     let runner = running["replica"].as_str().unwrap().to_owned();
-    let from_a: Value = http
-        .get(format!("{}/v1/jobs/{id}", a.base))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let from_a: Value = a.get(&format!("/v1/jobs/{id}")).await;
     assert_eq!(from_a["replica"], runner.as_str());
     assert_eq!(from_a["state"], "running");
     // The whole answer, progress included, is the same from both (a renewal, once a second,
     // may fall between two reads: then the next pair).
     let mut pairs = Vec::new();
     for _ in 0..10 {
-        let url_a = format!("{}/v1/jobs/{id}", a.base);
-        let url_b = format!("{}/v1/jobs/{id}", b.base);
-        let seen_a: Value = http.get(url_a).send().await.unwrap().json().await.unwrap();
-        let seen_b: Value = http.get(url_b).send().await.unwrap().json().await.unwrap();
+        let path = format!("/v1/jobs/{id}");
+        let (seen_a, seen_b) = (a.get(&path).await, b.get(&path).await);
         let same = seen_a == seen_b;
         pairs.push((seen_a, seen_b));
         if same {
@@ -504,23 +491,14 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
         "preset": "dual-rotor-rig",
         "sensors": [{"name": "7y", "node": 7, "direction": "y", "sample_rate_hz": 2000.0}]
     });
-    let made = http
-        .post(format!("{}/v1/machines", a.base))
-        .json(&machine)
-        .send()
-        .await
-        .unwrap();
+    let made = a.post("/v1/machines", Some(&machine)).await;
     assert_eq!(made.status(), 201);
     let made: Value = made.json().await.unwrap();
-    let url = format!("{}/v1/machines/{}", b.base, made["id"].as_str().unwrap());
-    let seen: Value = http.get(url).send().await.unwrap().json().await.unwrap();
+    let seen = b
+        .get(&format!("/v1/machines/{}", made["id"].as_str().unwrap()))
+        .await;
     assert_eq!(seen["name"], "rig-shared", "{seen}");
-    let again = http
-        .post(format!("{}/v1/machines", b.base))
-        .json(&machine)
-        .send()
-        .await
-        .unwrap();
+    let again = b.post("/v1/machines", Some(&machine)).await;
     assert_eq!(again.status(), 409, "the name is taken in the shared store");
     let (busy, other) = if runner.starts_with("a-") {
         (&a, &b)
@@ -529,12 +507,9 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
     };
     // The busy replica has no free run permit: a job submitted to it with ?wait= runs on the
     // other, and the wait ends on the other's end.
-    let response = http
-        .post(format!("{}/v1/simulations?wait=30", busy.base))
-        .json(&short_job(1, 0.2))
-        .send()
-        .await
-        .unwrap();
+    let response = busy
+        .post("/v1/simulations?wait=30", Some(&short_job(1, 0.2)))
+        .await;
     assert_eq!(response.status(), 200, "the wait saw the end elsewhere");
     let short: Value = response.json().await.unwrap();
     assert_eq!(short["state"], "succeeded", "{short}");
@@ -543,19 +518,14 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
         !elsewhere.starts_with(&runner[..2]),
         "{elsewhere} is not {runner}"
     );
-    let cancel = http
-        .post(format!("{}/v1/jobs/{id}/cancel", other.base))
-        .send()
-        .await
-        .unwrap();
+    let cancel = other.post(&format!("/v1/jobs/{id}/cancel"), None).await;
     assert_eq!(
         cancel.status(),
         202,
         "cancel accepted by the replica not running it"
     );
     let ended = loop {
-        let url = format!("{}/v1/jobs/{id}", other.base);
-        let seen: Value = http.get(url).send().await.unwrap().json().await.unwrap();
+        let seen = other.get(&format!("/v1/jobs/{id}")).await;
         if seen["state"] != "running" || started.elapsed() > Duration::from_secs(30) {
             break seen;
         }
