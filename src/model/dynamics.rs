@@ -38,6 +38,9 @@ struct BearingLanes {
 /// Bearings evaluated side by side: independent of each other, so the compiler vectorises them.
 const LANES: usize = 4;
 
+/// A pair of lanes, (sin, cos) or (x, y).
+type Lanes = ([f64; LANES], [f64; LANES]);
+
 impl BearingLanes {
     /// The model's ball bearings in groups of [`LANES`], at the given rotor speeds.
     fn groups(bearings: &[BallBearing], rotor_speeds: &[f64]) -> Vec<Self> {
@@ -72,29 +75,62 @@ impl BearingLanes {
             .collect()
     }
 
-    /// Each lane's Σ over its balls of k_c max(δ_k, 0)^1.5 (cos θ_k, sin θ_k), with
-    /// δ_k = u cos θ_k + v sin θ_k − c and θ_k = ω_c t + offset_k. Branch-free.
+    /// sin and cos of each lane's cage phase ω_c t.
     #[inline(always)]
-    fn loads(&self, u: [f64; LANES], v: [f64; LANES], t: f64) -> ([f64; LANES], [f64; LANES]) {
-        let (s1, c1) = sin_cos_lanes(self.cage_speed.map(|w| w * t));
-        let mut fx = [0.0; LANES];
-        let mut fy = [0.0; LANES];
+    fn cage_phases(&self, t: f64) -> Lanes {
+        sin_cos_lanes(self.cage_speed.map(|w| w * t))
+    }
+
+    /// Each lane's Σ over its balls of k_c max(δ_k, 0)^1.5 (cos θ_k, sin θ_k), with
+    /// δ_k = u cos θ_k + v sin θ_k − c and θ_k = ω_c t + offset_k, given (sin, cos) of ω_c t.
+    /// Branch-free, and in the cage's frame: there θ_k is the ball's fixed offset, so the
+    /// displacement turns into the frame once and the load back out of it once, and no ball's
+    /// angle is computed.
+    #[inline(always)]
+    fn loads(&self, u: [f64; LANES], v: [f64; LANES], (s1, c1): Lanes) -> Lanes {
+        let mut u_cage = [0.0; LANES];
+        let mut v_cage = [0.0; LANES];
+        for l in 0..LANES {
+            u_cage[l] = u[l] * c1[l] + v[l] * s1[l];
+            v_cage[l] = v[l] * c1[l] - u[l] * s1[l];
+        }
+        let mut fx_cage = [0.0; LANES];
+        let mut fy_cage = [0.0; LANES];
         for (co, so) in self.offsets_cos.iter().zip(&self.offsets_sin) {
             for l in 0..LANES {
-                let c = c1[l] * co[l] - s1[l] * so[l];
-                let s = s1[l] * co[l] + c1[l] * so[l];
-                let deflection = (u[l] * c + v[l] * s - self.radial_clearance[l]).max(0.0);
+                let deflection =
+                    (u_cage[l] * co[l] + v_cage[l] * so[l] - self.radial_clearance[l]).max(0.0);
                 let load = deflection * deflection.sqrt();
-                fx[l] += load * c;
-                fy[l] += load * s;
+                fx_cage[l] += load * co[l];
+                fy_cage[l] += load * so[l];
             }
         }
+        let mut fx = [0.0; LANES];
+        let mut fy = [0.0; LANES];
         for l in 0..LANES {
-            fx[l] *= self.contact_stiffness[l];
-            fy[l] *= self.contact_stiffness[l];
+            let k = self.contact_stiffness[l];
+            fx[l] = k * (fx_cage[l] * c1[l] - fy_cage[l] * s1[l]);
+            fy[l] = k * (fx_cage[l] * s1[l] + fy_cage[l] * c1[l]);
         }
         (fx, fy)
     }
+}
+
+/// A linear spring and damper from a body to ground, in the form the hot loop wants.
+#[derive(Debug, Clone, Copy)]
+struct GroundSpring {
+    body: usize,
+    stiffness: f64,
+    damping: f64,
+}
+
+/// A linear spring and damper between two bodies (a shaft segment, a bearing, a support).
+#[derive(Debug, Clone, Copy)]
+struct Coupling {
+    a: usize,
+    b: usize,
+    stiffness: f64,
+    damping: f64,
 }
 
 /// Unbalance in the form the hot loop wants.
@@ -142,6 +178,8 @@ pub struct RotorDynamics<'m> {
     rotor_speeds: Vec<f64>,
     inverse_mass: Vec<f64>,
     weight: Vec<f64>,
+    grounded: Vec<GroundSpring>,
+    couplings: Vec<Coupling>,
     bearings: Vec<BearingLanes>,
     unbalances: Vec<UnbalanceLoop>,
     rubs: Vec<RubLoop>,
@@ -187,11 +225,14 @@ impl<'m> RotorDynamics<'m> {
             })
             .collect();
         let g = if model.gravity { GRAVITY } else { 0.0 };
+        let (grounded, couplings) = springs(model);
         Self {
             model,
             rotor_speeds: rotor_speeds.to_vec(),
             inverse_mass: model.mass.iter().map(|m| 1.0 / m).collect(),
             weight: model.mass.iter().map(|m| m * g).collect(),
+            grounded,
+            couplings,
             bearings,
             unbalances,
             rubs,
@@ -235,41 +276,33 @@ impl<'m> RotorDynamics<'m> {
         (force.max(0.0), r)
     }
 
-    /// Radius of rub `k`'s node at fraction `theta` of `step`.
-    fn radius(&self, k: usize, step: &DenseStep, theta: f64) -> f64 {
-        self.radius_squared(k, step, theta).sqrt()
-    }
-
-    /// r² of rub `k`'s node at fraction `theta` of `step` (the crossing tests need no root).
-    fn radius_squared(&self, k: usize, step: &DenseStep, theta: f64) -> f64 {
-        let b = self.rubs[k].body;
-        let (x, y) = (
-            step.component(2 * b, theta),
-            step.component(2 * b + 1, theta),
-        );
-        x * x + y * y
-    }
-
-    /// Radial speed ṙ of rub `k`'s node at fraction `theta` of `step`.
-    fn radial_speed(&self, k: usize, step: &DenseStep, theta: f64) -> f64 {
+    /// Rub `k`'s node at fraction `theta` of `step`: (x, y) and (vx, vy).
+    fn node_motion(&self, k: usize, step: &DenseStep, theta: f64) -> ([f64; 2], [f64; 2]) {
         let b = self.rubs[k].body;
         let nd = self.degrees_of_freedom();
-        let (x, y) = (
-            step.component(2 * b, theta),
-            step.component(2 * b + 1, theta),
-        );
-        let (vx, vy) = (
-            step.component(nd + 2 * b, theta),
-            step.component(nd + 2 * b + 1, theta),
-        );
-        (x * vx + y * vy) / x.hypot(y).max(f64::MIN_POSITIVE)
+        let point = step.at(theta);
+        (
+            [point.component(2 * b), point.component(2 * b + 1)],
+            [point.component(nd + 2 * b), point.component(nd + 2 * b + 1)],
+        )
+    }
+
+    /// r² of rub `k`'s node over `step`, as a function of θ (the crossing tests need no root).
+    fn radius_squared(&self, k: usize, step: &DenseStep) -> impl Fn(f64) -> f64 {
+        let b = self.rubs[k].body;
+        let (x, y) = (step.polynomial(2 * b), step.polynomial(2 * b + 1));
+        move |theta| {
+            let (x, y) = (x.at(theta), y.at(theta));
+            x * x + y * y
+        }
     }
 
     /// The first θ in (0, 1] where rub `k`'s node passes outward through the clearance, by
     /// bisection on the dense output to 1e-12 of the step.
     fn crossing_outward(&self, k: usize, step: &DenseStep) -> Option<f64> {
         let delta = self.rubs[k].clearance;
-        let outside = |theta: f64| self.radius_squared(k, step, theta) > delta * delta;
+        let radius_squared = self.radius_squared(k, step);
+        let outside = |theta: f64| radius_squared(theta) > delta * delta;
         // Probe inside the step too, so that a short contact within one step is not missed.
         let probes = [0.25, 0.5, 0.75, 1.0];
         let mut lo = 0.0;
@@ -294,14 +327,27 @@ impl<'m> RotorDynamics<'m> {
 }
 
 impl RotorDynamics<'_> {
-    /// sin and cos of the first four rotors' phases ω t, four at a time.
+    /// sin and cos of the first four rotors' phases ω t, and of the first bearing group's
+    /// cage phases ω_c t, in one evaluation eight lanes wide.
     #[inline(always)]
-    fn rotor_phases(&self, t: f64) -> ([f64; LANES], [f64; LANES]) {
-        let mut angles = [0.0; LANES];
+    fn phases(&self, t: f64) -> (Lanes, Lanes) {
+        let mut angles = [0.0; 2 * LANES];
         for (angle, w) in angles.iter_mut().zip(&self.rotor_speeds) {
             *angle = w * t;
         }
-        sin_cos_lanes(angles)
+        if let Some(group) = self.bearings.first() {
+            for (angle, w) in angles[LANES..].iter_mut().zip(&group.cage_speed) {
+                *angle = w * t;
+            }
+        }
+        let (sin, cos) = sin_cos_lanes(angles);
+        let lanes = |x: [f64; 2 * LANES], first: usize| -> [f64; LANES] {
+            std::array::from_fn(|l| x[first + l])
+        };
+        (
+            (lanes(sin, 0), lanes(cos, 0)),
+            (lanes(sin, LANES), lanes(cos, LANES)),
+        )
     }
 
     /// The right-hand side compiled for AVX2 and FMA: the balls four abreast in one register.
@@ -333,28 +379,23 @@ impl RotorDynamics<'_> {
         }
 
         // Shaft segments, linear bearings and pedestal supports.
-        for s in &self.model.springs {
-            let (ax, ay) = (2 * s.a, 2 * s.a + 1);
-            let (mut dx, mut dy) = (pos[ax], pos[ay]);
-            let (mut dvx, mut dvy) = (vel[ax], vel[ay]);
-            if let Some(b) = s.b {
-                dx -= pos[2 * b];
-                dy -= pos[2 * b + 1];
-                dvx -= vel[2 * b];
-                dvy -= vel[2 * b + 1];
-            }
-            let fx = s.stiffness * dx + s.damping * dvx;
-            let fy = s.stiffness * dy + s.damping * dvy;
+        for s in &self.grounded {
+            let (x, y) = (2 * s.body, 2 * s.body + 1);
+            acc[x] -= s.stiffness * pos[x] + s.damping * vel[x];
+            acc[y] -= s.stiffness * pos[y] + s.damping * vel[y];
+        }
+        for s in &self.couplings {
+            let (ax, ay, bx, by) = (2 * s.a, 2 * s.a + 1, 2 * s.b, 2 * s.b + 1);
+            let fx = s.stiffness * (pos[ax] - pos[bx]) + s.damping * (vel[ax] - vel[bx]);
+            let fy = s.stiffness * (pos[ay] - pos[by]) + s.damping * (vel[ay] - vel[by]);
             acc[ax] -= fx;
             acc[ay] -= fy;
-            if let Some(b) = s.b {
-                acc[2 * b] += fx;
-                acc[2 * b + 1] += fy;
-            }
+            acc[bx] += fx;
+            acc[by] += fy;
         }
 
         // Unbalances: m e ω² (cos, sin)(ω t + φ).
-        let (sin, cos) = self.rotor_phases(t);
+        let ((sin, cos), first_cage) = self.phases(t);
         for u in &self.unbalances {
             let (s, c) = if u.rotor < LANES {
                 (sin[u.rotor], cos[u.rotor])
@@ -366,14 +407,19 @@ impl RotorDynamics<'_> {
         }
 
         // Ball bearings: Hertzian ball loads with clearance, four bearings abreast.
-        for group in &self.bearings {
+        for (g, group) in self.bearings.iter().enumerate() {
             let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
             for l in 0..group.used {
                 let (i, o) = (group.inner[l], group.outer[l]);
                 u[l] = pos[2 * i] - o.map_or(0.0, |o| pos[2 * o]);
                 v[l] = pos[2 * i + 1] - o.map_or(0.0, |o| pos[2 * o + 1]);
             }
-            let (fx, fy) = group.loads(u, v, t);
+            let cage = if g == 0 {
+                first_cage
+            } else {
+                group.cage_phases(t)
+            };
+            let (fx, fy) = group.loads(u, v, cage);
             for l in 0..group.used {
                 let i = group.inner[l];
                 acc[2 * i] -= fx[l];
@@ -404,6 +450,29 @@ impl RotorDynamics<'_> {
     }
 }
 
+/// The model's linear springs, to ground and between bodies.
+fn springs(model: &Model) -> (Vec<GroundSpring>, Vec<Coupling>) {
+    let mut grounded = Vec::new();
+    let mut couplings = Vec::new();
+    for s in &model.springs {
+        let (stiffness, damping) = (s.stiffness, s.damping);
+        match s.b {
+            None => grounded.push(GroundSpring {
+                body: s.a,
+                stiffness,
+                damping,
+            }),
+            Some(b) => couplings.push(Coupling {
+                a: s.a,
+                b,
+                stiffness,
+                damping,
+            }),
+        }
+    }
+    (grounded, couplings)
+}
+
 impl OdeSystem for RotorDynamics<'_> {
     fn dimension(&self) -> usize {
         2 * self.degrees_of_freedom()
@@ -426,13 +495,13 @@ impl OdeSystem for RotorDynamics<'_> {
     }
 
     fn accept_step(&mut self, step: &DenseStep, theta_end: f64) -> bool {
-        let nd = self.degrees_of_freedom();
         let mut changed = false;
         let window_start = ((self.record_start - step.t0) / step.h).max(0.0);
+        let counting = step.time(theta_end) >= self.record_start;
         for k in 0..self.rubs.len() {
-            let r_end = self.radius(k, step, theta_end);
+            let ([x, y], [vx, vy]) = self.node_motion(k, step, theta_end);
+            let r_end = x.hypot(y);
             let rub = &self.rubs[k];
-            let counting = step.time(theta_end) >= self.record_start;
             match rub.impact_speed {
                 None => {
                     // A contact begins at the step's end: the cut was here, or the step began
@@ -440,11 +509,9 @@ impl OdeSystem for RotorDynamics<'_> {
                     if r_end >= rub.clearance * (1.0 - 1e-9) && theta_end < 1.0
                         || r_end > rub.clearance
                     {
-                        let speed = self
-                            .radial_speed(k, step, theta_end)
-                            .max(rub.min_impact_speed);
+                        let radial_speed = (x * vx + y * vy) / r_end.max(f64::MIN_POSITIVE);
                         let rub = &mut self.rubs[k];
-                        rub.impact_speed = Some(speed);
+                        rub.impact_speed = Some(radial_speed.max(rub.min_impact_speed));
                         if counting {
                             rub.stats.impacts += 1;
                         }
@@ -468,15 +535,6 @@ impl OdeSystem for RotorDynamics<'_> {
                 }
             }
             if counting {
-                let b = self.rubs[k].body;
-                let (x, y) = (
-                    step.component(2 * b, theta_end),
-                    step.component(2 * b + 1, theta_end),
-                );
-                let (vx, vy) = (
-                    step.component(nd + 2 * b, theta_end),
-                    step.component(nd + 2 * b + 1, theta_end),
-                );
                 let (normal, _) = Self::normal_force(&self.rubs[k], x, y, vx, vy);
                 let stats = &mut self.rubs[k].stats;
                 stats.max_normal_force = stats.max_normal_force.max(normal);
@@ -490,13 +548,14 @@ impl RotorDynamics<'_> {
     /// Where, within [0, theta_end], rub `k`'s node came back inside the clearance.
     fn crossing_inward(&self, k: usize, step: &DenseStep, theta_end: f64) -> f64 {
         let delta = self.rubs[k].clearance;
+        let radius_squared = self.radius_squared(k, step);
         let (mut lo, mut hi) = (0.0, theta_end);
-        if self.radius_squared(k, step, lo) <= delta * delta {
+        if radius_squared(lo) <= delta * delta {
             return 0.0;
         }
         while hi - lo > 1e-9 {
             let mid = 0.5 * (lo + hi);
-            if self.radius_squared(k, step, mid) > delta * delta {
+            if radius_squared(mid) > delta * delta {
                 lo = mid;
             } else {
                 hi = mid;

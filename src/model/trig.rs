@@ -17,17 +17,18 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     reduced(x)
 }
 
-/// (sin, cos) of four angles at once, branch-free, so that the compiler keeps them in one
-/// vector register: the right-hand side's phases (rotors and cages) go through it together.
+/// (sin, cos) of `N` angles at once, branch-free, so that the compiler keeps them in vector
+/// registers: the right-hand side's phases (rotors and cages) go through it together, eight
+/// at a time, two independent chains in flight.
 #[inline(always)]
-pub fn sin_cos_lanes(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
     if x.iter().any(|v| v.abs() >= REDUCIBLE) {
         let pairs = x.map(f64::sin_cos);
         return (pairs.map(|p| p.0), pairs.map(|p| p.1));
     }
-    let mut sin = [0.0; 4];
-    let mut cos = [0.0; 4];
-    for l in 0..4 {
+    let mut sin = [0.0; N];
+    let mut cos = [0.0; N];
+    for l in 0..N {
         (sin[l], cos[l]) = reduced(x[l]);
     }
     (sin, cos)

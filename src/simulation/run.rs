@@ -280,8 +280,9 @@ fn record(
     let channels = &prepared.channels;
     let mut samples = vec![Vec::with_capacity(grid.count); channels.len()];
     let mut on_sample = |_: usize, step: &crate::solver::DenseStep, theta: f64| {
+        let point = step.at(theta);
         for (record, (_, dof)) in samples.iter_mut().zip(channels) {
-            record.push(step.component(*dof, theta));
+            record.push(point.component(*dof));
         }
     };
     let mut state = vec![0.0; n];

@@ -15,9 +15,9 @@ const BETA: f64 = 0.04;
 const MIN_RATIO: f64 = 0.2;
 const MAX_RATIO: f64 = 10.0;
 
-/// Stage and work vectors, allocated once per integration.
+/// Stage and work vectors, allocated once per integration. The stages k_j live in the dense
+/// output, which combines them.
 struct Work {
-    k: Vec<Vec<f64>>,
     y_stage: Vec<f64>,
     y_new: Vec<f64>,
     error_low: Vec<f64>,
@@ -77,14 +77,13 @@ fn integrate_on(
     let s = tableau.stages;
     let exponent = controller_exponent(tableau);
     let mut w = Work {
-        k: vec![vec![0.0; n]; tableau.total_stages()],
         y_stage: vec![0.0; n],
         y_new: vec![0.0; n],
         error_low: vec![0.0; n],
-        dense: DenseStep::new(n, tableau.dense_degree()),
+        dense: DenseStep::new(n, tableau.total_stages(), tableau.dense),
     };
     driver.check_state(t, y)?;
-    system.rhs(t, y, &mut w.k[0]);
+    system.rhs(t, y, &mut w.dense.vectors[0]);
     driver.stats.rhs_evaluations += 1;
     let mut h = initial_step(tableau, system, t, y, options, &mut w, driver).min(t_end - t);
     let mut previous_error: f64 = 1e-4;
@@ -139,11 +138,11 @@ fn integrate_on(
         };
         y.copy_from_slice(&w.y_new);
         if theta_end < 1.0 || changed {
-            system.rhs(t_new, y, &mut w.k[0]);
+            system.rhs(t_new, y, &mut w.dense.vectors[0]);
             driver.stats.rhs_evaluations += 1;
         } else {
             // First same as last.
-            w.k.swap(0, s);
+            w.dense.vectors.swap(0, s);
         }
         t = if last && theta_end >= 1.0 {
             t_end
@@ -234,12 +233,13 @@ fn sum_of<const J: usize>(y: Option<&[f64]>, c: &[f64], v: &[&[f64]], out: &mut 
 #[inline(always)]
 fn stages(tableau: &Tableau, system: &dyn OdeSystem, t: f64, y: &[f64], h: f64, w: &mut Work) {
     let s = tableau.stages;
+    let k = &mut w.dense.vectors;
     for i in 1..s {
-        combine(Some(y), h, tableau.a[i], &w.k[..i], &mut w.y_stage);
-        system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut w.k[i]);
+        combine(Some(y), h, tableau.a[i], &k[..i], &mut w.y_stage);
+        system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut k[i]);
     }
-    combine(Some(y), h, tableau.weights(), &w.k[..s], &mut w.y_new);
-    system.rhs(t + h, &w.y_new, &mut w.k[s]);
+    combine(Some(y), h, tableau.weights(), &k[..s], &mut w.y_new);
+    system.rhs(t + h, &w.y_new, &mut k[s]);
 }
 
 /// The step's scaled error norm, or the ratio to shrink a rejected step by.
@@ -252,7 +252,7 @@ fn error_norm(
     options: &IntegratorOptions,
 ) -> Outcome {
     let tol = &options.tolerances;
-    let k = &w.k[..=tableau.stages];
+    let k = &w.dense.vectors[..=tableau.stages];
     let scale = |i: usize| tol.atol[i] + tol.rtol * y[i].abs().max(w.y_new[i].abs());
     let estimate = &mut w.y_stage;
     combine(None, 1.0, tableau.error, k, estimate);
@@ -289,22 +289,24 @@ fn error_norm(
     Outcome::Accept(error)
 }
 
-/// Evaluates the extra stages, if any, and fills the dense output of the step just taken.
+/// Evaluates the extra stages, if any, and sets the dense output up for the step just taken
+/// (its components are formed when asked for).
 #[inline(always)]
 fn fill_dense(tableau: &Tableau, system: &dyn OdeSystem, t: f64, h: f64, y: &[f64], w: &mut Work) {
-    for i in tableau.stages + 1..tableau.total_stages() {
-        combine(Some(y), h, tableau.a[i], &w.k[..i], &mut w.y_stage);
-        system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut w.k[i]);
-    }
     let dense = &mut w.dense;
+    for i in tableau.stages + 1..tableau.total_stages() {
+        combine(
+            Some(y),
+            h,
+            tableau.a[i],
+            &dense.vectors[..i],
+            &mut w.y_stage,
+        );
+        system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut dense.vectors[i]);
+    }
     dense.t0 = t;
     dense.h = h;
-    let n = y.len();
-    let (start, powers) = dense.coefficients.split_at_mut(n);
-    start.copy_from_slice(y);
-    for (power, column) in powers.chunks_exact_mut(n).zip(tableau.dense) {
-        combine(None, h, column, &w.k, power);
-    }
+    dense.start.copy_from_slice(y);
 }
 
 /// Hairer's starting step guess (`HINIT`): an explicit Euler step of size h0 from the norms of
@@ -329,7 +331,8 @@ fn initial_step(
             / n)
             .sqrt()
     };
-    let dnf = norm(&w.k[0], y);
+    let k = &mut w.dense.vectors;
+    let dnf = norm(&k[0], y);
     let dny = norm(y, y);
     let mut h0 = if dnf <= 1e-10 || dny <= 1e-10 {
         1e-6
@@ -337,11 +340,11 @@ fn initial_step(
         0.01 * dny / dnf
     };
     h0 = h0.min(options.max_step);
-    combine(Some(y), h0, &[1.0], &w.k[..1], &mut w.y_stage);
-    system.rhs(t + h0, &w.y_stage, &mut w.k[1]);
+    combine(Some(y), h0, &[1.0], &k[..1], &mut w.y_stage);
+    system.rhs(t + h0, &w.y_stage, &mut k[1]);
     driver.stats.rhs_evaluations += 1;
     let second: f64 = (0..y.len())
-        .map(|i| ((w.k[1][i] - w.k[0][i]) / scale(i, y[i])).powi(2))
+        .map(|i| ((k[1][i] - k[0][i]) / scale(i, y[i])).powi(2))
         .sum();
     let der2 = (second / n).sqrt() / h0;
     let der = dnf.max(der2);

@@ -64,68 +64,157 @@ pub trait OdeSystem {
     }
 }
 
-/// The dense output of one step from `t0` to `t0 + h`, a polynomial in θ:
-/// y(t0 + θh) = c_0 + θ c_1 + … + θ^p c_p, with c_0 the state at the step's start.
+/// Most vectors a dense output combines (DOP853: 12 stages, the solution's and 3 extra).
+const MAX_VECTORS: usize = 16;
+/// Highest degree of a dense output (DOP853's 7).
+const MAX_DEGREE: usize = 7;
+
+/// The dense output of one step from `t0` to `t0 + h`, a polynomial in θ kept as the vectors
+/// it combines: y(t0 + θh) = y0 + h Σ_p θ^(p+1) Σ_j W_pj v_j, with v_j a Runge–Kutta pair's
+/// stages (W its dense-output rows) or RK4's end slopes and mean slope (W the cubic Hermite
+/// interpolant). A component is formed only when asked for: a step's events and samples need
+/// a few of them, never the whole state.
 #[derive(Debug, Clone)]
 pub struct DenseStep {
     pub t0: f64,
     pub h: f64,
-    dimension: usize,
-    degree: usize,
-    /// c_0, c_1, …, c_p, each of `dimension` components, one after the other.
-    coefficients: Vec<f64>,
+    /// y0, the state at the step's start.
+    start: Vec<f64>,
+    /// v_j, each of the state's dimension.
+    vectors: Vec<Vec<f64>>,
+    /// Row p: each vector's weight W_pj in the term in θ^(p+1).
+    weights: &'static [&'static [f64]],
 }
 
+/// The cubic Hermite interpolant of (y0, f0) and (y1, f1) over the vectors (f0, f1, d) with
+/// d = (y1 − y0)/h: y0 + h [θ f0 + θ² (3d − 2f0 − f1) + θ³ (f0 + f1 − 2d)].
+static HERMITE: [&[f64]; 3] = [&[1.0, 0.0, 0.0], &[-2.0, -1.0, 3.0], &[1.0, 1.0, -2.0]];
+
 impl DenseStep {
-    fn new(dimension: usize, degree: usize) -> Self {
+    fn new(dimension: usize, vectors: usize, weights: &'static [&'static [f64]]) -> Self {
+        debug_assert!(vectors <= MAX_VECTORS && weights.len() <= MAX_DEGREE);
         Self {
             t0: 0.0,
             h: 0.0,
-            dimension,
-            degree,
-            coefficients: vec![0.0; dimension * (degree + 1)],
+            start: vec![0.0; dimension],
+            vectors: vec![vec![0.0; dimension]; vectors],
+            weights,
         }
     }
 
     /// Sets the step up as the cubic Hermite interpolant of (y0, f0) and (y1, f1).
     fn set_hermite(&mut self, t0: f64, h: f64, y0: &[f64], f0: &[f64], y1: &[f64], f1: &[f64]) {
-        debug_assert_eq!(self.degree, 3);
+        debug_assert_eq!(self.vectors.len(), 3);
         self.t0 = t0;
         self.h = h;
-        let n = self.dimension;
-        let (c0, rest) = self.coefficients.split_at_mut(n);
-        let (c1, rest) = rest.split_at_mut(n);
-        let (c2, c3) = rest.split_at_mut(n);
-        for i in 0..n {
-            let diff = y1[i] - y0[i];
-            c0[i] = y0[i];
-            c1[i] = h * f0[i];
-            c2[i] = 3.0 * diff - 2.0 * h * f0[i] - h * f1[i];
-            c3[i] = h * (f0[i] + f1[i]) - 2.0 * diff;
+        self.start.copy_from_slice(y0);
+        self.vectors[0].copy_from_slice(f0);
+        self.vectors[1].copy_from_slice(f1);
+        for ((d, a), b) in self.vectors[2].iter_mut().zip(y0).zip(y1) {
+            *d = (b - a) / h;
+        }
+    }
+
+    /// The output at fraction `theta` of the step, its weights formed once for every
+    /// component asked for there.
+    pub fn at(&self, theta: f64) -> DensePoint<'_> {
+        let mut weights = [0.0; MAX_VECTORS];
+        // Horner over the powers: each vector's weight is h Σ_p W_pj θ^(p+1).
+        for row in self.weights.iter().rev() {
+            for (b, w) in weights.iter_mut().zip(*row) {
+                *b += w;
+            }
+            for b in &mut weights {
+                *b *= theta;
+            }
+        }
+        for b in &mut weights {
+            *b *= self.h;
+        }
+        DensePoint {
+            step: self,
+            weights,
+        }
+    }
+
+    /// Component `i` as a polynomial in θ, formed once for many values of θ (an event's
+    /// search).
+    pub fn polynomial(&self, i: usize) -> Polynomial {
+        let mut coefficients = [0.0; MAX_DEGREE + 1];
+        coefficients[0] = self.start[i];
+        for (c, row) in coefficients[1..].iter_mut().zip(self.weights) {
+            let sum: f64 = row.iter().zip(&self.vectors).map(|(w, v)| w * v[i]).sum();
+            *c = self.h * sum;
+        }
+        Polynomial {
+            coefficients,
+            degree: self.weights.len(),
         }
     }
 
     /// Component `i` of the state at fraction `theta` of the step.
-    #[inline]
     pub fn component(&self, i: usize, theta: f64) -> f64 {
-        let n = self.dimension;
-        let mut value = self.coefficients[self.degree * n + i];
-        for power in (0..self.degree).rev() {
-            value = value * theta + self.coefficients[power * n + i];
-        }
-        value
+        self.at(theta).component(i)
     }
 
     /// The whole state at fraction `theta` of the step.
     pub fn state(&self, theta: f64, out: &mut [f64]) {
-        for (i, y) in out.iter_mut().enumerate() {
-            *y = self.component(i, theta);
-        }
+        self.at(theta).state(out);
     }
 
     /// Time at fraction `theta` of the step.
     pub fn time(&self, theta: f64) -> f64 {
         self.t0 + theta * self.h
+    }
+}
+
+/// A step's dense output at one θ.
+pub struct DensePoint<'a> {
+    step: &'a DenseStep,
+    /// h Σ_p W_pj θ^(p+1) for each vector j.
+    weights: [f64; MAX_VECTORS],
+}
+
+impl DensePoint<'_> {
+    /// Component `i` of the state here.
+    #[inline]
+    pub fn component(&self, i: usize) -> f64 {
+        let step = self.step;
+        let sum: f64 = step
+            .vectors
+            .iter()
+            .zip(&self.weights)
+            .map(|(v, b)| b * v[i])
+            .sum();
+        step.start[i] + sum
+    }
+
+    /// The whole state here.
+    pub fn state(&self, out: &mut [f64]) {
+        out.copy_from_slice(&self.step.start);
+        for (v, b) in self.step.vectors.iter().zip(&self.weights) {
+            for (y, x) in out.iter_mut().zip(v) {
+                *y += b * x;
+            }
+        }
+    }
+}
+
+/// One component of a step's dense output as a polynomial in θ.
+#[derive(Debug, Clone, Copy)]
+pub struct Polynomial {
+    coefficients: [f64; MAX_DEGREE + 1],
+    degree: usize,
+}
+
+impl Polynomial {
+    /// The value at `theta`.
+    #[inline]
+    pub fn at(&self, theta: f64) -> f64 {
+        self.coefficients[..=self.degree]
+            .iter()
+            .rev()
+            .fold(0.0, |value, c| value * theta + c)
     }
 }
 

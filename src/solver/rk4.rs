@@ -18,7 +18,7 @@ pub(super) fn integrate(
     let mut y_stage = vec![0.0; n];
     let mut y_new = vec![0.0; n];
     let mut f_new = vec![0.0; n];
-    let mut dense = DenseStep::new(n, 3);
+    let mut dense = DenseStep::new(n, 3, &super::HERMITE);
     let step = options.fixed_step;
     driver.check_state(t, y)?;
     system.rhs(t, y, &mut k1);

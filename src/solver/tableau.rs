@@ -51,11 +51,6 @@ impl Tableau {
     pub fn total_stages(&self) -> usize {
         self.stages + 1 + self.extra
     }
-
-    /// Degree of the dense output in θ.
-    pub fn dense_degree(&self) -> usize {
-        self.dense.len()
-    }
 }
 
 /// Dormand–Prince 5(4): 6 new evaluations per step, dense output of degree 4.
