@@ -80,6 +80,6 @@ fn main() {
     let target = request(60, 2.0, 2.0);
     let wall = time(&target, cores);
     println!(
-        "  60 speeds × 4 s on {cores} threads: {wall:.2} s wall (median of 3; the target is 5 s)"
+        "  60 speeds × 4 s on {cores} threads: {wall:.2} s wall (median of 3; the engine-speed target is at most 2.5 s)"
     );
 }

@@ -276,14 +276,14 @@ impl<'m> RotorDynamics<'m> {
         (force.max(0.0), r)
     }
 
-    /// Rub `k`'s node at fraction `theta` of `step`: (x, y) and (vx, vy).
-    fn node_motion(&self, k: usize, step: &DenseStep, theta: f64) -> ([f64; 2], [f64; 2]) {
+    /// Rub `k`'s node at the end of `step`: (x, y) and (vx, vy).
+    fn node_at_end(&self, k: usize, step: &DenseStep) -> ([f64; 2], [f64; 2]) {
         let b = self.rubs[k].body;
         let nd = self.degrees_of_freedom();
-        let point = step.at(theta);
+        let end = step.end();
         (
-            [point.component(2 * b), point.component(2 * b + 1)],
-            [point.component(nd + 2 * b), point.component(nd + 2 * b + 1)],
+            [end[2 * b], end[2 * b + 1]],
+            [end[nd + 2 * b], end[nd + 2 * b + 1]],
         )
     }
 
@@ -499,8 +499,8 @@ impl OdeSystem for RotorDynamics<'_> {
         let window_start = ((self.record_start - step.t0) / step.h).max(0.0);
         let counting = step.time(theta_end) >= self.record_start;
         for k in 0..self.rubs.len() {
-            let ([x, y], [vx, vy]) = self.node_motion(k, step, theta_end);
-            let r_end = x.hypot(y);
+            let ([x, y], [vx, vy]) = self.node_at_end(k, step);
+            let r_end = (x * x + y * y).sqrt();
             let rub = &self.rubs[k];
             match rub.impact_speed {
                 None => {

@@ -8,7 +8,7 @@
 //! estimators.
 
 use super::tableau::Tableau;
-use super::{DenseStep, Driver, IntegratorOptions, OdeSystem, StopReason};
+use super::{DenseStep, Driver, IntegratorOptions, OdeSystem, StopReason, Tolerances};
 
 const SAFETY: f64 = 0.9;
 const BETA: f64 = 0.04;
@@ -123,6 +123,7 @@ fn integrate_on(
             Some(theta) if theta < 1.0 => {
                 driver.stats.events += 1;
                 w.dense.state(theta, &mut w.y_new);
+                w.dense.end.copy_from_slice(&w.y_new);
                 theta
             }
             _ => 1.0,
@@ -253,22 +254,14 @@ fn error_norm(
 ) -> Outcome {
     let tol = &options.tolerances;
     let k = &w.dense.vectors[..=tableau.stages];
-    let scale = |i: usize| tol.atol[i] + tol.rtol * y[i].abs().max(w.y_new[i].abs());
     let estimate = &mut w.y_stage;
     combine(None, 1.0, tableau.error, k, estimate);
-    let sum: f64 = estimate
-        .iter()
-        .enumerate()
-        .map(|(i, e)| (e / scale(i)).powi(2))
-        .sum();
-    let finite = w.y_new.iter().all(|v| v.is_finite());
+    let (sum, finite) = scaled_squares(estimate, y, &w.y_new, tol);
     let n = y.len() as f64;
     let error = if let Some(low) = tableau.error_low {
         // DOP853: err5² / √(err5² + 0.01 err3²), which behaves as an 8th-order estimate.
         combine(None, 1.0, low, k, &mut w.error_low);
-        let sum_low: f64 = (0..y.len())
-            .map(|i| (w.error_low[i] / scale(i)).powi(2))
-            .sum();
+        let (sum_low, _) = scaled_squares(&w.error_low, y, &w.y_new, tol);
         let denominator = ((sum + 0.01 * sum_low) * n).sqrt();
         if denominator > 0.0 {
             h * sum / denominator
@@ -289,6 +282,24 @@ fn error_norm(
     Outcome::Accept(error)
 }
 
+/// Σ_i (e_i / s_i)² with s_i = atol_i + rtol · max(|y_i|, |ŷ_i|), and whether every ŷ_i is
+/// finite. Four partial sums, one per lane, so that the loop vectorises.
+#[inline(always)]
+fn scaled_squares(e: &[f64], y: &[f64], y_new: &[f64], tol: &Tolerances) -> (f64, bool) {
+    const L: usize = 4;
+    let n = e.len();
+    let (y, y_new, atol) = (&y[..n], &y_new[..n], &tol.atol[..n]);
+    let mut lanes = [0.0; L];
+    let mut finite = true;
+    for (i, e) in e.iter().enumerate() {
+        let scale = atol[i] + tol.rtol * y[i].abs().max(y_new[i].abs());
+        let r = e / scale;
+        lanes[i % L] += r * r;
+        finite &= y_new[i].is_finite();
+    }
+    (lanes.iter().sum(), finite)
+}
+
 /// Evaluates the extra stages, if any, and sets the dense output up for the step just taken
 /// (its components are formed when asked for).
 #[inline(always)]
@@ -307,6 +318,7 @@ fn fill_dense(tableau: &Tableau, system: &dyn OdeSystem, t: f64, h: f64, y: &[f6
     dense.t0 = t;
     dense.h = h;
     dense.start.copy_from_slice(y);
+    dense.end.copy_from_slice(&w.y_new);
 }
 
 /// Hairer's starting step guess (`HINIT`): an explicit Euler step of size h0 from the norms of

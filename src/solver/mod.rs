@@ -80,6 +80,8 @@ pub struct DenseStep {
     pub h: f64,
     /// y0, the state at the step's start.
     start: Vec<f64>,
+    /// The state at the step's end: its solution, or where an event cut it.
+    end: Vec<f64>,
     /// v_j, each of the state's dimension.
     vectors: Vec<Vec<f64>>,
     /// Row p: each vector's weight W_pj in the term in θ^(p+1).
@@ -92,11 +94,16 @@ static HERMITE: [&[f64]; 3] = [&[1.0, 0.0, 0.0], &[-2.0, -1.0, 3.0], &[1.0, 1.0,
 
 impl DenseStep {
     fn new(dimension: usize, vectors: usize, weights: &'static [&'static [f64]]) -> Self {
-        debug_assert!(vectors <= MAX_VECTORS && weights.len() <= MAX_DEGREE);
+        assert!(vectors <= MAX_VECTORS && weights.len() <= MAX_DEGREE);
+        assert!(
+            weights.iter().all(|row| row.len() == vectors),
+            "a weight per vector"
+        );
         Self {
             t0: 0.0,
             h: 0.0,
             start: vec![0.0; dimension],
+            end: vec![0.0; dimension],
             vectors: vec![vec![0.0; dimension]; vectors],
             weights,
         }
@@ -108,6 +115,7 @@ impl DenseStep {
         self.t0 = t0;
         self.h = h;
         self.start.copy_from_slice(y0);
+        self.end.copy_from_slice(y1);
         self.vectors[0].copy_from_slice(f0);
         self.vectors[1].copy_from_slice(f1);
         for ((d, a), b) in self.vectors[2].iter_mut().zip(y0).zip(y1) {
@@ -119,16 +127,17 @@ impl DenseStep {
     /// component asked for there.
     pub fn at(&self, theta: f64) -> DensePoint<'_> {
         let mut weights = [0.0; MAX_VECTORS];
+        let count = self.vectors.len();
         // Horner over the powers: each vector's weight is h Σ_p W_pj θ^(p+1).
         for row in self.weights.iter().rev() {
-            for (b, w) in weights.iter_mut().zip(*row) {
+            for (b, w) in weights[..count].iter_mut().zip(*row) {
                 *b += w;
             }
-            for b in &mut weights {
+            for b in &mut weights[..count] {
                 *b *= theta;
             }
         }
-        for b in &mut weights {
+        for b in &mut weights[..count] {
             *b *= self.h;
         }
         DensePoint {
@@ -143,13 +152,21 @@ impl DenseStep {
         let mut coefficients = [0.0; MAX_DEGREE + 1];
         coefficients[0] = self.start[i];
         for (c, row) in coefficients[1..].iter_mut().zip(self.weights) {
-            let sum: f64 = row.iter().zip(&self.vectors).map(|(w, v)| w * v[i]).sum();
+            let mut sum = 0.0;
+            for (w, v) in row.iter().zip(&self.vectors) {
+                sum += w * v[i];
+            }
             *c = self.h * sum;
         }
         Polynomial {
             coefficients,
             degree: self.weights.len(),
         }
+    }
+
+    /// The state at the step's end: its solution, or the state where an event cut it short.
+    pub fn end(&self) -> &[f64] {
+        &self.end
     }
 
     /// Component `i` of the state at fraction `theta` of the step.
@@ -425,6 +442,11 @@ impl Driver<'_> {
 
     /// Checks a new state for blow-up.
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), StopReason> {
+        // One pass without an early exit (it vectorises), then the first bad component.
+        let bound = self.divergence_bound;
+        if y.iter().fold(true, |fine, v| fine & (v.abs() <= bound)) {
+            return Ok(());
+        }
         match y
             .iter()
             .position(|v| !v.is_finite() || v.abs() > self.divergence_bound)

@@ -54,6 +54,7 @@ pub(super) fn integrate(
             Some(theta) if theta < 1.0 => {
                 driver.stats.events += 1;
                 dense.state(theta, &mut y_new);
+                dense.end.copy_from_slice(&y_new);
                 theta
             }
             _ => 1.0,
