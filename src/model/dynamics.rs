@@ -290,7 +290,7 @@ impl<'m> RotorDynamics<'m> {
     /// r² of rub `k`'s node over `step`, as a function of θ (the crossing tests need no root).
     fn radius_squared(&self, k: usize, step: &DenseStep) -> impl Fn(f64) -> f64 {
         let b = self.rubs[k].body;
-        let (x, y) = (step.polynomial(2 * b), step.polynomial(2 * b + 1));
+        let [x, y] = step.polynomials([2 * b, 2 * b + 1]);
         move |theta| {
             let (x, y) = (x.at(theta), y.at(theta));
             x * x + y * y

@@ -146,22 +146,26 @@ impl DenseStep {
         }
     }
 
-    /// Component `i` as a polynomial in θ, formed once for many values of θ (an event's
-    /// search).
-    pub fn polynomial(&self, i: usize) -> Polynomial {
-        let mut coefficients = [0.0; MAX_DEGREE + 1];
-        coefficients[0] = self.start[i];
-        for (c, row) in coefficients[1..].iter_mut().zip(self.weights) {
-            let mut sum = 0.0;
-            for (w, v) in row.iter().zip(&self.vectors) {
-                sum += w * v[i];
+    /// Components `indices` as polynomials in θ, formed once for many values of θ (an
+    /// event's search), in one pass over the stages.
+    pub fn polynomials<const K: usize>(&self, indices: [usize; K]) -> [Polynomial; K] {
+        let degree = self.weights.len();
+        let mut coefficients = [[0.0; MAX_DEGREE + 1]; K];
+        for (c, &i) in coefficients.iter_mut().zip(&indices) {
+            c[0] = self.start[i];
+        }
+        for (j, vector) in self.vectors.iter().enumerate() {
+            let v = indices.map(|i| self.h * vector[i]);
+            for (p, row) in self.weights.iter().enumerate() {
+                for (c, v) in coefficients.iter_mut().zip(v) {
+                    c[p + 1] += row[j] * v;
+                }
             }
-            *c = self.h * sum;
         }
-        Polynomial {
+        coefficients.map(|coefficients| Polynomial {
             coefficients,
-            degree: self.weights.len(),
-        }
+            degree,
+        })
     }
 
     /// The state at the step's end: its solution, or the state where an event cut it short.
