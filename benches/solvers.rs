@@ -8,7 +8,9 @@
 //! cost is the wall time per simulated second (best of 3, one thread) and the right-hand-side
 //! evaluations per simulated second.
 //!
-//! A fixed-step RK4 run at 1 µs against the 2 µs one tells how well a line is known at all.
+//! A fixed-step RK4 run at 1 µs against the 2 µs one tells how well a line is known at all;
+//! Dormand–Prince with only the velocities' absolute tolerance loosened (×3, ×10) tells what
+//! that tolerance buys.
 //! Then what sets Dormand–Prince's step at the paper's point: the steps taken at rtol 1e-6,
 //! 1e-7 and 1e-8; the spread of the step lengths in the record, far from the limiter and near
 //! it; and the largest eigenvalue of the Jacobian (central differences) at a state in contact.
@@ -283,6 +285,20 @@ fn main() {
                     best * 1e3 / simulated
                 );
             }
+        }
+        // The velocities' absolute tolerance alone: it is what sets the step (see the README).
+        for scale in [3.0, 10.0] {
+            let mut request = base.clone();
+            request.solver.atol_velocity *= scale;
+            let (result, wall) = run(&request);
+            println!(
+                "  {:<20} {:>6} {:>11.4}% {:>14.0} {:>12.1}",
+                format!("DP5, atol_velocity ×{scale}"),
+                "-",
+                100.0 * worst_difference(&lines(&result, lp_rpm), &expected),
+                result.solver.rhs_evaluations as f64 / simulated,
+                wall * 1e3 / simulated
+            );
         }
     }
     println!("what sets Dormand-Prince's step at lp 2000 rpm:");

@@ -193,8 +193,7 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
 }
 
 /// A cached population sits on a 0.5% speed grid (`POPULATION_SPEED_STEP`): a measurement
-/// half a step off the grid reads as against a population at its own speeds, healthy and
-/// rubbing alike.
+/// off the grid reads as against a population at its own speeds, healthy and rubbing alike.
 #[test]
 fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
     use crate::api::machines::{RATE_HZ, RATIO, drawn_rig, record};
@@ -202,6 +201,8 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
         ModelDiagnosis, PopulationCache, diagnose_against_model, diagnose_against_model_cached,
     };
     // 2066 rpm: 0.24% above the grid point 2061 rpm, nearly the farthest a speed can be.
+    // The populations are keyed by the speeds the spectrum gives, which for these records
+    // are up to 0.2% off the true ones, so the two records may land in neighbouring cells.
     const LP_RPM: f64 = 2066.0;
     let system = preset("dual-rotor-rig").unwrap();
     let settings = PopulationSettings {
@@ -249,6 +250,13 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
             report.unwrap().verdict
         };
         let (exact, snapped) = (run(false), run(true));
+        let cells = cache.len();
+        run(true);
+        assert_eq!(
+            cache.len(),
+            cells,
+            "a second diagnosis of the record reuses its population"
+        );
         let (p, q) = (exact.probability.unwrap(), snapped.probability.unwrap());
         println!(
             "contact {contact:.2}: exact p = {p:.3} ({:?}), on the grid p = {q:.3} ({:?})",
@@ -259,9 +267,9 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
             "contact {contact:.2}: {p} at the measured speeds, {q} on the grid"
         );
     }
-    assert_eq!(
-        cache.len(),
-        1,
-        "both records share the grid point's population"
+    assert!(
+        (1..=2).contains(&cache.len()),
+        "one population per cell the records' speeds fell in, not {}",
+        cache.len()
     );
 }
