@@ -86,7 +86,9 @@ fn integrate_on(
     system.rhs(t, y, &mut w.dense.vectors[0]);
     driver.stats.rhs_evaluations += 1;
     let mut h = initial_step(tableau, system, t, y, options, &mut w, driver).min(t_end - t);
-    let mut previous_error: f64 = 1e-4;
+    // ln of the previous accepted step's error (floored at 1e-4): the controller works in
+    // logarithms, one ln and one exp a step instead of two powers.
+    let mut previous_log_error: f64 = 1e-4_f64.ln();
     let mut rejected_last = false;
 
     while t < t_end {
@@ -153,13 +155,14 @@ fn integrate_on(
 
         // PI step-size control.
         let error = error.max(1e-10);
-        let mut ratio = error.powf(exponent) / previous_error.powf(BETA) / SAFETY;
+        let log_error = error.ln();
+        let mut ratio = (exponent * log_error - BETA * previous_log_error).exp() / SAFETY;
         ratio = ratio.clamp(1.0 / MAX_RATIO, 1.0 / MIN_RATIO);
         let mut h_new = h / ratio;
         if rejected_last {
             h_new = h_new.min(h);
         }
-        previous_error = error.max(1e-4);
+        previous_log_error = log_error.max(1e-4_f64.ln());
         rejected_last = false;
         h = h_new.min(options.max_step);
     }
@@ -290,14 +293,23 @@ fn scaled_squares(e: &[f64], y: &[f64], y_new: &[f64], tol: &Tolerances) -> (f64
     let n = e.len();
     let (y, y_new, atol) = (&y[..n], &y_new[..n], &tol.atol[..n]);
     let mut lanes = [0.0; L];
-    let mut finite = true;
-    for (i, e) in e.iter().enumerate() {
+    let mut finite = [true; L];
+    let mut add = |i: usize, l: usize| {
         let scale = atol[i] + tol.rtol * y[i].abs().max(y_new[i].abs());
-        let r = e / scale;
-        lanes[i % L] += r * r;
-        finite &= y_new[i].is_finite();
+        let r = e[i] / scale;
+        lanes[l] += r * r;
+        finite[l] &= y_new[i].is_finite();
+    };
+    let whole = n - n % L;
+    for start in (0..whole).step_by(L) {
+        for l in 0..L {
+            add(start + l, l);
+        }
     }
-    (lanes.iter().sum(), finite)
+    for i in whole..n {
+        add(i, 0);
+    }
+    (lanes.iter().sum(), finite.iter().all(|f| *f))
 }
 
 /// Evaluates the extra stages, if any, and sets the dense output up for the step just taken
