@@ -1,6 +1,10 @@
 //! At the paper's point (lp 2000 rpm, κ = 1.58, with rub) the line amplitudes converge: a
 //! tenfold tighter tolerance moves them by less than 0.5%, and the fixed-step RK4 reference
-//! (5 µs, the step of docs/model.md §4's check) agrees within 1%.
+//! (5 µs, the step of docs/model.md §4's check) agrees within 1%. At an operating point the
+//! integrator was never tuned on (lp 1800 rpm, κ = 1.4) the default integrator agrees with
+//! RK4 at 2 µs within 1% too.
+
+use std::collections::BTreeMap;
 
 use rotordiag::simulation::{Channel, Direction, SimulationRequest, SimulationResult};
 use rotordiag::solver::Method;
@@ -8,7 +12,14 @@ use rotordiag::solver::Method;
 use super::{line_amplitude, paper_speeds, rig, run};
 
 fn paper_point(configure: impl FnOnce(&mut SimulationRequest)) -> SimulationResult {
-    let mut request = SimulationRequest::at_speeds(paper_speeds());
+    at_point(paper_speeds(), configure)
+}
+
+fn at_point(
+    speeds_rpm: BTreeMap<String, f64>,
+    configure: impl FnOnce(&mut SimulationRequest),
+) -> SimulationResult {
+    let mut request = SimulationRequest::at_speeds(speeds_rpm);
     request.channels = [5, 7]
         .map(|node| Channel {
             node,
@@ -19,9 +30,12 @@ fn paper_point(configure: impl FnOnce(&mut SimulationRequest)) -> SimulationResu
     run(&rig(), &request)
 }
 
-/// N1, N2, N2 − N1 and N1 + N2 at the paper's point, Hz.
-fn lines() -> [(&'static str, f64); 4] {
-    let (n1, n2) = (2000.0 / 60.0, 3160.0 / 60.0);
+/// N1, N2, N2 − N1 and N1 + N2 of a result, Hz.
+fn lines(result: &SimulationResult) -> [(&'static str, f64); 4] {
+    let (n1, n2) = (
+        result.speeds_rpm["lp"] / 60.0,
+        result.speeds_rpm["hp"] / 60.0,
+    );
     [
         ("N1", n1),
         ("N2", n2),
@@ -37,7 +51,7 @@ fn assert_close(
     what: &str,
 ) {
     for (index, node) in [(0, 5), (1, 7)] {
-        for (name, frequency) in lines() {
+        for (name, frequency) in lines(reference) {
             let a = line_amplitude(reference, index, frequency, 0.2);
             let b = line_amplitude(other, index, frequency, 0.2);
             let change = (b / a - 1.0).abs();
@@ -71,4 +85,22 @@ fn adaptive_integration_agrees_with_the_rk4_reference() {
     assert_close(&reference, &adaptive, 1e-2, "Dormand-Prince against RK4");
     // The discrete rub state sees the same contacts.
     assert_eq!(adaptive.rub[0].impacts, reference.rub[0].impacts);
+}
+
+/// A point away from the paper's, where the response is periodic (not the sensitive points
+/// near 1500 and 2600 rpm, where two RK4 runs at 2 and 1 µs already differ by 1–2%).
+#[test]
+fn adaptive_integration_agrees_with_rk4_at_2_us_away_from_the_paper_point() {
+    let speeds = BTreeMap::from([("lp".to_owned(), 1800.0), ("hp".to_owned(), 2520.0)]);
+    let adaptive = at_point(speeds.clone(), |_| {});
+    let reference = at_point(speeds, |r| {
+        r.solver.method = Method::Rk4;
+        r.solver.fixed_step = 2e-6;
+    });
+    assert_close(
+        &reference,
+        &adaptive,
+        1e-3,
+        "Dormand-Prince against RK4 at 2 µs",
+    );
 }
