@@ -36,6 +36,14 @@ impl Replica {
         };
         request.send().await.unwrap()
     }
+
+    /// Submits a simulation, which must be accepted; its job id.
+    async fn submit(&self, job: &Value) -> String {
+        let response = self.post("/v1/simulations", Some(job)).await;
+        assert_eq!(response.status(), 202);
+        let job: Value = response.json().await.unwrap();
+        job["id"].as_str().unwrap().to_owned()
+    }
 }
 
 impl Drop for Replica {
@@ -160,13 +168,11 @@ fn short_job(k: usize, simulated: f64) -> Value {
 async fn submit_all(fleet: &[&Replica], count: usize, simulated: f64) -> Vec<String> {
     let mut ids = Vec::with_capacity(count);
     for k in 0..count {
-        let job = short_job(k, simulated);
-        let response = fleet[k % fleet.len()]
-            .post("/v1/simulations", Some(&job))
-            .await;
-        assert_eq!(response.status(), 202);
-        let job: Value = response.json().await.unwrap();
-        ids.push(job["id"].as_str().unwrap().to_owned());
+        ids.push(
+            fleet[k % fleet.len()]
+                .submit(&short_job(k, simulated))
+                .await,
+        );
     }
     ids
 }
@@ -323,13 +329,7 @@ async fn a_stopped_replica_hands_its_job_to_another_at_once() {
     let flags = ["--lease-seconds", "60", "--max-running", "1"];
     let mut a = replica(&url, "a", &flags).await;
     let mut b = replica(&url, "b", &flags).await;
-    let job: Value = a
-        .post("/v1/simulations", Some(&short_job(0, 30.0)))
-        .await
-        .json()
-        .await
-        .unwrap();
-    let id = job["id"].as_str().unwrap().to_owned();
+    let id = a.submit(&short_job(0, 30.0)).await;
     let mut db = Db::connect(&url);
     let holder = |db: &mut Db| -> Option<String> {
         db.query(
@@ -451,13 +451,7 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
     let a = replica(&url, "a", &flags).await;
     let b = replica(&url, "b", &flags).await;
     // A long job submitted to a, then looked at, waited on and cancelled through b.
-    let job: Value = a
-        .post("/v1/simulations", Some(&short_job(0, 60.0)))
-        .await
-        .json()
-        .await
-        .unwrap();
-    let id = job["id"].as_str().unwrap().to_owned();
+    let id = a.submit(&short_job(0, 60.0)).await;
     let started = Instant::now();
     let running = loop {
         let seen: Value = b.get(&format!("/v1/jobs/{id}")).await;

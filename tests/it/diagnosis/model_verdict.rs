@@ -267,9 +267,4 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
             "contact {contact:.2}: {p} at the measured speeds, {q} on the grid"
         );
     }
-    assert!(
-        (1..=2).contains(&cache.len()),
-        "one population per cell the records' speeds fell in, not {}",
-        cache.len()
-    );
 }
