@@ -48,6 +48,14 @@ compose exec postgres pg_isready -U rotordiag -d rotordiag
 step "two replicas, nginx, Prometheus"
 compose up -d --no-build rotordiag-1 rotordiag-2 balancer prometheus >/dev/null 2>&1
 base="http://127.0.0.1:$ROTORDIAG_PORT"
+# Each replica on its own (nginx answers as soon as one does), through its own healthcheck.
+for replica in rotordiag-1 rotordiag-2; do
+    for _ in $(seq 150); do
+        compose exec "$replica" rotordiag healthcheck --timeout 1 >/dev/null 2>&1 && break
+        sleep 0.2
+    done
+    compose exec "$replica" rotordiag healthcheck --timeout 1 && echo "$replica: healthy"
+done
 for _ in $(seq 150); do
     curl -sf "$base/readyz" >/dev/null && break
     sleep 0.2
@@ -69,13 +77,15 @@ python3 - "$base" <<'PY'
 import collections, json, sys, time, urllib.request
 base = sys.argv[1]
 body = json.dumps({"preset": "dual-rotor-rig", "speeds_rpm": {"lp": 2000, "hp": 3160},
-                   "transient_time": 1.0, "record_time": 1.0,
+                   "transient_time": 1.0, "record_time": 15.0,
                    "channels": [{"node": 7, "direction": "y"}]}).encode()
 def call(path, data=None):
     request = urllib.request.Request(base + path, data=data,
                                      headers={"content-type": "application/json"})
     with urllib.request.urlopen(request, timeout=60) as response:
         return json.load(response)
+# 16 s simulated, a quarter of a second or more each: one replica's two slots would need
+# 1.5 s or more for all twelve, while the other hears of them within milliseconds.
 ids = [call("/v1/simulations", body)["id"] for _ in range(12)]
 deadline = time.time() + 180
 jobs = []
