@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 
-use super::{TestServer, config, folder, is_state, simulation};
+use super::{LONG_JOB_SECONDS, TestServer, config, folder, is_state, simulation};
 
 /// The service as its own process, on port 0; returns it and its base URL.
 fn spawn_service(database: &std::path::Path) -> (Child, String) {
@@ -15,6 +15,8 @@ fn spawn_service(database: &std::path::Path) -> (Child, String) {
         .args(["serve", "--listen", "127.0.0.1:0", "--max-running", "2"])
         // The restarted process runs the killed one's jobs once their leases run out.
         .args(["--lease-seconds", "2"])
+        .arg("--max-simulated-seconds")
+        .arg(LONG_JOB_SECONDS.to_string())
         .arg("--database")
         .arg(database)
         .env("ROTORDIAG_LOG_FORMAT", "json")
@@ -54,7 +56,7 @@ async fn a_sigkill_while_jobs_run_loses_nothing() {
     let client = reqwest::Client::new();
     let (mut first, base) = spawn_service(&database);
     let mut ids = Vec::new();
-    for simulated in [30.0, 30.0, 3.0] {
+    for simulated in [LONG_JOB_SECONDS / 4.0, LONG_JOB_SECONDS / 4.0, 3.0] {
         let response = client
             .post(format!("{base}/v1/simulations"))
             .json(&simulation(simulated))

@@ -124,6 +124,9 @@ impl TestServer {
             if done(&job) {
                 return job;
             }
+            let ended =
+                ["succeeded", "failed", "cancelled"].contains(&job["state"].as_str().unwrap());
+            assert!(!ended, "job {id} ended without getting there: {job}");
             assert!(
                 started.elapsed() < limit,
                 "job {id} never got there; last seen: {job}"
@@ -154,6 +157,22 @@ pub fn simulation(simulated: f64) -> Value {
         "record_time": 1.0,
         "channels": [{"node": 7, "direction": "y"}],
     })
+}
+
+/// Simulated seconds of a job a test needs still running while it acts (cancels, deletes,
+/// restarts, kills): about ten seconds of wall time on a quiet machine, and a test that acts
+/// cancels it long before. Shorter jobs ended before their tests acted once the engine got
+/// faster.
+pub const LONG_JOB_SECONDS: f64 = 600.0;
+
+/// A simulation that runs for [`LONG_JOB_SECONDS`].
+pub fn long_simulation() -> Value {
+    simulation(LONG_JOB_SECONDS)
+}
+
+/// Settings that admit [`long_simulation`] (the default limit is 60 simulated seconds).
+pub fn admit_long_jobs(settings: &mut ServiceConfig) {
+    settings.max_simulated_seconds = LONG_JOB_SECONDS;
 }
 
 /// Submits a simulation and returns the job.

@@ -5,7 +5,9 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 
-use super::{TestServer, config, is_state, run_to_end, simulation, submit};
+use super::{
+    TestServer, admit_long_jobs, config, is_state, long_simulation, run_to_end, simulation, submit,
+};
 
 const LIMIT: Duration = Duration::from_secs(60);
 
@@ -62,7 +64,7 @@ async fn a_preset_simulation_runs_from_submission_to_a_labelled_result() {
 
 #[tokio::test]
 async fn a_short_run_answers_in_one_call_with_wait() {
-    let mut server = TestServer::start("wait", |_| {}).await;
+    let mut server = TestServer::start("wait", admit_long_jobs).await;
     let response = server
         .post_json("/v1/simulations?wait=30", &simulation(1.5))
         .await;
@@ -71,7 +73,7 @@ async fn a_short_run_answers_in_one_call_with_wait() {
     assert_eq!(job["state"], "succeeded", "{job}");
     // A wait too short for the run answers 202 with the job under way.
     let response = server
-        .post_json("/v1/simulations?wait=0", &simulation(30.0))
+        .post_json("/v1/simulations?wait=0", &long_simulation())
         .await;
     assert_eq!(response.status(), 202);
     let job: Value = response.json().await.unwrap();
@@ -83,8 +85,8 @@ async fn a_short_run_answers_in_one_call_with_wait() {
 
 #[tokio::test]
 async fn a_running_job_is_cancelled_and_an_ended_one_is_a_conflict() {
-    let mut server = TestServer::start("cancel", |_| {}).await;
-    let job = submit(&server, &simulation(50.0)).await;
+    let mut server = TestServer::start("cancel", admit_long_jobs).await;
+    let job = submit(&server, &long_simulation()).await;
     let id = job["id"].as_str().unwrap();
     let running = server
         .wait_for_job(id, LIMIT, |j| {
@@ -107,8 +109,8 @@ async fn a_running_job_is_cancelled_and_an_ended_one_is_a_conflict() {
 
 #[tokio::test]
 async fn a_deleted_job_is_gone_whether_it_ran_or_had_ended() {
-    let mut server = TestServer::start("delete", |_| {}).await;
-    let running = submit(&server, &simulation(50.0)).await;
+    let mut server = TestServer::start("delete", admit_long_jobs).await;
+    let running = submit(&server, &long_simulation()).await;
     let id = running["id"].as_str().unwrap();
     server.wait_for_job(id, LIMIT, is_state("running")).await;
     let response = server.delete(&format!("/v1/jobs/{id}")).await;
@@ -134,9 +136,9 @@ async fn a_deleted_job_is_gone_whether_it_ran_or_had_ended() {
 /// existed), never 404 (found by the generated client's run in CI).
 #[tokio::test]
 async fn a_delete_right_after_a_cancel_answers_204() {
-    let mut server = TestServer::start("cancel-delete", |_| {}).await;
+    let mut server = TestServer::start("cancel-delete", admit_long_jobs).await;
     for round in 0..12 {
-        let job = submit(&server, &simulation(50.0)).await;
+        let job = submit(&server, &long_simulation()).await;
         let id = job["id"].as_str().unwrap();
         if round % 2 == 1 {
             server.wait_for_job(id, LIMIT, is_state("running")).await;
@@ -192,14 +194,17 @@ async fn a_full_queue_answers_503_with_retry_after() {
     let mut server = TestServer::start("full", |c| {
         c.max_running = Some(1);
         c.queue_capacity = 1;
+        admit_long_jobs(c);
     })
     .await;
-    let running = submit(&server, &simulation(50.0)).await;
+    let running = submit(&server, &long_simulation()).await;
     server
         .wait_for_job(running["id"].as_str().unwrap(), LIMIT, is_state("running"))
         .await;
-    let queued = submit(&server, &simulation(50.0)).await;
-    let response = server.post_json("/v1/simulations", &simulation(50.0)).await;
+    let queued = submit(&server, &long_simulation()).await;
+    let response = server
+        .post_json("/v1/simulations", &long_simulation())
+        .await;
     assert_eq!(response.status(), 503);
     assert!(response.headers().contains_key("retry-after"));
     let problem: Value = response.json().await.unwrap();
@@ -254,17 +259,23 @@ async fn jobs_list_newest_first_in_pages() {
 #[tokio::test]
 async fn a_job_survives_a_restart_of_the_server() {
     let folder = super::folder("restart");
-    let mut first = TestServer::on(folder.clone(), config(&folder)).await;
-    let job = submit(&first, &simulation(40.0)).await;
+    let settings = || {
+        let mut settings = config(&folder);
+        admit_long_jobs(&mut settings);
+        settings
+    };
+    let mut first = TestServer::on(folder.clone(), settings()).await;
+    // A quarter of a long job: the second server runs it to its end.
+    let job = submit(&first, &simulation(super::LONG_JOB_SECONDS / 4.0)).await;
     let id = job["id"].as_str().unwrap().to_owned();
     first
         .wait_for_job(&id, LIMIT, |j| {
-            j["state"] == "running" && j["progress"].as_f64().unwrap() > 0.05
+            j["state"] == "running" && j["progress"].as_f64().unwrap() > 0.02
         })
         .await;
     first.stop().await;
 
-    let mut second = TestServer::on(folder.clone(), config(&folder)).await;
+    let mut second = TestServer::on(folder.clone(), settings()).await;
     let done = second
         .wait_for_job(&id, LIMIT, |j| {
             j["state"] == "succeeded" || j["state"] == "failed"
