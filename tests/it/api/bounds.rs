@@ -90,7 +90,11 @@ async fn requests_over_the_concurrency_bound_are_shed_with_503() {
 /// before it waits: with one place, a waiting submission leaves room for others.
 #[tokio::test]
 async fn a_waiting_request_does_not_hold_a_place_under_the_bound() {
-    let mut server = TestServer::start("wait-slot", |c| c.max_concurrent_requests = 1).await;
+    let mut server = TestServer::start("wait-slot", |c| {
+        c.max_concurrent_requests = 1;
+        super::admit_long_jobs(c);
+    })
+    .await;
     let waiting = {
         let client = server.client.clone();
         let url = server.url("/v1/simulations?wait=20");
@@ -99,7 +103,9 @@ async fn a_waiting_request_does_not_hold_a_place_under_the_bound() {
                 // Shed while the test's own polling holds the one place: try again.
                 let response = client
                     .post(&url)
-                    .json(&super::simulation(20.0))
+                    // Long enough to be still running when the test looks (seconds), short
+                    // enough to end inside the wait.
+                    .json(&super::simulation(super::LONG_JOB_SECONDS / 5.0))
                     .send()
                     .await;
                 let status = response.unwrap().status();
