@@ -18,6 +18,7 @@ const MAX_RATIO: f64 = 10.0;
 /// Stage and work vectors, allocated once per integration. The stages k_j live in the dense
 /// output, which combines them.
 struct Work {
+    rows: Rows,
     y_stage: Vec<f64>,
     y_new: Vec<f64>,
     error_low: Vec<f64>,
@@ -77,6 +78,7 @@ fn integrate_on(
     let s = tableau.stages;
     let exponent = controller_exponent(tableau);
     let mut w = Work {
+        rows: Rows::of(tableau),
         y_stage: vec![0.0; n],
         y_new: vec![0.0; n],
         error_low: vec![0.0; n],
@@ -177,25 +179,57 @@ fn controller_exponent(tableau: &Tableau) -> f64 {
 /// Stages of the largest tableau (DOP853: 12, the solution's and 3 extra).
 const MAX_TERMS: usize = 16;
 
-/// `out` = y + h Σ_j row_j k_j (y = 0 when `y` is none), in one pass over the components
-/// whatever the number of terms: the nonzero terms go to a kernel that knows their count.
-#[inline(always)]
-fn combine(y: Option<&[f64]>, h: f64, row: &[f64], k: &[Vec<f64>], out: &mut [f64]) {
-    let mut coefficients = [0.0; MAX_TERMS];
-    let mut vectors: [&[f64]; MAX_TERMS] = [&[]; MAX_TERMS];
-    let mut count = 0;
-    for (a, kj) in row.iter().zip(k) {
-        if *a != 0.0 {
-            coefficients[count] = h * a;
-            vectors[count] = kj;
-            count += 1;
+/// A row of a tableau without its zeros: the coefficients and the stages they weigh, found
+/// once per integration instead of at every sum.
+#[derive(Clone, Copy)]
+struct Terms {
+    coefficients: [f64; MAX_TERMS],
+    stages: [usize; MAX_TERMS],
+    count: usize,
+}
+
+impl Terms {
+    fn of(row: &[f64]) -> Self {
+        let mut terms = Self {
+            coefficients: [0.0; MAX_TERMS],
+            stages: [0; MAX_TERMS],
+            count: 0,
+        };
+        for (stage, a) in row.iter().enumerate().filter(|(_, a)| **a != 0.0) {
+            terms.coefficients[terms.count] = *a;
+            terms.stages[terms.count] = stage;
+            terms.count += 1;
+        }
+        terms
+    }
+}
+
+/// A tableau's rows as [`Terms`]: the stages' (and the extra stages'), the error estimate's
+/// and DOP853's second estimate's.
+struct Rows {
+    a: Vec<Terms>,
+    error: Terms,
+    error_low: Option<Terms>,
+}
+
+impl Rows {
+    fn of(tableau: &Tableau) -> Self {
+        Self {
+            a: tableau.a.iter().map(|row| Terms::of(row)).collect(),
+            error: Terms::of(tableau.error),
+            error_low: tableau.error_low.map(Terms::of),
         }
     }
-    let (c, v) = (&coefficients[..count], &vectors[..count]);
+}
+
+/// `out` = y + h Σ_j row_j k_j (y = 0 when `y` is none), in one pass over the components
+/// whatever the number of terms: the row goes to a kernel that knows their count.
+#[inline(always)]
+fn combine(y: Option<&[f64]>, h: f64, row: &Terms, k: &[Vec<f64>], out: &mut [f64]) {
     macro_rules! kernel {
         ($($n:literal)*) => {
-            match count {
-                $($n => sum_of::<$n>(y, c, v, out),)*
+            match row.count {
+                $($n => sum_of::<$n>(y, h, row, k, out),)*
                 _ => unreachable!("at most {MAX_TERMS} stages"),
             }
         };
@@ -203,13 +237,18 @@ fn combine(y: Option<&[f64]>, h: f64, row: &[f64], k: &[Vec<f64>], out: &mut [f6
     kernel!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 }
 
-/// `out` = y + Σ_j c_j v_j over exactly `J` terms: the compiler unrolls the terms and
-/// vectorises over the components.
+/// `out` = y + h Σ_j a_j k_(stage j) over exactly `J` terms: the compiler unrolls the terms
+/// and vectorises over the components.
 #[inline(always)]
-fn sum_of<const J: usize>(y: Option<&[f64]>, c: &[f64], v: &[&[f64]], out: &mut [f64]) {
+fn sum_of<const J: usize>(y: Option<&[f64]>, h: f64, row: &Terms, k: &[Vec<f64>], out: &mut [f64]) {
     let n = out.len();
-    let c: [f64; J] = std::array::from_fn(|j| c[j]);
-    let v: [&[f64]; J] = std::array::from_fn(|j| &v[j][..n]);
+    // Plain loops rather than `array::from_fn`, which the compiler left as a call.
+    let mut c = [0.0; J];
+    let mut v: [&[f64]; J] = [&[]; J];
+    for j in 0..J {
+        c[j] = h * row.coefficients[j];
+        v[j] = &k[row.stages[j]][..n];
+    }
     match y {
         Some(y) => {
             let y = &y[..n];
@@ -239,10 +278,10 @@ fn stages(tableau: &Tableau, system: &dyn OdeSystem, t: f64, y: &[f64], h: f64, 
     let s = tableau.stages;
     let k = &mut w.dense.vectors;
     for i in 1..s {
-        combine(Some(y), h, tableau.a[i], &k[..i], &mut w.y_stage);
+        combine(Some(y), h, &w.rows.a[i], &k[..i], &mut w.y_stage);
         system.rhs(t + tableau.c[i] * h, &w.y_stage, &mut k[i]);
     }
-    combine(Some(y), h, tableau.weights(), &k[..s], &mut w.y_new);
+    combine(Some(y), h, &w.rows.a[s], &k[..s], &mut w.y_new);
     system.rhs(t + h, &w.y_new, &mut k[s]);
 }
 
@@ -258,10 +297,10 @@ fn error_norm(
     let tol = &options.tolerances;
     let k = &w.dense.vectors[..=tableau.stages];
     let estimate = &mut w.y_stage;
-    combine(None, 1.0, tableau.error, k, estimate);
+    combine(None, 1.0, &w.rows.error, k, estimate);
     let (sum, finite) = scaled_squares(estimate, y, &w.y_new, tol);
     let n = y.len() as f64;
-    let error = if let Some(low) = tableau.error_low {
+    let error = if let Some(low) = &w.rows.error_low {
         // DOP853: err5² / √(err5² + 0.01 err3²), which behaves as an 8th-order estimate.
         combine(None, 1.0, low, k, &mut w.error_low);
         let (sum_low, _) = scaled_squares(&w.error_low, y, &w.y_new, tol);
@@ -286,30 +325,35 @@ fn error_norm(
 }
 
 /// Σ_i (e_i / s_i)² with s_i = atol_i + rtol · max(|y_i|, |ŷ_i|), and whether every ŷ_i is
-/// finite. Four partial sums, one per lane, so that the loop vectorises.
+/// finite. Four partial sums, one per lane, over whole chunks of four, so that the loop
+/// vectorises four wide (the divisions are a third of its time); finiteness is a sum of
+/// ŷ_i · 0, which is 0 for finite ŷ_i and NaN otherwise, so no boolean lane stops it.
 #[inline(always)]
 fn scaled_squares(e: &[f64], y: &[f64], y_new: &[f64], tol: &Tolerances) -> (f64, bool) {
     const L: usize = 4;
     let n = e.len();
     let (y, y_new, atol) = (&y[..n], &y_new[..n], &tol.atol[..n]);
     let mut lanes = [0.0; L];
-    let mut finite = [true; L];
-    let mut add = |i: usize, l: usize| {
-        let scale = atol[i] + tol.rtol * y[i].abs().max(y_new[i].abs());
-        let r = e[i] / scale;
+    let mut poison = [0.0; L];
+    let mut add = |l: usize, e: f64, y: f64, y_new: f64, atol: f64| {
+        let r = e / (atol + tol.rtol * y.abs().max(y_new.abs()));
         lanes[l] += r * r;
-        finite[l] &= y_new[i].is_finite();
+        poison[l] += y_new * 0.0;
     };
-    let whole = n - n % L;
-    for start in (0..whole).step_by(L) {
+    let chunks = e
+        .chunks_exact(L)
+        .zip(y.chunks_exact(L))
+        .zip(y_new.chunks_exact(L))
+        .zip(atol.chunks_exact(L));
+    for (((e, y), y_new), atol) in chunks {
         for l in 0..L {
-            add(start + l, l);
+            add(l, e[l], y[l], y_new[l], atol[l]);
         }
     }
-    for i in whole..n {
-        add(i, 0);
+    for i in n - n % L..n {
+        add(0, e[i], y[i], y_new[i], atol[i]);
     }
-    (lanes.iter().sum(), finite.iter().all(|f| *f))
+    (lanes.iter().sum(), poison.iter().sum::<f64>() == 0.0)
 }
 
 /// Evaluates the extra stages, if any, and sets the dense output up for the step just taken
@@ -321,7 +365,7 @@ fn fill_dense(tableau: &Tableau, system: &dyn OdeSystem, t: f64, h: f64, y: &[f6
         combine(
             Some(y),
             h,
-            tableau.a[i],
+            &w.rows.a[i],
             &dense.vectors[..i],
             &mut w.y_stage,
         );
@@ -364,7 +408,7 @@ fn initial_step(
         0.01 * dny / dnf
     };
     h0 = h0.min(options.max_step);
-    combine(Some(y), h0, &[1.0], &k[..1], &mut w.y_stage);
+    combine(Some(y), h0, &Terms::of(&[1.0]), &k[..1], &mut w.y_stage);
     system.rhs(t + h0, &w.y_stage, &mut k[1]);
     driver.stats.rhs_evaluations += 1;
     let second: f64 = (0..y.len())
