@@ -357,62 +357,94 @@ impl RotorDynamics<'_> {
         self.forces(t, state, dydt);
     }
 
-    /// Ẋ and Ẍ = M⁻¹ (forces) at time `t`.
+    /// Ẋ and Ẍ = M⁻¹ (forces) at time `t`. Bodies are (x, y) pairs throughout: one index
+    /// check per body instead of one per component, and x and y in one register.
     #[inline(always)]
     fn forces(&self, t: f64, state: &[f64], dydt: &mut [f64]) {
         let nd = self.degrees_of_freedom();
         let (pos, vel) = state.split_at(nd);
         let (dpos, acc) = dydt.split_at_mut(nd);
+        let (pos, vel) = (pos.as_chunks::<2>().0, vel.as_chunks::<2>().0);
+        let (dpos, acc) = (dpos.as_chunks_mut::<2>().0, acc.as_chunks_mut::<2>().0);
 
         // Ẋ = V, absolute damping and weight, body by body (the copy of V in this loop, not
         // a call to memcpy for a few dozen numbers).
         let bodies = dpos
-            .chunks_exact_mut(2)
-            .zip(acc.chunks_exact_mut(2))
-            .zip(vel.chunks_exact(2))
+            .iter_mut()
+            .zip(acc.iter_mut())
+            .zip(vel)
             .zip(self.model.damping.iter().zip(&self.weight));
         for (((dp, a), v), (damping, weight)) in bodies {
-            dp[0] = v[0];
-            dp[1] = v[1];
-            a[0] = -damping * v[0];
-            a[1] = -damping * v[1] - weight;
+            *dp = *v;
+            *a = [-damping * v[0], -damping * v[1] - weight];
+        }
+        self.linear_forces(pos, vel, acc);
+        let (rotor_phases, first_cage) = self.phases(t);
+        self.unbalance_forces(t, rotor_phases, acc);
+        self.bearing_forces(t, first_cage, pos, acc);
+
+        // Rub limiters: Lankarani–Nikravesh normal force with Coulomb friction.
+        for rub in &self.rubs {
+            let ([x, y], [vx, vy]) = (pos[rub.body], vel[rub.body]);
+            let (normal, r) = Self::normal_force(rub, x, y, vx, vy);
+            if normal > 0.0 {
+                let (normal, tangential) = (normal / r, rub.friction * normal / r);
+                let a = &mut acc[rub.body];
+                a[0] -= normal * x - tangential * y;
+                a[1] -= normal * y + tangential * x;
+            }
         }
 
-        // Shaft segments, linear bearings and pedestal supports.
+        for (a, inv_m) in acc.iter_mut().zip(&self.inverse_mass) {
+            a[0] *= inv_m;
+            a[1] *= inv_m;
+        }
+    }
+
+    /// Shaft segments, linear bearings and pedestal supports.
+    #[inline(always)]
+    fn linear_forces(&self, pos: &[[f64; 2]], vel: &[[f64; 2]], acc: &mut [[f64; 2]]) {
         for s in &self.grounded {
-            let (x, y) = (2 * s.body, 2 * s.body + 1);
-            acc[x] -= s.stiffness * pos[x] + s.damping * vel[x];
-            acc[y] -= s.stiffness * pos[y] + s.damping * vel[y];
+            let (p, v, a) = (pos[s.body], vel[s.body], &mut acc[s.body]);
+            for c in 0..2 {
+                a[c] -= s.stiffness * p[c] + s.damping * v[c];
+            }
         }
         for s in &self.couplings {
-            let (ax, ay, bx, by) = (2 * s.a, 2 * s.a + 1, 2 * s.b, 2 * s.b + 1);
-            let fx = s.stiffness * (pos[ax] - pos[bx]) + s.damping * (vel[ax] - vel[bx]);
-            let fy = s.stiffness * (pos[ay] - pos[by]) + s.damping * (vel[ay] - vel[by]);
-            acc[ax] -= fx;
-            acc[ay] -= fy;
-            acc[bx] += fx;
-            acc[by] += fy;
+            let (pa, pb, va, vb) = (pos[s.a], pos[s.b], vel[s.a], vel[s.b]);
+            for c in 0..2 {
+                let f = s.stiffness * (pa[c] - pb[c]) + s.damping * (va[c] - vb[c]);
+                acc[s.a][c] -= f;
+                acc[s.b][c] += f;
+            }
         }
+    }
 
-        // Unbalances: m e ω² (cos, sin)(ω t + φ).
-        let ((sin, cos), first_cage) = self.phases(t);
+    /// Unbalances: m e ω² (cos, sin)(ω t + φ), given (sin, cos) of the first rotors' ω t.
+    #[inline(always)]
+    fn unbalance_forces(&self, t: f64, (sin, cos): Lanes, acc: &mut [[f64; 2]]) {
         for u in &self.unbalances {
             let (s, c) = if u.rotor < LANES {
                 (sin[u.rotor], cos[u.rotor])
             } else {
                 sin_cos(self.rotor_speeds[u.rotor] * t)
             };
-            acc[2 * u.body] += u.force * (c * u.cos_phase - s * u.sin_phase);
-            acc[2 * u.body + 1] += u.force * (s * u.cos_phase + c * u.sin_phase);
+            let a = &mut acc[u.body];
+            a[0] += u.force * (c * u.cos_phase - s * u.sin_phase);
+            a[1] += u.force * (s * u.cos_phase + c * u.sin_phase);
         }
+    }
 
-        // Ball bearings: Hertzian ball loads with clearance, four bearings abreast.
+    /// Ball bearings: Hertzian ball loads with clearance, four bearings abreast; the first
+    /// group's cage phases are given.
+    #[inline(always)]
+    fn bearing_forces(&self, t: f64, first_cage: Lanes, pos: &[[f64; 2]], acc: &mut [[f64; 2]]) {
         for (g, group) in self.bearings.iter().enumerate() {
             let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
             for l in 0..group.used {
-                let (i, o) = (group.inner[l], group.outer[l]);
-                u[l] = pos[2 * i] - o.map_or(0.0, |o| pos[2 * o]);
-                v[l] = pos[2 * i + 1] - o.map_or(0.0, |o| pos[2 * o + 1]);
+                let inner = pos[group.inner[l]];
+                let outer = group.outer[l].map_or([0.0; 2], |o| pos[o]);
+                (u[l], v[l]) = (inner[0] - outer[0], inner[1] - outer[1]);
             }
             let cage = if g == 0 {
                 first_cage
@@ -421,31 +453,15 @@ impl RotorDynamics<'_> {
             };
             let (fx, fy) = group.loads(u, v, cage);
             for l in 0..group.used {
-                let i = group.inner[l];
-                acc[2 * i] -= fx[l];
-                acc[2 * i + 1] -= fy[l];
+                let a = &mut acc[group.inner[l]];
+                a[0] -= fx[l];
+                a[1] -= fy[l];
                 if let Some(o) = group.outer[l] {
-                    acc[2 * o] += fx[l];
-                    acc[2 * o + 1] += fy[l];
+                    let a = &mut acc[o];
+                    a[0] += fx[l];
+                    a[1] += fy[l];
                 }
             }
-        }
-
-        // Rub limiters: Lankarani–Nikravesh normal force with Coulomb friction.
-        for rub in &self.rubs {
-            let (ix, iy) = (2 * rub.body, 2 * rub.body + 1);
-            let (x, y) = (pos[ix], pos[iy]);
-            let (normal, r) = Self::normal_force(rub, x, y, vel[ix], vel[iy]);
-            if normal > 0.0 {
-                let (normal, tangential) = (normal / r, rub.friction * normal / r);
-                acc[ix] -= normal * x - tangential * y;
-                acc[iy] -= normal * y + tangential * x;
-            }
-        }
-
-        for (a, inv_m) in acc.chunks_exact_mut(2).zip(&self.inverse_mass) {
-            a[0] *= inv_m;
-            a[1] *= inv_m;
         }
     }
 }
