@@ -404,6 +404,8 @@ impl RotorDynamics<'_> {
     /// Shaft segments, linear bearings and pedestal supports.
     #[inline(always)]
     fn linear_forces(&self, pos: &[[f64; 2]], vel: &[[f64; 2]], acc: &mut [[f64; 2]]) {
+        // One length for all three, so that a body's index is checked once, against pos.
+        let (vel, acc) = (&vel[..pos.len()], &mut acc[..pos.len()]);
         for s in &self.grounded {
             let (p, v, a) = (pos[s.body], vel[s.body], &mut acc[s.body]);
             for c in 0..2 {
@@ -439,6 +441,7 @@ impl RotorDynamics<'_> {
     /// group's cage phases are given.
     #[inline(always)]
     fn bearing_forces(&self, t: f64, first_cage: Lanes, pos: &[[f64; 2]], acc: &mut [[f64; 2]]) {
+        let acc = &mut acc[..pos.len()];
         for (g, group) in self.bearings.iter().enumerate() {
             let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
             for l in 0..group.used {
