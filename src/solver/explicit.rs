@@ -75,8 +75,6 @@ fn integrate_on(
     driver: &mut Driver<'_>,
 ) -> Result<(), StopReason> {
     let n = system.dimension();
-    let s = tableau.stages;
-    let exponent = controller_exponent(tableau);
     let mut w = Work {
         rows: Rows::of(tableau),
         y_stage: vec![0.0; n],
@@ -88,10 +86,7 @@ fn integrate_on(
     system.rhs(t, y, &mut w.dense.vectors[0]);
     driver.stats.rhs_evaluations += 1;
     let mut h = initial_step(tableau, system, t, y, options, &mut w, driver).min(t_end - t);
-    // ln of the previous accepted step's error (floored at 1e-4): the controller works in
-    // logarithms, one ln and one exp a step instead of two powers.
-    let mut previous_log_error: f64 = 1e-4_f64.ln();
-    let mut rejected_last = false;
+    let mut controller = Controller::new(tableau);
 
     while t < t_end {
         driver.before_step(t)?;
@@ -107,68 +102,98 @@ fn integrate_on(
             return Err(StopReason::StepSizeTooSmall { t, h });
         }
         stages(tableau, system, t, y, h, &mut w);
-        driver.stats.rhs_evaluations += s as u64;
-
+        driver.stats.rhs_evaluations += tableau.stages as u64;
         let error = match error_norm(tableau, h, y, &mut w, options) {
             Outcome::Reject(ratio) => {
                 driver.stats.rejected_steps += 1;
                 h *= ratio;
-                rejected_last = true;
+                controller.rejected = true;
                 continue;
             }
             Outcome::Accept(error) => error,
         };
-
-        // Accepted: build the dense output, let the system cut the step at an event.
-        driver.stats.accepted_steps += 1;
-        fill_dense(tableau, system, t, h, y, &mut w);
-        driver.stats.rhs_evaluations += tableau.extra as u64;
-        let theta_end = match system.locate_event(&w.dense) {
-            Some(theta) if theta < 1.0 => {
-                driver.stats.events += 1;
-                w.dense.state(theta, &mut w.y_new);
-                w.dense.end.copy_from_slice(&w.y_new);
-                theta
-            }
-            _ => 1.0,
-        };
-        driver.check_state(w.dense.time(theta_end), &w.y_new)?;
-        let changed = system.accept_step(&w.dense, theta_end);
-        driver.after_step(&w.dense, theta_end);
-
-        let t_new = if theta_end < 1.0 {
-            w.dense.time(theta_end)
-        } else {
-            t + h
-        };
-        y.copy_from_slice(&w.y_new);
-        if theta_end < 1.0 || changed {
-            system.rhs(t_new, y, &mut w.dense.vectors[0]);
-            driver.stats.rhs_evaluations += 1;
-        } else {
-            // First same as last.
-            w.dense.vectors.swap(0, s);
-        }
-        t = if last && theta_end >= 1.0 {
-            t_end
-        } else {
-            t_new
-        };
-
-        // PI step-size control.
-        let error = error.max(1e-10);
-        let log_error = error.ln();
-        let mut ratio = (exponent * log_error - BETA * previous_log_error).exp() / SAFETY;
-        ratio = ratio.clamp(1.0 / MAX_RATIO, 1.0 / MIN_RATIO);
-        let mut h_new = h / ratio;
-        if rejected_last {
-            h_new = h_new.min(h);
-        }
-        previous_log_error = log_error.max(1e-4_f64.ln());
-        rejected_last = false;
-        h = h_new.min(options.max_step);
+        let (t_new, cut) = accept(tableau, system, t, h, y, &mut w, driver)?;
+        t = if last && !cut { t_end } else { t_new };
+        h = controller.next_step(h, error).min(options.max_step);
     }
     Ok(())
+}
+
+/// Takes the accepted step from `t` to `t + h`: builds its dense output, lets the system cut
+/// it at an event, moves `y` to its end and sets k_1 for the next step. Returns the end's
+/// time and whether an event cut the step.
+#[inline(always)]
+fn accept(
+    tableau: &Tableau,
+    system: &mut dyn OdeSystem,
+    t: f64,
+    h: f64,
+    y: &mut [f64],
+    w: &mut Work,
+    driver: &mut Driver<'_>,
+) -> Result<(f64, bool), StopReason> {
+    driver.stats.accepted_steps += 1;
+    fill_dense(tableau, system, t, h, y, w);
+    driver.stats.rhs_evaluations += tableau.extra as u64;
+    let theta_end = match system.locate_event(&w.dense) {
+        Some(theta) if theta < 1.0 => {
+            driver.stats.events += 1;
+            w.dense.state(theta, &mut w.y_new);
+            w.dense.end.copy_from_slice(&w.y_new);
+            theta
+        }
+        _ => 1.0,
+    };
+    let cut = theta_end < 1.0;
+    driver.check_state(w.dense.time(theta_end), &w.y_new)?;
+    let changed = system.accept_step(&w.dense, theta_end);
+    driver.after_step(&w.dense, theta_end);
+
+    let t_new = if cut { w.dense.time(theta_end) } else { t + h };
+    y.copy_from_slice(&w.y_new);
+    if cut || changed {
+        system.rhs(t_new, y, &mut w.dense.vectors[0]);
+        driver.stats.rhs_evaluations += 1;
+    } else {
+        // First same as last.
+        w.dense.vectors.swap(0, tableau.stages);
+    }
+    Ok((t_new, cut))
+}
+
+/// The PI step-size controller. It works in logarithms: one `ln` and one `exp` a step
+/// instead of two powers.
+struct Controller {
+    exponent: f64,
+    /// ln of the previous accepted step's error, floored at 1e-4.
+    previous_log_error: f64,
+    /// The last step tried was rejected: the next may not grow.
+    rejected: bool,
+}
+
+impl Controller {
+    fn new(tableau: &Tableau) -> Self {
+        Self {
+            exponent: controller_exponent(tableau),
+            previous_log_error: 1e-4_f64.ln(),
+            rejected: false,
+        }
+    }
+
+    /// The step after an accepted step of size `h` with scaled error `error`.
+    #[inline(always)]
+    fn next_step(&mut self, h: f64, error: f64) -> f64 {
+        let log_error = error.max(1e-10).ln();
+        let log_ratio = self.exponent * log_error - BETA * self.previous_log_error;
+        let ratio = (log_ratio.exp() / SAFETY).clamp(1.0 / MAX_RATIO, 1.0 / MIN_RATIO);
+        let mut h_new = h / ratio;
+        if self.rejected {
+            h_new = h_new.min(h);
+        }
+        self.previous_log_error = log_error.max(1e-4_f64.ln());
+        self.rejected = false;
+        h_new
+    }
 }
 
 /// The PI controller's exponent on the error: 1/(q + 1) − 0.75 β.
