@@ -54,7 +54,10 @@ for replica in rotordiag-1 rotordiag-2; do
         compose exec "$replica" rotordiag healthcheck --timeout 1 >/dev/null 2>&1 && break
         sleep 0.2
     done
-    compose exec "$replica" rotordiag healthcheck --timeout 1 && echo "$replica: healthy"
+    # Outside the loop and on its own, so that a replica that never became healthy stops the
+    # script (set -e ignores a failure on the left of &&).
+    compose exec "$replica" rotordiag healthcheck --timeout 1
+    echo "$replica: healthy"
 done
 for _ in $(seq 150); do
     curl -sf "$base/readyz" >/dev/null && break

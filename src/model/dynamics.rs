@@ -441,6 +441,7 @@ impl RotorDynamics<'_> {
     /// group's cage phases are given.
     #[inline(always)]
     fn bearing_forces(&self, t: f64, first_cage: Lanes, pos: &[[f64; 2]], acc: &mut [[f64; 2]]) {
+        // One length for both, so that a body's index is checked once, against pos.
         let acc = &mut acc[..pos.len()];
         for (g, group) in self.bearings.iter().enumerate() {
             let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);

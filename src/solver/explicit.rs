@@ -351,8 +351,8 @@ fn error_norm(
 
 /// Σ_i (e_i / s_i)² with s_i = atol_i + rtol · max(|y_i|, |ŷ_i|), and whether every ŷ_i is
 /// finite. Four partial sums, one per lane, over whole chunks of four, so that the loop
-/// vectorises four wide (the divisions are a third of its time); finiteness is a sum of
-/// ŷ_i · 0, which is 0 for finite ŷ_i and NaN otherwise, so no boolean lane stops it.
+/// vectorises four wide; finiteness is a sum of ŷ_i · 0, which is 0 for finite ŷ_i and NaN
+/// otherwise, so no boolean lane keeps the loop two wide.
 #[inline(always)]
 fn scaled_squares(e: &[f64], y: &[f64], y_new: &[f64], tol: &Tolerances) -> (f64, bool) {
     const L: usize = 4;
