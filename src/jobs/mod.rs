@@ -12,6 +12,6 @@ pub use postgres::PgStore;
 pub(crate) use postgres::bigint;
 pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError, replica_name};
 pub use store::{
-    CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
+    Attempt, CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
     SCHEMA_VERSION, SqliteStore, StoreError, waveform_bytes, waveform_samples,
 };

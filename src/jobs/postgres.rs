@@ -19,7 +19,7 @@ use r2d2_postgres::r2d2::{Pool, PooledConnection};
 
 use super::failure::JobFailure;
 use super::store::{
-    CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, StoreError,
+    Attempt, CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, StoreError,
     every_state, now, on_claim, waveform_bytes, waveform_samples,
 };
 
@@ -404,13 +404,15 @@ impl JobStore for PgStore {
         Ok(true)
     }
 
-    fn release(&self, id: &str, replica: &str) -> Result<bool, StoreError> {
+    fn release(&self, id: &str, replica: &str, attempt: Attempt) -> Result<bool, StoreError> {
         let mut client = self.connection()?;
         let mut transaction = client.transaction()?;
         let released = transaction.execute(
-            "UPDATE jobs SET state = 'queued', lease_until = NULL, progress = 0
+            "UPDATE jobs SET state = 'queued', lease_until = NULL, progress = 0,
+                 attempts = GREATEST(attempts - $3, 0),
+                 started_at = CASE WHEN attempts - $3 <= 0 THEN NULL ELSE started_at END
              WHERE id = $1 AND replica = $2 AND state = 'running'",
-            &[&id, &replica],
+            &[&id, &replica, &attempt.returned()],
         )? == 1;
         notify(&mut transaction, "queued")?;
         transaction.commit()?;

@@ -6,7 +6,8 @@
 //! a run permit free, claims the oldest claimable job from the store (any replica's), runs it
 //! and ends it in the store (succeeded, failed with the error, or cancelled) if it still holds
 //! the lease, which a heartbeat renews while it runs. On shutdown the running jobs are stopped
-//! and released to the queue, so that another replica, or the next start, runs them again. A
+//! and released to the queue, so that another replica, or the next start, runs them again; a
+//! job claimed as the shutdown began goes back without running, its attempt given back. A
 //! replica that dies leaves its leases to run out; another claims the jobs then. A job started
 //! [`RunnerConfig::max_attempts`] times without ending is failed with that reason instead.
 
@@ -21,7 +22,8 @@ use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore, watch};
 use super::execute::{Controls, Failure, execute};
 use super::failure::{FailureCode, JobFailure};
 use super::store::{
-    CancelOutcome, JobEvent, JobRecord, JobState, JobStore, Lease, Retention, StoreError, now,
+    Attempt, CancelOutcome, JobEvent, JobRecord, JobState, JobStore, Lease, Retention, StoreError,
+    now,
 };
 use crate::assessment::{DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings};
 use crate::model::RotorSystem;
@@ -303,6 +305,11 @@ impl JobRunner {
     /// Runs a claimed job in its own task, with `permit` and as many more as its speeds can
     /// use and are free now.
     fn launch(self: &Arc<Self>, record: JobRecord, permit: OwnedSemaphorePermit) {
+        if self.is_shutting_down() {
+            // Claimed as the shutdown began (the claim was under way when it came): the job
+            // goes back to the queue unstarted, its attempt given back.
+            return self.hand_back(record.id, permit);
+        }
         let request = serde_json::from_value::<JobRequest>(record.request.clone());
         let extra = request.as_ref().map_or(0, |r| {
             r.points().min(self.config.max_running).saturating_sub(1)
@@ -321,10 +328,6 @@ impl JobRunner {
             done: watch::channel(false).0,
         });
         self.live().insert(record.id.clone(), live.clone());
-        if self.is_shutting_down() {
-            // Claimed as the shutdown began: it goes straight back to the queue.
-            live.controls.cancel.store(true, Ordering::SeqCst);
-        }
         self.idle.send_modify(|n| *n += 1);
         self.running.fetch_add(1, Ordering::AcqRel);
         let runner = self.clone();
@@ -344,6 +347,22 @@ impl JobRunner {
             live.done.send_replace(true);
             runner.live().remove(&id);
             runner.ended.send_modify(|n| *n = n.wrapping_add(1));
+            runner.idle.send_modify(|n| *n -= 1);
+        });
+    }
+
+    /// Puts a job claimed but not started back in the queue, with its attempt, in a task the
+    /// shutdown waits for.
+    fn hand_back(self: &Arc<Self>, id: String, permit: OwnedSemaphorePermit) {
+        self.idle.send_modify(|n| *n += 1);
+        let runner = self.clone();
+        tokio::spawn(async move {
+            let (store, replica) = (runner.store.clone(), runner.replica.clone());
+            let released = blocking(move || store.release(&id, &replica, Attempt::Unused)).await;
+            if let Err(error) = released {
+                tracing::warn!(%error, "a job claimed at the shutdown could not be put back; its lease will run out");
+            }
+            drop(permit);
             runner.idle.send_modify(|n| *n -= 1);
         });
     }
@@ -436,7 +455,7 @@ impl JobRunner {
                 // Stopped by the shutdown, not by a user: another replica, or the next
                 // start, runs it again.
                 let (store, replica, id) = (self.store.clone(), self.replica.clone(), record.id);
-                blocking(move || store.release(&id, &replica)).await?;
+                blocking(move || store.release(&id, &replica, Attempt::Spent)).await?;
                 return Ok(());
             }
             Ok(Err(Failure::Cancelled)) => record.state = JobState::Cancelled,
@@ -507,7 +526,7 @@ impl JobRunner {
 
     /// Whether the runner has stopped taking jobs.
     pub fn is_shutting_down(&self) -> bool {
-        self.shutting_down.load(Ordering::Relaxed)
+        self.shutting_down.load(Ordering::SeqCst)
     }
 
     /// A record with its progress: 1 once succeeded, else what its replica last stored (at
@@ -614,7 +633,7 @@ impl JobRunner {
     /// Stops taking jobs, stops the running ones and waits up to `grace` for their tasks to
     /// release them to the queue.
     pub async fn shutdown(&self, grace: Duration) {
-        self.shutting_down.store(true, Ordering::Relaxed);
+        self.shutting_down.store(true, Ordering::SeqCst);
         for live in self.live().values() {
             live.controls.cancel.store(true, Ordering::Relaxed);
         }

@@ -124,6 +124,26 @@ pub enum Lease {
     Lost,
 }
 
+/// What a release does with the attempt its claim counted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Attempt {
+    /// The job ran and was stopped (a shutdown): the attempt stays counted.
+    Spent,
+    /// The job was claimed but never started, because the shutdown came first: the attempt is
+    /// given back, and a job never started before is as it was when queued.
+    Unused,
+}
+
+impl Attempt {
+    /// How many attempts the release takes back.
+    pub(crate) fn returned(self) -> i32 {
+        match self {
+            Self::Spent => 0,
+            Self::Unused => 1,
+        }
+    }
+}
+
 /// Something another replica did that this one may wait on (see [`JobStore::listen`]).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum JobEvent {
@@ -207,8 +227,9 @@ pub trait JobStore: Send + Sync {
         replica: &str,
         waveforms: &[Vec<f64>],
     ) -> Result<bool, StoreError>;
-    /// Puts a job `replica` holds back in the queue (a shutdown); its attempt stays counted.
-    fn release(&self, id: &str, replica: &str) -> Result<bool, StoreError>;
+    /// Puts a job `replica` holds back in the queue (a shutdown), its attempt counted or given
+    /// back as `attempt` says.
+    fn release(&self, id: &str, replica: &str, attempt: Attempt) -> Result<bool, StoreError>;
     /// Cancels a queued job at once (ended at `now`), or asks a running job's replica to stop.
     fn request_cancel(&self, id: &str, now: f64) -> Result<CancelOutcome, StoreError>;
     /// Calls `sink` with what other replicas do, as long as the store lives. A store only one
@@ -603,12 +624,14 @@ impl JobStore for SqliteStore {
         })
     }
 
-    fn release(&self, id: &str, replica: &str) -> Result<bool, StoreError> {
+    fn release(&self, id: &str, replica: &str, attempt: Attempt) -> Result<bool, StoreError> {
         self.with(|c| {
             Ok(c.execute(
-                "UPDATE jobs SET state = 'queued', lease_until = NULL, progress = 0
+                "UPDATE jobs SET state = 'queued', lease_until = NULL, progress = 0,
+                     attempts = MAX(attempts - ?3, 0),
+                     started_at = CASE WHEN attempts - ?3 <= 0 THEN NULL ELSE started_at END
                  WHERE id = ?1 AND replica = ?2 AND state = 'running'",
-                params![id, replica],
+                params![id, replica, attempt.returned()],
             )? == 1)
         })
     }

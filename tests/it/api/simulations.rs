@@ -259,13 +259,12 @@ async fn jobs_list_newest_first_in_pages() {
 #[tokio::test]
 async fn a_job_survives_a_restart_of_the_server() {
     let folder = super::folder("restart");
-    // One slot: while the job runs the dispatcher holds no free permit, so it is not in the
-    // middle of a claim when the stop puts the job back in the queue (such a claim would
-    // count an attempt the job never ran; seen once on PostgreSQL).
+    // Two slots, so that the dispatcher may be in the middle of a claim when the stop puts the
+    // job back in the queue: that claim's attempt is given back (`jobs::runner`).
     let settings = || {
         let mut settings = config(&folder);
         admit_long_jobs(&mut settings);
-        settings.max_running = Some(1);
+        settings.max_running = Some(2);
         settings
     };
     let mut first = TestServer::on(folder.clone(), settings()).await;

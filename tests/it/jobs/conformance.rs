@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use rotordiag::jobs::{
-    CancelOutcome, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease, PgStore,
+    Attempt, CancelOutcome, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease, PgStore,
     SqliteStore,
 };
 use rotordiag::machines::MachineStore;
@@ -184,7 +184,7 @@ fn a_job_out_of_attempts_fails_when_it_would_be_claimed_again() {
         for attempt in 1..=2 {
             let job = store.claim("r", 0.2, 2).unwrap().unwrap();
             assert_eq!((job.id.as_str(), job.attempts), ("j", attempt), "{name}");
-            assert!(store.release("j", "r").unwrap(), "{name}");
+            assert!(store.release("j", "r", Attempt::Spent).unwrap(), "{name}");
         }
         // j has had its 2 starts: the claim fails it and takes k.
         let next = store.claim("r", 0.2, 2).unwrap().unwrap();
@@ -197,9 +197,29 @@ fn a_job_out_of_attempts_fails_when_it_would_be_claimed_again() {
             "{name}"
         );
         assert!(
-            !store.release("k", "someone-else").unwrap(),
+            !store.release("k", "someone-else", Attempt::Spent).unwrap(),
             "{name}: fenced"
         );
+    });
+}
+
+#[test]
+fn a_claim_released_unstarted_gives_its_attempt_back() {
+    each_store("unused", |store, name| {
+        store.save(&queued("j")).unwrap();
+        assert_eq!(store.claim("r", LEASE, 3).unwrap().unwrap().attempts, 1);
+        assert!(store.release("j", "r", Attempt::Unused).unwrap(), "{name}");
+        let back = store.get("j").unwrap().unwrap();
+        let as_queued = (back.state, back.attempts, back.started_at);
+        assert_eq!(as_queued, (JobState::Queued, 0, None), "{name}");
+        // Run once and stopped, then claimed and released unstarted: one attempt, and a start.
+        store.claim("r", LEASE, 3).unwrap().unwrap();
+        assert!(store.release("j", "r", Attempt::Spent).unwrap(), "{name}");
+        assert_eq!(store.claim("r", LEASE, 3).unwrap().unwrap().attempts, 2);
+        assert!(store.release("j", "r", Attempt::Unused).unwrap(), "{name}");
+        let back = store.get("j").unwrap().unwrap();
+        assert_eq!((back.state, back.attempts), (JobState::Queued, 1), "{name}");
+        assert!(back.started_at.is_some(), "{name}");
     });
 }
 
