@@ -5,12 +5,20 @@
 # docker/compose.replicas.yml on the same image (docker/replicas-smoke-test.sh); and removes
 # what it started.
 #
-#   bash docker/smoke-test.sh
+#   bash docker/smoke-test.sh          # build the image, then run the checks on it
+#   bash docker/smoke-test.sh build    # build it only, and keep it
+#   bash docker/smoke-test.sh run      # the checks on the image the build phase kept
 #
+# (.ci/run builds in the background while its other checks run, and runs the checks later.)
 # Needs root, and Debian's podman, runc and debootstrap (installed when missing). The base
 # images are made once (debootstrap, ~2 minutes each) and kept as localhost/* images; the
 # image build compiles the service in release (~5 minutes on 2 cores).
 set -euo pipefail
+phase=${1:-all}
+case "$phase" in
+    all | build | run) ;;
+    *) echo "usage: $0 [build | run]" >&2; exit 2 ;;
+esac
 top=$(cd "$(dirname "$0")/.." && pwd)
 cd "$top"
 export CONTAINERS_CONF="$top/docker/containers.conf"
@@ -29,13 +37,25 @@ if ! command -v podman >/dev/null || ! command -v runc >/dev/null || ! command -
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq podman runc debootstrap >/dev/null
 fi
 
-cleanup() {
-    podman rm -f "$container" >/dev/null 2>&1 || true
-    podman volume rm -f "$volume" >/dev/null 2>&1 || true
-    podman rmi -f "$image" >/dev/null 2>&1 || true
+# The base images (made once), then the image from this tree.
+build_image() {
+    step "base images"
+    base_image localhost/debian:bookworm-slim ""
+    IMPORT_CHANGES="--change ENV=PATH=/usr/local/rust/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin --change ENV=CARGO_HOME=/usr/local/cargo" \
+        base_image localhost/rust:1.95-slim-bookworm "gcc,libc6-dev,ca-certificates" add_rust
+
+    step "building $image"
+    # Docker format: OCI images have no HEALTHCHECK.
+    if ! podman build --format docker \
+        --build-arg BUILDER_IMAGE=localhost/rust:1.95-slim-bookworm \
+        --build-arg RUNTIME_IMAGE=localhost/debian:bookworm-slim \
+        -t "$image" . >"$cache/build.log" 2>&1; then
+        tail -n 40 "$cache/build.log"
+        exit 1
+    fi
+    grep -E 'Finished|STEP' "$cache/build.log" | sed 's/^/  /'
+    podman image inspect "$image" --format 'size: {{.Size}} bytes, user: {{.Config.User}}, exposed: {{.Config.ExposedPorts}}, healthcheck: {{.Config.Healthcheck.Test}}'
 }
-trap cleanup EXIT
-cleanup
 
 # A Debian bookworm root of the given packages, imported as an image, unless it exists.
 base_image() {
@@ -66,23 +86,23 @@ add_rust() {
     cp "${SSL_CERT_FILE:-/etc/ssl/certs/ca-certificates.crt}" "$root/etc/ssl/certs/ca-certificates.crt"
 }
 
-step "base images"
-base_image localhost/debian:bookworm-slim ""
-IMPORT_CHANGES="--change ENV=PATH=/usr/local/rust/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin --change ENV=CARGO_HOME=/usr/local/cargo" \
-    base_image localhost/rust:1.95-slim-bookworm "gcc,libc6-dev,ca-certificates" add_rust
-
-step "building $image"
+# The build phase keeps the image for the run phase; the run phase and a whole run remove it.
+cleanup() {
+    podman rm -f "$container" >/dev/null 2>&1 || true
+    podman volume rm -f "$volume" >/dev/null 2>&1 || true
+    if [ "$phase" != build ]; then podman rmi -f "$image" >/dev/null 2>&1 || true; fi
+}
+trap cleanup EXIT
 mkdir -p "$cache"
-# Docker format: OCI images have no HEALTHCHECK.
-if ! podman build --format docker \
-    --build-arg BUILDER_IMAGE=localhost/rust:1.95-slim-bookworm \
-    --build-arg RUNTIME_IMAGE=localhost/debian:bookworm-slim \
-    -t "$image" . >"$cache/build.log" 2>&1; then
-    tail -n 40 "$cache/build.log"
-    exit 1
+podman rm -f "$container" >/dev/null 2>&1 || true
+podman volume rm -f "$volume" >/dev/null 2>&1 || true
+if [ "$phase" = run ]; then
+    podman image exists "$image" || { echo "no $image: run '$0 build' first" >&2; exit 1; }
+else
+    podman rmi -f "$image" >/dev/null 2>&1 || true
+    build_image
+    if [ "$phase" = build ]; then exit 0; fi
 fi
-grep -E 'Finished|STEP' "$cache/build.log" | sed 's/^/  /'
-podman image inspect "$image" --format 'size: {{.Size}} bytes, user: {{.Config.User}}, exposed: {{.Config.ExposedPorts}}, healthcheck: {{.Config.Healthcheck.Test}}'
 
 step "running it on port $port"
 podman volume create "$volume" >/dev/null
