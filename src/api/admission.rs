@@ -58,12 +58,15 @@ fn balls(system: &RotorSystem) -> u64 {
         .sum()
 }
 
-/// Right-hand-side evaluations per simulated second of the adaptive integrator at rtol 1e-6,
-/// as measured on the preset (`cargo bench --bench simulate`).
+/// Right-hand-side evaluations per simulated second of the adaptive integrator at rtol 1e-6:
+/// the preset takes 72 458 (`cargo bench --bench simulate`); rounded up for systems whose
+/// contacts are stiffer or more frequent.
 const EVALUATIONS_PER_SECOND: f64 = 100_000.0;
 
 /// Wall time of one right-hand-side evaluation, s: a fixed part, a part per degree of freedom
-/// and one per ball (about 0.2 µs for the preset's 22 and 32).
+/// and one per ball (0.21 µs for the preset's 22 and 32). The bench measures 0.13 µs on a
+/// quiet machine and up to 0.22 µs on a busy one; the estimate refuses a job that would not
+/// end inside the limit, so it takes the busy figure.
 fn evaluation_seconds(system: &RotorSystem) -> f64 {
     (30.0 + 4.0 * degrees_of_freedom(system) as f64 + 3.0 * balls(system) as f64) * 1e-9
 }
