@@ -211,7 +211,9 @@ impl Drop for Browser {
 }
 
 /// `DELETE {session}` over a plain socket (Drop cannot await), waiting for the answer, which
-/// chromedriver sends once the browser has quit.
+/// chromedriver sends once the browser has quit. The answer ends where its `Content-Length`
+/// says: chromedriver keeps the connection open after it, whatever the request asks, so
+/// reading to the end of the stream waited out the 10 s timeout in every test.
 fn end_session(session: &str) -> std::io::Result<()> {
     use std::io::{Read, Write};
     let invalid = || std::io::Error::other(format!("not a session address: {session}"));
@@ -224,6 +226,27 @@ fn end_session(session: &str) -> std::io::Result<()> {
         "DELETE /{path} HTTP/1.1\r\nHost: {host}\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
     )?;
     let mut answer = Vec::new();
-    stream.read_to_end(&mut answer)?;
+    let mut chunk = [0; 4096];
+    while !answer_complete(&answer) {
+        match stream.read(&mut chunk)? {
+            0 => break,
+            n => answer.extend_from_slice(&chunk[..n]),
+        }
+    }
     Ok(())
+}
+
+/// Whether `answer` holds an HTTP response's head and as much body as its `Content-Length`.
+fn answer_complete(answer: &[u8]) -> bool {
+    let text = String::from_utf8_lossy(answer);
+    let Some((head, body)) = text.split_once("\r\n\r\n") else {
+        return false;
+    };
+    let length = head
+        .lines()
+        .filter_map(|line| line.split_once(':'))
+        .find(|(name, _)| name.eq_ignore_ascii_case("content-length"))
+        .and_then(|(_, value)| value.trim().parse::<usize>().ok())
+        .unwrap_or(0);
+    body.len() >= length
 }
