@@ -368,15 +368,15 @@ impl RotorDynamics<'_> {
         let (dpos, acc) = (dpos.as_chunks_mut::<2>().0, acc.as_chunks_mut::<2>().0);
 
         // Ẋ = V, absolute damping and weight, body by body (the copy of V in this loop, not
-        // a call to memcpy for a few dozen numbers).
-        let bodies = dpos
-            .iter_mut()
-            .zip(acc.iter_mut())
-            .zip(vel)
-            .zip(self.model.damping.iter().zip(&self.weight));
-        for (((dp, a), v), (damping, weight)) in bodies {
-            *dp = *v;
-            *a = [-damping * v[0], -damping * v[1] - weight];
+        // a call to memcpy for a few dozen numbers), every slice cut to one length so that
+        // the loop checks no index.
+        let n = pos.len();
+        let (dpos, acc, vel) = (&mut dpos[..n], &mut acc[..n], &vel[..n]);
+        let (damping, weight) = (&self.model.damping[..n], &self.weight[..n]);
+        for i in 0..n {
+            let v = vel[i];
+            dpos[i] = v;
+            acc[i] = [-damping[i] * v[0], -damping[i] * v[1] - weight[i]];
         }
         self.linear_forces(pos, vel, acc);
         let (rotor_phases, first_cage) = self.phases(t);
