@@ -86,16 +86,18 @@ add_rust() {
     cp "${SSL_CERT_FILE:-/etc/ssl/certs/ca-certificates.crt}" "$root/etc/ssl/certs/ca-certificates.crt"
 }
 
-# The build phase keeps the image for the run phase; the run phase and a whole run remove it.
-cleanup() {
+remove_container() {
     podman rm -f "$container" >/dev/null 2>&1 || true
     podman volume rm -f "$volume" >/dev/null 2>&1 || true
+}
+# The build phase keeps the image for the run phase; the run phase and a whole run remove it.
+cleanup() {
+    remove_container
     if [ "$phase" != build ]; then podman rmi -f "$image" >/dev/null 2>&1 || true; fi
 }
 trap cleanup EXIT
 mkdir -p "$cache"
-podman rm -f "$container" >/dev/null 2>&1 || true
-podman volume rm -f "$volume" >/dev/null 2>&1 || true
+remove_container
 if [ "$phase" = run ]; then
     podman image exists "$image" || { echo "no $image: run '$0 build' first" >&2; exit 1; }
 else
