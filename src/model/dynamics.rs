@@ -301,6 +301,11 @@ impl<'m> RotorDynamics<'m> {
     /// bisection on the dense output to 1e-12 of the step.
     fn crossing_outward(&self, k: usize, step: &DenseStep) -> Option<f64> {
         let delta = self.rubs[k].clearance;
+        // Most steps keep the node well inside: a bound settles them without the polynomials.
+        let b = self.rubs[k].body;
+        if step.norm_bound([2 * b, 2 * b + 1]) <= delta {
+            return None;
+        }
         let radius_squared = self.radius_squared(k, step);
         let outside = |theta: f64| radius_squared(theta) > delta * delta;
         // Probe inside the step too, so that a short contact within one step is not missed.

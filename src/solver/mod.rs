@@ -86,6 +86,8 @@ pub struct DenseStep {
     vectors: Vec<Vec<f64>>,
     /// Row p: each vector's weight W_pj in the term in θ^(p+1).
     weights: &'static [&'static [f64]],
+    /// Bounds on the weights over the step, if the interpolant is consistent.
+    departure_weights: Option<DepartureWeights>,
 }
 
 /// The cubic Hermite interpolant of (y0, f0) and (y1, f1) over the vectors (f0, f1, d) with
@@ -106,6 +108,7 @@ impl DenseStep {
             end: vec![0.0; dimension],
             vectors: vec![vec![0.0; dimension]; vectors],
             weights,
+            departure_weights: DepartureWeights::of(weights),
         }
     }
 
@@ -168,6 +171,30 @@ impl DenseStep {
         })
     }
 
+    /// An upper bound on the Euclidean norm of components `indices` at every θ of the step,
+    /// without forming their polynomials. A consistent interpolant is the line
+    /// y0 + θ h v_0 plus h Σ_j b_j(θ) (v_j − v_0): the line's norm is largest at an end, and
+    /// the rest is at most h Σ_j max|b_j| |v_j − v_0|, which is small where the vectors
+    /// change little within the step. Infinite for an interpolant that is not consistent.
+    pub fn norm_bound<const K: usize>(&self, indices: [usize; K]) -> f64 {
+        let Some(bounds) = &self.departure_weights else {
+            return f64::INFINITY;
+        };
+        let first = &self.vectors[0];
+        let norm = |v: [f64; K]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let line_start = norm(indices.map(|i| self.start[i]));
+        let line_end = norm(indices.map(|i| self.start[i] + self.h * first[i]));
+        let departure: f64 = self.vectors[1..]
+            .iter()
+            .zip(&bounds.vectors[1..])
+            .map(|(v, b)| b * norm(indices.map(|i| v[i] - first[i])))
+            .sum();
+        let rounding = bounds.inconsistency * norm(indices.map(|i| first[i]));
+        let bound = line_start.max(line_end) + self.h.abs() * (departure + rounding);
+        // Room for the rounding of the polynomial's own evaluation.
+        bound * (1.0 + 1e-9)
+    }
+
     /// The state at the step's end: its solution, or the state where an event cut it short.
     pub fn end(&self) -> &[f64] {
         &self.end
@@ -186,6 +213,55 @@ impl DenseStep {
     /// Time at fraction `theta` of the step.
     pub fn time(&self, theta: f64) -> f64 {
         self.t0 + theta * self.h
+    }
+}
+
+/// Bounds on the weights of a dense output over θ in [0, 1], for [`DenseStep::norm_bound`].
+#[derive(Debug, Clone, Copy)]
+struct DepartureWeights {
+    /// For each vector j, a bound on |b_j(θ)| = |Σ_p W_pj θ^(p+1)|: the largest of 1 024
+    /// samples plus half a sample's spacing times a bound on |b_j'|.
+    vectors: [f64; MAX_VECTORS],
+    /// Σ_p |Σ_j W_pj − [p = 0]|: how far the rounded weights are from consistent
+    /// (Σ_j b_j(θ) = θ), a bound on |Σ_j b_j(θ) − θ|.
+    inconsistency: f64,
+}
+
+impl DepartureWeights {
+    /// The bounds, or none for weights that are not consistent to 1e-9.
+    fn of(weights: &[&[f64]]) -> Option<Self> {
+        const SAMPLES: usize = 1024;
+        let count = weights.first().map_or(0, |row| row.len());
+        let inconsistency: f64 = weights
+            .iter()
+            .enumerate()
+            .map(|(p, row)| (row.iter().sum::<f64>() - if p == 0 { 1.0 } else { 0.0 }).abs())
+            .sum();
+        if inconsistency > 1e-9 {
+            return None;
+        }
+        let mut vectors = [0.0; MAX_VECTORS];
+        for (j, bound) in vectors[..count].iter_mut().enumerate() {
+            let b = |theta: f64| {
+                weights
+                    .iter()
+                    .rev()
+                    .fold(0.0, |value, row| (value + row[j]) * theta)
+            };
+            let slope: f64 = weights
+                .iter()
+                .enumerate()
+                .map(|(p, row)| (p + 1) as f64 * row[j].abs())
+                .sum();
+            let largest = (0..=SAMPLES)
+                .map(|s| b(s as f64 / SAMPLES as f64).abs())
+                .fold(0.0, f64::max);
+            *bound = largest + 0.5 * slope / SAMPLES as f64;
+        }
+        Some(Self {
+            vectors,
+            inconsistency,
+        })
     }
 }
 

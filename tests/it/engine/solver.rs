@@ -376,3 +376,78 @@ fn every_dense_output_joins_the_steps() {
         }
     }
 }
+
+/// A point on an eccentric orbit in the plane, (x, y, vx, vy), under a centre-seeking force
+/// that grows with the distance (so the stages differ), checking at every accepted step that
+/// [`DenseStep::norm_bound`] bounds the dense output's distance from the origin.
+struct Orbit {
+    /// Largest of (sampled radius − bound) and (bound / sampled radius) over the steps.
+    worst_excess: std::cell::Cell<f64>,
+    loosest: std::cell::Cell<f64>,
+}
+
+impl OdeSystem for Orbit {
+    fn dimension(&self) -> usize {
+        4
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dydt: &mut [f64]) {
+        // Round a centre at (2, 0), so that the path bends away from the origin on the near
+        // side of its orbit: there the radius grows faster than along the tangent.
+        let (x, y_) = (y[0] - 2.0, y[1]);
+        let pull = 1.0 + 0.5 * (x * x + y_ * y_);
+        dydt[..2].copy_from_slice(&y[2..]);
+        dydt[2] = -pull * x;
+        dydt[3] = -pull * y_;
+    }
+    fn locate_event(&self, step: &DenseStep) -> Option<f64> {
+        let bound = step.norm_bound([0, 1]);
+        let largest = (0..=200)
+            .map(|s| {
+                let theta = f64::from(s) / 200.0;
+                step.component(0, theta).hypot(step.component(1, theta))
+            })
+            .fold(0.0, f64::max);
+        self.worst_excess
+            .set(self.worst_excess.get().max(largest - bound));
+        self.loosest.set(self.loosest.get().max(bound / largest));
+        None
+    }
+}
+
+#[test]
+fn the_norm_bound_holds_over_every_step_and_is_tight_for_short_ones() {
+    for method in [
+        Method::DormandPrince,
+        Method::Tsitouras,
+        Method::Verner,
+        Method::Dop853,
+        Method::Rk4,
+    ] {
+        let mut orbit = Orbit {
+            worst_excess: 0.0.into(),
+            loosest: 0.0.into(),
+        };
+        let cancel = AtomicBool::new(false);
+        let mut o = options(method, 1e-8);
+        o.tolerances.atol = vec![1e-8; 4];
+        o.max_step = 0.02;
+        o.fixed_step = 0.01;
+        let (_, _, result) = solve(&mut orbit, &[1.0, 0.0, 0.0, 1.4], 10.0, 1.0, &o, &cancel);
+        result.expect("integrates");
+        // The bound never falls below the radius it bounds, and for steps of at most 0.02
+        // (of a period about 4) it is within 5% of it (seen: 0.01–1.3%). Verner's dense
+        // weights reach 176 and cancel between its stages at c = 0.9995 and 1, which the
+        // bound, term by term, cannot see (seen: 41%).
+        let loosest = if method == Method::Verner { 1.5 } else { 1.05 };
+        assert!(
+            orbit.worst_excess.get() <= 0.0,
+            "{method:?}: radius above the bound by {}",
+            orbit.worst_excess.get()
+        );
+        assert!(
+            orbit.loosest.get() < loosest,
+            "{method:?}: bound {} times the radius",
+            orbit.loosest.get()
+        );
+    }
+}
