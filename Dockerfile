@@ -7,8 +7,10 @@ FROM ${BUILDER_IMAGE} AS builder
 WORKDIR /build
 # Dependencies first, in a layer of their own: a change to the sources does not rebuild them.
 # Every [[bench]] of Cargo.toml, and the test binary, gets an empty stand-in, so that the
-# manifest parses (the tests stay out of the image).
+# manifest parses (the tests stay out of the image). The build flags (.cargo/config.toml) come
+# with the manifest, so that the image's service runs the engine the benches measure.
 COPY Cargo.toml Cargo.lock ./
+COPY .cargo ./.cargo
 RUN mkdir -p src benches tests/it \
     && echo 'fn main() {}' > src/main.rs \
     && echo 'fn main() {}' > tests/it/main.rs \
