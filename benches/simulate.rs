@@ -90,11 +90,14 @@ fn main() {
     }
     let mut dydt = vec![0.0; n];
     let evaluations = 2_000_000;
+    // Times as far apart as a simulation's evaluations are on average (1/72 458 s), so that
+    // the phases' table starts a new cell as often as it does in the integration.
+    let spacing = 1.38e-5;
     let mut times = Vec::new();
     for _ in 0..5 {
         let started = Instant::now();
         for k in 0..evaluations {
-            dynamics.rhs(black_box(k as f64 * 1e-7), black_box(&state), &mut dydt);
+            dynamics.rhs(black_box(k as f64 * spacing), black_box(&state), &mut dydt);
             black_box(&dydt);
         }
         times.push(started.elapsed().as_secs_f64() * 1e9 / evaluations as f64);

@@ -2,10 +2,12 @@
 //!
 //! The state is `[X, Ẋ]` with X = (x, y) of every body (nodes, then pedestals). Stiffness and
 //! damping are applied element by element (a chain per rotor plus supports), never as a dense
-//! matrix. The right-hand side allocates nothing and takes one `sin_cos` per rotor and per ball
-//! bearing, four at a time: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from it and a
-//! table of the balls' offsets, so the balls are independent of each other, and four bearings
-//! are evaluated abreast, one per lane.
+//! matrix. The right-hand side allocates nothing. The phases of the rotors and of the first
+//! four bearings' cages come from a [`PhaseTable`] (a `sin_cos` at the start of a short cell of
+//! time, turned by polynomials within it), those of further bearings from one `sin_cos` per
+//! bearing, four at a time: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from the cage's
+//! phase and a table of the balls' offsets, so the balls are independent of each other, and
+//! four bearings are evaluated abreast, one per lane.
 //!
 //! The rub limiter's impact speed ṙ⁻ is discrete state outside the ODE state. It is set when the
 //! node's radius r crosses the clearance δ outward, at the crossing located on the dense output
@@ -13,7 +15,7 @@
 //! r > δ before the crossing is located uses its own ṙ (floored at v_min) as ṙ⁻, which is the
 //! value the crossing will set.
 
-use super::trig::{sin_cos, sin_cos_lanes};
+use super::trig::{PhaseTable, sin_cos, sin_cos_lanes};
 use super::validate::{BallBearing, GRAVITY, Model};
 use crate::solver::{DenseStep, OdeSystem, wide_lanes};
 
@@ -183,6 +185,8 @@ pub struct RotorDynamics<'m> {
     bearings: Vec<BearingLanes>,
     unbalances: Vec<UnbalanceLoop>,
     rubs: Vec<RubLoop>,
+    /// The first four rotors' phases ω t and the first bearing group's cage phases ω_c t.
+    phases: PhaseTable<{ 2 * LANES }>,
     /// Statistics count from this time on.
     record_start: f64,
     /// The CPU has AVX2 and FMA: the right-hand side runs its wide build.
@@ -226,6 +230,7 @@ impl<'m> RotorDynamics<'m> {
             .collect();
         let g = if model.gravity { GRAVITY } else { 0.0 };
         let (grounded, couplings) = springs(model);
+        let phases = phase_speeds(rotor_speeds, bearings.first());
         Self {
             model,
             rotor_speeds: rotor_speeds.to_vec(),
@@ -236,6 +241,7 @@ impl<'m> RotorDynamics<'m> {
             bearings,
             unbalances,
             rubs,
+            phases: PhaseTable::new(phases),
             record_start,
             wide_lanes: wide_lanes(),
         }
@@ -333,19 +339,10 @@ impl<'m> RotorDynamics<'m> {
 
 impl RotorDynamics<'_> {
     /// sin and cos of the first four rotors' phases ω t, and of the first bearing group's
-    /// cage phases ω_c t, in one evaluation eight lanes wide.
+    /// cage phases ω_c t, eight lanes wide.
     #[inline(always)]
     fn phases(&self, t: f64) -> (Lanes, Lanes) {
-        let mut angles = [0.0; 2 * LANES];
-        for (angle, w) in angles.iter_mut().zip(&self.rotor_speeds) {
-            *angle = w * t;
-        }
-        if let Some(group) = self.bearings.first() {
-            for (angle, w) in angles[LANES..].iter_mut().zip(&group.cage_speed) {
-                *angle = w * t;
-            }
-        }
-        let (sin, cos) = sin_cos_lanes(angles);
+        let (sin, cos) = self.phases.at(t);
         let lanes = |x: [f64; 2 * LANES], first: usize| -> [f64; LANES] {
             std::array::from_fn(|l| x[first + l])
         };
@@ -473,6 +470,19 @@ impl RotorDynamics<'_> {
             }
         }
     }
+}
+
+/// The angular speeds of [`RotorDynamics::phases`]' eight lanes: the first four rotors', then
+/// the first bearing group's cages' (zero where there is none).
+fn phase_speeds(rotor_speeds: &[f64], first_group: Option<&BearingLanes>) -> [f64; 2 * LANES] {
+    let mut speeds = [0.0; 2 * LANES];
+    for (speed, w) in speeds.iter_mut().zip(rotor_speeds) {
+        *speed = *w;
+    }
+    if let Some(group) = first_group {
+        speeds[LANES..].copy_from_slice(&group.cage_speed);
+    }
+    speeds
 }
 
 /// The model's linear springs, to ground and between bodies.
