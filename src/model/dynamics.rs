@@ -20,8 +20,9 @@ use super::validate::{BallBearing, GRAVITY, Model};
 use crate::solver::{DenseStep, OdeSystem, wide_lanes};
 
 /// Up to [`LANES`] ball bearings side by side, one per lane, in the form the hot loop wants:
-/// step k of the loop takes ball k of every bearing at once, so each lane sums its own
-/// bearing's loads and no sum runs across lanes.
+/// step k of the loop takes ball k of every bearing at once (or the pair of balls k and
+/// k + N_b/2 of a bearing with an even number of balls), so each lane sums its own bearing's
+/// loads and no sum runs across lanes.
 #[derive(Debug, Clone)]
 struct BearingLanes {
     /// Bearings in use (the lanes past them carry no balls).
@@ -35,6 +36,9 @@ struct BearingLanes {
     /// ball, zero past a bearing's last ball (such a ball never loads).
     offsets_cos: Vec<[f64; LANES]>,
     offsets_sin: Vec<[f64; LANES]>,
+    /// Per ball step: 1 where the step stands for two opposite balls (an even N_b: balls k
+    /// and k + N_b/2), 0 where it is one ball.
+    opposite: Vec<[f64; LANES]>,
 }
 
 /// Bearings evaluated side by side: independent of each other, so the compiler vectorises them.
@@ -49,7 +53,7 @@ impl BearingLanes {
         bearings
             .chunks(LANES)
             .map(|chunk| {
-                let steps = chunk.iter().map(|b| b.balls as usize).max().unwrap_or(0);
+                let steps = chunk.iter().map(ball_steps).max().unwrap_or(0);
                 let mut group = Self {
                     used: chunk.len(),
                     inner: [0; LANES],
@@ -59,6 +63,7 @@ impl BearingLanes {
                     cage_speed: [0.0; LANES],
                     offsets_cos: vec![[0.0; LANES]; steps],
                     offsets_sin: vec![[0.0; LANES]; steps],
+                    opposite: vec![[0.0; LANES]; steps],
                 };
                 for (l, b) in chunk.iter().enumerate() {
                     group.inner[l] = b.inner;
@@ -67,9 +72,11 @@ impl BearingLanes {
                     group.radial_clearance[l] = b.radial_clearance;
                     group.cage_speed[l] = b.cage_speed(rotor_speeds);
                     let balls = b.balls as usize;
-                    for k in 0..balls {
+                    let paired = balls.is_multiple_of(2);
+                    for k in 0..ball_steps(b) {
                         let angle = std::f64::consts::TAU * k as f64 / balls as f64;
                         (group.offsets_sin[k][l], group.offsets_cos[k][l]) = angle.sin_cos();
+                        group.opposite[k][l] = if paired { 1.0 } else { 0.0 };
                     }
                 }
                 group
@@ -87,7 +94,9 @@ impl BearingLanes {
     /// δ_k = u cos θ_k + v sin θ_k − c and θ_k = ω_c t + offset_k, given (sin, cos) of ω_c t.
     /// Branch-free, and in the cage's frame: there θ_k is the ball's fixed offset, so the
     /// displacement turns into the frame once and the load back out of it once, and no ball's
-    /// angle is computed.
+    /// angle is computed. Opposite balls k and k + N_b/2 reach ±d = ±(u cos θ_k + v sin θ_k):
+    /// as c ≥ 0, at most one of them is loaded, by max(|d| − c, 0)^1.5 along sign(d) (cos θ_k,
+    /// sin θ_k), so one step and one square root serve both.
     #[inline(always)]
     fn loads(&self, u: [f64; LANES], v: [f64; LANES], (s1, c1): Lanes) -> Lanes {
         let mut u_cage = [0.0; LANES];
@@ -98,11 +107,14 @@ impl BearingLanes {
         }
         let mut fx_cage = [0.0; LANES];
         let mut fy_cage = [0.0; LANES];
-        for (co, so) in self.offsets_cos.iter().zip(&self.offsets_sin) {
+        let steps = self.offsets_cos.iter().zip(&self.offsets_sin);
+        for ((co, so), opposite) in steps.zip(&self.opposite) {
             for l in 0..LANES {
-                let deflection =
-                    (u_cage[l] * co[l] + v_cage[l] * so[l] - self.radial_clearance[l]).max(0.0);
-                let load = deflection * deflection.sqrt();
+                let reach = u_cage[l] * co[l] + v_cage[l] * so[l];
+                // |d| for a pair; for a single ball d, or a zero in place of d < 0.
+                let reach_loaded = reach.max(-reach * opposite[l]);
+                let deflection = (reach_loaded - self.radial_clearance[l]).max(0.0);
+                let load = (deflection * deflection.sqrt()).copysign(reach);
                 fx_cage[l] += load * co[l];
                 fy_cage[l] += load * so[l];
             }
@@ -116,6 +128,13 @@ impl BearingLanes {
         }
         (fx, fy)
     }
+}
+
+/// Steps of [`BearingLanes::loads`]' loop for a bearing: one per pair of opposite balls for an
+/// even number of balls, one per ball for an odd one.
+fn ball_steps(bearing: &BallBearing) -> usize {
+    let balls = bearing.balls as usize;
+    if balls.is_multiple_of(2) { balls / 2 } else { balls }
 }
 
 /// A linear spring and damper from a body to ground, in the form the hot loop wants.

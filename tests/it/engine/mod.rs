@@ -1,6 +1,7 @@
 //! Integration tests of the simulation engine: the model against closed forms and references,
 //! the rub signature of docs/model.md §4, and every rejection of a bad rotor system.
 
+mod bearings;
 mod cascade;
 mod closed_form;
 mod convergence;
