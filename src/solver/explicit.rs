@@ -48,8 +48,9 @@ pub(super) fn integrate(
     integrate_on(tableau, system, t, y, t_end, options, driver)
 }
 
-/// The integration loop compiled for AVX2 (the stage sums four components abreast). Rust
-/// never fuses a multiply and an add on its own, so the results are those of the plain build.
+/// The integration loop compiled for AVX2 and FMA (the stage sums four components abreast).
+/// The build lets LLVM fuse a multiply and an add (`.cargo/config.toml`), so its results differ
+/// from the plain build's in the last bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn integrate_avx2(
