@@ -134,7 +134,11 @@ impl BearingLanes {
 /// even number of balls, one per ball for an odd one.
 fn ball_steps(bearing: &BallBearing) -> usize {
     let balls = bearing.balls as usize;
-    if balls.is_multiple_of(2) { balls / 2 } else { balls }
+    if balls.is_multiple_of(2) {
+        balls / 2
+    } else {
+        balls
+    }
 }
 
 /// A linear spring and damper from a body to ground, in the form the hot loop wants.
