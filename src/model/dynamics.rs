@@ -2,10 +2,10 @@
 //!
 //! The state is `[X, Ẋ]` with X = (x, y) of every body (nodes, then pedestals). Stiffness and
 //! damping are applied element by element (a chain per rotor plus supports), never as a dense
-//! matrix. The right-hand side allocates nothing. The phases of the rotors and of the first
-//! four bearings' cages come from a [`PhaseTable`] (a `sin_cos` at the start of a short cell of
-//! time, turned by polynomials within it), those of further bearings from one `sin_cos` per
-//! bearing, four at a time: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from the cage's
+//! matrix. The right-hand side allocates nothing. The phases of the first four rotors and of
+//! the first four bearings' cages come from a [`PhaseTable`] (a `sin_cos` at the start of a
+//! short cell of time, turned by polynomials within it), those of further bearings from one
+//! `sin_cos` per bearing, four at a time: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from the cage's
 //! phase and a table of the balls' offsets, so the balls are independent of each other, and
 //! four bearings are evaluated abreast, one per lane.
 //!
