@@ -58,6 +58,15 @@ impl OdeSystem for Ramp {
     }
 }
 
+/// Every method: the four embedded pairs and the fixed-step reference.
+const METHODS: [Method; 5] = [
+    Method::DormandPrince,
+    Method::Tsitouras,
+    Method::Verner,
+    Method::Dop853,
+    Method::Rk4,
+];
+
 fn options(method: Method, rtol: f64) -> IntegratorOptions {
     IntegratorOptions {
         method,
@@ -172,13 +181,7 @@ fn rk4_converges_at_fourth_order() {
 
 #[test]
 fn a_blow_up_is_an_error_not_nan() {
-    for method in [
-        Method::DormandPrince,
-        Method::Tsitouras,
-        Method::Verner,
-        Method::Dop853,
-        Method::Rk4,
-    ] {
+    for method in METHODS {
         let cancel = AtomicBool::new(false);
         let (samples, _, result) = solve(
             &mut BlowUp,
@@ -381,8 +384,9 @@ fn every_dense_output_joins_the_steps() {
 /// that grows with the distance (so the stages differ), checking at every accepted step that
 /// [`DenseStep::norm_bound`] bounds the dense output's distance from the origin.
 struct Orbit {
-    /// Largest of (sampled radius − bound) and (bound / sampled radius) over the steps.
+    /// Largest sampled radius less the bound, over the steps (never above 0 if it holds).
     worst_excess: std::cell::Cell<f64>,
+    /// Largest bound over the sampled radius, over the steps (how loose the bound is).
     loosest: std::cell::Cell<f64>,
 }
 
@@ -416,13 +420,7 @@ impl OdeSystem for Orbit {
 
 #[test]
 fn the_norm_bound_holds_over_every_step_and_is_tight_for_short_ones() {
-    for method in [
-        Method::DormandPrince,
-        Method::Tsitouras,
-        Method::Verner,
-        Method::Dop853,
-        Method::Rk4,
-    ] {
+    for method in METHODS {
         let mut orbit = Orbit {
             worst_excess: 0.0.into(),
             loosest: 0.0.into(),
