@@ -5,9 +5,9 @@
 //! matrix. The right-hand side allocates nothing. The phases of the first four rotors and of
 //! the first four bearings' cages come from a [`PhaseTable`] (a `sin_cos` at the start of a
 //! short cell of time, turned by polynomials within it), those of further bearings from one
-//! `sin_cos` per bearing, four at a time: the ball angles θ_k = ω_c t + 2π (k − 1)/N_b come from the cage's
-//! phase and a table of the balls' offsets, so the balls are independent of each other, and
-//! four bearings are evaluated abreast, one per lane.
+//! `sin_cos` per bearing, four at a time. The ball angles θ_k = ω_c t + 2π (k − 1)/N_b come
+//! from the cage's phase and a table of the balls' offsets, so the balls are independent of
+//! each other, and four bearings are evaluated abreast, one per lane.
 //!
 //! The rub limiter's impact speed ṙ⁻ is discrete state outside the ODE state. It is set when the
 //! node's radius r crosses the clearance δ outward, at the crossing located on the dense output
