@@ -37,6 +37,6 @@ $rd diagnose docs/examples/rig-node7y.csv --preset dual-rotor-rig --plot "$out/d
 for svg in "$out"/*.svg; do
     rsvg-convert "$svg" -o "${svg%.svg}.png"
 done
-# The heatmap's SVG is a rectangle per bin (2 MB); its PNG is what the README shows.
+# The heatmap's SVG is a rectangle per bin (2 MB); its PNG is what docs/guide.md shows.
 rm "$out/figure4-heatmap-5y.svg"
 ls -l "$out"

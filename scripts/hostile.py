@@ -13,8 +13,8 @@ Each check starts its own server on loopback and prints its figures:
 4. connections: 5 000 idle connections; /healthz while they are open, and how long the
    server takes to close them (header-read timeout 5 s).
 
-Nothing is asserted on timing: the figures are for the README. A check that finds the server
-broken (no answer, a 5xx other than 503, a crash) exits non-zero.
+Nothing is asserted on timing: the figures are for docs/operations.md ("Limits"). A check that
+finds the server broken (no answer, a 5xx other than 503, a crash) exits non-zero.
 """
 
 import json

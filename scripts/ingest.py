@@ -8,7 +8,7 @@ Each measurement is 2 s at 5 kHz of node 7's N1, N2 and two mixed lines with noi
 operating point (2000 / 3160 rpm), posted as JSON with its speeds. The first one simulates the
 machine's population at that point; the rest reuse it. Prints measurements per second, the
 latency's p50 / p99 / max, and the store's size per measurement (raw samples kept). Nothing is
-asserted on timing: the figures are for the README.
+asserted on timing: the figures are for docs/performance.md ("Machines: ingest").
 """
 
 import json

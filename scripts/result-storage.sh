@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The README's table of result column types ("Replicas", Schema): a 20-speed cascade result
-# made with the release binary, stored 20 times as jsonb (pglz and lz4), text and bytea (lz4)
-# in a throwaway PostgreSQL cluster; prints psql's timings and pg_column_size.
+# The table of result column types in docs/performance.md ("Result storage in PostgreSQL"): a
+# 20-speed cascade result made with the release binary, stored 20 times as jsonb (pglz and
+# lz4), text and bytea (lz4) in a throwaway PostgreSQL cluster; prints psql's timings and
+# pg_column_size.
 #
 #   bash scripts/result-storage.sh
 #
