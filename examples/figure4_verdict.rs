@@ -7,7 +7,9 @@
 //! family at the refined speeds. Prints, speed by speed, the engine's contact fraction beside
 //! each node's reading, and how often the two agree.
 
-use rotordiag::assessment::{FleetSettings, PopulationSettings, diagnose_measurement, measure};
+use rotordiag::assessment::{
+    FleetSettings, PopulationSettings, diagnose_measurement, fleet_population, measure,
+};
 use rotordiag::diagnosis::Reading;
 use rotordiag::model::preset;
 use rotordiag::simulation::{Channel, Direction};
@@ -29,6 +31,7 @@ fn main() {
         record_time: 2.0,
         sample_rate_hz: 5000.0,
         references: Vec::new(),
+        channel_sets: vec![vec![0], vec![1]],
     };
     let population = PopulationSettings::default();
     let (mut agree, mut opposite, mut marginal) = ([0; 2], [0; 2], [0; 2]);
@@ -38,8 +41,10 @@ fn main() {
         let speeds = [lp, 1.58 * lp];
         let (spectra, contact) =
             measure(&system, speeds, &settings, 100 + step as u64).expect("simulates");
-        let verdicts = diagnose_measurement(&system, &spectra, speeds, &settings, &population, &[])
-            .expect("diagnoses");
+        let hz = speeds.map(|rpm| rpm / 60.0);
+        let judged = fleet_population(&system, hz, &settings, &population, &[]).expect("simulates");
+        let verdicts =
+            diagnose_measurement(&spectra, speeds, &settings, &judged, None).expect("diagnoses");
         let truth = if contact >= 0.02 {
             Some(true)
         } else if contact == 0.0 {
@@ -51,7 +56,7 @@ fn main() {
         for (k, v) in verdicts.iter().enumerate() {
             let reading = v.model.reading;
             match (truth, reading) {
-                (_, Reading::Marginal) => marginal[k] += 1,
+                (_, Reading::Marginal | Reading::UnlikeModel) => marginal[k] += 1,
                 (Some(true), Reading::Rub) | (Some(false), Reading::Healthy) => agree[k] += 1,
                 (Some(_), _) => opposite[k] += 1,
                 (None, _) => {}

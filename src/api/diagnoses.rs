@@ -16,7 +16,7 @@ use super::openapi::RequestSlot;
 use super::plots::SVG;
 use super::simulations::{checked_wait, resolve_system, submit};
 use super::{AppState, ServiceConfig};
-use crate::assessment::{MAX_REFERENCES, ModelDiagnosis, Reference};
+use crate::assessment::{MAX_REFERENCES, ModelDiagnosis, Reference, SensorRecord};
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
     diagnose_keeping_spectrum,
@@ -53,6 +53,8 @@ pub struct DiagnosisParameters {
     pub direction: Option<Direction>,
     /// Healthy references of the machine at their own speeds (a model-based diagnosis).
     pub references: Vec<Reference>,
+    /// The record's other sensors (a model-based diagnosis).
+    pub other_channels: Vec<SensorRecord>,
 }
 
 /// A diagnosis request as a JSON body (the form fields of an upload have the same names).
@@ -101,6 +103,12 @@ pub struct DiagnosisJsonRequest {
     /// machine. Each within ±30% of the measurement's N1 and ±10% of its speed ratio.
     #[schema(max_items = 8)]
     pub references: Option<Vec<Reference>>,
+    /// A model-based diagnosis (with `node`): the record's other sensors, each
+    /// `{node, direction, samples}` with as many samples as `samples` at the same rate. All
+    /// the sensors are judged together in `verdict`, and each alone in `channel_verdicts`;
+    /// every reference then carries the same sensors in its own `channels`, in this order.
+    #[schema(max_items = 15)]
+    pub channels: Option<Vec<SensorRecord>>,
 }
 
 /// A diagnosis request as an upload: the signal as a file, optionally a baseline file, and the
@@ -173,6 +181,7 @@ impl DiagnosisJsonRequest {
             node: self.node,
             direction: self.direction,
             references: self.references.clone().unwrap_or_default(),
+            other_channels: self.channels.clone().unwrap_or_default(),
         }
     }
 }
@@ -257,6 +266,7 @@ pub async fn create_diagnosis(
                     sample_rate_hz: baseline.sample_rate_hz,
                     n1_rpm: parameters.n1_rpm,
                     n2_rpm: parameters.n2_rpm,
+                    other_channels: Vec::new(),
                 });
             }
             let request = model_job(parameters, node, signal, &config)?;
@@ -409,6 +419,7 @@ fn model_job(
         speed_window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
         max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
         references: parameters.references,
+        other_channels: parameters.other_channels,
     };
     diagnosis.check(&system)?;
     diagnosis.options(Vec::new())?;
@@ -631,6 +642,7 @@ fn read_upload(
             sample_rate_hz: record.sample_rate_hz,
             n1_rpm,
             n2_rpm,
+            other_channels: Vec::new(),
         });
     }
     Ok((signal, baseline, parameters))

@@ -322,11 +322,7 @@ fn mark_for(
             .verdict
             .probability
             .map_or(String::new(), |p| format!(", probability of rub {p:.2}"));
-        let word = match report.verdict.reading {
-            Reading::Rub => "rub",
-            Reading::Marginal => "marginal",
-            Reading::Healthy => "healthy",
-        };
+        let word = report.verdict.reading.as_str();
         return Err(ApiError::unprocessable(format!(
             "{force_field}: the measurement reads {word}{probability}, too like rub for a healthy reference; nothing was stored. Give {force_field}: true to mark it anyway"
         ))

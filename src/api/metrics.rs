@@ -182,12 +182,13 @@ fn render_machines(text: &mut String, machines: &[SensorFigures]) {
         ),
         (
             MACHINE_VERDICT,
-            "The latest verdict: 0 healthy, 1 marginal, 2 rub.",
+            "The latest verdict: 0 healthy, 1 marginal, 2 rub, -1 unlike the model.",
             |f| {
                 Some(match f.reading {
                     Reading::Healthy => 0.0,
                     Reading::Marginal => 1.0,
                     Reading::Rub => 2.0,
+                    Reading::UnlikeModel => -1.0,
                 })
             },
         ),

@@ -35,6 +35,16 @@ impl Standardiser {
         Self { mean, scale }
     }
 
+    /// Feature `j`'s mean over the training set.
+    pub fn mean(&self, j: usize) -> f64 {
+        self.mean[j]
+    }
+
+    /// Feature `j`'s spread over the training set (at least 1e-3).
+    pub fn scale(&self, j: usize) -> f64 {
+        self.scale[j]
+    }
+
     pub fn apply(&self, row: &[f64]) -> Vec<f64> {
         row.iter()
             .zip(self.mean.iter().zip(&self.scale))

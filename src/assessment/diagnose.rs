@@ -8,12 +8,12 @@ use std::sync::{Arc, Mutex};
 use serde::{Deserialize, Serialize};
 
 use super::features::LineReading;
-use super::judge::{AssessmentError, assess_at};
+use super::judge::{AssessmentError, assess};
 use super::population::{Population, PopulationSettings, ReferencePoint};
-use super::references::{MAX_REFERENCES, Reference, speed_offset_reason};
-use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose};
+use super::references::{MAX_REFERENCES, Reference, calibrate, rig_weights, speed_offset_reason};
+use crate::diagnosis::{ChannelVerdict, DiagnosisOptions, DiagnosisReport, diagnose};
 use crate::model::{Model, RotorSystem};
-use crate::signal::{BearingGeometry, Spectrum, Window};
+use crate::signal::BearingGeometry;
 use crate::simulation::{Channel, Progress, bearing_geometries};
 
 /// Longest stretch of a measurement the verdict reads (its last seconds), s: each rig of the
@@ -47,6 +47,33 @@ pub struct ModelDiagnosis {
     /// Healthy references of the machine, each at its own speeds (none: the family alone).
     #[serde(default)]
     pub references: Vec<Reference>,
+    /// The record's other sensors, each as long as `samples` at the same rate: judged
+    /// together with `sensor` in one verdict, and each alone.
+    #[serde(default, rename = "channels")]
+    pub other_channels: Vec<SensorRecord>,
+}
+
+/// One sensor's samples of a record with several.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct SensorRecord {
+    /// The node's id.
+    pub node: u32,
+    /// x horizontal, y vertical (up).
+    pub direction: crate::simulation::Direction,
+    /// Displacement samples, m.
+    pub samples: Vec<f64>,
+}
+
+impl SensorRecord {
+    /// The sensor as a simulation channel.
+    pub fn channel(&self) -> Channel {
+        Channel {
+            node: self.node,
+            direction: self.direction,
+        }
+    }
 }
 
 impl ModelDiagnosis {
@@ -63,6 +90,84 @@ impl ModelDiagnosis {
             bearings,
         )
         .map_err(AssessmentError::from)
+    }
+
+    /// Every sensor of the record: `sensor`, then the other channels'.
+    pub fn sensors(&self) -> Vec<Channel> {
+        std::iter::once(self.sensor)
+            .chain(self.other_channels.iter().map(SensorRecord::channel))
+            .collect()
+    }
+
+    /// Every sensor's samples, in the order of [`ModelDiagnosis::sensors`].
+    fn channel_samples(&self) -> Vec<&[f64]> {
+        std::iter::once(self.samples.as_slice())
+            .chain(self.other_channels.iter().map(|c| c.samples.as_slice()))
+            .collect()
+    }
+
+    /// Checks the other channels: nodes of the system, as long as the first, each sensor once.
+    fn check_channels(&self, model: &Model) -> Result<(), AssessmentError> {
+        let sensors = self.sensors();
+        for (k, record) in self.other_channels.iter().enumerate() {
+            let field = |name: &str| format!("channels[{}].{name}", k + 1);
+            let refuse = |field: String, reason: String| AssessmentError::Machine { field, reason };
+            if model.node_body(record.node).is_none() {
+                return Err(refuse(
+                    field("node"),
+                    format!("there is no node with id {} in the system", record.node),
+                ));
+            }
+            if record.samples.len() != self.samples.len() {
+                return Err(refuse(
+                    field("samples"),
+                    format!(
+                        "{} samples; every channel of a record has as many as the first ({})",
+                        record.samples.len(),
+                        self.samples.len()
+                    ),
+                ));
+            }
+            if sensors[..k + 1].contains(&record.channel()) {
+                return Err(refuse(
+                    field("node"),
+                    format!("the sensor {} is given twice", record.channel()),
+                ));
+            }
+        }
+        for (r, reference) in self.references.iter().enumerate() {
+            let theirs: Vec<Channel> = reference
+                .other_channels
+                .iter()
+                .map(SensorRecord::channel)
+                .collect();
+            if theirs != sensors[1..] {
+                return Err(AssessmentError::Machine {
+                    field: format!("references[{r}].channels"),
+                    reason: format!(
+                        "a reference carries the measurement's sensors ({}), in its order; it has {}",
+                        names(&sensors),
+                        names(&[&[self.sensor][..], &theirs].concat())
+                    ),
+                });
+            }
+            if let Some(c) = reference
+                .other_channels
+                .iter()
+                .find(|c| c.samples.len() != reference.samples.len())
+            {
+                return Err(AssessmentError::Machine {
+                    field: format!("references[{r}].channels"),
+                    reason: format!(
+                        "the channel {} has {} samples, the reference's first {}",
+                        c.channel(),
+                        c.samples.len(),
+                        reference.samples.len()
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Duration of the measurement, s.
@@ -105,6 +210,7 @@ impl ModelDiagnosis {
             self.check_length(n1 / 60.0, n2 / 60.0)?;
         }
         self.check_references()?;
+        self.check_channels(&model)?;
         Ok(model)
     }
 
@@ -173,12 +279,20 @@ impl ModelDiagnosis {
     }
 }
 
-/// The last [`MAX_VERDICT_RECORD`] seconds of a record, as a spectrum, and their length, s.
-fn verdict_spectrum(samples: &[f64], rate: f64) -> (Spectrum, f64) {
+/// Sensors as `7y, 7x`.
+fn names(sensors: &[Channel]) -> String {
+    sensors
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The last [`MAX_VERDICT_RECORD`] seconds of a record, and their length, s.
+fn verdict_record(samples: &[f64], rate: f64) -> (&[f64], f64) {
     let record_time = (samples.len() as f64 / rate).min(MAX_VERDICT_RECORD);
     let tail = ((record_time * rate).round() as usize).min(samples.len());
-    let spectrum = Spectrum::new(&samples[samples.len() - tail..], rate, Window::Hann);
-    (spectrum, record_time)
+    (&samples[samples.len() - tail..], record_time)
 }
 
 /// A diagnosis error about reference `index`, its field under `references[index]`.
@@ -196,7 +310,8 @@ fn in_reference(index: usize, error: &crate::diagnosis::DiagnosisError) -> Asses
 /// A reference read: where the population is simulated to compare with it, and its lines.
 struct ReadReference {
     point: ReferencePoint,
-    spectrum: Spectrum,
+    /// One line reading per sensor, in the measurement's order.
+    readings: Vec<LineReading>,
 }
 
 impl ModelDiagnosis {
@@ -240,14 +355,26 @@ impl ModelDiagnosis {
                 ),
             });
         }
-        let (spectrum, record_time) = verdict_spectrum(&reference.samples, rate);
+        let (_, record_time) = verdict_record(&reference.samples, rate);
+        let readings = std::iter::once(reference.samples.as_slice())
+            .chain(
+                reference
+                    .other_channels
+                    .iter()
+                    .map(|c| c.samples.as_slice()),
+            )
+            .map(|samples| {
+                let tail = verdict_record(samples, rate).0;
+                LineReading::of_record(tail, rate, speeds_hz[0], speeds_hz[1])
+            })
+            .collect();
         Ok(ReadReference {
             point: ReferencePoint {
                 speeds_rpm: [speeds_hz[0] * 60.0, speeds_hz[1] * 60.0],
                 record_time,
                 sample_rate_hz: rate.min(MAX_POPULATION_RATE_HZ),
             },
-            spectrum,
+            readings,
         })
     }
 }
@@ -298,10 +425,18 @@ fn diagnose_with(
     let references = (0..measurement.references.len())
         .map(|i| measurement.read_reference(i, &bearings, measured_hz))
         .collect::<Result<Vec<_>, _>>()?;
-    let (spectrum, record_time) = verdict_spectrum(&measurement.samples, rate);
+    let (_, record_time) = verdict_record(&measurement.samples, rate);
+    let measured: Vec<LineReading> = measurement
+        .channel_samples()
+        .into_iter()
+        .map(|samples| {
+            let tail = verdict_record(samples, rate).0;
+            LineReading::of_record(tail, rate, measured_hz[0], measured_hz[1])
+        })
+        .collect();
     let key = PopulationKey {
         system: serde_json::to_string(system).expect("a rotor system serialises"),
-        sensor: measurement.sensor,
+        sensors: measurement.sensors(),
         speeds_rpm: measured_hz.map(|f| f * 60.0),
         references: references.iter().map(|r| r.point).collect(),
         settings: PopulationSettings {
@@ -310,26 +445,92 @@ fn diagnose_with(
             ..settings
         },
     };
-    let population = match cache {
-        Some(cache) => cache.population(key.snapped(), system, progress)?,
-        None => Arc::new(key.simulate(system, progress)?),
+    let Progress {
+        report: tell,
+        cancel,
+    } = progress;
+    // With references the calibration's round adds half as many rigs again: the first
+    // round is two thirds of the work.
+    let first_share = if references.is_empty() {
+        1.0
+    } else {
+        2.0 / 3.0
     };
-    let readings: Vec<LineReading> = references
-        .iter()
-        .map(|r| {
-            let [lp, hp] = r.point.speeds_rpm;
-            LineReading::of(&r.spectrum, lp / 60.0, hp / 60.0)
-        })
-        .collect();
-    report.verdict = assess_at(
+    let mut first = |f: f64| tell(first_share * f);
+    let round_one = Progress {
+        report: &mut first,
+        cancel,
+    };
+    let population = match cache {
+        Some(cache) => cache.population(key.snapped(), system, round_one)?,
+        None => Arc::new(key.simulate(system, round_one)?),
+    };
+    let mut later = |f: f64| tell(first_share + (1.0 - first_share) * f);
+    let calibration_progress = Progress {
+        report: &mut later,
+        cancel,
+    };
+    let readings: Vec<Vec<LineReading>> = references.into_iter().map(|r| r.readings).collect();
+    let (verdict, channel_verdicts) = judge_with_references(
+        system,
         &population,
-        0,
-        &spectrum,
+        &measured,
         &report.verdict,
         &readings,
         measured_hz,
-    );
+        calibration_progress,
+    )?;
+    report.verdict = verdict;
+    report.channel_verdicts = channel_verdicts;
     Ok(report)
+}
+
+/// The verdict on `measured` (one reading per population sensor, judged together) against
+/// `population`, calibrated first on the references' `readings` (`readings[r][k]`: reference
+/// r at sensor k) when there are any; with several sensors, also each sensor's own verdict.
+pub fn judge_with_references(
+    system: &RotorSystem,
+    population: &Population,
+    measured: &[LineReading],
+    index: &crate::diagnosis::Verdict,
+    readings: &[Vec<LineReading>],
+    speeds_hz: [f64; 2],
+    progress: Progress<'_>,
+) -> Result<(crate::diagnosis::Verdict, Vec<ChannelVerdict>), AssessmentError> {
+    let all: Vec<usize> = (0..measured.len()).collect();
+    let (judged, calibration) = if readings.is_empty() {
+        (population.clone(), None)
+    } else {
+        let mut twin = population.clone();
+        let (_, calibration) = calibrate(system, &mut twin, &all, readings, progress)?;
+        (twin, Some(calibration))
+    };
+    let verdict_of = |set: &[usize]| {
+        let sub = judged.channels(set);
+        let local: Vec<usize> = (0..set.len()).collect();
+        let refs: Vec<Vec<LineReading>> = readings
+            .iter()
+            .map(|r| set.iter().map(|&k| r[k].clone()).collect())
+            .collect();
+        let weights = rig_weights(&sub, &local, &refs);
+        let chosen: Vec<LineReading> = set.iter().map(|&k| measured[k].clone()).collect();
+        let mut verdict = assess(&sub, &local, &chosen, index, &weights, speeds_hz);
+        if let Some(summary) = &mut verdict.population {
+            summary.calibration = calibration.clone();
+        }
+        verdict
+    };
+    let channel_verdicts = if measured.len() > 1 {
+        all.iter()
+            .map(|&k| ChannelVerdict {
+                channel: population.sensors[k].to_string(),
+                verdict: verdict_of(&[k]),
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    Ok((verdict_of(&all), channel_verdicts))
 }
 
 /// Ratio between neighbouring speeds of a cached population's grid.
@@ -340,7 +541,7 @@ pub const POPULATION_SPEED_STEP: f64 = 1.005;
 #[derive(Debug, Clone, PartialEq)]
 struct PopulationKey {
     system: String,
-    sensor: Channel,
+    sensors: Vec<Channel>,
     speeds_rpm: [f64; 2],
     references: Vec<ReferencePoint>,
     settings: PopulationSettings,
@@ -364,7 +565,7 @@ impl PopulationKey {
         Ok(Population::simulate_with_references(
             system,
             self.speeds_rpm,
-            vec![self.sensor],
+            self.sensors.clone(),
             self.settings.clone(),
             self.references.clone(),
             progress,

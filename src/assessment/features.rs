@@ -2,14 +2,15 @@
 //! m·N1 + n·N2 (and half orders m·N1/2 + n·N2/2) relative to the fundamentals, and the
 //! broadband floor between the lines, all as log10 ratios.
 
-use crate::signal::Spectrum;
+use crate::signal::{Impulsiveness, Spectrum, Window};
 
 /// The half-order lines read, (m, n) for m·N1/2 + n·N2/2 with m + n odd or m, n odd: the
 /// sub-harmonics a heavy rub makes.
 pub const HALF_ORDER_LINES: [(i32, i32); 3] = [(1, 0), (0, 1), (1, 1)];
 
-/// Features read: [`FEATURE_LINES`], then [`HALF_ORDER_LINES`], then the broadband floor.
-pub const FEATURES: usize = FEATURE_LINES.len() + HALF_ORDER_LINES.len() + 1;
+/// Features read: [`FEATURE_LINES`], then [`HALF_ORDER_LINES`], then the broadband floor,
+/// then the high band's kurtosis and beat modulation ([`crate::signal::Impulsiveness`]).
+pub const FEATURES: usize = FEATURE_LINES.len() + HALF_ORDER_LINES.len() + 3;
 
 /// The lines read, (m, n): the harmonics, the difference and sum lines, and the LP- and
 /// HP-dominant mixed lines up to third order, where rub and bearing clearance differ most.
@@ -42,8 +43,50 @@ pub struct LineReading {
     pub fundamental: f64,
     /// log10(A / fundamental) of each feature line, then each half-order line, floored at
     /// −5; last the log10 of the broadband floor (the median amplitude up to 4·max(N1, N2))
-    /// over the fundamental.
+    /// over the fundamental; then log10 of the high band's kurtosis over 3 (0 for Gaussian
+    /// noise) and log10 of its beat modulation (floored at 1e-3).
     pub log_ratios: Vec<f64>,
+    /// The share of the spectrum's power (1 Hz to the top of the spectrum) within
+    /// [`SEARCH_BINS`] of N1 and N2, 0 to 1: near 1 when the speeds explain the record, near
+    /// 0 when they are wrong or the speed was not constant. Not a feature: what says whether
+    /// the measurement belongs to the family at all.
+    pub fundamental_share: f64,
+}
+
+/// The power within [`SEARCH_BINS`] of `frequency_hz`.
+fn power_near(spectrum: &Spectrum, frequency_hz: f64) -> f64 {
+    let centre = frequency_hz / spectrum.resolution_hz;
+    if !(centre.is_finite() && centre > 0.0) {
+        return 0.0;
+    }
+    let low = (centre - SEARCH_BINS).floor().max(1.0) as usize;
+    let high = ((centre + SEARCH_BINS).ceil() as usize + 1).min(spectrum.amplitudes.len());
+    spectrum
+        .amplitudes
+        .get(low..high)
+        .map_or(0.0, |band| band.iter().map(|a| a * a).sum())
+}
+
+/// The share of the power from 1 Hz up that lies near N1 and N2 (the two bands counted once
+/// where they overlap).
+fn fundamental_share(spectrum: &Spectrum, n1_hz: f64, n2_hz: f64) -> f64 {
+    let low = (1.0 / spectrum.resolution_hz).ceil().max(1.0) as usize;
+    let total: f64 = spectrum
+        .amplitudes
+        .get(low..)
+        .map_or(0.0, |band| band.iter().map(|a| a * a).sum());
+    let apart = (n2_hz - n1_hz).abs() / spectrum.resolution_hz > 2.0 * SEARCH_BINS + 1.0;
+    let near = power_near(spectrum, n1_hz)
+        + if apart {
+            power_near(spectrum, n2_hz)
+        } else {
+            0.0
+        };
+    if total > 0.0 {
+        (near / total).min(1.0)
+    } else {
+        0.0
+    }
 }
 
 /// The median amplitude from 1 Hz to `top_hz`: the floor between the lines.
@@ -81,8 +124,26 @@ pub fn line_frequency((m, n): (i32, i32), n1_hz: f64, n2_hz: f64) -> f64 {
     f64::from(m) * n1_hz + f64::from(n) * n2_hz
 }
 
+/// Least beat modulation told apart from none.
+const MODULATION_FLOOR: f64 = 1e-3;
+
 impl LineReading {
-    pub fn of(spectrum: &Spectrum, n1_hz: f64, n2_hz: f64) -> Self {
+    /// The reading of a record: its Hann spectrum's lines and its high band's impulsiveness.
+    pub fn of_record(samples: &[f64], sample_rate_hz: f64, n1_hz: f64, n2_hz: f64) -> Self {
+        let spectrum = Spectrum::new(samples, sample_rate_hz, Window::Hann);
+        let mut reading = Self::of_lines(&spectrum, n1_hz, n2_hz);
+        let high = Impulsiveness::of(samples, sample_rate_hz, n1_hz, n2_hz);
+        reading
+            .log_ratios
+            .push((high.kurtosis / 3.0).max(1e-3).log10());
+        reading
+            .log_ratios
+            .push(high.beat_modulation.max(MODULATION_FLOOR).log10());
+        reading
+    }
+
+    /// The lines of a spectrum alone (every feature but the high band's).
+    fn of_lines(spectrum: &Spectrum, n1_hz: f64, n2_hz: f64) -> Self {
         let fundamental = amplitude_near(spectrum, n1_hz)
             .hypot(amplitude_near(spectrum, n2_hz))
             .max(f64::MIN_POSITIVE);
@@ -98,6 +159,7 @@ impl LineReading {
         Self {
             fundamental,
             log_ratios,
+            fundamental_share: fundamental_share(spectrum, n1_hz, n2_hz),
         }
     }
 }

@@ -9,12 +9,16 @@ use super::judge::assess;
 use super::population::{
     Population, PopulationSettings, ReferencePoint, recording_request, with_noise,
 };
+use super::references::{calibrate, rig_weights};
+use crate::diagnosis::Calibration;
 use crate::diagnosis::{
     DEFAULT_SPEED_WINDOW, DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum,
 };
 use crate::model::{RigSampler, RotorSystem};
 use crate::signal::{Spectrum, Window};
-use crate::simulation::{Channel, Progress, SimulationError, simulate};
+use crate::simulation::{
+    Channel, Progress, SimulationError, SimulationRequest, SolverSettings, Start, simulate,
+};
 
 /// What the fleet draws.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,14 +38,19 @@ pub struct FleetSettings {
     /// Healthy references of each rig, as factors of its measurement's LP speed (same κ);
     /// empty: no references.
     pub references: Vec<f64>,
+    /// The sets of sensors judged together, as indices into `sensors`: `[[3], [1], [2, 3]]`
+    /// judges the fourth sensor alone, the second alone, and the third and fourth together.
+    pub channel_sets: Vec<Vec<usize>>,
 }
 
-/// One sensor's verdicts on one measurement: the model's and the signal-only index's.
+/// One set of sensors' verdicts on one measurement: the model's and the signal-only index's
+/// (of the set's first sensor).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorVerdicts {
-    pub node: u32,
+    /// The sensors judged, as `7y`.
+    pub channels: Vec<String>,
     pub model: Verdict,
-    /// The model's verdict conditioned on the rig's healthy references, when it has any.
+    /// The model's verdict calibrated on the rig's healthy references, when it has any.
     pub conditioned: Option<Verdict>,
     pub index: Verdict,
 }
@@ -58,21 +67,54 @@ pub struct FleetMeasurement {
     pub sensors: Vec<SensorVerdicts>,
 }
 
-/// Simulates one measurement of `rig` at `speeds_rpm`: each sensor's noisy record (the
-/// family's noise, seeded by `noise_seed`) as a spectrum, and the record's contact fraction.
+/// A measurement's records: each sensor's samples and their spectrum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Records {
+    pub samples: Vec<Vec<f64>>,
+    pub spectra: Vec<Spectrum>,
+    pub sample_rate_hz: f64,
+}
+
+impl Records {
+    /// Each sensor's samples at `sample_rate_hz`, with their Hann spectra.
+    pub fn new(samples: Vec<Vec<f64>>, sample_rate_hz: f64) -> Self {
+        let spectra = samples
+            .iter()
+            .map(|s| Spectrum::new(s, sample_rate_hz, Window::Hann))
+            .collect();
+        Self {
+            samples,
+            spectra,
+            sample_rate_hz,
+        }
+    }
+
+    /// Sensor `k`'s line reading at speeds `[n1_hz, n2_hz]`.
+    pub fn reading(&self, k: usize, [n1_hz, n2_hz]: [f64; 2]) -> LineReading {
+        LineReading::of_record(&self.samples[k], self.sample_rate_hz, n1_hz, n2_hz)
+    }
+}
+
+/// Simulates one measurement of `rig` at `speeds_rpm` as a rig would record it (from rest,
+/// the engine's default tolerances, none of a population's shortcuts): each sensor's noisy
+/// record (the family's noise, seeded by `noise_seed`), and the record's contact fraction.
 pub fn measure(
     rig: &RotorSystem,
     speeds_rpm: [f64; 2],
     settings: &FleetSettings,
     noise_seed: u64,
-) -> Result<(Vec<Spectrum>, f64), SimulationError> {
-    let request = recording_request(
-        rig,
-        speeds_rpm,
-        &settings.sensors,
-        [settings.transient_time, settings.record_time],
-        settings.sample_rate_hz,
-    );
+) -> Result<(Records, f64), SimulationError> {
+    let request = SimulationRequest {
+        start: Start::Rest,
+        solver: SolverSettings::default(),
+        ..recording_request(
+            rig,
+            speeds_rpm,
+            &settings.sensors,
+            [settings.transient_time, settings.record_time],
+            settings.sample_rate_hz,
+        )
+    };
     let cancel = AtomicBool::new(false);
     let result = simulate(
         rig,
@@ -84,23 +126,20 @@ pub fn measure(
     )?;
     let mut sampler = RigSampler::new(noise_seed);
     let noise = rig.uncertainty().noise;
-    let spectra = result
+    let samples = result
         .channels
         .into_iter()
-        .map(|c| {
-            let samples = with_noise(c.samples.unwrap_or_default(), noise, &mut sampler);
-            Spectrum::new(&samples, settings.sample_rate_hz, Window::Hann)
-        })
+        .map(|c| with_noise(c.samples.unwrap_or_default(), noise, &mut sampler))
         .collect();
     Ok((
-        spectra,
+        Records::new(samples, settings.sample_rate_hz),
         result.rub.first().map_or(0.0, |r| r.contact_fraction),
     ))
 }
 
-/// A healthy reference measurement: each sensor's spectrum, and its nominal speeds, rpm.
+/// A healthy reference measurement: each sensor's record, and its nominal speeds, rpm.
 pub struct FleetReference {
-    pub spectra: Vec<Spectrum>,
+    pub records: Records,
     pub nominal_rpm: [f64; 2],
 }
 
@@ -123,64 +162,162 @@ fn reports_at(
         .collect::<Result<Vec<_>, _>>()?)
 }
 
-/// Diagnoses each sensor's spectrum with the nominal speeds, then against a population at
-/// the refined speeds of the first sensor: alone, and conditioned on `references`.
-pub fn diagnose_measurement(
-    system: &RotorSystem,
+/// The speeds a diagnosis refines from nominal ones on the first sensor's spectrum, and
+/// each sensor's report at them.
+fn refined(
     spectra: &[Spectrum],
     nominal_rpm: [f64; 2],
-    settings: &FleetSettings,
-    population: &PopulationSettings,
-    references: &[FleetReference],
-) -> Result<Vec<SensorVerdicts>, SimulationError> {
+) -> Result<(Vec<crate::diagnosis::DiagnosisReport>, [f64; 2]), SimulationError> {
     let reports = reports_at(spectra, nominal_rpm)?;
     let speeds = &reports[0].speeds;
-    let mut points = Vec::new();
-    for reference in references {
-        let refined = &reports_at(&reference.spectra[..1], reference.nominal_rpm)?[0].speeds;
-        points.push(ReferencePoint {
-            speeds_rpm: [refined.n1_hz * 60.0, refined.n2_hz * 60.0],
+    let speeds_hz = [speeds.n1_hz, speeds.n2_hz];
+    Ok((reports, speeds_hz))
+}
+
+/// The population a measurement at `speeds_hz` is judged against, simulated at the speeds
+/// on the service's grid ([`super::POPULATION_SPEED_STEP`]) so that a rig's healthy and
+/// rubbing measurements share it, as a machine's stream of measurements does in the service.
+pub fn fleet_population(
+    system: &RotorSystem,
+    speeds_hz: [f64; 2],
+    settings: &FleetSettings,
+    population: &PopulationSettings,
+    references: &[ReferencePoint],
+) -> Result<Population, SimulationError> {
+    let step = super::POPULATION_SPEED_STEP.ln();
+    let snapped = speeds_hz
+        .map(|f| ((f * 60.0).ln() / step).round() * step)
+        .map(f64::exp);
+    let cancel = AtomicBool::new(false);
+    Population::simulate_with_references(
+        system,
+        snapped,
+        settings.sensors.clone(),
+        PopulationSettings {
             record_time: settings.record_time,
             sample_rate_hz: settings.sample_rate_hz,
-        });
-    }
+            ..population.clone()
+        },
+        references.to_vec(),
+        Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        },
+    )
+}
+
+/// Where the references' records were made: their speeds refined from the nominal ones.
+pub fn reference_points(
+    references: &[FleetReference],
+    settings: &FleetSettings,
+) -> Result<Vec<ReferencePoint>, SimulationError> {
+    references
+        .iter()
+        .map(|reference| {
+            let (_, hz) = refined(&reference.records.spectra[..1], reference.nominal_rpm)?;
+            Ok(ReferencePoint {
+                speeds_rpm: hz.map(|f| f * 60.0),
+                record_time: settings.record_time,
+                sample_rate_hz: settings.sample_rate_hz,
+            })
+        })
+        .collect()
+}
+
+/// A population calibrated on a rig's references: the twin, and what the fit found.
+pub struct FleetTwin {
+    pub population: Population,
+    pub calibration: Calibration,
+    /// The references' line readings, `[r][k]`: reference r at sensor k.
+    pub readings: Vec<Vec<LineReading>>,
+}
+
+/// Calibrates `population` on `references` (at `points`), every sensor together.
+pub fn fleet_twin(
+    system: &RotorSystem,
+    population: &Population,
+    references: &[FleetReference],
+    points: &[ReferencePoint],
+) -> Result<FleetTwin, SimulationError> {
+    let readings: Vec<Vec<LineReading>> = references
+        .iter()
+        .zip(points)
+        .map(|(r, p)| {
+            let hz = p.speeds_rpm.map(|rpm| rpm / 60.0);
+            (0..r.records.samples.len())
+                .map(|k| r.records.reading(k, hz))
+                .collect()
+        })
+        .collect();
+    let mut twin = population.clone();
+    let sensors: Vec<usize> = (0..population.sensors.len()).collect();
     let cancel = AtomicBool::new(false);
-    let population = Population::simulate_with_references(
+    let (_, calibration) = calibrate(
         system,
-        [speeds.n1_hz * 60.0, speeds.n2_hz * 60.0],
-        settings.sensors.clone(),
-        population.clone(),
-        points.clone(),
+        &mut twin,
+        &sensors,
+        &readings,
         Progress {
             report: &mut |_| {},
             cancel: &cancel,
         },
     )?;
-    Ok(reports
-        .into_iter()
-        .zip(spectra)
-        .enumerate()
-        .map(|(k, (report, spectrum))| {
-            let readings: Vec<LineReading> = references
+    Ok(FleetTwin {
+        population: twin,
+        calibration,
+        readings,
+    })
+}
+
+/// Diagnoses each sensor's spectrum with the nominal speeds, then every channel set against
+/// `population`, and against the rig's `twin` when it has references.
+pub fn diagnose_measurement(
+    records: &Records,
+    nominal_rpm: [f64; 2],
+    settings: &FleetSettings,
+    population: &Population,
+    twin: Option<&FleetTwin>,
+) -> Result<Vec<SensorVerdicts>, SimulationError> {
+    let (reports, speeds_hz) = refined(&records.spectra, nominal_rpm)?;
+    let local: Vec<usize> = (0..settings
+        .channel_sets
+        .iter()
+        .map(Vec::len)
+        .max()
+        .unwrap_or(0))
+        .collect();
+    let mut verdicts = Vec::new();
+    for set in &settings.channel_sets {
+        let sensors = &local[..set.len()];
+        let chosen: Vec<LineReading> = set.iter().map(|&k| records.reading(k, speeds_hz)).collect();
+        let index = &reports[set[0]].verdict;
+        let plain = population.channels(set);
+        let weights = rig_weights(&plain, sensors, &[]);
+        let conditioned = twin.map(|twin| {
+            let sub = twin.population.channels(set);
+            let readings: Vec<Vec<LineReading>> = twin
+                .readings
                 .iter()
-                .zip(&points)
-                .map(|(r, p)| {
-                    LineReading::of(
-                        &r.spectra[k],
-                        p.speeds_rpm[0] / 60.0,
-                        p.speeds_rpm[1] / 60.0,
-                    )
-                })
+                .map(|r| set.iter().map(|&k| r[k].clone()).collect())
                 .collect();
-            SensorVerdicts {
-                node: settings.sensors[k].node,
-                model: assess(&population, k, spectrum, &report.verdict, &[]),
-                conditioned: (!readings.is_empty())
-                    .then(|| assess(&population, k, spectrum, &report.verdict, &readings)),
-                index: report.verdict,
+            let weights = rig_weights(&sub, sensors, &readings);
+            let mut verdict = assess(&sub, sensors, &chosen, index, &weights, speeds_hz);
+            if let Some(summary) = &mut verdict.population {
+                summary.calibration = Some(twin.calibration.clone());
             }
-        })
-        .collect())
+            verdict
+        });
+        verdicts.push(SensorVerdicts {
+            channels: set
+                .iter()
+                .map(|&k| settings.sensors[k].to_string())
+                .collect(),
+            model: assess(&plain, sensors, &chosen, index, &weights, speeds_hz),
+            conditioned,
+            index: index.clone(),
+        });
+    }
+    Ok(verdicts)
 }
 
 /// Runs the fleet on `system`'s family: each rig measured without and with its rub limiter.
@@ -207,24 +344,30 @@ pub fn run_fleet(
             .map(|(r, factor)| {
                 let nominal_rpm = [lp * factor, lp * factor * kappa];
                 let noise_seed = settings.seed ^ ((k as u64 + 1) << 40) ^ (r as u64 + 1);
-                let (spectra, _) = measure(&healthy, nominal_rpm, settings, noise_seed)?;
+                let (records, _) = measure(&healthy, nominal_rpm, settings, noise_seed)?;
                 Ok(FleetReference {
-                    spectra,
+                    records,
                     nominal_rpm,
                 })
             })
             .collect::<Result<Vec<_>, SimulationError>>()?;
+        let points = reference_points(&references, settings)?;
+        let mut shared: Option<([f64; 2], Population, Option<FleetTwin>)> = None;
         for (rub_fitted, rig) in [(false, &healthy), (true, &rubbing)] {
             let noise_seed = settings.seed ^ ((2 * k + usize::from(rub_fitted)) as u64 + 1) << 20;
-            let (spectra, contact_fraction) = measure(rig, speeds_rpm, settings, noise_seed)?;
-            let sensors = diagnose_measurement(
-                system,
-                &spectra,
-                speeds_rpm,
-                settings,
-                population,
-                &references,
-            )?;
+            let (records, contact_fraction) = measure(rig, speeds_rpm, settings, noise_seed)?;
+            let (_, speeds_hz) = refined(&records.spectra, speeds_rpm)?;
+            let grid = speeds_hz.map(|f| (f.ln() / super::POPULATION_SPEED_STEP.ln()).round());
+            if shared.as_ref().is_none_or(|(g, _, _)| *g != grid) {
+                let fresh = fleet_population(system, speeds_hz, settings, population, &points)?;
+                let twin = (!references.is_empty())
+                    .then(|| fleet_twin(system, &fresh, &references, &points))
+                    .transpose()?;
+                shared = Some((grid, fresh, twin));
+            }
+            let (_, judged, twin) = shared.as_ref().expect("simulated above");
+            let sensors =
+                diagnose_measurement(&records, speeds_rpm, settings, judged, twin.as_ref())?;
             let measurement = FleetMeasurement {
                 rig: k,
                 speeds_rpm,

@@ -2,23 +2,25 @@
 //!
 //! - **Training**: every rig's healthy response is class 0; its rubbing response is class 1
 //!   when the limiter was touched for at least [`MIN_CONTACT_FRACTION`] of the record (lighter
-//!   grazes are left out of both classes). Features: [`super::FEATURE_LINES`] as log ratios.
-//! - **Calibration**: 4-fold cross-validation over rigs (a rig's two responses stay in one
-//!   fold) gives scores the classifier never saw; a normal fitted to the healthy rigs' scores
-//!   gives the false-alarm rate of any score, and a one-feature logistic fit on them (Platt
-//!   scaling) its probability.
-//! - **Decision**: rub when the probability is at least [`RUB_PROBABILITY`] and the
-//!   false-alarm rate at most [`MAX_FALSE_ALARM_RATE`]; healthy when the probability is at
-//!   most [`HEALTHY_PROBABILITY`], or at most [`TYPICAL_HEALTHY_PROBABILITY`] with a
-//!   false-alarm rate of at least [`TYPICAL_HEALTHY_RATE`] (it scores like a typical healthy
-//!   rig); marginal otherwise, and
-//!   whenever a measurement that does not read rub reads unlike every rig of the family.
+//!   grazes are left out of both classes). Features: [`super::FEATURE_LINES`] as log ratios,
+//!   of every sensor judged, side by side.
+//! - **Calibration**: [`FOLDS`]-fold cross-validation over rigs (a rig's two responses stay in
+//!   one fold) gives scores the classifier never saw; a normal fitted to the healthy rigs'
+//!   scores gives the false-alarm rate of any score, and a one-feature logistic fit on them
+//!   (Platt scaling) its probability.
+//! - **Decision**, from those calibrated rates: rub above the *rub threshold*, the score at
+//!   which at most [`MAX_FALSE_ALARM_RATE`] of healthy rigs score higher and the probability is
+//!   at least [`RUB_PROBABILITY`]; healthy below the *healthy threshold*, the score that
+//!   [`HEALTHY_MARGIN_RATE`] of healthy rigs exceed (or where the probability is
+//!   [`HEALTHY_PROBABILITY`], if that is higher); marginal between. A measurement unlike
+//!   every rig of the family reads `unlike_model` ([`super::family`]).
 //! - **Severity**: the rubbing rigs nearest the measurement in standardised line space give
 //!   the contact fraction, clearance and peak normal force, median and range.
 
 use super::classifier::{CALIBRATION_RIDGE, Logistic, RIDGE, normal_upper_tail};
+use super::family::Family;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, line_frequency};
-use super::population::Population;
+use super::population::{Population, Response};
 use crate::diagnosis::{
     Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate, Verdict,
 };
@@ -26,24 +28,24 @@ use crate::signal::{combination_label, half_order_label};
 
 /// Least contact fraction of a rubbing simulation that counts as rub.
 pub const MIN_CONTACT_FRACTION: f64 = 0.005;
-/// Least probability of a rub verdict.
-pub const RUB_PROBABILITY: f64 = 0.9;
-/// Largest probability of a healthy verdict.
-pub const HEALTHY_PROBABILITY: f64 = 0.1;
-/// A measurement with a probability of rub under [`TYPICAL_HEALTHY_PROBABILITY`] that scores
-/// like at least this share of the healthy rigs reads healthy: it is a typical healthy
-/// machine of the family.
-pub const TYPICAL_HEALTHY_RATE: f64 = 0.2;
-/// See [`TYPICAL_HEALTHY_RATE`].
-pub const TYPICAL_HEALTHY_PROBABILITY: f64 = 0.3;
+/// Least calibrated probability of a rub verdict.
+pub const RUB_PROBABILITY: f64 = 0.5;
 /// Largest false-alarm rate of a rub verdict.
-pub const MAX_FALSE_ALARM_RATE: f64 = 0.02;
+pub const MAX_FALSE_ALARM_RATE: f64 = 0.01;
+/// Share of healthy rigs scoring above the healthy threshold: at most this many healthy
+/// records read marginal (or rub).
+pub const HEALTHY_MARGIN_RATE: f64 = 0.05;
+/// A score whose calibrated probability is at most this reads healthy whatever its
+/// false-alarm rate.
+pub const HEALTHY_PROBABILITY: f64 = 0.1;
+/// The standard normal's upper 1% and 5% points.
+const Z_RUB: f64 = 2.326_347_874;
+const Z_HEALTHY: f64 = 1.644_853_627;
 /// Fewest rubbing rigs a classifier is trained on.
 const MIN_RUBBING: usize = 4;
-const FOLDS: usize = 4;
-const NEIGHBOURS: usize = 5;
-/// A standardised line further than this from every healthy rig's reads as out of family.
-const OUT_OF_FAMILY: f64 = 6.0;
+/// Folds of the cross-validation.
+pub const FOLDS: usize = 8;
+const NEIGHBOURS: usize = 7;
 
 /// Why a measurement could not be assessed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -82,7 +84,7 @@ struct RubCase {
     max_normal_force: f64,
 }
 
-/// A classifier trained on one sensor of a population.
+/// A classifier trained on some sensors of a population.
 #[derive(Debug, Clone)]
 pub struct Judge {
     classifier: Option<Logistic>,
@@ -90,14 +92,15 @@ pub struct Judge {
     calibration: Option<Logistic>,
     /// Cross-validated log-odds of the healthy rigs, mean and spread.
     healthy_scores: (f64, f64),
-    healthy_rows: Vec<Vec<f64>>,
     rub_cases: Vec<RubCase>,
-    /// Median log ratio of each feature line over the healthy rigs.
+    /// Median log ratio of each feature over the healthy rigs.
     healthy_median: Vec<f64>,
+    family: Family,
+    sensors: Vec<usize>,
     summary: PopulationSummary,
 }
 
-fn median(values: impl Iterator<Item = f64>) -> f64 {
+pub(super) fn median(values: impl Iterator<Item = f64>) -> f64 {
     let mut v: Vec<f64> = values.collect();
     v.sort_by(f64::total_cmp);
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
@@ -131,10 +134,13 @@ pub fn effective_count(weights: &[f64]) -> f64 {
     }
 }
 
+/// One labelled row of the training set: the rig it came from and its features.
+type Row = (usize, Vec<f64>);
+
 /// Rows, labels and weights of the rigs whose index satisfies `keep`.
 fn training_set<'r>(
-    healthy: &'r [(usize, Vec<f64>)],
-    rubbing: &'r [(usize, Vec<f64>)],
+    healthy: &'r [Row],
+    rubbing: &'r [Row],
     rig_weights: &[f64],
     keep: impl Fn(usize) -> bool,
 ) -> (Vec<&'r [f64]>, Vec<bool>, Vec<f64>) {
@@ -150,17 +156,31 @@ fn training_set<'r>(
     (rows, labels, weights)
 }
 
+/// The features of `response` at `sensors`, side by side.
+pub(super) fn row_of(response: &Response, sensors: &[usize]) -> Vec<f64> {
+    sensors
+        .iter()
+        .flat_map(|&s| response.readings[s].log_ratios.iter().copied())
+        .collect()
+}
+
+/// The fold of rig `i`: rigs are dealt round the folds in their order.
+fn fold_of(i: usize) -> usize {
+    i % FOLDS
+}
+
 impl Judge {
-    /// Trains on sensor `sensor` (an index into the population's sensors).
+    /// Trains on sensor `sensor` (an index into the population's sensors), every rig alike.
     pub fn train(population: &Population, sensor: usize) -> Self {
-        Self::train_weighted(population, sensor, &vec![1.0; population.rigs.len()])
+        let weights: Vec<f64> = population.rigs.iter().map(|r| r.prior_weight).collect();
+        Self::train_weighted(population, &[sensor], &weights)
     }
 
-    /// Trains with each rig weighted by `rig_weights` (its likeness to the machine's
-    /// references).
-    pub fn train_weighted(population: &Population, sensor: usize, rig_weights: &[f64]) -> Self {
+    /// Trains on `sensors` together, each rig weighted by `rig_weights` (its importance
+    /// weight, times its likeness to the machine's references when there are any).
+    pub fn train_weighted(population: &Population, sensors: &[usize], rig_weights: &[f64]) -> Self {
         // A rubbing rig that never touched in the record is a healthy one too.
-        let healthy: Vec<(usize, Vec<f64>)> = population
+        let healthy: Vec<Row> = population
             .rigs
             .iter()
             .enumerate()
@@ -168,15 +188,15 @@ impl Judge {
                 let untouched = r.rubbing.contact_fraction == 0.0;
                 std::iter::once(&r.healthy)
                     .chain(untouched.then_some(&r.rubbing))
-                    .map(move |response| (i, response.readings[sensor].log_ratios.clone()))
+                    .map(move |response| (i, row_of(response, sensors)))
             })
             .collect();
-        let rubbing: Vec<(usize, Vec<f64>)> = population
+        let rubbing: Vec<Row> = population
             .rigs
             .iter()
             .enumerate()
             .filter(|(_, r)| r.rubbing.contact_fraction >= MIN_CONTACT_FRACTION)
-            .map(|(i, r)| (i, r.rubbing.readings[sensor].log_ratios.clone()))
+            .map(|(i, r)| (i, row_of(&r.rubbing, sensors)))
             .collect();
         let rub_cases = rubbing
             .iter()
@@ -190,26 +210,36 @@ impl Judge {
                 }
             })
             .collect();
-        let healthy_median = (0..FEATURES)
+        let dims = FEATURES * sensors.len();
+        let healthy_median = (0..dims)
             .map(|j| median(healthy.iter().map(|(_, r)| r[j])))
+            .collect();
+        let channels = sensors
+            .iter()
+            .map(|&s| population.sensors[s].to_string())
             .collect();
         let mut judge = Self {
             classifier: None,
             calibration: None,
             healthy_scores: (0.0, 1.0),
-            healthy_rows: healthy.iter().map(|(_, r)| r.clone()).collect(),
             rub_cases,
             healthy_median,
+            family: Family::of(population, sensors),
+            sensors: sensors.to_vec(),
             summary: PopulationSummary {
                 rigs: population.rigs.len(),
                 rubbing: rubbing.len(),
                 min_contact_fraction: MIN_CONTACT_FRACTION,
                 speeds_rpm: population.speeds_rpm,
                 seed: population.settings.seed,
-                node: population.sensors[sensor].node,
+                node: population.sensors[sensors[0]].node,
                 detection_rate: 0.0,
                 references: population.references.len(),
                 effective_rigs: effective_count(rig_weights),
+                channels,
+                rub_threshold: f64::INFINITY,
+                healthy_threshold: f64::INFINITY,
+                calibration: None,
             },
         };
         if rubbing.len() >= MIN_RUBBING {
@@ -218,25 +248,25 @@ impl Judge {
         judge
     }
 
-    /// Fits the classifier, and from cross-validated scores the healthy score distribution
-    /// and the detection rate.
-    fn calibrate(
-        &mut self,
-        healthy: &[(usize, Vec<f64>)],
-        rubbing: &[(usize, Vec<f64>)],
-        rig_weights: &[f64],
-    ) {
+    /// The sensors judged, as indices into the population's sensors.
+    pub fn sensors(&self) -> &[usize] {
+        &self.sensors
+    }
+
+    /// Fits the classifier, and from cross-validated scores the healthy score distribution,
+    /// the probability of a score, the thresholds and the detection rate.
+    fn calibrate(&mut self, healthy: &[Row], rubbing: &[Row], rig_weights: &[f64]) {
         // Cross-validated scores with their rigs' weights.
         let (mut healthy_cv, mut rub_cv) = (Vec::new(), Vec::new());
         for fold in 0..FOLDS {
             let (rows, labels, weights) =
-                training_set(healthy, rubbing, rig_weights, |i| i % FOLDS != fold);
-            if !labels.contains(&true) {
+                training_set(healthy, rubbing, rig_weights, |i| fold_of(i) != fold);
+            if !labels.contains(&true) || !labels.contains(&false) {
                 continue;
             }
             let model = Logistic::fit(&rows, &labels, &weights, RIDGE);
             for (set, scores) in [(healthy, &mut healthy_cv), (rubbing, &mut rub_cv)] {
-                for (i, row) in set.iter().filter(|(i, _)| i % FOLDS == fold) {
+                for (i, row) in set.iter().filter(|(i, _)| fold_of(*i) == fold) {
                     scores.push((model.log_odds(row), rig_weights[*i]));
                 }
             }
@@ -253,13 +283,42 @@ impl Judge {
         let labels: Vec<bool> = (0..scores.len()).map(|i| i >= healthy_cv.len()).collect();
         let weights: Vec<f64> = cv.iter().map(|&(_, w)| w).collect();
         self.calibration = Some(Logistic::fit(&rows, &labels, &weights, CALIBRATION_RIDGE));
+        self.set_thresholds();
         let total: f64 = rub_cv.iter().map(|&(_, w)| w).sum();
         let detected: f64 = rub_cv
             .iter()
-            .filter(|&&(s, _)| self.reads_rub(s))
+            .filter(|&&(s, _)| s >= self.summary.rub_threshold)
             .map(|&(_, w)| w)
             .sum();
-        self.summary.detection_rate = detected / total.max(f64::MIN_POSITIVE);
+        // 0 (never −0) when no rubbing rig was weighed.
+        self.summary.detection_rate = if total > 0.0 { detected / total } else { 0.0 };
+    }
+
+    /// The score at which the calibrated probability is `p`, if the calibration rises.
+    fn score_at_probability(&self, p: f64) -> Option<f64> {
+        let c = self.calibration.as_ref()?;
+        let slope = c.weights[0] / c.standardiser.scale(0);
+        if slope <= 0.0 {
+            return None;
+        }
+        // log-odds(s) = bias + slope (s − mean).
+        Some(c.standardiser.mean(0) + ((p / (1.0 - p)).ln() - c.bias) / slope)
+    }
+
+    /// The rub and healthy thresholds from the calibrated rates.
+    fn set_thresholds(&mut self) {
+        let (mean, spread) = self.healthy_scores;
+        let at_rate = |z: f64| mean + z * spread;
+        let by_probability = |p: f64| self.score_at_probability(p).unwrap_or(f64::INFINITY);
+        let rub = at_rate(Z_RUB).max(by_probability(RUB_PROBABILITY));
+        let healthy = at_rate(Z_HEALTHY)
+            .max(
+                self.score_at_probability(HEALTHY_PROBABILITY)
+                    .unwrap_or(f64::NEG_INFINITY),
+            )
+            .min(rub);
+        self.summary.rub_threshold = rub;
+        self.summary.healthy_threshold = healthy;
     }
 
     /// The false-alarm rate of log-odds `score`: healthy rigs scoring at least as high.
@@ -274,31 +333,6 @@ impl Judge {
             .as_ref()
             .map_or_else(|| sigmoid(score), |c| sigmoid(c.log_odds(&[score])))
     }
-
-    fn reads_rub(&self, score: f64) -> bool {
-        self.probability(score) >= RUB_PROBABILITY
-            && self.false_alarm_rate(score) <= MAX_FALSE_ALARM_RATE
-    }
-
-    /// The largest standardised distance of any line from the nearest healthy rig's.
-    fn distance_from_family(&self, row: &[f64]) -> f64 {
-        let scale = |j: usize| {
-            let m = self.healthy_median[j];
-            let spread = median(self.healthy_rows.iter().map(|r| (r[j] - m).abs()));
-            spread.max(0.05)
-        };
-        (0..row.len())
-            .map(|j| {
-                let nearest = self
-                    .healthy_rows
-                    .iter()
-                    .chain(self.rub_cases.iter().map(|c| &c.row))
-                    .map(|r| (row[j] - r[j]).abs())
-                    .fold(f64::INFINITY, f64::min);
-                nearest / scale(j)
-            })
-            .fold(0.0, f64::max)
-    }
 }
 
 fn sigmoid(z: f64) -> f64 {
@@ -306,49 +340,54 @@ fn sigmoid(z: f64) -> f64 {
 }
 
 impl Judge {
-    /// The verdict on a measurement's line `reading` at speeds `n1_hz`, `n2_hz`; the
-    /// signal-only `index` verdict lends its line ratios.
+    /// The verdict on a measurement's line `readings` (one per judged sensor, in order) at
+    /// speeds `n1_hz`, `n2_hz`; the signal-only `index` verdict lends its line ratios.
     pub fn verdict(
         &self,
-        reading: &LineReading,
-        n1_hz: f64,
-        n2_hz: f64,
+        readings: &[&LineReading],
+        [n1_hz, n2_hz]: [f64; 2],
         index: &Verdict,
     ) -> Verdict {
-        let row = &reading.log_ratios;
-        let out_of_family = self.distance_from_family(row) > OUT_OF_FAMILY;
+        let row: Vec<f64> = readings
+            .iter()
+            .flat_map(|r| r.log_ratios.iter().copied())
+            .collect();
         let Some(classifier) = &self.classifier else {
-            return self.without_rub_class(reading, n1_hz, n2_hz, index, out_of_family);
+            return self.without_rub_class(readings, &row, [n1_hz, n2_hz], index);
         };
-        let score = classifier.log_odds(row);
+        let score = classifier.log_odds(&row);
         let probability = self.probability(score);
         let false_alarm_rate = self.false_alarm_rate(score);
-        // A reading beyond every rig is no reason to doubt a rub (its lines grew further than
-        // the population's), but it is to doubt a healthy reading.
-        let rub_impact = self.reads_rub(score);
-        let typical =
-            probability <= TYPICAL_HEALTHY_PROBABILITY && false_alarm_rate >= TYPICAL_HEALTHY_RATE;
-        let healthy = (probability <= HEALTHY_PROBABILITY || typical) && !out_of_family;
-        let marginal = !rub_impact && !healthy;
-        let reading_word = Reading::of(rub_impact, marginal);
-        let contributions = classifier.contributions(row);
-        let threshold = (RUB_PROBABILITY / (1.0 - RUB_PROBABILITY)).ln();
+        let reads_rub = score >= self.summary.rub_threshold;
+        let unlike = self.family.unlike(readings, &row, reads_rub);
+        let reading = match (&unlike, reads_rub) {
+            (Some(_), _) => Reading::UnlikeModel,
+            (None, true) => Reading::Rub,
+            (None, false) if score < self.summary.healthy_threshold => Reading::Healthy,
+            (None, false) => Reading::Marginal,
+        };
+        let contributions = classifier.contributions(&row);
+        let threshold = self.summary.rub_threshold;
         Verdict {
-            rub_impact,
-            marginal,
-            reading: reading_word,
+            rub_impact: reading == Reading::Rub,
+            marginal: reading == Reading::Marginal,
+            reading,
             probability: Some(probability),
             false_alarm_rate: Some(false_alarm_rate),
-            estimate: (reading_word != Reading::Healthy)
-                .then(|| self.estimate(classifier, row))
+            estimate: matches!(reading, Reading::Rub | Reading::Marginal)
+                .then(|| self.estimate(classifier, &row))
                 .flatten(),
             population: Some(self.summary.clone()),
-            note: out_of_family.then(|| OUT_OF_FAMILY_NOTE.to_owned()),
-            severity: score / threshold,
+            note: unlike,
+            severity: if threshold.is_finite() && threshold != 0.0 {
+                score / threshold.abs()
+            } else {
+                0.0
+            },
             basis: Basis::Model,
             indicator: score,
             threshold,
-            evidence: self.evidence(reading, n1_hz, n2_hz, &contributions),
+            evidence: self.evidence(readings, [n1_hz, n2_hz], &contributions),
             ..index.clone()
         }
     }
@@ -357,27 +396,30 @@ impl Judge {
     /// measurement reads unlike every rig.
     fn without_rub_class(
         &self,
-        reading: &LineReading,
-        n1_hz: f64,
-        n2_hz: f64,
+        readings: &[&LineReading],
+        row: &[f64],
+        speeds_hz: [f64; 2],
         index: &Verdict,
-        out_of_family: bool,
     ) -> Verdict {
-        let note = if out_of_family {
-            format!("{NO_RUB_NOTE} {OUT_OF_FAMILY_NOTE}")
-        } else {
-            NO_RUB_NOTE.to_owned()
+        let unlike = self.family.unlike(readings, row, false);
+        let note = match &unlike {
+            Some(why) => format!("{NO_RUB_NOTE} {why}"),
+            None => NO_RUB_NOTE.to_owned(),
         };
-        let deviations: Vec<f64> = reading
-            .log_ratios
+        let deviations: Vec<f64> = row
             .iter()
             .zip(&self.healthy_median)
             .map(|(x, m)| x - m)
             .collect();
+        let reading = if unlike.is_some() {
+            Reading::UnlikeModel
+        } else {
+            Reading::Healthy
+        };
         Verdict {
             rub_impact: false,
-            marginal: out_of_family,
-            reading: Reading::of(false, out_of_family),
+            marginal: false,
+            reading,
             probability: None,
             false_alarm_rate: None,
             estimate: None,
@@ -386,8 +428,8 @@ impl Judge {
             severity: 0.0,
             basis: Basis::Model,
             indicator: 0.0,
-            threshold: (RUB_PROBABILITY / (1.0 - RUB_PROBABILITY)).ln(),
-            evidence: self.evidence(reading, n1_hz, n2_hz, &deviations),
+            threshold: self.summary.rub_threshold,
+            evidence: self.evidence(readings, speeds_hz, &deviations),
             ..index.clone()
         }
     }
@@ -395,21 +437,24 @@ impl Judge {
     /// The lines with the largest share of the decision, strongest first.
     fn evidence(
         &self,
-        reading: &LineReading,
-        n1_hz: f64,
-        n2_hz: f64,
+        readings: &[&LineReading],
+        [n1_hz, n2_hz]: [f64; 2],
         weights: &[f64],
     ) -> Vec<Evidence> {
         let lines = FEATURE_LINES.len() + HALF_ORDER_LINES.len();
-        let mut order: Vec<usize> = (0..lines).collect();
+        let mut order: Vec<usize> = (0..weights.len())
+            .filter(|j| j % FEATURES < lines)
+            .collect();
         order.sort_by(|&a, &b| weights[b].abs().total_cmp(&weights[a].abs()));
         order
             .into_iter()
             .take(EVIDENCE_LINES)
             .map(|j| {
-                let (half, (m, n)) = match FEATURE_LINES.get(j) {
-                    Some(&line) => (false, line),
-                    None => (true, HALF_ORDER_LINES[j - FEATURE_LINES.len()]),
+                let (sensor, line) = (j / FEATURES, j % FEATURES);
+                let reading = readings[sensor];
+                let (half, (m, n)) = match FEATURE_LINES.get(line) {
+                    Some(&l) => (false, l),
+                    None => (true, HALF_ORDER_LINES[line - FEATURE_LINES.len()]),
                 };
                 let frequency = line_frequency((m, n), n1_hz, n2_hz);
                 Evidence {
@@ -422,11 +467,13 @@ impl Judge {
                     n,
                     order_denominator: half.then_some(2),
                     frequency_hz: if half { 0.5 * frequency } else { frequency },
-                    amplitude: reading.fundamental * 10f64.powf(reading.log_ratios[j]),
+                    amplitude: reading.fundamental * 10f64.powf(reading.log_ratios[line]),
                     baseline_amplitude: Some(
                         reading.fundamental * 10f64.powf(self.healthy_median[j]),
                     ),
                     log_odds: Some(weights[j]),
+                    channel: (self.sensors.len() > 1)
+                        .then(|| self.summary.channels[sensor].clone()),
                 }
             })
             .collect()
@@ -466,35 +513,19 @@ impl Judge {
     }
 }
 
-const OUT_OF_FAMILY_NOTE: &str = "The measurement reads unlike every simulated rig of the machine's family: the model or its declared uncertainty may not fit this machine.";
 const NO_RUB_NOTE: &str = "No rig of the machine's family touches its rub limiter at these speeds, so the model gives no rub class to compare with.";
 
-/// Assesses a measurement's `spectrum` at speeds `n1_hz`, `n2_hz` against a population
-/// already simulated, at sensor index `sensor`; `index` is the signal-only verdict.
-/// `references` are the machine's healthy references read at the population's reference
-/// points, in order: the rigs that read like them weigh more.
+/// Assesses a measurement's `readings` (one per sensor in `sensors`, indices into the
+/// population's sensors) at speeds `speeds_hz` (N1, N2) against a population already
+/// simulated, with rigs weighted by `rig_weights`; `index` is the signal-only verdict.
 pub fn assess(
     population: &Population,
-    sensor: usize,
-    spectrum: &crate::signal::Spectrum,
+    sensors: &[usize],
+    readings: &[LineReading],
     index: &Verdict,
-    references: &[LineReading],
+    rig_weights: &[f64],
+    speeds_hz: [f64; 2],
 ) -> Verdict {
-    let speeds_hz = population.speeds_rpm.map(|rpm| rpm / 60.0);
-    assess_at(population, sensor, spectrum, index, references, speeds_hz)
-}
-
-/// As [`assess`], with the measurement's lines read at `speeds_hz` (N1, N2) rather than at
-/// the population's speeds.
-pub fn assess_at(
-    population: &Population,
-    sensor: usize,
-    spectrum: &crate::signal::Spectrum,
-    index: &Verdict,
-    references: &[LineReading],
-    [n1_hz, n2_hz]: [f64; 2],
-) -> Verdict {
-    let reading = LineReading::of(spectrum, n1_hz, n2_hz);
-    let weights = super::references::rig_weights(population, sensor, references);
-    Judge::train_weighted(population, sensor, &weights).verdict(&reading, n1_hz, n2_hz, index)
+    let refs: Vec<&LineReading> = readings.iter().collect();
+    Judge::train_weighted(population, sensors, rig_weights).verdict(&refs, speeds_hz, index)
 }

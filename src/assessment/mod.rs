@@ -7,6 +7,7 @@
 
 mod classifier;
 mod diagnose;
+mod family;
 mod features;
 mod fleet;
 mod judge;
@@ -15,23 +16,23 @@ mod references;
 
 pub use diagnose::{
     MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, POPULATION_SPEED_STEP, PopulationCache,
-    diagnose_against_model, diagnose_against_model_cached,
+    SensorRecord, diagnose_against_model, diagnose_against_model_cached, judge_with_references,
 };
+pub use family::{AMPLITUDE_MARGIN, OUT_OF_FAMILY, SHARE_MARGIN};
 pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
 pub use fleet::{
-    FleetMeasurement, FleetReference, FleetSettings, SensorVerdicts, diagnose_measurement, measure,
-    run_fleet,
+    FleetMeasurement, FleetReference, FleetSettings, FleetTwin, Records, SensorVerdicts,
+    diagnose_measurement, fleet_population, fleet_twin, measure, reference_points, run_fleet,
 };
 pub use judge::{
-    AssessmentError, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
-    RUB_PROBABILITY, TYPICAL_HEALTHY_PROBABILITY, TYPICAL_HEALTHY_RATE, assess, assess_at,
-    effective_count,
+    AssessmentError, FOLDS, HEALTHY_MARGIN_RATE, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE,
+    MIN_CONTACT_FRACTION, RUB_PROBABILITY, assess, effective_count,
 };
 pub use population::{
-    DEFAULT_RIGS, DEFAULT_SEED, Population, PopulationSettings, ReferencePoint, Response, Rig,
-    with_noise,
+    DEFAULT_RIGS, DEFAULT_SEED, POPULATION_ATOL_VELOCITY, POPULATION_RTOL, POPULATION_TRANSIENT,
+    Population, PopulationSettings, ReferencePoint, Response, Rig, population_solver, with_noise,
 };
 pub use references::{
-    MAX_RATIO_OFFSET, MAX_REFERENCES, MAX_SPEED_OFFSET, MIN_EFFECTIVE_RIGS, Reference, rig_weights,
-    speed_offset_reason,
+    MAX_RATIO_OFFSET, MAX_REFERENCES, MAX_SPEED_OFFSET, MIN_EFFECTIVE_RIGS, ROUND_RIGS, ROUNDS,
+    Reference, calibrate, rig_weights, speed_offset_reason,
 };

@@ -8,17 +8,18 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use super::features::LineReading;
 use crate::model::{RigSampler, RotorSystem};
-use crate::signal::{Spectrum, Window};
-use crate::simulation::{Channel, Progress, SimulationError, SimulationRequest, simulate};
+use crate::simulation::{
+    Channel, Progress, SimulationError, SimulationRequest, SolverSettings, Start, simulate,
+};
 
 /// How a population is drawn and simulated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PopulationSettings {
-    /// Rigs drawn; each is simulated twice.
+    /// Rigs drawn on a Latin hypercube; each is simulated twice.
     pub rigs: usize,
     /// Seed of the draws.
     pub seed: u64,
-    /// Transient discarded before the record, s.
+    /// Transient discarded before the record, s, from the static equilibrium.
     pub transient_time: f64,
     /// Record length, s.
     pub record_time: f64,
@@ -28,17 +29,23 @@ pub struct PopulationSettings {
     pub threads: usize,
 }
 
-/// Rigs in a default population: 32 rigs, 64 simulations.
-pub const DEFAULT_RIGS: usize = 32;
+/// Rigs in a default population: 64 rigs, 128 simulations.
+pub const DEFAULT_RIGS: usize = 64;
 /// Seed of the default population. The validation fleet draws with other seeds.
 pub const DEFAULT_SEED: u64 = 0x5eed_f5a1;
+/// Transient of a population's simulation, s, started at the static equilibrium. The
+/// preset's response is within 0.1% of its steady state after 0.41 s from there at the
+/// paper's point (`cargo bench --bench transient`); what a shorter transient leaves is far
+/// inside the family's spread of line ratios (docs/performance.md, "The population's
+/// budget").
+pub const POPULATION_TRANSIENT: f64 = 0.5;
 
 impl Default for PopulationSettings {
     fn default() -> Self {
         Self {
             rigs: DEFAULT_RIGS,
             seed: DEFAULT_SEED,
-            transient_time: 2.0,
+            transient_time: POPULATION_TRANSIENT,
             record_time: 2.0,
             sample_rate_hz: 2000.0,
             threads: std::thread::available_parallelism().map_or(2, |n| n.get().min(4)),
@@ -65,6 +72,12 @@ pub struct Rig {
     pub references: Vec<Response>,
     /// The first rub limiter's drawn clearance, m.
     pub rub_clearance: f64,
+    /// Where the rig lies in the family: each factor's place in its range, 0 to 1, in the
+    /// order of [`crate::model::Uncertainty::factor_names`].
+    pub units: Vec<f64>,
+    /// The rig's importance weight against the family's declared (uniform) uncertainty:
+    /// 1 for a rig of the Latin hypercube, prior ÷ proposal for one drawn near references.
+    pub prior_weight: f64,
 }
 
 /// Where a healthy reference of the machine was recorded: every rig is also simulated
@@ -96,9 +109,7 @@ pub fn with_noise(mut samples: Vec<f64>, fraction: f64, sampler: &mut RigSampler
     let mean = samples.iter().sum::<f64>() / count;
     let rms = (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / count).sqrt();
     for x in &mut samples {
-        // Box–Muller.
-        let (u, v) = (1.0 - sampler.unit(), sampler.unit());
-        *x += fraction * rms * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos();
+        *x += fraction * rms * sampler.normal();
     }
     samples
 }
@@ -123,9 +134,26 @@ pub(super) fn recording_request(
         sample_rate_hz,
         channels: sensors.to_vec(),
         include_waveforms: true,
+        start: Start::StaticEquilibrium,
+        solver: population_solver(),
         ..SimulationRequest::at_speeds(speeds)
     }
 }
+
+/// The integrator's settings of a population's simulations: the engine's defaults with the
+/// tolerances of the accuracy budget (docs/performance.md, "The population's budget").
+pub fn population_solver() -> SolverSettings {
+    SolverSettings {
+        rtol: POPULATION_RTOL,
+        atol_velocity: POPULATION_ATOL_VELOCITY,
+        ..SolverSettings::default()
+    }
+}
+
+/// Relative tolerance of a population's simulations.
+pub const POPULATION_RTOL: f64 = 1e-6;
+/// Absolute tolerance on velocities of a population's simulations, m/s.
+pub const POPULATION_ATOL_VELOCITY: f64 = 1e-8;
 
 /// The seed of work item `item`'s sensor noise.
 fn noise_seed(seed: u64, item: usize) -> u64 {
@@ -165,8 +193,7 @@ fn respond(
         .into_iter()
         .map(|c| {
             let samples = with_noise(c.samples.unwrap_or_default(), noise, &mut sampler);
-            let spectrum = Spectrum::new(&samples, point.sample_rate_hz, Window::Hann);
-            LineReading::of(&spectrum, n1, n2)
+            LineReading::of_record(&samples, point.sample_rate_hz, n1, n2)
         })
         .collect();
     let rub = result.rub.first();
@@ -175,6 +202,56 @@ fn respond(
         contact_fraction: rub.map_or(0.0, |r| r.contact_fraction),
         max_normal_force: rub.map_or(0.0, |r| r.max_normal_force),
     })
+}
+
+/// What one worker simulates: a rig healthy or rubbing at one of the population's points.
+struct WorkItem<'p> {
+    rig: &'p RotorSystem,
+    rubbing: bool,
+    point: &'p ReferencePoint,
+}
+
+/// Runs `items` on `threads` workers, reporting the share done; results in the items' order.
+fn run_items(
+    items: &[WorkItem<'_>],
+    population: &Population,
+    seed_offset: usize,
+    progress: Progress<'_>,
+) -> Vec<Result<Response, SimulationError>> {
+    let next = AtomicUsize::new(0);
+    let results = Mutex::new(vec![None; items.len()]);
+    let (finished, done) = std::sync::mpsc::channel::<()>();
+    std::thread::scope(|scope| {
+        for _ in 0..population.settings.threads.max(1) {
+            let finished = finished.clone();
+            let (next, results) = (&next, &results);
+            let cancel = progress.cancel;
+            scope.spawn(move || {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(item) = items.get(k) else { break };
+                    let mut rig = item.rig.clone();
+                    if !item.rubbing {
+                        rig.rubs.clear();
+                    }
+                    let seed = noise_seed(population.settings.seed, seed_offset + k);
+                    let response = respond(&rig, item.point, population, seed, cancel);
+                    results.lock().expect("no worker panics")[k] = Some(response);
+                    let _ = finished.send(());
+                }
+            });
+        }
+        drop(finished);
+        for (count, ()) in done.iter().enumerate() {
+            (progress.report)((count + 1) as f64 / items.len().max(1) as f64);
+        }
+    });
+    results
+        .into_inner()
+        .expect("no worker panics")
+        .into_iter()
+        .map(|r| r.expect("every item ran"))
+        .collect()
 }
 
 impl Population {
@@ -200,13 +277,8 @@ impl Population {
         progress: Progress<'_>,
     ) -> Result<Self, SimulationError> {
         let uncertainty = system.uncertainty();
-        let mut sampler = RigSampler::new(settings.seed);
-        let rubbing = sampler.latin_rigs(system, &uncertainty, settings.rigs);
-        let measured = ReferencePoint {
-            speeds_rpm,
-            record_time: settings.record_time,
-            sample_rate_hz: settings.sample_rate_hz,
-        };
+        let dimensions = uncertainty.factor_names(system).len();
+        let units = RigSampler::new(settings.seed).latin_units(dimensions, settings.rigs);
         let mut population = Self {
             speeds_rpm,
             sensors,
@@ -214,59 +286,94 @@ impl Population {
             references,
             settings,
         };
-        // Rig k's work items are k·per (healthy), k·per + 1 (rubbing) and then healthy at each
-        // reference point. Workers take the next item; this thread reports each one done.
-        let per = 2 + population.references.len();
-        let items = per * rubbing.len();
-        let next = AtomicUsize::new(0);
-        let results = Mutex::new(vec![None; items]);
-        let (finished, done) = std::sync::mpsc::channel::<()>();
-        std::thread::scope(|scope| {
-            for _ in 0..population.settings.threads.max(1) {
-                let finished = finished.clone();
-                let (next, results, rubbing, population) = (&next, &results, &rubbing, &population);
-                let measured = &measured;
-                scope.spawn(move || {
-                    loop {
-                        let item = next.fetch_add(1, Ordering::Relaxed);
-                        if item >= items {
-                            break;
-                        }
-                        let (k, slot) = (item / per, item % per);
-                        let mut rig = rubbing[k].clone();
-                        if slot != 1 {
-                            rig.rubs.clear();
-                        }
-                        let point = match slot {
-                            0 | 1 => measured,
-                            r => &population.references[r - 2],
-                        };
-                        let seed = noise_seed(population.settings.seed, item);
-                        let response = respond(&rig, point, population, seed, progress.cancel);
-                        results.lock().expect("no worker panics")[item] = Some(response);
-                        let _ = finished.send(());
-                    }
-                });
-            }
-            drop(finished);
-            for (count, ()) in done.iter().enumerate() {
-                (progress.report)((count + 1) as f64 / items as f64);
-            }
-        });
-        let mut responses = results.into_inner().expect("no worker panics").into_iter();
-        for rig in &rubbing {
-            let mut next = || responses.next().flatten().expect("every item ran");
+        population.add_rigs(
+            system,
+            units.into_iter().map(|u| (u, 1.0)).collect(),
+            progress,
+        )?;
+        Ok(population)
+    }
+
+    /// The population recorded at sensors `set` only (indices into its sensors, in that
+    /// order): the same rigs and simulations.
+    pub fn channels(&self, set: &[usize]) -> Self {
+        let pick = |r: &Response| Response {
+            readings: set.iter().map(|&k| r.readings[k].clone()).collect(),
+            ..r.clone()
+        };
+        Self {
+            sensors: set.iter().map(|&k| self.sensors[k]).collect(),
+            rigs: self
+                .rigs
+                .iter()
+                .map(|rig| Rig {
+                    healthy: pick(&rig.healthy),
+                    rubbing: pick(&rig.rubbing),
+                    references: rig.references.iter().map(pick).collect(),
+                    ..rig.clone()
+                })
+                .collect(),
+            ..self.clone()
+        }
+    }
+
+    /// The measurement's own point: the population's speeds, record and rate.
+    fn measured_point(&self) -> ReferencePoint {
+        ReferencePoint {
+            speeds_rpm: self.speeds_rpm,
+            record_time: self.settings.record_time,
+            sample_rate_hz: self.settings.sample_rate_hz,
+        }
+    }
+
+    /// Simulates the rigs at `draws` (each a point of the unit cube of the family's factors
+    /// and its importance weight) healthy and rubbing at the population's speeds and healthy
+    /// at every reference point, and adds them.
+    pub fn add_rigs(
+        &mut self,
+        system: &RotorSystem,
+        draws: Vec<(Vec<f64>, f64)>,
+        progress: Progress<'_>,
+    ) -> Result<(), SimulationError> {
+        let uncertainty = system.uncertainty();
+        let rigs: Vec<RotorSystem> = draws
+            .iter()
+            .map(|(units, _)| uncertainty.rig_at(system, units))
+            .collect();
+        let measured = self.measured_point();
+        // Rig k's items: healthy, rubbing, then healthy at each reference point.
+        let per = 2 + self.references.len();
+        let items: Vec<WorkItem<'_>> = rigs
+            .iter()
+            .flat_map(|rig| (0..per).map(move |slot| (rig, slot)))
+            .map(|(rig, slot)| WorkItem {
+                rig,
+                rubbing: slot == 1,
+                point: if slot < 2 {
+                    &measured
+                } else {
+                    &self.references[slot - 2]
+                },
+            })
+            .collect();
+        let offset = self.rigs.len() * per;
+        let mut responses = run_items(&items, self, offset, progress).into_iter();
+        let mut added = Vec::new();
+        for (rig, (units, prior_weight)) in rigs.iter().zip(draws) {
+            let mut next = || responses.next().expect("every item ran");
             let healthy = next()?;
             let rubbing = next()?;
             let references = (2..per).map(|_| next()).collect::<Result<_, _>>()?;
-            let rub_clearance = rig.rubs.first().map_or(f64::NAN, |r| r.clearance);
-            population.rigs.push(Rig {
+            added.push(Rig {
                 healthy,
                 rubbing,
                 references,
-                rub_clearance,
+                rub_clearance: rig.rubs.first().map_or(f64::NAN, |r| r.clearance),
+                units,
+                prior_weight,
             });
         }
-        Ok(population)
+        self.rigs.extend(added);
+        Ok(())
     }
 }

@@ -12,7 +12,8 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::api::{ServiceConfig, init_logging, openapi_json, start};
 use crate::assessment::{
-    MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, diagnose_against_model,
+    MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, SensorRecord,
+    diagnose_against_model,
 };
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
@@ -122,9 +123,16 @@ pub struct DiagnoseArgs {
     #[arg(long)]
     pub system: Option<PathBuf>,
     /// The node the signal was measured at: judge the verdict against the machine's physics
-    /// (24 rigs of its family simulated healthy and rubbing at the measured speeds).
+    /// (64 rigs of its family simulated healthy and rubbing at the measured speeds, half as
+    /// many again near the references when there are any).
     #[arg(long)]
     pub node: Option<u32>,
+    /// A sensor of the record and its column, as SENSOR=COLUMN (`7x=probe_a`, `5y=2`; the
+    /// column by header or by index from 0). Repeatable: every sensor is judged together
+    /// against the machine (the first stands for --node and --direction), and each alone;
+    /// the references are read at the same columns.
+    #[arg(long = "channel-at", value_parser = parse_channel_at, conflicts_with_all = ["node", "channel"])]
+    pub channel_at: Vec<(Channel, String)>,
     /// The direction measured at --node.
     #[arg(long, default_value = "y", value_parser = ["x", "y"])]
     pub direction: String,
@@ -492,6 +500,17 @@ fn read_signal_file(path: &PathBuf, options: &ReadOptions) -> Result<Signal, Str
     read_signal(&bytes, format, options).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// A `--channel-at` value: `7x=COLUMN`.
+fn parse_channel_at(text: &str) -> Result<(Channel, String), String> {
+    let (sensor, column) = text
+        .split_once('=')
+        .ok_or_else(|| format!("{text:?} is not SENSOR=COLUMN (7x=probe_a)"))?;
+    if column.is_empty() {
+        return Err(format!("{text:?} names no column after ="));
+    }
+    Ok((sensor.parse()?, column.to_owned()))
+}
+
 /// A `--baseline` value: the file, and the speeds after `@` when given.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BaselineArg {
@@ -532,9 +551,18 @@ impl DiagnoseArgs {
             resolution_hz: Some(self.resolution),
             max_samples: self.max_samples,
         };
+        if let Some(((first, _), _)) = self.channel_at.split_first() {
+            let signal = read_signal_file(&self.file, &self.at_column(&read, 0))?;
+            return self.diagnose_against_model(signal, *first, &read);
+        }
         let signal = read_signal_file(&self.file, &read)?;
         if let Some(node) = self.node {
-            return self.diagnose_against_model(signal, node, &read);
+            let direction = if self.direction == "x" {
+                Direction::X
+            } else {
+                Direction::Y
+            };
+            return self.diagnose_against_model(signal, Channel { node, direction }, &read);
         }
         let baseline = match &self.baseline[..] {
             [] => None,
@@ -583,7 +611,12 @@ impl DiagnoseArgs {
         self.baseline
             .iter()
             .map(|b| {
-                let signal = read_signal_file(&b.path, read)?;
+                let first = if self.channel_at.is_empty() {
+                    read.clone()
+                } else {
+                    self.at_column(read, 0)
+                };
+                let signal = read_signal_file(&b.path, &first)?;
                 let (n1_rpm, n2_rpm) = b
                     .speeds_rpm
                     .map_or((None, None), |(a, b)| (Some(a), Some(b)));
@@ -592,6 +625,34 @@ impl DiagnoseArgs {
                     sample_rate_hz: signal.sample_rate_hz,
                     n1_rpm,
                     n2_rpm,
+                    other_channels: self.other_channels(&b.path, read)?,
+                })
+            })
+            .collect()
+    }
+
+    /// The read options of `--channel-at` number `k`.
+    fn at_column(&self, read: &ReadOptions, k: usize) -> ReadOptions {
+        ReadOptions {
+            channel: Some(self.channel_at[k].1.clone()),
+            ..read.clone()
+        }
+    }
+
+    /// The other `--channel-at` sensors of `path`, read at their columns.
+    fn other_channels(
+        &self,
+        path: &PathBuf,
+        read: &ReadOptions,
+    ) -> Result<Vec<SensorRecord>, String> {
+        (1..self.channel_at.len())
+            .map(|k| {
+                let signal = read_signal_file(path, &self.at_column(read, k))?;
+                let channel = self.channel_at[k].0;
+                Ok(SensorRecord {
+                    node: channel.node,
+                    direction: channel.direction,
+                    samples: signal.samples,
                 })
             })
             .collect()
@@ -601,7 +662,7 @@ impl DiagnoseArgs {
     fn diagnose_against_model(
         &self,
         signal: Signal,
-        node: u32,
+        sensor: Channel,
         read: &ReadOptions,
     ) -> Result<(DiagnosisReport, Spectrum), String> {
         let system = load_system(self.preset.as_deref(), self.system.as_ref())
@@ -609,19 +670,13 @@ impl DiagnoseArgs {
         let diagnosis = ModelDiagnosis {
             samples: signal.samples,
             sample_rate_hz: signal.sample_rate_hz,
-            sensor: Channel {
-                node,
-                direction: if self.direction == "x" {
-                    Direction::X
-                } else {
-                    Direction::Y
-                },
-            },
+            sensor,
             n1_rpm: self.n1_rpm,
             n2_rpm: self.n2_rpm,
             speed_window: self.speed_window,
             max_order: self.max_order,
             references: self.references(read)?,
+            other_channels: self.other_channels(&self.file, read)?,
         };
         let cancel = AtomicBool::new(false);
         let report = diagnose_against_model(

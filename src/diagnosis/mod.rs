@@ -4,8 +4,9 @@
 mod verdict;
 
 pub use verdict::{
-    BASELINE_THRESHOLD, Basis, EVIDENCE_LINES, Evidence, Interval, MARGINAL_FACTOR,
-    PopulationSummary, RUB_INDEX_THRESHOLD, Reading, RubEstimate, Verdict, verdict,
+    BASELINE_THRESHOLD, Basis, CalibratedParameter, Calibration, EVIDENCE_LINES, Evidence,
+    Interval, MARGINAL_FACTOR, PopulationSummary, RUB_INDEX_THRESHOLD, Reading, RubEstimate,
+    Verdict, verdict,
 };
 
 use serde::{Deserialize, Serialize};
@@ -172,7 +173,20 @@ pub struct DiagnosisReport {
     pub line_power_fraction: f64,
     /// Whether the lines carry at least 90% of the variance (`LINE_SPECTRUM_FRACTION`).
     pub line_spectrum: bool,
-    /// The rub-impact verdict and its evidence.
+    /// The rub-impact verdict and its evidence. With several sensors of one record judged
+    /// against the machine's model, the verdict of them all together.
+    pub verdict: Verdict,
+    /// Model basis with several sensors: each sensor's own verdict, in the request's order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub channel_verdicts: Vec<ChannelVerdict>,
+}
+
+/// One sensor's verdict, beside the verdict of every sensor together.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ChannelVerdict {
+    /// The sensor as node and direction (`7x`).
+    pub channel: String,
     pub verdict: Verdict,
 }
 
@@ -386,5 +400,6 @@ pub fn diagnose_spectrum(
         line_power_fraction,
         line_spectrum: line_power_fraction >= LINE_SPECTRUM_FRACTION,
         verdict,
+        channel_verdicts: Vec::new(),
     })
 }

@@ -65,6 +65,10 @@ pub enum Reading {
     Marginal,
     /// The evidence is against rub-impact.
     Healthy,
+    /// Model basis: the measurement reads unlike every simulated rig of the machine's
+    /// family, healthy or rubbing (the wrong node or speeds, a run-up, another fault); the
+    /// verdict's `note` says what does not fit. Neither rub nor healthy.
+    UnlikeModel,
 }
 
 /// A value with an interval around it.
@@ -120,6 +124,55 @@ pub struct PopulationSummary {
     /// (Σw)² / Σw² of the rigs' weights; all the rigs without references.
     #[serde(default)]
     pub effective_rigs: f64,
+    /// The sensors judged together, as node and direction (`7y`).
+    #[serde(default)]
+    pub channels: Vec<String>,
+    /// The score above which the verdict reads rub: where the healthy rigs' cross-validated
+    /// scores leave at most the verdict's false-alarm rate and the calibrated probability is
+    /// at least one half (log-odds).
+    #[serde(default)]
+    pub rub_threshold: f64,
+    /// The score below which the verdict reads healthy (log-odds): where the healthy rigs'
+    /// cross-validated scores leave 5% above.
+    #[serde(default)]
+    pub healthy_threshold: f64,
+    /// The machine's twin: the family's uncertain factors fitted to its healthy references.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Calibration>,
+}
+
+/// The family narrowed to one machine by its healthy references: Bayesian model updating of
+/// the declared uncertainty by importance sampling in rounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Calibration {
+    /// Healthy references that informed the fit.
+    pub references: usize,
+    /// Rigs simulated in all (the first round on a Latin hypercube of the declared family,
+    /// then the rounds drawn near the rigs that read like the references).
+    pub rigs: usize,
+    /// Rounds of draws.
+    pub rounds: usize,
+    /// The effective number of rigs the fit rests on.
+    pub effective_rigs: f64,
+    /// Each uncertain factor, as a multiplier of the declared value (an added angle, rad, for
+    /// a phase): the declared range and the fitted one.
+    pub parameters: Vec<CalibratedParameter>,
+}
+
+/// One uncertain factor of the family after the references.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct CalibratedParameter {
+    /// The factor's path in the rotor system (`bearings[B1].radial_clearance`).
+    pub name: String,
+    /// The declared range, low and high.
+    pub prior: [f64; 2],
+    /// The fitted median with its 10–90% interval.
+    pub posterior: Interval,
+    /// How much the references narrowed it: the fitted 10–90% width over the declared
+    /// one's (0.8 for a uniform range the references did not inform).
+    pub width_ratio: f64,
 }
 
 /// A line that drove the verdict.
@@ -145,6 +198,10 @@ pub struct Evidence {
     /// Model basis: the line's share of the classifier's log-odds, positive toward rub.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub log_odds: Option<f64>,
+    /// Model basis with several sensors judged together: the sensor the line was read at
+    /// (`7x`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<String>,
 }
 
 /// The rub-impact verdict.
@@ -196,6 +253,16 @@ pub struct Verdict {
 }
 
 impl Reading {
+    /// The word as the JSON writes it: `rub`, `marginal`, `healthy` or `unlike_model`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Rub => "rub",
+            Self::Marginal => "marginal",
+            Self::Healthy => "healthy",
+            Self::UnlikeModel => "unlike_model",
+        }
+    }
+
     /// The word for a verdict's two flags.
     pub fn of(rub_impact: bool, marginal: bool) -> Self {
         match (rub_impact, marginal) {
@@ -228,6 +295,7 @@ fn evidence_of(p: &LabelledPeak, baseline_amplitude: Option<f64>) -> Evidence {
         amplitude: p.amplitude,
         baseline_amplitude,
         log_odds: None,
+        channel: None,
     }
 }
 

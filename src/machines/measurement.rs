@@ -156,8 +156,10 @@ pub fn diagnose_measurement(
                 sample_rate_hz: m.sample_rate_hz,
                 n1_rpm: Some(m.speeds_rpm()[0]),
                 n2_rpm: Some(m.speeds_rpm()[1]),
+                other_channels: Vec::new(),
             })
             .collect(),
+        other_channels: Vec::new(),
     };
     let report = diagnose_against_model_cached(&system, &diagnosis, settings, progress, cache)
         .map_err(|e| match e {

@@ -263,6 +263,7 @@ impl MachineSpec {
                 speed_window: crate::diagnosis::DEFAULT_SPEED_WINDOW,
                 max_order: crate::diagnosis::DEFAULT_MAX_ORDER,
                 references: Vec::new(),
+                other_channels: Vec::new(),
             };
             if let Err(error) = probe.check(system) {
                 let at = error.field().unwrap_or_else(|| "system".to_owned());

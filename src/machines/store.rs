@@ -239,11 +239,7 @@ pub fn verdict_figures(report: &DiagnosisReport) -> (Option<f64>, Option<f64>) {
 }
 
 pub(crate) fn reading_text(reading: Reading) -> &'static str {
-    match reading {
-        Reading::Rub => "rub",
-        Reading::Marginal => "marginal",
-        Reading::Healthy => "healthy",
-    }
+    reading.as_str()
 }
 
 /// A stored reading back; anything else reads healthy, as [`reading_text`] never writes it.
@@ -251,6 +247,7 @@ pub(crate) fn reading_from_text(text: &str) -> Reading {
     match text {
         "rub" => Reading::Rub,
         "marginal" => Reading::Marginal,
+        "unlike_model" => Reading::UnlikeModel,
         _ => Reading::Healthy,
     }
 }

@@ -130,22 +130,12 @@ impl RigSampler {
         uncertainty.apply(system, &mut || unit(rng))
     }
 
-    /// `count` rigs on a Latin hypercube: each factor's range cut into `count` equal strata
-    /// and every stratum drawn once, in a random order per factor, so that a small population
-    /// reaches both ends of every range.
-    pub fn latin_rigs(
-        &mut self,
-        system: &RotorSystem,
-        uncertainty: &Uncertainty,
-        count: usize,
-    ) -> Vec<RotorSystem> {
-        let mut factors = 0;
-        uncertainty.apply(system, &mut || {
-            factors += 1;
-            0.5
-        });
+    /// `count` points of the unit cube of `dimensions` factors on a Latin hypercube: each
+    /// factor's range cut into `count` equal strata and every stratum drawn once, in a random
+    /// order per factor, so that a small population reaches both ends of every range.
+    pub fn latin_units(&mut self, dimensions: usize, count: usize) -> Vec<Vec<f64>> {
         let rng = &mut self.rng;
-        let strata: Vec<Vec<usize>> = (0..factors)
+        let strata: Vec<Vec<usize>> = (0..dimensions)
             .map(|_| {
                 // Fisher–Yates.
                 let mut order: Vec<usize> = (0..count).collect();
@@ -157,18 +147,106 @@ impl RigSampler {
             .collect();
         (0..count)
             .map(|i| {
-                let mut factor = 0;
-                uncertainty.apply(system, &mut || {
-                    let u = (strata[factor][i] as f64 + unit(rng)) / count as f64;
-                    factor += 1;
-                    u
-                })
+                strata
+                    .iter()
+                    .map(|order| (order[i] as f64 + unit(rng)) / count as f64)
+                    .collect()
             })
             .collect()
+    }
+
+    /// `count` rigs of `system`'s family on a Latin hypercube ([`RigSampler::latin_units`]).
+    pub fn latin_rigs(
+        &mut self,
+        system: &RotorSystem,
+        uncertainty: &Uncertainty,
+        count: usize,
+    ) -> Vec<RotorSystem> {
+        let dimensions = uncertainty.factor_names(system).len();
+        self.latin_units(dimensions, count)
+            .iter()
+            .map(|units| uncertainty.rig_at(system, units))
+            .collect()
+    }
+
+    /// A standard normal draw (Box–Muller).
+    pub fn normal(&mut self) -> f64 {
+        let (u, v) = (1.0 - self.unit(), self.unit());
+        (-2.0 * u.ln()).sqrt() * (TAU * v).cos()
     }
 }
 
 impl Uncertainty {
+    /// The rig of `system`'s family at `units`: one value in [0, 1] per factor, in the order
+    /// of [`Uncertainty::factor_names`]; 0 is a factor's low end, 1 its high end.
+    pub fn rig_at(&self, system: &RotorSystem, units: &[f64]) -> RotorSystem {
+        let mut next = units.iter();
+        self.apply(system, &mut || *next.next().unwrap_or(&0.5))
+    }
+
+    /// Each factor's name, in the order [`Uncertainty::rig_at`] reads them: the element's
+    /// path in the rotor system and the uncertain quantity (`unbalances[0].eccentricity`,
+    /// `bearings[B1].radial_clearance`).
+    pub fn factor_names(&self, system: &RotorSystem) -> Vec<String> {
+        let mut names = Vec::new();
+        for (i, _) in system.unbalances.iter().enumerate() {
+            names.push(format!("unbalances[{i}].eccentricity"));
+            names.push(format!("unbalances[{i}].phase"));
+        }
+        for n in &system.nodes {
+            names.push(format!("nodes[{}].damping", n.id));
+        }
+        for (i, _) in system.shaft_segments.iter().enumerate() {
+            names.push(format!("shaft_segments[{i}].stiffness"));
+        }
+        for p in &system.pedestals {
+            names.push(format!("pedestals[{}].stiffness", p.id));
+        }
+        for b in &system.bearings {
+            if matches!(b.kind, BearingKind::Ball { .. }) {
+                names.push(format!("bearings[{}].contact_stiffness", b.id));
+                names.push(format!("bearings[{}].radial_clearance", b.id));
+            }
+        }
+        for (i, _) in system.rubs.iter().enumerate() {
+            names.push(format!("rubs[{i}].clearance"));
+        }
+        names
+    }
+
+    /// The factor range of each factor, in the order of [`Uncertainty::factor_names`]:
+    /// (low, high) of the multiplier, or of the added angle for a phase, rad.
+    pub fn factor_ranges(&self, system: &RotorSystem) -> Vec<(f64, f64)> {
+        let mut ranges = Vec::new();
+        self.apply_ranges(system, &mut |r: &FactorRange| ranges.push((r.low, r.high)));
+        ranges
+    }
+
+    fn apply_ranges(&self, system: &RotorSystem, visit: &mut dyn FnMut(&FactorRange)) {
+        for _ in &system.unbalances {
+            visit(&self.eccentricity);
+            visit(&FactorRange::new(0.0, self.phase_spread));
+        }
+        for _ in &system.nodes {
+            visit(&self.damping);
+        }
+        for _ in &system.shaft_segments {
+            visit(&self.shaft_stiffness);
+        }
+        for _ in &system.pedestals {
+            visit(&self.pedestal_stiffness);
+        }
+        for b in &system.bearings {
+            if matches!(b.kind, BearingKind::Ball { .. }) {
+                visit(&self.bearing_contact_stiffness);
+                visit(&self.bearing_clearance);
+            }
+        }
+        for _ in &system.rubs {
+            visit(&self.rub_clearance);
+        }
+    }
+
     /// `system` with every factor applied, each from one draw of `unit` (uniform in [0, 1)),
     /// in a fixed order.
     fn apply(&self, system: &RotorSystem, unit: &mut dyn FnMut() -> f64) -> RotorSystem {

@@ -1,12 +1,14 @@
 //! Signal processing: windows, amplitude spectra, their peaks, combination-frequency labels,
 //! shaft speeds, and the readers of measured signals.
 
+mod impulses;
 mod labels;
 mod peaks;
 pub mod readers;
 mod spectrum;
 mod speeds;
 
+pub use impulses::{HIGH_BAND_ORDER, Impulsiveness};
 pub use labels::{
     BearingGeometry, BearingLine, LabelledPeak, LineKind, ShaftSpeeds, combination_kind,
     combination_label, half_order_label, label_peaks,

@@ -28,6 +28,17 @@ pub struct Channel {
     pub direction: Direction,
 }
 
+impl std::fmt::Display for Channel {
+    /// As the command line writes it: `7y`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let direction = match self.direction {
+            Direction::X => 'x',
+            Direction::Y => 'y',
+        };
+        write!(f, "{}{direction}", self.node)
+    }
+}
+
 impl std::str::FromStr for Channel {
     type Err = String;
 

@@ -2,6 +2,7 @@
 //! matrix, and the signal readers.
 
 mod model_verdict;
+mod out_of_family;
 mod paper_tables;
 mod properties;
 mod readers;

@@ -45,6 +45,7 @@ fn held_out_rigs_read_as_their_truth() {
         record_time: 2.0,
         sample_rate_hz: 5000.0,
         references: Vec::new(),
+        channel_sets: vec![vec![0]],
     };
     let options = DiagnosisOptions {
         speeds: SpeedSource::Exact {
@@ -72,10 +73,19 @@ fn held_out_rigs_read_as_their_truth() {
             )
             .unwrap();
             // Node 7 (sensor 0), beside the limiter.
-            let index = diagnose_spectrum(&spectra[0], None, &options)
+            let index = diagnose_spectrum(&spectra.spectra[0], None, &options)
                 .unwrap()
                 .verdict;
-            let verdict = assess(&population, 0, &spectra[0], &index, &[]);
+            let weights = vec![1.0; population.rigs.len()];
+            let hz = SPEEDS_RPM.map(|rpm| rpm / 60.0);
+            let verdict = assess(
+                &population,
+                &[0],
+                &[spectra.reading(0, hz)],
+                &index,
+                &weights,
+                hz,
+            );
             assert_eq!(verdict.basis, Basis::Model);
             let p = verdict.probability.unwrap();
             let far = verdict.false_alarm_rate.unwrap();
@@ -171,7 +181,7 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
     .unwrap();
     for rig in [3, 11] {
         let own = population.rigs[rig].references[0].readings[0].clone();
-        let weights = rig_weights(&population, 0, &[own]);
+        let weights = rig_weights(&population, &[0], &[vec![own]]);
         let heaviest = (0..weights.len())
             .max_by(|&a, &b| weights[a].total_cmp(&weights[b]))
             .unwrap();
@@ -187,7 +197,7 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
     // A reading unlike every rig still leaves a usable, finite weighting.
     let mut odd = population.rigs[0].references[0].readings[0].clone();
     odd.log_ratios.iter_mut().for_each(|x| *x += 5.0);
-    let weights = rig_weights(&population, 0, &[odd]);
+    let weights = rig_weights(&population, &[0], &[vec![odd]]);
     assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
     assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS - 1e-9);
 }
@@ -229,6 +239,7 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
             speed_window: 0.02,
             max_order: 4,
             references: Vec::new(),
+            other_channels: Vec::new(),
         };
         let cancel = AtomicBool::new(false);
         let run = |cached: bool| {

@@ -1,0 +1,156 @@
+//! Whether a measurement belongs to its machine's simulated family at all. A record the
+//! family cannot explain reads `unlike_model`, neither rub nor healthy: a classifier trained
+//! on the family says nothing trustworthy about it. Three checks, each against every rig of
+//! the population, healthy and rubbing:
+//!
+//! - **the fundamentals' amplitude** at each sensor, outside the family's range by more than
+//!   [`AMPLITUDE_MARGIN`] (a sensor on another node, a unit mistake, another machine);
+//! - **the fundamentals' share** of the record's power, below the family's least by more
+//!   than [`SHARE_MARGIN`] (speeds that are wrong, or that changed during the record);
+//! - **a line** further than [`OUT_OF_FAMILY`] robust spreads from the nearest rig's, for a
+//!   record that does not read rub (a rub's lines may grow further than the population's:
+//!   that is no reason to doubt it).
+
+use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading};
+use super::judge::{median, row_of};
+use super::population::Population;
+use crate::signal::{combination_label, half_order_label};
+
+/// How far outside the family's range the fundamentals' amplitude may read: a factor of 3.
+pub const AMPLITUDE_MARGIN: f64 = 3.0;
+/// How far below the family's least the fundamentals' share may read: a factor of 3.
+pub const SHARE_MARGIN: f64 = 3.0;
+/// A line further than this many robust spreads from every rig's reads as out of family.
+pub const OUT_OF_FAMILY: f64 = 6.0;
+
+/// What the family's rigs read at the judged sensors.
+#[derive(Debug, Clone)]
+pub struct Family {
+    /// Per sensor: the least and largest fundamental amplitude, in the signal's units.
+    amplitudes: Vec<(f64, f64)>,
+    /// Per sensor: the least share of the power at N1 and N2.
+    shares: Vec<f64>,
+    /// Every response's features, healthy and rubbing.
+    rows: Vec<Vec<f64>>,
+    /// Each feature's robust spread over the healthy responses.
+    spreads: Vec<f64>,
+    channels: Vec<String>,
+}
+
+impl Family {
+    pub fn of(population: &Population, sensors: &[usize]) -> Self {
+        let responses: Vec<_> = population
+            .rigs
+            .iter()
+            .flat_map(|r| [&r.healthy, &r.rubbing])
+            .collect();
+        let per_sensor = |pick: &dyn Fn(&LineReading) -> f64| -> Vec<Vec<f64>> {
+            sensors
+                .iter()
+                .map(|&s| responses.iter().map(|r| pick(&r.readings[s])).collect())
+                .collect()
+        };
+        let range = |v: &Vec<f64>| {
+            let low = v.iter().copied().fold(f64::INFINITY, f64::min);
+            (low, v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+        };
+        let amplitudes = per_sensor(&|r| r.fundamental).iter().map(range).collect();
+        let shares = per_sensor(&|r| r.fundamental_share)
+            .iter()
+            .map(|v| range(v).0)
+            .collect();
+        let healthy: Vec<Vec<f64>> = population
+            .rigs
+            .iter()
+            .map(|r| row_of(&r.healthy, sensors))
+            .collect();
+        let spreads = (0..FEATURES * sensors.len())
+            .map(|j| {
+                let m = median(healthy.iter().map(|r| r[j]));
+                median(healthy.iter().map(|r| (r[j] - m).abs())).max(0.05)
+            })
+            .collect();
+        Self {
+            amplitudes,
+            shares,
+            rows: responses.iter().map(|r| row_of(r, sensors)).collect(),
+            spreads,
+            channels: sensors
+                .iter()
+                .map(|&s| population.sensors[s].to_string())
+                .collect(),
+        }
+    }
+
+    /// What in `readings` (one per sensor) does not fit the family, if anything; `row` is
+    /// their features side by side.
+    pub fn unlike(
+        &self,
+        readings: &[&LineReading],
+        row: &[f64],
+        reads_rub: bool,
+    ) -> Option<String> {
+        let mut reasons = Vec::new();
+        for (k, reading) in readings.iter().enumerate() {
+            let channel = &self.channels[k];
+            let (low, high) = self.amplitudes[k];
+            let a = reading.fundamental;
+            if a < low / AMPLITUDE_MARGIN || a > high * AMPLITUDE_MARGIN {
+                reasons.push(format!(
+                    "at {channel} the fundamentals read {a:.3e}, and every simulated rig between {low:.3e} and {high:.3e} (a factor {AMPLITUDE_MARGIN} is allowed either side): is the sensor on this node, in metres, on this machine?"
+                ));
+            }
+            let least = self.shares[k];
+            let share = reading.fundamental_share;
+            if share < least / SHARE_MARGIN {
+                reasons.push(format!(
+                    "at {channel} N1 and N2 carry {:.1}% of the record's power, and at least {:.1}% on every simulated rig: the speeds do not explain the record (wrong speeds, or a speed that changed during it, as in a run-up)",
+                    100.0 * share,
+                    100.0 * least
+                ));
+            }
+        }
+        if reasons.is_empty() && !reads_rub {
+            reasons.extend(self.unlike_line(row));
+        }
+        (!reasons.is_empty()).then(|| {
+            format!(
+                "The measurement reads unlike every simulated rig of the machine's family, healthy or rubbing: {}.",
+                reasons.join("; ")
+            )
+        })
+    }
+
+    /// The line furthest from every rig's, if it is further than [`OUT_OF_FAMILY`] spreads.
+    fn unlike_line(&self, row: &[f64]) -> Option<String> {
+        let distance = |j: usize| {
+            let nearest = self
+                .rows
+                .iter()
+                .map(|r| (row[j] - r[j]).abs())
+                .fold(f64::INFINITY, f64::min);
+            nearest / self.spreads[j]
+        };
+        let (j, d) = (0..row.len())
+            .map(|j| (j, distance(j)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        (d > OUT_OF_FAMILY).then(|| {
+            format!(
+                "at {} the line {} reads {d:.1} spreads from the nearest rig's (at most {OUT_OF_FAMILY} is allowed)",
+                self.channels[j / FEATURES],
+                feature_name(j % FEATURES)
+            )
+        })
+    }
+}
+
+/// The name of feature `j`: a line's label, or the broadband floor.
+fn feature_name(j: usize) -> String {
+    if let Some(&(m, n)) = FEATURE_LINES.get(j) {
+        combination_label(m, n)
+    } else if let Some(&(m, n)) = HALF_ORDER_LINES.get(j - FEATURE_LINES.len()) {
+        half_order_label(m, n)
+    } else {
+        "broadband floor".to_owned()
+    }
+}
