@@ -4,8 +4,9 @@
 use nalgebra::{DMatrix, DVector};
 
 /// Penalty on the squared weights of the standardised features. Strong, because the
-/// population is tens of rigs for 18 features: it keeps the fit from memorising them.
-pub const RIDGE: f64 = 4.0;
+/// population is a hundred-odd records for 20 features a sensor: it keeps the fit from
+/// memorising them.
+pub const RIDGE: f64 = 2.0;
 /// Penalty of the one-feature calibration fit (Platt scaling): light, only enough to keep
 /// the slope finite when the cross-validated scores separate the classes.
 pub const CALIBRATION_RIDGE: f64 = 0.1;
@@ -33,16 +34,6 @@ impl Standardiser {
             })
             .collect();
         Self { mean, scale }
-    }
-
-    /// Feature `j`'s mean over the training set.
-    pub fn mean(&self, j: usize) -> f64 {
-        self.mean[j]
-    }
-
-    /// Feature `j`'s spread over the training set (at least 1e-3).
-    pub fn scale(&self, j: usize) -> f64 {
-        self.scale[j]
     }
 
     pub fn apply(&self, row: &[f64]) -> Vec<f64> {

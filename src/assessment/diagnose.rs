@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 use super::features::LineReading;
 use super::judge::{AssessmentError, assess};
 use super::population::{Population, PopulationSettings, ReferencePoint};
-use super::references::{MAX_REFERENCES, Reference, calibrate, rig_weights, speed_offset_reason};
+use super::references::{
+    MAX_REFERENCES, Reference, calibrate, speed_offset_reason, verdict_weights,
+};
 use crate::diagnosis::{ChannelVerdict, DiagnosisOptions, DiagnosisReport, diagnose};
 use crate::model::{Model, RotorSystem};
 use crate::signal::BearingGeometry;
@@ -512,7 +514,7 @@ pub fn judge_with_references(
             .iter()
             .map(|r| set.iter().map(|&k| r[k].clone()).collect())
             .collect();
-        let weights = rig_weights(&sub, &local, &refs);
+        let weights = verdict_weights(&sub, &local, &refs);
         let chosen: Vec<LineReading> = set.iter().map(|&k| measured[k].clone()).collect();
         let mut verdict = assess(&sub, &local, &chosen, index, &weights, speeds_hz);
         if let Some(summary) = &mut verdict.population {

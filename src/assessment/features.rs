@@ -35,6 +35,9 @@ pub const FEATURE_LINES: [(i32, i32); 14] = [
 const RATIO_FLOOR: f64 = 1e-5;
 /// Half-width of the band a line's amplitude is read in, bins.
 const SEARCH_BINS: f64 = 2.0;
+/// A line closer than this to N1 or N2, in bins, is not told apart from it: the Hann main
+/// lobe's half-width (2 bins) plus the band it is read in, and one bin of margin.
+const UNRESOLVED_BINS: f64 = 5.0;
 
 /// A spectrum read at the lines of [`FEATURE_LINES`] for shaft speeds `n1_hz`, `n2_hz`.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,12 +151,19 @@ impl LineReading {
             .hypot(amplitude_near(spectrum, n2_hz))
             .max(f64::MIN_POSITIVE);
         let ratio = |a: f64| (a / fundamental).max(RATIO_FLOOR).log10();
+        // A line inside a fundamental's lobe reads the fundamental, by an amount that turns
+        // on a fraction of a bin: it reads as nothing instead, for the rigs as for the record.
+        let resolved = |f: f64| {
+            let apart = (f - n1_hz).abs().min((f - n2_hz).abs()) / spectrum.resolution_hz;
+            apart > UNRESOLVED_BINS
+        };
+        let read = |f: f64| if resolved(f) { amplitude_near(spectrum, f) } else { 0.0 };
         let whole = FEATURE_LINES
             .iter()
-            .map(|&line| amplitude_near(spectrum, line_frequency(line, n1_hz, n2_hz)));
+            .map(|&line| read(line_frequency(line, n1_hz, n2_hz)));
         let halves = HALF_ORDER_LINES
             .iter()
-            .map(|&line| amplitude_near(spectrum, 0.5 * line_frequency(line, n1_hz, n2_hz)));
+            .map(|&line| read(0.5 * line_frequency(line, n1_hz, n2_hz)));
         let floor = broadband_floor(spectrum, 4.0 * n1_hz.max(n2_hz));
         let log_ratios = whole.chain(halves).chain([floor]).map(ratio).collect();
         Self {

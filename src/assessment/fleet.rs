@@ -5,11 +5,11 @@
 use std::sync::atomic::AtomicBool;
 
 use super::features::LineReading;
-use super::judge::assess;
+use super::judge::{RigWeights, assess};
 use super::population::{
     Population, PopulationSettings, ReferencePoint, recording_request, with_noise,
 };
-use super::references::{calibrate, rig_weights};
+use super::references::{calibrate, verdict_weights};
 use crate::diagnosis::Calibration;
 use crate::diagnosis::{
     DEFAULT_SPEED_WINDOW, DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum,
@@ -292,7 +292,7 @@ pub fn diagnose_measurement(
         let chosen: Vec<LineReading> = set.iter().map(|&k| records.reading(k, speeds_hz)).collect();
         let index = &reports[set[0]].verdict;
         let plain = population.channels(set);
-        let weights = rig_weights(&plain, sensors, &[]);
+        let weights = RigWeights::family(&plain);
         let conditioned = twin.map(|twin| {
             let sub = twin.population.channels(set);
             let readings: Vec<Vec<LineReading>> = twin
@@ -300,7 +300,7 @@ pub fn diagnose_measurement(
                 .iter()
                 .map(|r| set.iter().map(|&k| r[k].clone()).collect())
                 .collect();
-            let weights = rig_weights(&sub, sensors, &readings);
+            let weights = verdict_weights(&sub, sensors, &readings);
             let mut verdict = assess(&sub, sensors, &chosen, index, &weights, speeds_hz);
             if let Some(summary) = &mut verdict.population {
                 summary.calibration = Some(twin.calibration.clone());

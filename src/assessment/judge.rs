@@ -8,12 +8,13 @@
 //!   one fold) gives scores the classifier never saw; a normal fitted to the healthy rigs'
 //!   scores gives the false-alarm rate of any score, and a one-feature logistic fit on them
 //!   (Platt scaling) its probability.
-//! - **Decision**, from those calibrated rates: rub above the *rub threshold*, the score at
-//!   which at most [`MAX_FALSE_ALARM_RATE`] of healthy rigs score higher and the probability is
-//!   at least [`RUB_PROBABILITY`]; healthy below the *healthy threshold*, the score that
-//!   [`HEALTHY_MARGIN_RATE`] of healthy rigs exceed (or where the probability is
-//!   [`HEALTHY_PROBABILITY`], if that is higher); marginal between. A measurement unlike
-//!   every rig of the family reads `unlike_model` ([`super::family`]).
+//! - **Decision**, from the healthy rigs' calibrated rates alone (a Neyman–Pearson test: the
+//!   false-alarm rate fixed, the detection as high as the family allows): rub above the *rub
+//!   threshold*, the score that at most [`MAX_FALSE_ALARM_RATE`] of healthy rigs exceed;
+//!   healthy below the *healthy threshold*, the score that [`HEALTHY_MARGIN_RATE`] of them
+//!   exceed; marginal between. The probability is reported, not decided on: it rests on the
+//!   population's share of rubbing rigs, which is the declared family's, not the fleet's.
+//!   A measurement unlike every rig of the family reads `unlike_model` ([`super::family`]).
 //! - **Severity**: the rubbing rigs nearest the measurement in standardised line space give
 //!   the contact fraction, clearance and peak normal force, median and range.
 
@@ -28,16 +29,11 @@ use crate::signal::{combination_label, half_order_label};
 
 /// Least contact fraction of a rubbing simulation that counts as rub.
 pub const MIN_CONTACT_FRACTION: f64 = 0.005;
-/// Least calibrated probability of a rub verdict.
-pub const RUB_PROBABILITY: f64 = 0.5;
 /// Largest false-alarm rate of a rub verdict.
 pub const MAX_FALSE_ALARM_RATE: f64 = 0.01;
 /// Share of healthy rigs scoring above the healthy threshold: at most this many healthy
 /// records read marginal (or rub).
 pub const HEALTHY_MARGIN_RATE: f64 = 0.05;
-/// A score whose calibrated probability is at most this reads healthy whatever its
-/// false-alarm rate.
-pub const HEALTHY_PROBABILITY: f64 = 0.1;
 /// The standard normal's upper 1% and 5% points.
 const Z_RUB: f64 = 2.326_347_874;
 const Z_HEALTHY: f64 = 1.644_853_627;
@@ -134,6 +130,29 @@ pub fn effective_count(weights: &[f64]) -> f64 {
     }
 }
 
+/// How the rigs of a population weigh in a verdict.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigWeights {
+    /// In the classifier's fit: each rig's importance weight against the declared family, so
+    /// that the direction it learns rests on every rig the family has.
+    pub fit: Vec<f64>,
+    /// For this machine: in the healthy scores' distribution (so the thresholds), the
+    /// probability and the detection rate. The importance weights again without references;
+    /// with them, the twin's posterior weights, which narrow what healthy reads like here.
+    pub machine: Vec<f64>,
+}
+
+impl RigWeights {
+    /// The declared family's weights, for both.
+    pub fn family(population: &Population) -> Self {
+        let fit: Vec<f64> = population.rigs.iter().map(|r| r.prior_weight).collect();
+        Self {
+            machine: fit.clone(),
+            fit,
+        }
+    }
+}
+
 /// One labelled row of the training set: the rig it came from and its features.
 type Row = (usize, Vec<f64>);
 
@@ -170,15 +189,18 @@ fn fold_of(i: usize) -> usize {
 }
 
 impl Judge {
-    /// Trains on sensor `sensor` (an index into the population's sensors), every rig alike.
+    /// Trains on sensor `sensor` (an index into the population's sensors), against the
+    /// declared family.
     pub fn train(population: &Population, sensor: usize) -> Self {
-        let weights: Vec<f64> = population.rigs.iter().map(|r| r.prior_weight).collect();
-        Self::train_weighted(population, &[sensor], &weights)
+        Self::train_weighted(population, &[sensor], &RigWeights::family(population))
     }
 
-    /// Trains on `sensors` together, each rig weighted by `rig_weights` (its importance
-    /// weight, times its likeness to the machine's references when there are any).
-    pub fn train_weighted(population: &Population, sensors: &[usize], rig_weights: &[f64]) -> Self {
+    /// Trains on `sensors` together, the rigs weighed by `weights`.
+    pub fn train_weighted(
+        population: &Population,
+        sensors: &[usize],
+        weights: &RigWeights,
+    ) -> Self {
         // A rubbing rig that never touched in the record is a healthy one too.
         let healthy: Vec<Row> = population
             .rigs
@@ -235,7 +257,7 @@ impl Judge {
                 node: population.sensors[sensors[0]].node,
                 detection_rate: 0.0,
                 references: population.references.len(),
-                effective_rigs: effective_count(rig_weights),
+                effective_rigs: effective_count(&weights.machine),
                 channels,
                 rub_threshold: f64::INFINITY,
                 healthy_threshold: f64::INFINITY,
@@ -243,7 +265,7 @@ impl Judge {
             },
         };
         if rubbing.len() >= MIN_RUBBING {
-            judge.calibrate(&healthy, &rubbing, rig_weights);
+            judge.calibrate(&healthy, &rubbing, weights);
         }
         judge
     }
@@ -255,23 +277,23 @@ impl Judge {
 
     /// Fits the classifier, and from cross-validated scores the healthy score distribution,
     /// the probability of a score, the thresholds and the detection rate.
-    fn calibrate(&mut self, healthy: &[Row], rubbing: &[Row], rig_weights: &[f64]) {
-        // Cross-validated scores with their rigs' weights.
+    fn calibrate(&mut self, healthy: &[Row], rubbing: &[Row], weights: &RigWeights) {
+        // Cross-validated scores with their rigs' weights for this machine.
         let (mut healthy_cv, mut rub_cv) = (Vec::new(), Vec::new());
         for fold in 0..FOLDS {
-            let (rows, labels, weights) =
-                training_set(healthy, rubbing, rig_weights, |i| fold_of(i) != fold);
+            let (rows, labels, fit) =
+                training_set(healthy, rubbing, &weights.fit, |i| fold_of(i) != fold);
             if !labels.contains(&true) || !labels.contains(&false) {
                 continue;
             }
-            let model = Logistic::fit(&rows, &labels, &weights, RIDGE);
+            let model = Logistic::fit(&rows, &labels, &fit, RIDGE);
             for (set, scores) in [(healthy, &mut healthy_cv), (rubbing, &mut rub_cv)] {
                 for (i, row) in set.iter().filter(|(i, _)| fold_of(*i) == fold) {
-                    scores.push((model.log_odds(row), rig_weights[*i]));
+                    scores.push((model.log_odds(row), weights.machine[*i]));
                 }
             }
         }
-        let (rows, labels, weights) = training_set(healthy, rubbing, rig_weights, |_| true);
+        let (rows, labels, weights) = training_set(healthy, rubbing, &weights.fit, |_| true);
         self.classifier = Some(Logistic::fit(&rows, &labels, &weights, RIDGE));
         let (scores, weights): (Vec<f64>, Vec<f64>) = healthy_cv.iter().copied().unzip();
         self.healthy_scores = mean_and_spread(&scores, &weights);
@@ -294,31 +316,11 @@ impl Judge {
         self.summary.detection_rate = if total > 0.0 { detected / total } else { 0.0 };
     }
 
-    /// The score at which the calibrated probability is `p`, if the calibration rises.
-    fn score_at_probability(&self, p: f64) -> Option<f64> {
-        let c = self.calibration.as_ref()?;
-        let slope = c.weights[0] / c.standardiser.scale(0);
-        if slope <= 0.0 {
-            return None;
-        }
-        // log-odds(s) = bias + slope (s − mean).
-        Some(c.standardiser.mean(0) + ((p / (1.0 - p)).ln() - c.bias) / slope)
-    }
-
-    /// The rub and healthy thresholds from the calibrated rates.
+    /// The rub and healthy thresholds from the healthy rigs' calibrated rates.
     fn set_thresholds(&mut self) {
         let (mean, spread) = self.healthy_scores;
-        let at_rate = |z: f64| mean + z * spread;
-        let by_probability = |p: f64| self.score_at_probability(p).unwrap_or(f64::INFINITY);
-        let rub = at_rate(Z_RUB).max(by_probability(RUB_PROBABILITY));
-        let healthy = at_rate(Z_HEALTHY)
-            .max(
-                self.score_at_probability(HEALTHY_PROBABILITY)
-                    .unwrap_or(f64::NEG_INFINITY),
-            )
-            .min(rub);
-        self.summary.rub_threshold = rub;
-        self.summary.healthy_threshold = healthy;
+        self.summary.rub_threshold = mean + Z_RUB * spread;
+        self.summary.healthy_threshold = mean + Z_HEALTHY * spread;
     }
 
     /// The false-alarm rate of log-odds `score`: healthy rigs scoring at least as high.
@@ -517,15 +519,15 @@ const NO_RUB_NOTE: &str = "No rig of the machine's family touches its rub limite
 
 /// Assesses a measurement's `readings` (one per sensor in `sensors`, indices into the
 /// population's sensors) at speeds `speeds_hz` (N1, N2) against a population already
-/// simulated, with rigs weighted by `rig_weights`; `index` is the signal-only verdict.
+/// simulated, with rigs weighed by `weights`; `index` is the signal-only verdict.
 pub fn assess(
     population: &Population,
     sensors: &[usize],
     readings: &[LineReading],
     index: &Verdict,
-    rig_weights: &[f64],
+    weights: &RigWeights,
     speeds_hz: [f64; 2],
 ) -> Verdict {
     let refs: Vec<&LineReading> = readings.iter().collect();
-    Judge::train_weighted(population, sensors, rig_weights).verdict(&refs, speeds_hz, index)
+    Judge::train_weighted(population, sensors, weights).verdict(&refs, speeds_hz, index)
 }

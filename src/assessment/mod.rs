@@ -25,8 +25,8 @@ pub use fleet::{
     diagnose_measurement, fleet_population, fleet_twin, measure, reference_points, run_fleet,
 };
 pub use judge::{
-    AssessmentError, FOLDS, HEALTHY_MARGIN_RATE, HEALTHY_PROBABILITY, Judge, MAX_FALSE_ALARM_RATE,
-    MIN_CONTACT_FRACTION, RUB_PROBABILITY, assess, effective_count,
+    AssessmentError, FOLDS, HEALTHY_MARGIN_RATE, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
+    RigWeights, assess, effective_count,
 };
 pub use population::{
     DEFAULT_RIGS, DEFAULT_SEED, POPULATION_ATOL_VELOCITY, POPULATION_RTOL, POPULATION_TRANSIENT,
@@ -34,5 +34,5 @@ pub use population::{
 };
 pub use references::{
     MAX_RATIO_OFFSET, MAX_REFERENCES, MAX_SPEED_OFFSET, MIN_EFFECTIVE_RIGS, ROUND_RIGS, ROUNDS,
-    Reference, calibrate, rig_weights, speed_offset_reason,
+    Reference, calibrate, rig_weights, speed_offset_reason, verdict_weights,
 };

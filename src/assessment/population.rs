@@ -152,8 +152,11 @@ pub fn population_solver() -> SolverSettings {
 
 /// Relative tolerance of a population's simulations.
 pub const POPULATION_RTOL: f64 = 1e-6;
-/// Absolute tolerance on velocities of a population's simulations, m/s.
-pub const POPULATION_ATOL_VELOCITY: f64 = 1e-8;
+/// Absolute tolerance on velocities of a population's simulations, m/s: ten times the
+/// engine's default, the loosest that keeps the accuracy budget (docs/performance.md, "The
+/// population's budget": every line within 0.05% of RK4 at 2 µs, the contact fraction within
+/// 2%, at the points `tests/it/engine/budget.rs` checks).
+pub const POPULATION_ATOL_VELOCITY: f64 = 3e-8;
 
 /// The seed of work item `item`'s sensor noise.
 fn noise_seed(seed: u64, item: usize) -> u64 {

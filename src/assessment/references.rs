@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use super::classifier::normal_upper_tail;
 use super::features::{FEATURES, LineReading};
-use super::judge::effective_count;
+use super::judge::{RigWeights, effective_count};
 use super::population::Population;
 use crate::diagnosis::{CalibratedParameter, Calibration, Interval};
 use crate::model::{RigSampler, RotorSystem};
@@ -124,6 +124,19 @@ fn distances(
     }
     let count = (readings.len() * sensors.len() * FEATURES).max(1) as f64;
     squared.iter().map(|s| s / count).collect()
+}
+
+/// Each rig's weights in a verdict: the importance weights in the fit, and for the machine
+/// its posterior given the references ([`rig_weights`]).
+pub fn verdict_weights(
+    population: &Population,
+    sensors: &[usize],
+    readings: &[Vec<LineReading>],
+) -> RigWeights {
+    RigWeights {
+        fit: population.rigs.iter().map(|r| r.prior_weight).collect(),
+        machine: rig_weights(population, sensors, readings),
+    }
 }
 
 /// Each rig's weight given the references: its importance weight times its tempered

@@ -127,9 +127,8 @@ pub struct PopulationSummary {
     /// The sensors judged together, as node and direction (`7y`).
     #[serde(default)]
     pub channels: Vec<String>,
-    /// The score above which the verdict reads rub: where the healthy rigs' cross-validated
-    /// scores leave at most the verdict's false-alarm rate and the calibrated probability is
-    /// at least one half (log-odds).
+    /// The score above which the verdict reads rub (log-odds): where the healthy rigs'
+    /// cross-validated scores leave 1% above.
     #[serde(default)]
     pub rub_threshold: f64,
     /// The score below which the verdict reads healthy (log-odds): where the healthy rigs'

@@ -5,7 +5,9 @@
 
 use std::sync::atomic::AtomicBool;
 
-use rotordiag::assessment::{FleetSettings, Population, PopulationSettings, assess, measure};
+use rotordiag::assessment::{
+    FleetSettings, Population, PopulationSettings, RigWeights, assess, measure,
+};
 use rotordiag::diagnosis::{Basis, DiagnosisOptions, Reading, SpeedSource, diagnose_spectrum};
 use rotordiag::model::{RigSampler, preset};
 use rotordiag::simulation::{Channel, Direction, Progress};
@@ -76,7 +78,7 @@ fn held_out_rigs_read_as_their_truth() {
             let index = diagnose_spectrum(&spectra.spectra[0], None, &options)
                 .unwrap()
                 .verdict;
-            let weights = vec![1.0; population.rigs.len()];
+            let weights = RigWeights::family(&population);
             let hz = SPEEDS_RPM.map(|rpm| rpm / 60.0);
             let verdict = assess(
                 &population,

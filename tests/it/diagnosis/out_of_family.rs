@@ -5,7 +5,9 @@
 
 use std::sync::atomic::AtomicBool;
 
-use rotordiag::assessment::{FleetSettings, Population, PopulationSettings, assess, measure};
+use rotordiag::assessment::{
+    FleetSettings, Population, PopulationSettings, RigWeights, assess, measure,
+};
 use rotordiag::diagnosis::{DiagnosisOptions, Reading, SpeedSource, Verdict, diagnose_spectrum};
 use rotordiag::model::{RigSampler, preset};
 use rotordiag::simulation::{Channel, Direction, Progress};
@@ -72,7 +74,7 @@ fn judged(population: &Population, samples: &[f64], speeds_rpm: [f64; 2]) -> Ver
         .unwrap()
         .verdict;
     let reading = rotordiag::assessment::LineReading::of_record(samples, RATE_HZ, hz[0], hz[1]);
-    let weights = vec![1.0; population.rigs.len()];
+    let weights = RigWeights::family(population);
     assess(population, &[0], &[reading], &index, &weights, hz)
 }
 

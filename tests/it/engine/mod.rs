@@ -2,6 +2,7 @@
 //! the rub signature of docs/model.md §4, and every rejection of a bad rotor system.
 
 mod bearings;
+mod budget;
 mod cascade;
 mod closed_form;
 mod convergence;
