@@ -40,6 +40,9 @@ pub enum Code {
     PlotUnavailable,
     /// 409: another machine already has this name.
     NameTaken,
+    /// 409: the machine kept changing under the request: concurrent changes won every one of
+    /// its attempts. Sending it again applies it to the machine as it is then.
+    EditConflict,
     /// 409: the measurement's raw samples are past their retention, so it cannot be drawn or
     /// diagnosed again.
     SamplesExpired,
@@ -83,6 +86,7 @@ impl Code {
             Self::JobNotSucceeded => (StatusCode::CONFLICT, "Job has no result"),
             Self::PlotUnavailable => (StatusCode::CONFLICT, "Plot not drawn from this job"),
             Self::NameTaken => (StatusCode::CONFLICT, "Name already taken"),
+            Self::EditConflict => (StatusCode::CONFLICT, "Changed by concurrent requests"),
             Self::SamplesExpired => (StatusCode::CONFLICT, "Raw samples no longer kept"),
             Self::PayloadTooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "Body too large"),
             Self::SignalTooLong => (StatusCode::PAYLOAD_TOO_LARGE, "Signal too long"),

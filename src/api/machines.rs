@@ -14,7 +14,9 @@ use super::admission::check_size;
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, located, off_runtime};
 use crate::diagnosis::Verdict;
-use crate::machines::{Machine, MachineError, MachineSpec, OperatingRange, Sensor, now, rfc3339};
+use crate::machines::{
+    Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written, now, rfc3339,
+};
 use crate::model::RotorSystem;
 
 /// A machine as the service answers it.
@@ -33,6 +35,8 @@ pub struct MachineView {
     pub created_at: String,
     /// RFC 3339.
     pub updated_at: String,
+    /// 1 when created, one more on each change.
+    pub version: u64,
 }
 
 impl From<Machine> for MachineView {
@@ -48,8 +52,23 @@ impl From<Machine> for MachineView {
             operating_range: spec.operating_range,
             created_at: rfc3339(machine.created_at),
             updated_at: rfc3339(machine.updated_at),
+            version: machine.version,
         }
     }
+}
+
+/// How many times a change is read, applied and written before concurrent changes, each of
+/// which got in first, make it give up (409 `edit_conflict`).
+const WRITE_ATTEMPTS: usize = 16;
+
+/// The machine changed under a request on each of its attempts.
+fn edit_conflict() -> ApiError {
+    ApiError::new(
+        Code::EditConflict,
+        format!(
+            "the machine was changed by other requests {WRITE_ATTEMPTS} times while this one tried to change it; send it again"
+        ),
+    )
 }
 
 /// Every machine, by name.
@@ -102,7 +121,8 @@ pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiErr
 /// them); each sensor's node exists in it; sensor names are unique; `units` is a displacement
 /// (`m`, `mm`, `um`: velocity and acceleration are refused); names and tags are 1 to 100
 /// printable characters, at most 32 tags; a range has 0 < min_rpm ≤ max_rpm. A name already
-/// taken is 409 `name_taken`. At most `--max-machines` (default 1000) machines.
+/// taken is 409 `name_taken`. At most `--max-machines` (default 1000) machines, counted in
+/// the same transaction as the insert, so concurrent requests never store more.
 #[utoipa::path(post, path = "/v1/machines", tag = "machines",
     request_body(content = MachineSpec, content_type = "application/json"),
     responses(
@@ -115,32 +135,32 @@ pub async fn create_machine(
     State(state): State<AppState>,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
-    let view = off_runtime(move || {
+    let machine = off_runtime(move || {
         let spec: MachineSpec = body.parse()?;
         checked(&spec, &state)?;
-        let count = state.machines.machines()?.len();
-        if count >= state.config.max_machines {
-            return Err(ApiError::unprocessable(format!(
-                "name: the service keeps at most {} machines (--max-machines); delete one first",
-                state.config.max_machines
-            ))
-            .with_field("name"));
-        }
         let time = now();
         let machine = Machine {
             id: uuid::Uuid::new_v4().to_string(),
             spec,
             created_at: time,
             updated_at: time,
+            version: 1,
         };
-        state.machines.create_machine(&machine)?;
-        Ok(MachineView::from(machine))
+        let limit = u64::try_from(state.config.max_machines).unwrap_or(u64::MAX);
+        if !state.machines.create_machine(&machine, limit)? {
+            return Err(ApiError::unprocessable(format!(
+                "name: the service keeps at most {} machines (--max-machines); delete one first",
+                state.config.max_machines
+            ))
+            .with_field("name"));
+        }
+        Ok(machine)
     })
     .await?;
     located(
         StatusCode::CREATED,
-        &format!("/v1/machines/{}", view.id),
-        view,
+        &format!("/v1/machines/{}", machine.id),
+        MachineView::from(machine),
     )
 }
 
@@ -168,8 +188,34 @@ pub async fn get_machine(
     Ok(Json(machine.into()))
 }
 
+impl MachinePatch {
+    /// The fields given, over `spec`.
+    fn apply(&self, spec: &mut MachineSpec) {
+        if self.preset.is_some() || self.system.is_some() {
+            spec.preset.clone_from(&self.preset);
+            spec.system.clone_from(&self.system);
+        }
+        if let Some(name) = &self.name {
+            spec.name.clone_from(name);
+        }
+        if let Some(sensors) = &self.sensors {
+            spec.sensors.clone_from(sensors);
+        }
+        if let Some(tags) = &self.tags {
+            spec.tags.clone_from(tags);
+        }
+        if let Some(range) = self.operating_range {
+            spec.operating_range = range;
+        }
+    }
+}
+
 /// Change a machine: the fields given replace its own, and the whole is checked as on
 /// creation (422 naming the field; 409 for a name taken).
+///
+/// Concurrent changes of a machine are never lost: each is applied to the machine as the one
+/// before left it, read and written again when another got in between (409 `edit_conflict`
+/// if that happens 16 times in a row).
 #[utoipa::path(patch, path = "/v1/machines/{id}", tag = "machines",
     params(("id" = String, Path, description = "The machine's id")),
     request_body(content = MachinePatch, content_type = "application/json"),
@@ -177,7 +223,7 @@ pub async fn get_machine(
         (status = 200, description = "The machine as changed", body = MachineView),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json"),
-        (status = 409, description = "The name is taken", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The name is taken, or concurrent changes won every attempt", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An invalid machine", body = Problem, content_type = "application/problem+json")))]
 pub async fn patch_machine(
@@ -187,34 +233,31 @@ pub async fn patch_machine(
 ) -> Result<Json<MachineView>, ApiError> {
     let machine = off_runtime(move || {
         let patch: MachinePatch = body.parse()?;
-        let mut machine = find_machine(&state, &id)?;
-        let spec = &mut machine.spec;
-        if patch.preset.is_some() || patch.system.is_some() {
-            spec.preset = patch.preset;
-            spec.system = patch.system;
+        for _ in 0..WRITE_ATTEMPTS {
+            let mut machine = find_machine(&state, &id)?;
+            patch.apply(&mut machine.spec);
+            checked(&machine.spec, &state)?;
+            machine.updated_at = now();
+            // Written only if nothing was written since the read; else read again.
+            match state.machines.update_machine(&machine)? {
+                Written::Done => {
+                    machine.version += 1;
+                    return Ok(machine);
+                }
+                Written::Missing => return Err(no_machine(&id)),
+                Written::Stale => {}
+            }
         }
-        if let Some(name) = patch.name {
-            spec.name = name;
-        }
-        if let Some(sensors) = patch.sensors {
-            spec.sensors = sensors;
-        }
-        if let Some(tags) = patch.tags {
-            spec.tags = tags;
-        }
-        if let Some(range) = patch.operating_range {
-            spec.operating_range = range;
-        }
-        checked(spec, &state)?;
-        machine.updated_at = now();
-        state.machines.update_machine(&machine)?;
-        Ok(machine)
+        Err(edit_conflict())
     })
     .await?;
     Ok(Json(machine.into()))
 }
 
 /// Delete a machine with all its measurements, references and reports.
+///
+/// They go in the same transaction: a measurement posted meanwhile is stored first and
+/// deleted with the machine, or refused 404.
 #[utoipa::path(delete, path = "/v1/machines/{id}", tag = "machines",
     params(("id" = String, Path, description = "The machine's id")),
     responses(
@@ -224,12 +267,9 @@ pub async fn delete_machine(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<StatusCode, ApiError> {
-    off_runtime(move || {
-        if state.machines.delete_machine(&id)? {
-            Ok(StatusCode::NO_CONTENT)
-        } else {
-            Err(no_machine(&id))
-        }
+    off_runtime(move || match state.machines.delete_machine(&id, None)? {
+        Written::Done => Ok(StatusCode::NO_CONTENT),
+        Written::Missing | Written::Stale => Err(no_machine(&id)),
     })
     .await
 }

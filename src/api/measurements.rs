@@ -402,8 +402,21 @@ fn ingest(
         reference,
         references_used,
     };
-    state.machines.save_measurement(&stored)?;
+    // Stored only if the machine is still there: one deleted while this was diagnosed is 404.
+    if !state.machines.add_measurement(&stored)? {
+        return Err(ApiError::not_found(format!(
+            "the machine {:?} was deleted while the measurement was diagnosed; nothing was stored",
+            machine.id
+        )));
+    }
     Ok(stored.into())
+}
+
+/// A measurement that went (with its machine) while a request changed it.
+fn measurement_gone(mid: &str) -> ApiError {
+    ApiError::not_found(format!(
+        "the measurement {mid:?} was deleted, with its machine, while the request changed it"
+    ))
 }
 
 /// Add a measurement of the machine: it is diagnosed against the machine's model and its
@@ -648,7 +661,9 @@ pub async fn rediagnose_measurement(
         let (report, used) = judge(&state, &machine, &input, Some(&measurement.id))?;
         measurement.report = report;
         measurement.references_used = used;
-        state.machines.save_measurement(&measurement)?;
+        if !state.machines.update_report(&measurement)? {
+            return Err(measurement_gone(&mid));
+        }
         Ok(MeasurementView::from(measurement))
     })
     .await?;
@@ -700,7 +715,10 @@ pub async fn mark_reference(
             force,
             "force",
         )?);
-        state.machines.save_measurement(&measurement)?;
+        let mark = measurement.reference.as_ref();
+        if !state.machines.set_reference(&id, &mid, mark)? {
+            return Err(measurement_gone(&mid));
+        }
         Ok(MeasurementView::from(measurement))
     })
     .await?;
@@ -721,7 +739,9 @@ pub async fn unmark_reference(
     let view = off_runtime(move || {
         let (_, mut measurement) = find_measurement(&state, &id, &mid)?;
         measurement.reference = None;
-        state.machines.save_measurement(&measurement)?;
+        if !state.machines.set_reference(&id, &mid, None)? {
+            return Err(measurement_gone(&mid));
+        }
         Ok(MeasurementView::from(measurement))
     })
     .await?;

@@ -103,8 +103,19 @@ EXCEPTION WHEN feature_not_supported THEN
 END $$;
 ";
 
+/// Version 4: a version on each machine, for writes that check it (the measurements' foreign
+/// key to their machine, with ON DELETE CASCADE, is version 2's).
+const MACHINE_VERSION_SCHEMA: &str = "
+ALTER TABLE machines ADD COLUMN version bigint NOT NULL DEFAULT 1;
+";
+
 /// The migrations in order; `rotordiag_schema.version` is how many the database has had.
-const MIGRATIONS: [&str; 3] = [JOBS_SCHEMA, MACHINE_SCHEMA, LZ4_SCHEMA];
+const MIGRATIONS: [&str; 4] = [
+    JOBS_SCHEMA,
+    MACHINE_SCHEMA,
+    LZ4_SCHEMA,
+    MACHINE_VERSION_SCHEMA,
+];
 
 /// The schema version this build writes.
 pub const PG_SCHEMA_VERSION: i32 = MIGRATIONS.len() as i32;

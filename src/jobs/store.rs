@@ -313,7 +313,12 @@ ALTER TABLE jobs ADD COLUMN progress REAL NOT NULL DEFAULT 0;
 ";
 
 /// The migrations in order: the database's `user_version` is how many it has had.
-const MIGRATIONS: [&str; 3] = [JOBS_SCHEMA, crate::machines::MACHINE_SCHEMA, QUEUE_SCHEMA];
+const MIGRATIONS: [&str; 4] = [
+    JOBS_SCHEMA,
+    crate::machines::MACHINE_SCHEMA,
+    QUEUE_SCHEMA,
+    crate::machines::MACHINE_INTEGRITY_SCHEMA,
+];
 
 /// The schema version this build writes.
 pub const SCHEMA_VERSION: i64 = MIGRATIONS.len() as i64;
@@ -365,6 +370,9 @@ impl SqliteStore {
         connection.pragma_update(None, "journal_mode", "WAL")?;
         connection.pragma_update(None, "synchronous", "NORMAL")?;
         connection.busy_timeout(std::time::Duration::from_secs(5))?;
+        // Off by default, and set per connection: a measurement's machine must exist, and
+        // deleting the machine deletes its measurements.
+        connection.pragma_update(None, "foreign_keys", "ON")?;
         // A damaged file is refused at the start, not found out by the first job it holds.
         let check: String = connection.query_row("PRAGMA quick_check", [], |r| r.get(0))?;
         if check != "ok" {

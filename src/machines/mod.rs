@@ -19,7 +19,8 @@ pub use measurement::{
     pick_references,
 };
 pub use store::{
-    MACHINE_SCHEMA, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, verdict_figures,
+    MACHINE_INTEGRITY_SCHEMA, MACHINE_SCHEMA, MachineStore, MeasurementQuery, MeasurementSummary,
+    TrendPoint, Written, verdict_figures,
 };
 
 /// Most sensors a machine has.
@@ -299,6 +300,9 @@ pub struct Machine {
     pub spec: MachineSpec,
     pub created_at: f64,
     pub updated_at: f64,
+    /// 1 when created, one more on each change: a write names the version it read and is
+    /// refused when the machine has moved on ([`MachineStore::update_machine`]).
+    pub version: u64,
 }
 
 /// Seconds since the Unix epoch, now.

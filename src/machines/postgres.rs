@@ -6,10 +6,10 @@ use postgres::error::SqlState;
 use postgres::types::ToSql;
 
 use super::Machine;
-use super::measurement::StoredMeasurement;
+use super::measurement::{ReferenceMark, StoredMeasurement};
 use super::store::{
-    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, corrupt, reading_from_text,
-    reading_text, verdict_figures,
+    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, corrupt,
+    reading_from_text, reading_text, verdict_figures, version_column, version_from,
 };
 use crate::jobs::{PgStore, StoreError, bigint, waveform_bytes, waveform_samples};
 
@@ -32,8 +32,12 @@ fn row_to_machine(row: &Row) -> Result<Machine, StoreError> {
         spec: serde_json::from_value(row.try_get(1)?).map_err(corrupt)?,
         created_at: row.try_get(2)?,
         updated_at: row.try_get(3)?,
+        version: version_from(row.try_get(4)?),
     })
 }
+
+/// The columns [`row_to_machine`] reads.
+const MACHINE_COLUMNS: &str = "id, spec, created_at, updated_at, version";
 
 const MEASUREMENT_COLUMNS: &str = "id, machine_id, sensor, taken_at, created_at, sample_rate_hz, \
     n1_rpm, n2_rpm, sample_count, samples, report, reference, references_used";
@@ -105,36 +109,80 @@ impl PgStore {
     }
 }
 
+impl PgStore {
+    /// Writes that check a machine's version found nothing: whether the machine is missing,
+    /// or at another version.
+    fn missing_or_stale(&self, id: &str) -> Result<Written, StoreError> {
+        let exists = self
+            .connection()?
+            .query_opt("SELECT 1 FROM machines WHERE id = $1", &[&id])?
+            .is_some();
+        Ok(if exists {
+            Written::Stale
+        } else {
+            Written::Missing
+        })
+    }
+}
+
 impl MachineStore for PgStore {
-    fn create_machine(&self, machine: &Machine) -> Result<(), StoreError> {
-        self.connection()?
+    fn create_machine(&self, machine: &Machine, max_machines: u64) -> Result<bool, StoreError> {
+        let mut connection = self.connection()?;
+        let mut transaction = connection.transaction()?;
+        // Creates wait on each other here, so that each counts the ones before it; reads, and
+        // the key-share locks of measurements' inserts, are not held up.
+        transaction.batch_execute("LOCK TABLE machines IN SHARE ROW EXCLUSIVE MODE")?;
+        let count: i64 = transaction
+            .query_one("SELECT count(*) FROM machines", &[])?
+            .get(0);
+        if u64::try_from(count).unwrap_or(0) >= max_machines {
+            return Ok(false);
+        }
+        transaction
             .execute(
-                "INSERT INTO machines (id, name, spec, created_at, updated_at) VALUES ($1, $2, $3, $4, $5)",
-                &[&machine.id, &machine.spec.name, &json(&machine.spec), &machine.created_at, &machine.updated_at],
+                "INSERT INTO machines (id, name, spec, created_at, updated_at, version)
+                 VALUES ($1, $2, $3, $4, $5, 1)",
+                &[
+                    &machine.id,
+                    &machine.spec.name,
+                    &json(&machine.spec),
+                    &machine.created_at,
+                    &machine.updated_at,
+                ],
             )
             .map_err(|e| name_conflict(e, &machine.spec.name))?;
-        Ok(())
+        transaction.commit()?;
+        Ok(true)
     }
 
-    fn update_machine(&self, machine: &Machine) -> Result<(), StoreError> {
-        self.connection()?
+    fn update_machine(&self, machine: &Machine) -> Result<Written, StoreError> {
+        // A concurrent update of the row makes this one wait, then look at the row as that
+        // one left it: its version no longer matches and nothing is written.
+        let changed = self
+            .connection()?
             .execute(
-                "UPDATE machines SET name = $2, spec = $3, updated_at = $4 WHERE id = $1",
+                "UPDATE machines SET name = $2, spec = $3, updated_at = $4, version = version + 1
+                 WHERE id = $1 AND version = $5",
                 &[
                     &machine.id,
                     &machine.spec.name,
                     &json(&machine.spec),
                     &machine.updated_at,
+                    &version_column(machine.version),
                 ],
             )
             .map_err(|e| name_conflict(e, &machine.spec.name))?;
-        Ok(())
+        if changed > 0 {
+            Ok(Written::Done)
+        } else {
+            self.missing_or_stale(&machine.id)
+        }
     }
 
     fn machine(&self, id: &str) -> Result<Option<Machine>, StoreError> {
         self.connection()?
             .query_opt(
-                "SELECT id, spec, created_at, updated_at FROM machines WHERE id = $1",
+                &format!("SELECT {MACHINE_COLUMNS} FROM machines WHERE id = $1"),
                 &[&id],
             )?
             .map(|row| row_to_machine(&row))
@@ -144,34 +192,48 @@ impl MachineStore for PgStore {
     fn machines(&self) -> Result<Vec<Machine>, StoreError> {
         // Byte order, as SQLite sorts, whatever the database's collation.
         let rows = self.connection()?.query(
-            "SELECT id, spec, created_at, updated_at FROM machines ORDER BY name COLLATE \"C\"",
+            &format!("SELECT {MACHINE_COLUMNS} FROM machines ORDER BY name COLLATE \"C\""),
             &[],
         )?;
         rows.iter().map(row_to_machine).collect()
     }
 
-    fn delete_machine(&self, id: &str) -> Result<bool, StoreError> {
+    fn delete_machine(&self, id: &str, version: Option<u64>) -> Result<Written, StoreError> {
         // Its measurements go with it (ON DELETE CASCADE).
-        Ok(self
-            .connection()?
-            .execute("DELETE FROM machines WHERE id = $1", &[&id])?
-            > 0)
+        let version = version.map(version_column);
+        let removed = self.connection()?.execute(
+            "DELETE FROM machines WHERE id = $1 AND ($2::bigint IS NULL OR version = $2)",
+            &[&id, &version],
+        )? > 0;
+        if removed {
+            Ok(Written::Done)
+        } else {
+            self.missing_or_stale(id)
+        }
     }
 
-    fn save_measurement(&self, m: &StoredMeasurement) -> Result<(), StoreError> {
+    fn add_measurement(&self, m: &StoredMeasurement) -> Result<bool, StoreError> {
         let (probability, contact) = verdict_figures(&m.report);
         let samples = m.samples.as_deref().map(waveform_bytes);
         let count = i64::try_from(m.sample_count).unwrap_or(i64::MAX);
         let reading = reading_text(m.report.verdict.reading);
         let reference = m.reference.as_ref().map(json);
-        self.connection()?.execute(
+        let mut connection = self.connection()?;
+        let mut transaction = connection.transaction()?;
+        // The machine's row, key-share locked: a delete of it waits for this insert and then
+        // takes the measurement with it, or came first and the machine is not found.
+        let machine = transaction.query_opt(
+            "SELECT 1 FROM machines WHERE id = $1 FOR KEY SHARE",
+            &[&m.machine_id],
+        )?;
+        if machine.is_none() {
+            return Ok(false);
+        }
+        let inserted = transaction.execute(
             "INSERT INTO measurements (id, machine_id, sensor, taken_at, created_at, sample_rate_hz,
                  n1_rpm, n2_rpm, sample_count, samples, report, reading, probability,
                  contact_fraction, reference, references_used)
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)
-             ON CONFLICT (id) DO UPDATE SET samples = $10, report = $11, reading = $12,
-                 probability = $13, contact_fraction = $14, reference = $15,
-                 references_used = $16",
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
             &[
                 &m.id,
                 &m.machine_id,
@@ -190,8 +252,49 @@ impl MachineStore for PgStore {
                 &reference,
                 &json(&m.references_used),
             ],
+        );
+        match inserted {
+            Ok(_) => {}
+            // The foreign key's own check, should the lock above ever not hold.
+            Err(e) if e.code() == Some(&SqlState::FOREIGN_KEY_VIOLATION) => return Ok(false),
+            Err(e) => return Err(e.into()),
+        }
+        transaction.commit()?;
+        Ok(true)
+    }
+
+    fn update_report(&self, m: &StoredMeasurement) -> Result<bool, StoreError> {
+        let (probability, contact) = verdict_figures(&m.report);
+        let reading = reading_text(m.report.verdict.reading);
+        let changed = self.connection()?.execute(
+            "UPDATE measurements SET report = $3, reading = $4, probability = $5,
+                 contact_fraction = $6, references_used = $7
+             WHERE machine_id = $1 AND id = $2",
+            &[
+                &m.machine_id,
+                &m.id,
+                &json(&m.report),
+                &reading,
+                &probability,
+                &contact,
+                &json(&m.references_used),
+            ],
         )?;
-        Ok(())
+        Ok(changed > 0)
+    }
+
+    fn set_reference(
+        &self,
+        machine_id: &str,
+        id: &str,
+        mark: Option<&ReferenceMark>,
+    ) -> Result<bool, StoreError> {
+        let mark = mark.map(json);
+        let changed = self.connection()?.execute(
+            "UPDATE measurements SET reference = $3 WHERE machine_id = $1 AND id = $2",
+            &[&machine_id, &id, &mark],
+        )?;
+        Ok(changed > 0)
     }
 
     fn measurement(

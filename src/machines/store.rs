@@ -1,7 +1,7 @@
 //! Machines and their measurements in the same store as the jobs: [`MachineStore`], with its
 //! SQLite implementation on [`SqliteStore`].
 
-use rusqlite::{Connection, OptionalExtension, params};
+use rusqlite::{Connection, OptionalExtension, Transaction, TransactionBehavior, params};
 use serde::{Deserialize, Serialize};
 
 use super::measurement::{ReferenceMark, StoredMeasurement};
@@ -41,6 +41,44 @@ CREATE INDEX measurements_by_time ON measurements (machine_id, taken_at);
 CREATE INDEX measurements_by_sensor ON measurements (machine_id, sensor, taken_at);
 ";
 
+/// Schema version 4: a version on each machine, for writes that check it, and the
+/// measurements rebuilt with a foreign key to their machine (deleting a machine deletes its
+/// measurements). SQLite cannot add a constraint to a table, so the table is copied; rows
+/// whose machine is gone, which no request could reach, are not.
+pub const MACHINE_INTEGRITY_SCHEMA: &str = "
+ALTER TABLE machines ADD COLUMN version INTEGER NOT NULL DEFAULT 1;
+CREATE TABLE measurements_keyed (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    machine_id TEXT NOT NULL REFERENCES machines (id) ON DELETE CASCADE,
+    sensor TEXT NOT NULL,
+    taken_at REAL NOT NULL,
+    created_at REAL NOT NULL,
+    sample_rate_hz REAL NOT NULL,
+    n1_rpm REAL,
+    n2_rpm REAL,
+    sample_count INTEGER NOT NULL,
+    samples BLOB,
+    report TEXT NOT NULL,
+    reading TEXT NOT NULL,
+    probability REAL,
+    contact_fraction REAL,
+    reference TEXT,
+    references_used TEXT NOT NULL
+);
+INSERT INTO measurements_keyed (seq, id, machine_id, sensor, taken_at, created_at,
+    sample_rate_hz, n1_rpm, n2_rpm, sample_count, samples, report, reading, probability,
+    contact_fraction, reference, references_used)
+SELECT seq, id, machine_id, sensor, taken_at, created_at, sample_rate_hz, n1_rpm, n2_rpm,
+    sample_count, samples, report, reading, probability, contact_fraction, reference,
+    references_used
+FROM measurements WHERE machine_id IN (SELECT id FROM machines);
+DROP TABLE measurements;
+ALTER TABLE measurements_keyed RENAME TO measurements;
+CREATE INDEX measurements_by_time ON measurements (machine_id, taken_at);
+CREATE INDEX measurements_by_sensor ON measurements (machine_id, sensor, taken_at);
+";
+
 /// A page of a machine's measurements: taken in `[since, until)`, newest first, at most
 /// `limit`. Times are seconds since the Unix epoch.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,19 +109,50 @@ pub struct MeasurementSummary {
 /// One point of a sensor's health trend.
 pub type TrendPoint = MeasurementSummary;
 
+/// What a write conditional on a machine's version found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Written {
+    /// Written: an update moved the machine to the next version; a delete removed it.
+    Done,
+    /// There is no such machine.
+    Missing,
+    /// The machine is no longer at the version the write named: nothing was written.
+    Stale,
+}
+
 /// Persistence of machines and their measurements.
+///
+/// Every rule that concurrent requests could break is kept inside the store's write: the
+/// version a change was read at, the number of machines, and that a measurement's machine
+/// exists (a foreign key, with `ON DELETE CASCADE`).
 pub trait MachineStore: Send + Sync {
-    /// Adds a machine; [`StoreError::Conflict`] when its name is taken.
-    fn create_machine(&self, machine: &Machine) -> Result<(), StoreError>;
-    /// Replaces a machine; [`StoreError::Conflict`] when its new name is taken.
-    fn update_machine(&self, machine: &Machine) -> Result<(), StoreError>;
+    /// Adds a machine (at version 1) unless `max_machines` are stored already: false, and
+    /// nothing written, then; the count and the insert are one transaction.
+    /// [`StoreError::Conflict`] when its name is taken.
+    fn create_machine(&self, machine: &Machine, max_machines: u64) -> Result<bool, StoreError>;
+    /// Replaces a machine's spec and `updated_at` if it is still at `machine.version`, the
+    /// version it was read at, which then goes one up; [`Written::Stale`] and nothing written
+    /// if another write came first. [`StoreError::Conflict`] when its new name is taken.
+    fn update_machine(&self, machine: &Machine) -> Result<Written, StoreError>;
     fn machine(&self, id: &str) -> Result<Option<Machine>, StoreError>;
     /// Every machine, by name.
     fn machines(&self) -> Result<Vec<Machine>, StoreError>;
-    /// Removes a machine and all its measurements; whether there was one.
-    fn delete_machine(&self, id: &str) -> Result<bool, StoreError>;
-    /// Writes a measurement, new or changed.
-    fn save_measurement(&self, measurement: &StoredMeasurement) -> Result<(), StoreError>;
+    /// Removes a machine and all its measurements, if it is at `version` when one is given.
+    fn delete_machine(&self, id: &str, version: Option<u64>) -> Result<Written, StoreError>;
+    /// Adds a new measurement if its machine exists, checked in the same write: false, and
+    /// nothing written, when the machine is gone.
+    fn add_measurement(&self, measurement: &StoredMeasurement) -> Result<bool, StoreError>;
+    /// Replaces a stored measurement's report and the references it was judged with (nothing
+    /// else of it); false when it is gone.
+    fn update_report(&self, measurement: &StoredMeasurement) -> Result<bool, StoreError>;
+    /// Sets or clears a stored measurement's reference mark (nothing else of it); false when
+    /// it is gone.
+    fn set_reference(
+        &self,
+        machine_id: &str,
+        id: &str,
+        mark: Option<&ReferenceMark>,
+    ) -> Result<bool, StoreError>;
     fn measurement(
         &self,
         machine_id: &str,
@@ -152,9 +221,36 @@ fn row_to_machine(row: &rusqlite::Row<'_>) -> rusqlite::Result<(Machine, String)
             },
             created_at: row.get(2)?,
             updated_at: row.get(3)?,
+            version: version_from(row.get(4)?),
         },
         row.get(1)?,
     ))
+}
+
+/// The columns [`row_to_machine`] reads.
+const MACHINE_COLUMNS: &str = "id, spec, created_at, updated_at, version";
+
+/// A version as the database's signed integer, and back.
+pub(super) fn version_column(version: u64) -> i64 {
+    i64::try_from(version).unwrap_or(i64::MAX)
+}
+
+pub(super) fn version_from(column: i64) -> u64 {
+    u64::try_from(column).unwrap_or(0)
+}
+
+/// Writes that check a machine's version found nothing: whether the machine is missing, or
+/// at another version.
+fn missing_or_stale(c: &Connection, id: &str) -> Result<Written, StoreError> {
+    let exists = c
+        .query_row("SELECT 1 FROM machines WHERE id = ?1", [id], |_| Ok(()))
+        .optional()?
+        .is_some();
+    Ok(if exists {
+        Written::Stale
+    } else {
+        Written::Missing
+    })
 }
 
 fn complete_machine((mut machine, spec): (Machine, String)) -> Result<Machine, StoreError> {
@@ -295,34 +391,63 @@ fn measurements_where(
 }
 
 impl MachineStore for SqliteStore {
-    fn create_machine(&self, machine: &Machine) -> Result<(), StoreError> {
+    fn create_machine(&self, machine: &Machine, max_machines: u64) -> Result<bool, StoreError> {
         let spec = serde_json::to_string(&machine.spec).expect("a machine serialises");
         self.with(|c| {
-            c.execute(
-                "INSERT INTO machines (id, name, spec, created_at, updated_at) VALUES (?1, ?2, ?3, ?4, ?5)",
-                params![machine.id, machine.spec.name, spec, machine.created_at, machine.updated_at],
-            )
-            .map_err(|e| name_conflict(e, &machine.spec.name))?;
-            Ok(())
+            // BEGIN IMMEDIATE: the write lock before the count, so that no other connection
+            // to the file inserts between the count and the insert.
+            let transaction = Transaction::new_unchecked(c, TransactionBehavior::Immediate)?;
+            let count: i64 =
+                transaction.query_row("SELECT count(*) FROM machines", [], |r| r.get(0))?;
+            if u64::try_from(count).unwrap_or(0) >= max_machines {
+                return Ok(false);
+            }
+            transaction
+                .execute(
+                    "INSERT INTO machines (id, name, spec, created_at, updated_at, version)
+                     VALUES (?1, ?2, ?3, ?4, ?5, 1)",
+                    params![
+                        machine.id,
+                        machine.spec.name,
+                        spec,
+                        machine.created_at,
+                        machine.updated_at
+                    ],
+                )
+                .map_err(|e| name_conflict(e, &machine.spec.name))?;
+            transaction.commit()?;
+            Ok(true)
         })
     }
 
-    fn update_machine(&self, machine: &Machine) -> Result<(), StoreError> {
+    fn update_machine(&self, machine: &Machine) -> Result<Written, StoreError> {
         let spec = serde_json::to_string(&machine.spec).expect("a machine serialises");
         self.with(|c| {
-            c.execute(
-                "UPDATE machines SET name = ?2, spec = ?3, updated_at = ?4 WHERE id = ?1",
-                params![machine.id, machine.spec.name, spec, machine.updated_at],
-            )
-            .map_err(|e| name_conflict(e, &machine.spec.name))?;
-            Ok(())
+            let changed = c
+                .execute(
+                    "UPDATE machines SET name = ?2, spec = ?3, updated_at = ?4, version = version + 1
+                     WHERE id = ?1 AND version = ?5",
+                    params![
+                        machine.id,
+                        machine.spec.name,
+                        spec,
+                        machine.updated_at,
+                        version_column(machine.version)
+                    ],
+                )
+                .map_err(|e| name_conflict(e, &machine.spec.name))?;
+            if changed > 0 {
+                Ok(Written::Done)
+            } else {
+                missing_or_stale(c, &machine.id)
+            }
         })
     }
 
     fn machine(&self, id: &str) -> Result<Option<Machine>, StoreError> {
         self.with(|c| {
             c.query_row(
-                "SELECT id, spec, created_at, updated_at FROM machines WHERE id = ?1",
+                &format!("SELECT {MACHINE_COLUMNS} FROM machines WHERE id = ?1"),
                 [id],
                 row_to_machine,
             )
@@ -334,8 +459,9 @@ impl MachineStore for SqliteStore {
 
     fn machines(&self) -> Result<Vec<Machine>, StoreError> {
         self.with(|c| {
-            let mut statement =
-                c.prepare("SELECT id, spec, created_at, updated_at FROM machines ORDER BY name")?;
+            let mut statement = c.prepare(&format!(
+                "SELECT {MACHINE_COLUMNS} FROM machines ORDER BY name"
+            ))?;
             statement
                 .query_map([], row_to_machine)?
                 .map(|row| row.map_err(StoreError::from).and_then(complete_machine))
@@ -343,20 +469,22 @@ impl MachineStore for SqliteStore {
         })
     }
 
-    fn delete_machine(&self, id: &str) -> Result<bool, StoreError> {
+    fn delete_machine(&self, id: &str, version: Option<u64>) -> Result<Written, StoreError> {
         self.with(|c| {
-            let transaction = c.unchecked_transaction()?;
-            transaction.execute("DELETE FROM measurements WHERE machine_id = ?1", [id])?;
-            let removed = transaction.execute("DELETE FROM machines WHERE id = ?1", [id])? > 0;
-            transaction.commit()?;
-            if removed {
-                c.execute_batch("PRAGMA incremental_vacuum")?;
+            // Its measurements go with it (ON DELETE CASCADE).
+            let removed = c.execute(
+                "DELETE FROM machines WHERE id = ?1 AND (?2 IS NULL OR version = ?2)",
+                params![id, version.map(version_column)],
+            )? > 0;
+            if !removed {
+                return missing_or_stale(c, id);
             }
-            Ok(removed)
+            c.execute_batch("PRAGMA incremental_vacuum")?;
+            Ok(Written::Done)
         })
     }
 
-    fn save_measurement(&self, m: &StoredMeasurement) -> Result<(), StoreError> {
+    fn add_measurement(&self, m: &StoredMeasurement) -> Result<bool, StoreError> {
         let report = serde_json::to_string(&m.report).expect("a report serialises");
         let reference = m
             .reference
@@ -365,14 +493,14 @@ impl MachineStore for SqliteStore {
         let used = serde_json::to_string(&m.references_used).expect("ids serialise");
         let (probability, contact) = verdict_figures(&m.report);
         self.with(|c| {
-            c.execute(
+            // One statement, so one write: stored only if the machine is there as it runs
+            // (and the foreign key would refuse it otherwise).
+            let stored = c.execute(
                 "INSERT INTO measurements (id, machine_id, sensor, taken_at, created_at, sample_rate_hz,
                      n1_rpm, n2_rpm, sample_count, samples, report, reading, probability,
                      contact_fraction, reference, references_used)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)
-                 ON CONFLICT (id) DO UPDATE SET samples = ?10, report = ?11, reading = ?12,
-                     probability = ?13, contact_fraction = ?14, reference = ?15,
-                     references_used = ?16",
+                 SELECT ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16
+                 WHERE EXISTS (SELECT 1 FROM machines WHERE id = ?2)",
                 params![
                     m.id,
                     m.machine_id,
@@ -392,7 +520,46 @@ impl MachineStore for SqliteStore {
                     used,
                 ],
             )?;
-            Ok(())
+            Ok(stored > 0)
+        })
+    }
+
+    fn update_report(&self, m: &StoredMeasurement) -> Result<bool, StoreError> {
+        let report = serde_json::to_string(&m.report).expect("a report serialises");
+        let used = serde_json::to_string(&m.references_used).expect("ids serialise");
+        let (probability, contact) = verdict_figures(&m.report);
+        self.with(|c| {
+            let changed = c.execute(
+                "UPDATE measurements SET report = ?3, reading = ?4, probability = ?5,
+                     contact_fraction = ?6, references_used = ?7
+                 WHERE machine_id = ?1 AND id = ?2",
+                params![
+                    m.machine_id,
+                    m.id,
+                    report,
+                    reading_text(m.report.verdict.reading),
+                    probability,
+                    contact,
+                    used
+                ],
+            )?;
+            Ok(changed > 0)
+        })
+    }
+
+    fn set_reference(
+        &self,
+        machine_id: &str,
+        id: &str,
+        mark: Option<&ReferenceMark>,
+    ) -> Result<bool, StoreError> {
+        let mark = mark.map(|r| serde_json::to_string(r).expect("a mark serialises"));
+        self.with(|c| {
+            let changed = c.execute(
+                "UPDATE measurements SET reference = ?3 WHERE machine_id = ?1 AND id = ?2",
+                params![machine_id, id, mark],
+            )?;
+            Ok(changed > 0)
         })
     }
 

@@ -1,16 +1,19 @@
 //! One store conformance suite, run against SQLite and against the test's PostgreSQL: the
 //! queue (claims, leases, fencing, attempts, cancel, release), results and waveforms, and the
-//! machines' measurements. A behaviour either store lacks fails here.
+//! machines and their measurements (versions checked on write, no measurement without its
+//! machine, the machine limit under concurrent creates). A behaviour either store lacks fails
+//! here.
 
 use std::collections::HashSet;
 use std::sync::Arc;
 use std::time::Duration;
 
+use rotordiag::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose};
 use rotordiag::jobs::{
     Attempt, CancelOutcome, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease, PgStore,
     SqliteStore,
 };
-use rotordiag::machines::MachineStore;
+use rotordiag::machines::{Machine, MachineSpec, MachineStore, StoredMeasurement, Written};
 
 /// Both stores' traits in one object.
 pub trait Store: JobStore + MachineStore {}
@@ -370,7 +373,7 @@ fn postgres_migrations_reach_this_version_with_lz4_results() {
         .query_one("SELECT version FROM rotordiag_schema", &[])
         .unwrap()
         .get(0);
-    assert_eq!(version, 3);
+    assert_eq!(version, 4);
     let rows: i64 = client
         .query_one("SELECT COUNT(*) FROM rotordiag_schema", &[])
         .unwrap()
@@ -385,4 +388,290 @@ fn postgres_migrations_reach_this_version_with_lz4_results() {
         .unwrap()
         .get(0);
     assert_eq!(compression as u8, b'l', "results compressed with lz4");
+}
+
+/// A machine of the preset with one sensor, named `name`, at version 1.
+pub fn machine(id: &str, name: &str) -> Machine {
+    let spec: MachineSpec = serde_json::from_value(serde_json::json!({
+        "name": name, "preset": "dual-rotor-rig",
+        "sensors": [{"name": "7y", "node": 7, "direction": "y"}]
+    }))
+    .unwrap();
+    Machine {
+        id: id.into(),
+        spec,
+        created_at: 0.0,
+        updated_at: 0.0,
+        version: 1,
+    }
+}
+
+/// A report of two tones, shared by the measurements of these tests (once per process: a
+/// diagnosis is milliseconds, not nothing).
+pub fn report() -> DiagnosisReport {
+    static REPORT: std::sync::OnceLock<DiagnosisReport> = std::sync::OnceLock::new();
+    REPORT
+        .get_or_init(|| {
+            let tones: Vec<f64> = (0..2000)
+                .map(|k| {
+                    let t = k as f64 / 1000.0;
+                    (std::f64::consts::TAU * 33.3 * t).sin()
+                        + 0.5 * (std::f64::consts::TAU * 52.7 * t).sin()
+                })
+                .collect();
+            diagnose(&tones, 1000.0, None, &DiagnosisOptions::default()).unwrap()
+        })
+        .clone()
+}
+
+/// A measurement `id` of `machine`'s sensor 7y, with a few samples.
+pub fn measurement(machine: &str, id: &str) -> StoredMeasurement {
+    StoredMeasurement {
+        id: id.into(),
+        machine_id: machine.into(),
+        sensor: "7y".into(),
+        taken_at: 1.0,
+        created_at: 1.0,
+        sample_rate_hz: 1000.0,
+        n1_rpm: None,
+        n2_rpm: None,
+        sample_count: 4,
+        samples: Some(vec![0.0, 1.0, 0.0, -1.0]),
+        report: report(),
+        reference: None,
+        references_used: Vec::new(),
+    }
+}
+
+/// An update names the version it read: written once, then stale; a missing machine says
+/// so; a delete that names a version deletes only that one.
+#[test]
+fn machine_writes_check_the_version_they_read() {
+    each_store("machine_versions", |store, name| {
+        assert!(store.create_machine(&machine("m", "rig"), 10).unwrap());
+        let mut read = store.machine("m").unwrap().unwrap();
+        assert_eq!(read.version, 1, "{name}");
+        read.spec.tags.insert("site".into(), "B".into());
+        assert_eq!(
+            store.update_machine(&read).unwrap(),
+            Written::Done,
+            "{name}"
+        );
+        read.spec.tags.insert("site".into(), "C".into());
+        assert_eq!(
+            store.update_machine(&read).unwrap(),
+            Written::Stale,
+            "{name}: a second write from the same read"
+        );
+        let now = store.machine("m").unwrap().unwrap();
+        assert_eq!(
+            (now.version, now.spec.tags["site"].as_str()),
+            (2, "B"),
+            "{name}"
+        );
+        let mut other = machine("nope", "other");
+        other.version = 2;
+        assert_eq!(
+            store.update_machine(&other).unwrap(),
+            Written::Missing,
+            "{name}"
+        );
+        assert_eq!(
+            store.delete_machine("m", Some(1)).unwrap(),
+            Written::Stale,
+            "{name}"
+        );
+        assert!(store.machine("m").unwrap().is_some(), "{name}");
+        assert_eq!(
+            store.delete_machine("m", Some(2)).unwrap(),
+            Written::Done,
+            "{name}"
+        );
+        assert_eq!(
+            store.delete_machine("m", None).unwrap(),
+            Written::Missing,
+            "{name}"
+        );
+    });
+}
+
+/// Threads changing one tag each of one machine, read-modify-write with the version check
+/// and a retry on a stale write: no change is lost, and the version counts every one.
+#[test]
+fn concurrent_read_modify_writes_lose_nothing() {
+    const WRITERS: usize = 6;
+    const WRITES: usize = 40;
+    each_store("machine_lost_updates", |store, name| {
+        assert!(store.create_machine(&machine("m", "rig"), 10).unwrap());
+        let start = std::sync::Barrier::new(WRITERS);
+        let retries = std::sync::atomic::AtomicUsize::new(0);
+        std::thread::scope(|scope| {
+            for writer in 0..WRITERS {
+                let (store, start, retries) = (&store, &start, &retries);
+                scope.spawn(move || {
+                    start.wait();
+                    for k in 1..=WRITES {
+                        loop {
+                            let mut read = store.machine("m").unwrap().unwrap();
+                            read.spec.tags.insert(format!("w{writer}"), k.to_string());
+                            match store.update_machine(&read).unwrap() {
+                                Written::Done => break,
+                                Written::Stale => {
+                                    retries.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                                }
+                                Written::Missing => panic!("the machine went"),
+                            }
+                        }
+                    }
+                });
+            }
+        });
+        let last = store.machine("m").unwrap().unwrap();
+        for writer in 0..WRITERS {
+            assert_eq!(
+                last.spec.tags[&format!("w{writer}")],
+                WRITES.to_string(),
+                "{name}: writer {writer}'s last change"
+            );
+        }
+        assert_eq!(last.version, 1 + (WRITERS * WRITES) as u64, "{name}");
+        println!(
+            "{name}: {} writes, {} retried after a stale read",
+            WRITERS * WRITES,
+            retries.into_inner()
+        );
+    });
+}
+
+/// 100 rounds of a machine deleted while threads add measurements to it: each add is stored
+/// (and then deleted with its machine) or refused, never left behind; a machine that never
+/// was takes none.
+#[test]
+fn measurements_are_stored_only_while_their_machine_exists() {
+    const ROUNDS: usize = 100;
+    const ADDERS: usize = 3;
+    each_store("measurement_orphans", |store, name| {
+        assert!(
+            !store.add_measurement(&measurement("none", "x")).unwrap(),
+            "{name}: no machine, no measurement"
+        );
+        assert!(store.measurement("none", "x").unwrap().is_none(), "{name}");
+        let (mut stored, mut refused) = (0, 0);
+        for round in 0..ROUNDS {
+            let id = format!("m{round}");
+            assert!(store.create_machine(&machine(&id, &id), 1000).unwrap());
+            let start = std::sync::Barrier::new(ADDERS + 1);
+            let added: Vec<(String, bool)> = std::thread::scope(|scope| {
+                let adders: Vec<_> = (0..ADDERS)
+                    .map(|k| {
+                        let (store, start, id) = (&store, &start, &id);
+                        scope.spawn(move || {
+                            let mid = format!("{id}-{k}");
+                            start.wait();
+                            let ok = store.add_measurement(&measurement(id, &mid)).unwrap();
+                            (mid, ok)
+                        })
+                    })
+                    .collect();
+                start.wait();
+                assert_eq!(
+                    store.delete_machine(&id, None).unwrap(),
+                    Written::Done,
+                    "{name}"
+                );
+                adders.into_iter().map(|a| a.join().unwrap()).collect()
+            });
+            for (mid, ok) in added {
+                if ok {
+                    stored += 1;
+                } else {
+                    refused += 1;
+                }
+                assert!(
+                    store.measurement(&id, &mid).unwrap().is_none(),
+                    "{name}: round {round}: {mid} ({}) outlived its machine",
+                    if ok { "stored" } else { "refused" }
+                );
+            }
+        }
+        assert!(
+            store.latest_everywhere().unwrap().is_empty(),
+            "{name}: measurements without a machine"
+        );
+        println!("{name}: {stored} stored before their machine was deleted, {refused} refused");
+    });
+}
+
+/// Deleting a machine deletes its measurements; another machine's stay.
+#[test]
+fn a_deleted_machine_takes_its_measurements() {
+    each_store("measurement_cascade", |store, name| {
+        for id in ["a", "b"] {
+            assert!(store.create_machine(&machine(id, id), 10).unwrap());
+            for k in 0..3 {
+                let mid = format!("{id}{k}");
+                assert!(store.add_measurement(&measurement(id, &mid)).unwrap());
+            }
+        }
+        assert_eq!(
+            store.delete_machine("a", None).unwrap(),
+            Written::Done,
+            "{name}"
+        );
+        for k in 0..3 {
+            assert!(store.measurement("a", &format!("a{k}")).unwrap().is_none());
+            assert!(store.measurement("b", &format!("b{k}")).unwrap().is_some());
+        }
+        let mut gone = measurement("a", "a0");
+        gone.references_used = vec!["b0".into()];
+        assert!(!store.update_report(&gone).unwrap(), "{name}");
+        assert!(!store.set_reference("a", "a0", None).unwrap(), "{name}");
+        assert!(
+            store
+                .latest_everywhere()
+                .unwrap()
+                .iter()
+                .all(|m| m.machine_id == "b"),
+            "{name}"
+        );
+    });
+}
+
+/// 30 threads creating machines at once against a limit of 10 store exactly 10, five rounds
+/// over.
+#[test]
+fn the_machine_limit_holds_under_concurrent_creates() {
+    const CREATORS: usize = 30;
+    const LIMIT: u64 = 10;
+    each_store("machine_limit", |store, name| {
+        for round in 0..5 {
+            let start = std::sync::Barrier::new(CREATORS);
+            let created = std::thread::scope(|scope| {
+                let creators: Vec<_> = (0..CREATORS)
+                    .map(|k| {
+                        let (store, start) = (&store, &start);
+                        scope.spawn(move || {
+                            let id = format!("r{round}-{k}");
+                            start.wait();
+                            store.create_machine(&machine(&id, &id), LIMIT).unwrap()
+                        })
+                    })
+                    .collect();
+                creators
+                    .into_iter()
+                    .map(|c| c.join().unwrap())
+                    .filter(|&created| created)
+                    .count()
+            });
+            let stored = store.machines().unwrap();
+            assert_eq!(
+                (created, stored.len()),
+                (LIMIT as usize, LIMIT as usize),
+                "{name}: round {round}"
+            );
+            for machine in stored {
+                store.delete_machine(&machine.id, None).unwrap();
+            }
+        }
+    });
 }

@@ -234,8 +234,9 @@ fn the_latest_measurement_of_every_sensor_is_found_in_one_query() {
             spec,
             created_at: 0.0,
             updated_at: 0.0,
+            version: 1,
         };
-        store.create_machine(&machine).unwrap();
+        assert!(store.create_machine(&machine, 10).unwrap());
         let tones: Vec<f64> = (0..2000)
             .map(|k| {
                 let t = k as f64 / 1000.0;
@@ -266,9 +267,11 @@ fn the_latest_measurement_of_every_sensor_is_found_in_one_query() {
             ("d", "7y", 3.0),
             ("e", "5y", 1.0),
         ] {
-            store
-                .save_measurement(&measurement(id, sensor, taken_at))
-                .unwrap();
+            assert!(
+                store
+                    .add_measurement(&measurement(id, sensor, taken_at))
+                    .unwrap()
+            );
         }
         let mut latest: Vec<(String, String)> = store
             .latest_everywhere()
@@ -282,7 +285,94 @@ fn the_latest_measurement_of_every_sensor_is_found_in_one_query() {
             [("5y".into(), "c".into()), ("7y".into(), "d".into())],
             "{name}"
         );
-        assert!(store.delete_machine("m").unwrap());
+        assert_eq!(
+            store.delete_machine("m", None).unwrap(),
+            rotordiag::machines::Written::Done
+        );
         assert!(store.latest_everywhere().unwrap().is_empty(), "{name}");
     });
+}
+
+/// The queue's columns, schema version 3's migration.
+const QUEUE_COLUMNS: &str = "
+ALTER TABLE jobs ADD COLUMN replica TEXT;
+ALTER TABLE jobs ADD COLUMN lease_until REAL;
+ALTER TABLE jobs ADD COLUMN cancel_requested INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE jobs ADD COLUMN progress REAL NOT NULL DEFAULT 0;
+";
+
+/// A version 3 database, its machines without versions and its measurements without a
+/// foreign key, one of them left without its machine: migrated, the machine is at version 1,
+/// its measurement stays with its place in the order, the orphan goes, and the foreign key
+/// holds from then on (a deleted machine takes its measurements).
+#[test]
+fn the_integrity_migration_versions_machines_and_keys_measurements() {
+    use rotordiag::machines::{MACHINE_SCHEMA, MachineStore, Written};
+    let dir = std::env::temp_dir().join(format!("rotordiag-integrity-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("v3.db");
+    let report = serde_json::to_string(&super::conformance::report()).unwrap();
+    {
+        let database = rusqlite::Connection::open(&path).unwrap();
+        database
+            .execute_batch(&format!(
+                "{SCHEMA_BEFORE_MACHINES}{MACHINE_SCHEMA}{QUEUE_COLUMNS} PRAGMA user_version = 3;"
+            ))
+            .unwrap();
+        let spec = serde_json::to_string(&super::conformance::machine("m", "rig").spec).unwrap();
+        database
+            .execute(
+                "INSERT INTO machines (id, name, spec, created_at, updated_at)
+                 VALUES ('m', 'rig', ?1, 1.0, 1.0)",
+                [&spec],
+            )
+            .unwrap();
+        for (seq, id, machine) in [(7, "kept", "m"), (8, "orphan", "gone")] {
+            database
+                .execute(
+                    "INSERT INTO measurements (seq, id, machine_id, sensor, taken_at, created_at,
+                         sample_rate_hz, sample_count, report, reading, references_used)
+                     VALUES (?1, ?2, ?3, '7y', 1.0, 1.0, 1000.0, 0, ?4, 'healthy', '[]')",
+                    rusqlite::params![seq, id, machine, report],
+                )
+                .unwrap();
+        }
+    }
+    let store = SqliteStore::open(&path).unwrap();
+    assert_eq!(version(&path), rotordiag::jobs::SCHEMA_VERSION);
+    assert_eq!(store.machine("m").unwrap().unwrap().version, 1);
+    assert!(store.measurement("m", "kept").unwrap().is_some());
+    assert!(store.measurement("gone", "orphan").unwrap().is_none());
+    let database = rusqlite::Connection::open(&path).unwrap();
+    let (seq, parent, on_delete): (i64, String, String) = database
+        .query_row(
+            "SELECT (SELECT seq FROM measurements WHERE id = 'kept'), \"table\", on_delete
+             FROM pragma_foreign_key_list('measurements')",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
+        .unwrap();
+    assert_eq!(
+        (seq, parent.as_str(), on_delete.as_str()),
+        (7, "machines", "CASCADE")
+    );
+    // A new measurement comes after the kept one.
+    let mut next = super::conformance::measurement("m", "next");
+    next.taken_at = 1.0;
+    assert!(store.add_measurement(&next).unwrap());
+    let order: Vec<String> = database
+        .prepare("SELECT id FROM measurements ORDER BY seq")
+        .unwrap()
+        .query_map([], |r| r.get(0))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(order, ["kept", "next"]);
+    assert_eq!(store.delete_machine("m", None).unwrap(), Written::Done);
+    let left: i64 = database
+        .query_row("SELECT count(*) FROM measurements", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(left, 0, "the machine's measurements went with it");
+    drop(store);
+    std::fs::remove_dir_all(dir).ok();
 }
