@@ -46,6 +46,9 @@ pub enum Code {
     /// 409: the measurement's raw samples are past their retention, so it cannot be drawn or
     /// diagnosed again.
     SamplesExpired,
+    /// 412: `If-Match` names a version of the machine other than its current one (`field`
+    /// `If-Match`; the detail gives both): another change came first.
+    VersionMismatch,
     /// 413: the body is larger than this route's limit.
     PayloadTooLarge,
     /// 413: the signal has more samples than the service takes.
@@ -88,6 +91,7 @@ impl Code {
             Self::NameTaken => (StatusCode::CONFLICT, "Name already taken"),
             Self::EditConflict => (StatusCode::CONFLICT, "Changed by concurrent requests"),
             Self::SamplesExpired => (StatusCode::CONFLICT, "Raw samples no longer kept"),
+            Self::VersionMismatch => (StatusCode::PRECONDITION_FAILED, "Version mismatch"),
             Self::PayloadTooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "Body too large"),
             Self::SignalTooLong => (StatusCode::PAYLOAD_TOO_LARGE, "Signal too long"),
             Self::UnsupportedMediaType => {

@@ -4,15 +4,15 @@ use std::collections::BTreeMap;
 
 use axum::Json;
 use axum::extract::{Path, State};
-use axum::http::StatusCode;
-use axum::response::Response;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::admission::check_size;
 use super::error::{ApiError, Code, Problem};
-use super::extract::{ApiQuery, JsonBody, located, off_runtime};
+use super::extract::{ApiQuery, JsonBody, off_runtime};
 use crate::diagnosis::Verdict;
 use crate::machines::{
     Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written, now, rfc3339,
@@ -35,7 +35,8 @@ pub struct MachineView {
     pub created_at: String,
     /// RFC 3339.
     pub updated_at: String,
-    /// 1 when created, one more on each change.
+    /// 1 when created, one more on each change; the `ETag` of its answers is this number,
+    /// quoted (`"3"`), for `If-Match`.
     pub version: u64,
 }
 
@@ -60,6 +61,82 @@ impl From<Machine> for MachineView {
 /// How many times a change is read, applied and written before concurrent changes, each of
 /// which got in first, make it give up (409 `edit_conflict`).
 const WRITE_ATTEMPTS: usize = 16;
+
+/// A machine's entity tag: its version, strong and quoted.
+fn etag(version: u64) -> HeaderValue {
+    HeaderValue::from_str(&format!("\"{version}\"")).expect("digits and quotes are a header")
+}
+
+/// A machine's answer: its view as JSON, its `ETag`, and a `Location` when it is new.
+fn machine_response(status: StatusCode, machine: Machine, location: bool) -> Response {
+    let tag = etag(machine.version);
+    let view = MachineView::from(machine);
+    let mut response = (status, [(header::ETAG, tag)], Json(&view)).into_response();
+    if location {
+        let url = HeaderValue::from_str(&format!("/v1/machines/{}", view.id))
+            .expect("a machine's id is a header");
+        response.headers_mut().insert(header::LOCATION, url);
+    }
+    response
+}
+
+/// A request's `If-Match`: `*`, or the entity tags it lists (every `If-Match` line, as
+/// given). Compared strongly (RFC 9110): a weak tag, `W/"3"`, never matches.
+#[derive(Debug, Clone)]
+enum IfMatch {
+    Any,
+    Tags(Vec<String>),
+}
+
+impl IfMatch {
+    /// The request's condition, if it has one.
+    fn of(headers: &HeaderMap) -> Option<Self> {
+        let mut tags = Vec::new();
+        let mut present = false;
+        for value in headers.get_all(header::IF_MATCH) {
+            present = true;
+            let text = value.to_str().unwrap_or("");
+            tags.extend(
+                text.split(',')
+                    .map(str::trim)
+                    .filter(|t| !t.is_empty())
+                    .map(str::to_owned),
+            );
+        }
+        if !present {
+            None
+        } else if tags.iter().any(|t| t == "*") {
+            Some(Self::Any)
+        } else {
+            Some(Self::Tags(tags))
+        }
+    }
+
+    /// Whether a machine at `version` may be changed; 412 `version_mismatch` naming both
+    /// versions if not.
+    fn check(&self, version: u64) -> Result<(), ApiError> {
+        let tags = match self {
+            Self::Any => return Ok(()),
+            Self::Tags(tags) => tags,
+        };
+        let current = format!("\"{version}\"");
+        if tags.contains(&current) {
+            return Ok(());
+        }
+        let given = if tags.is_empty() {
+            "no entity tag".to_owned()
+        } else {
+            tags.join(", ")
+        };
+        Err(ApiError::new(
+            Code::VersionMismatch,
+            format!(
+                "If-Match: the request is for version {given} of the machine, which is at version {version} (ETag {current}) now: read it again and change that"
+            ),
+        )
+        .with_field("If-Match"))
+    }
+}
 
 /// The machine changed under a request on each of its attempts.
 fn edit_conflict() -> ApiError {
@@ -126,7 +203,9 @@ pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiErr
 #[utoipa::path(post, path = "/v1/machines", tag = "machines",
     request_body(content = MachineSpec, content_type = "application/json"),
     responses(
-        (status = 201, description = "Created", body = MachineView, headers(("Location" = String, description = "The machine's URL"))),
+        (status = 201, description = "Created", body = MachineView, headers(
+            ("Location" = String, description = "The machine's URL"),
+            ("ETag" = String, description = "The machine's version, quoted: `\"1\"`"))),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The name is taken", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
@@ -157,11 +236,7 @@ pub async fn create_machine(
         Ok(machine)
     })
     .await?;
-    located(
-        StatusCode::CREATED,
-        &format!("/v1/machines/{}", machine.id),
-        MachineView::from(machine),
-    )
+    Ok(machine_response(StatusCode::CREATED, machine, true))
 }
 
 /// Every machine, by name.
@@ -178,14 +253,15 @@ pub async fn list_machines(State(state): State<AppState>) -> Result<Json<Machine
 #[utoipa::path(get, path = "/v1/machines/{id}", tag = "machines",
     params(("id" = String, Path, description = "The machine's id")),
     responses(
-        (status = 200, description = "The machine", body = MachineView),
+        (status = 200, description = "The machine", body = MachineView, headers(
+            ("ETag" = String, description = "The machine's version, quoted (`\"3\"`): give it as `If-Match` to change the machine only as read"))),
         (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_machine(
     State(state): State<AppState>,
     Path(id): Path<String>,
-) -> Result<Json<MachineView>, ApiError> {
+) -> Result<Response, ApiError> {
     let machine = off_runtime(move || find_machine(&state, &id)).await?;
-    Ok(Json(machine.into()))
+    Ok(machine_response(StatusCode::OK, machine, false))
 }
 
 impl MachinePatch {
@@ -210,31 +286,43 @@ impl MachinePatch {
     }
 }
 
+/// The `If-Match` parameter of the operations that change a machine.
+const IF_MATCH: &str = "The machine's `ETag` as read (`\"3\"`), or `*`: the change is made only while the machine is at that version, else 412 `version_mismatch`";
+
 /// Change a machine: the fields given replace its own, and the whole is checked as on
 /// creation (422 naming the field; 409 for a name taken).
 ///
-/// Concurrent changes of a machine are never lost: each is applied to the machine as the one
-/// before left it, read and written again when another got in between (409 `edit_conflict`
-/// if that happens 16 times in a row).
+/// With `If-Match`, the change is made only to the version named (412 `version_mismatch`,
+/// field `If-Match`, otherwise). Without it, concurrent changes of a machine are never lost:
+/// each is applied to the machine as the one before left it, read and written again when
+/// another got in between (409 `edit_conflict` if that happens 16 times in a row).
 #[utoipa::path(patch, path = "/v1/machines/{id}", tag = "machines",
-    params(("id" = String, Path, description = "The machine's id")),
+    params(("id" = String, Path, description = "The machine's id"),
+        ("If-Match" = Option<String>, Header, nullable = false, description = IF_MATCH)),
     request_body(content = MachinePatch, content_type = "application/json"),
     responses(
-        (status = 200, description = "The machine as changed", body = MachineView),
+        (status = 200, description = "The machine as changed", body = MachineView, headers(
+            ("ETag" = String, description = "The machine's new version, quoted"))),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "The name is taken, or concurrent changes won every attempt", body = Problem, content_type = "application/problem+json"),
+        (status = 412, description = "`If-Match` names another version", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An invalid machine", body = Problem, content_type = "application/problem+json")))]
 pub async fn patch_machine(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    headers: HeaderMap,
     body: JsonBody,
-) -> Result<Json<MachineView>, ApiError> {
+) -> Result<Response, ApiError> {
+    let condition = IfMatch::of(&headers);
     let machine = off_runtime(move || {
         let patch: MachinePatch = body.parse()?;
         for _ in 0..WRITE_ATTEMPTS {
             let mut machine = find_machine(&state, &id)?;
+            if let Some(condition) = &condition {
+                condition.check(machine.version)?;
+            }
             patch.apply(&mut machine.spec);
             checked(&machine.spec, &state)?;
             machine.updated_at = now();
@@ -251,25 +339,46 @@ pub async fn patch_machine(
         Err(edit_conflict())
     })
     .await?;
-    Ok(Json(machine.into()))
+    Ok(machine_response(StatusCode::OK, machine, false))
 }
 
 /// Delete a machine with all its measurements, references and reports.
 ///
 /// They go in the same transaction: a measurement posted meanwhile is stored first and
-/// deleted with the machine, or refused 404.
+/// deleted with the machine, or refused 404. With `If-Match`, only the version named is
+/// deleted (412 `version_mismatch` otherwise).
 #[utoipa::path(delete, path = "/v1/machines/{id}", tag = "machines",
-    params(("id" = String, Path, description = "The machine's id")),
+    params(("id" = String, Path, description = "The machine's id"),
+        ("If-Match" = Option<String>, Header, nullable = false, description = IF_MATCH)),
     responses(
         (status = 204, description = "Deleted"),
-        (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json")))]
+        (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Concurrent changes won every attempt", body = Problem, content_type = "application/problem+json"),
+        (status = 412, description = "`If-Match` names another version", body = Problem, content_type = "application/problem+json")))]
 pub async fn delete_machine(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    headers: HeaderMap,
 ) -> Result<StatusCode, ApiError> {
-    off_runtime(move || match state.machines.delete_machine(&id, None)? {
-        Written::Done => Ok(StatusCode::NO_CONTENT),
-        Written::Missing | Written::Stale => Err(no_machine(&id)),
+    let condition = IfMatch::of(&headers);
+    off_runtime(move || {
+        for _ in 0..WRITE_ATTEMPTS {
+            let version = match &condition {
+                None => None,
+                Some(condition) => {
+                    let machine = find_machine(&state, &id)?;
+                    condition.check(machine.version)?;
+                    Some(machine.version)
+                }
+            };
+            match state.machines.delete_machine(&id, version)? {
+                Written::Done => return Ok(StatusCode::NO_CONTENT),
+                Written::Missing => return Err(no_machine(&id)),
+                // Changed since the read: read again, and check the condition on that.
+                Written::Stale => {}
+            }
+        }
+        Err(edit_conflict())
     })
     .await
 }

@@ -128,6 +128,37 @@ async fn cors_is_off_by_default_and_follows_the_configured_origins() {
         preflight.headers()["access-control-allow-origin"],
         "http://dash.example"
     );
+    // A dashboard may change a machine only as it read it: PATCH with If-Match, ETag read.
+    let preflight = open
+        .client
+        .request(reqwest::Method::OPTIONS, open.url("/v1/machines/any"))
+        .header("origin", "http://dash.example")
+        .header("access-control-request-method", "PATCH")
+        .header("access-control-request-headers", "content-type, if-match")
+        .send()
+        .await
+        .unwrap();
+    assert!(preflight.status().is_success(), "{}", preflight.status());
+    let allowed = |name: &str| {
+        preflight.headers()[name]
+            .to_str()
+            .unwrap()
+            .to_ascii_lowercase()
+    };
+    assert!(allowed("access-control-allow-methods").contains("patch"));
+    assert!(allowed("access-control-allow-headers").contains("if-match"));
+    let response = open
+        .client
+        .get(open.url("/v1/presets"))
+        .header("origin", "http://dash.example")
+        .send()
+        .await
+        .unwrap();
+    let exposed = response.headers()["access-control-expose-headers"]
+        .to_str()
+        .unwrap()
+        .to_ascii_lowercase();
+    assert!(exposed.contains("etag"), "{exposed}");
     let other = open
         .client
         .get(open.url("/v1/presets"))
