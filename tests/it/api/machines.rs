@@ -1,6 +1,8 @@
 //! Machines over HTTP with a real server: a machine's whole life (references at several
 //! speeds, a stream of measurements from a rig whose rub clearance shrinks, the health trend,
-//! the metrics, deletion), and every refusal with nothing stored.
+//! the metrics, deletion), every refusal with nothing stored, and what concurrent requests
+//! cannot break: changes of different fields, If-Match, a machine deleted while measurements
+//! arrive, `--max-machines`.
 
 use std::sync::atomic::AtomicBool;
 
@@ -392,4 +394,345 @@ async fn bad_machines_and_measurements_are_refused_naming_the_field_and_nothing_
     assert_eq!(problem(response, 422).await["field"], "sensors");
     let (_, kept) = server.get(&format!("/v1/machines/{id}")).await;
     assert_eq!(kept["sensors"].as_array().unwrap().len(), 1);
+}
+
+/// `PATCH /v1/machines/{id}` with `body`, and `If-Match` when given.
+async fn patch(
+    server: &TestServer,
+    id: &str,
+    body: &Value,
+    if_match: Option<&str>,
+) -> reqwest::Response {
+    let url = server.url(&format!("/v1/machines/{id}"));
+    let request = server.client.patch(url).json(body);
+    send(request, if_match).await
+}
+
+/// A request, with `If-Match` when given.
+async fn send(request: reqwest::RequestBuilder, if_match: Option<&str>) -> reqwest::Response {
+    let request = match if_match {
+        Some(tag) => request.header("if-match", tag),
+        None => request,
+    };
+    request.send().await.unwrap()
+}
+
+/// Requests sent at once, each on a task of its own; their answers in order.
+async fn all_at_once(requests: Vec<reqwest::RequestBuilder>) -> Vec<reqwest::Response> {
+    let tasks: Vec<_> = requests
+        .into_iter()
+        .map(|r| tokio::spawn(async move { r.send().await.unwrap() }))
+        .collect();
+    let mut answers = Vec::new();
+    for task in tasks {
+        answers.push(task.await.unwrap());
+    }
+    answers
+}
+
+/// An answer's `ETag`.
+fn etag(response: &reqwest::Response) -> String {
+    response.headers()["etag"].to_str().unwrap().to_owned()
+}
+
+/// A machine answer that is 200 and its body, with its `ETag` checked against its version.
+async fn versioned(response: reqwest::Response) -> Value {
+    let (status, tag) = (response.status(), etag(&response));
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(status, 200, "{body}");
+    assert_eq!(tag, format!("\"{}\"", body["version"]), "{body}");
+    body
+}
+
+/// A count from the server's own database: its SQLite file, or its PostgreSQL database with
+/// `ROTORDIAG_TEST_STORE=postgres`.
+fn count_rows(server: &TestServer, sql: &str) -> i64 {
+    let file = server.folder.join("jobs.db");
+    if file.exists() {
+        let database = rusqlite::Connection::open(file).unwrap();
+        return database.query_row(sql, [], |r| r.get(0)).unwrap();
+    }
+    let name = server.folder.file_name().unwrap().to_string_lossy();
+    let url = crate::pg::cluster().unwrap().database(&name);
+    crate::pg::off_runtime(|| {
+        let mut client = postgres::Client::connect(&url, postgres::NoTls).unwrap();
+        client.query_one(sql, &[]).unwrap().get(0)
+    })
+}
+
+/// 200 rounds of three concurrent changes of different fields of one machine, none with
+/// `If-Match`: every change is answered 200 and every one is in the machine after its round;
+/// the version counts each.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn concurrent_patches_of_different_fields_lose_nothing() {
+    const ROUNDS: u64 = 200;
+    let server = TestServer::start("machine-patches", |_| {}).await;
+    let machine = created(&server, "/v1/machines", &machine_body("rig-0")).await;
+    let id = machine["id"].as_str().unwrap();
+    assert_eq!(machine["version"], 1);
+    for round in 1..=ROUNDS {
+        let name = format!("rig-{round}");
+        let max_rpm = 2600.0 + round as f64;
+        let bodies = [
+            json!({"name": name}),
+            json!({"tags": {"round": round.to_string()}}),
+            json!({"operating_range": {"n1": {"min_rpm": 1500.0, "max_rpm": max_rpm}}}),
+        ];
+        let url = server.url(&format!("/v1/machines/{id}"));
+        let requests = bodies.iter().map(|b| server.client.patch(&url).json(b));
+        let answers = all_at_once(requests.collect()).await;
+        let mut versions = Vec::new();
+        for answer in answers {
+            versions.push(versioned(answer).await["version"].as_u64().unwrap());
+        }
+        versions.sort_unstable();
+        let before = 1 + 3 * (round - 1);
+        assert_eq!(
+            versions,
+            [before + 1, before + 2, before + 3],
+            "round {round}"
+        );
+        let response = server
+            .client
+            .get(server.url(&format!("/v1/machines/{id}")))
+            .send()
+            .await
+            .unwrap();
+        let now = versioned(response).await;
+        assert_eq!(now["name"], name, "round {round}: {now}");
+        assert_eq!(
+            now["tags"],
+            json!({"round": round.to_string()}),
+            "round {round}: {now}"
+        );
+        assert_eq!(
+            now["operating_range"]["n1"]["max_rpm"], max_rpm,
+            "round {round}: {now}"
+        );
+        assert_eq!(now["version"], before + 3, "round {round}: {now}");
+    }
+}
+
+/// `If-Match` on PATCH and DELETE: a version other than the machine's is 412
+/// `version_mismatch` naming the field and both versions, and changes nothing; the version
+/// read is 200 with the next `ETag`; `*` and lists are honoured, weak tags never match. Of
+/// two changes sent at once with the same `If-Match`, one is made and the other refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn if_match_is_honoured_on_patch_and_delete() {
+    let server = TestServer::start("machine-if-match", |_| {}).await;
+    let response = server
+        .post_json("/v1/machines", &machine_body("rig-1"))
+        .await;
+    assert_eq!(
+        (response.status().as_u16(), etag(&response)),
+        (201, "\"1\"".into())
+    );
+    let machine: Value = response.json().await.unwrap();
+    assert_eq!(machine["version"], 1, "{machine}");
+    let id = machine["id"].as_str().unwrap();
+    let url = server.url(&format!("/v1/machines/{id}"));
+    let read = versioned(server.client.get(&url).send().await.unwrap()).await;
+    assert_eq!(read["version"], 1);
+
+    let tags = |site: &str| json!({"tags": {"site": site}});
+    let refusal = problem(patch(&server, id, &tags("A"), Some("\"7\"")).await, 412).await;
+    assert_eq!(
+        (refusal["code"].as_str(), refusal["field"].as_str()),
+        (Some("version_mismatch"), Some("If-Match")),
+        "{refusal}"
+    );
+    let detail = refusal["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("\"7\"") && detail.contains("version 1"),
+        "{detail}"
+    );
+    let refusal = problem(patch(&server, id, &tags("A"), Some("W/\"1\"")).await, 412).await;
+    assert_eq!(
+        refusal["code"], "version_mismatch",
+        "a weak tag never matches"
+    );
+    let unchanged = versioned(server.client.get(&url).send().await.unwrap()).await;
+    assert_eq!(unchanged, read, "refused changes change nothing");
+
+    let changed = versioned(patch(&server, id, &tags("A"), Some("\"1\"")).await).await;
+    assert_eq!(
+        (
+            changed["version"].as_u64(),
+            changed["tags"]["site"].as_str()
+        ),
+        (Some(2), Some("A"))
+    );
+    let refusal = problem(patch(&server, id, &tags("B"), Some("\"1\"")).await, 412).await;
+    assert!(
+        refusal["detail"].as_str().unwrap().contains("version 2"),
+        "{refusal}"
+    );
+    let changed = versioned(patch(&server, id, &tags("B"), Some("\"5\", \"2\"")).await).await;
+    assert_eq!(changed["version"], 3);
+    let changed = versioned(patch(&server, id, &tags("C"), Some("*")).await).await;
+    assert_eq!(
+        (
+            changed["version"].as_u64(),
+            changed["tags"]["site"].as_str()
+        ),
+        (Some(4), Some("C"))
+    );
+
+    // Two changes from one read: the first is made, the second refused, 50 rounds over.
+    for round in 0..50u64 {
+        let tag = format!("\"{}\"", 4 + round);
+        let requests = ["x", "y"]
+            .map(|site| {
+                server
+                    .client
+                    .patch(&url)
+                    .header("if-match", &tag)
+                    .json(&tags(site))
+            })
+            .into();
+        let mut statuses: Vec<u16> = all_at_once(requests)
+            .await
+            .iter()
+            .map(|r| r.status().as_u16())
+            .collect();
+        statuses.sort_unstable();
+        assert_eq!(statuses, [200, 412], "round {round}");
+    }
+    let now = versioned(server.client.get(&url).send().await.unwrap()).await;
+    assert_eq!(now["version"], 54);
+
+    let stale = send(server.client.delete(&url), Some("\"53\"")).await;
+    let refusal = problem(stale, 412).await;
+    assert_eq!(refusal["field"], "If-Match", "{refusal}");
+    assert_eq!(server.client.get(&url).send().await.unwrap().status(), 200);
+    let deleted = send(server.client.delete(&url), Some("\"54\"")).await;
+    assert_eq!(deleted.status(), 204);
+    assert_eq!(
+        patch(&server, id, &tags("D"), Some("*")).await.status(),
+        404
+    );
+    assert_eq!(
+        send(server.client.delete(&url), Some("*")).await.status(),
+        404
+    );
+}
+
+/// 30 creates at once against `--max-machines 10`, five rounds over: exactly 10 are
+/// stored, the other 20 refused 422 naming `name`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn concurrent_creates_hold_the_machine_limit() {
+    let server = TestServer::start("machine-limit", |settings| settings.max_machines = 10).await;
+    for round in 0..5 {
+        let requests = (0..30)
+            .map(|k| {
+                server
+                    .client
+                    .post(server.url("/v1/machines"))
+                    .json(&machine_body(&format!("rig-{round}-{k}")))
+            })
+            .collect();
+        let mut statuses = Vec::new();
+        for answer in all_at_once(requests).await {
+            let status = answer.status().as_u16();
+            if status == 422 {
+                assert_eq!(problem(answer, 422).await["field"], "name");
+            }
+            statuses.push(status);
+        }
+        let created = statuses.iter().filter(|&&s| s == 201).count();
+        let refused = statuses.iter().filter(|&&s| s == 422).count();
+        assert_eq!((created, refused), (10, 20), "round {round}: {statuses:?}");
+        let (_, list) = server.get("/v1/machines").await;
+        let machines = list["machines"].as_array().unwrap();
+        assert_eq!(machines.len(), 10, "round {round}");
+        for machine in machines {
+            let path = format!("/v1/machines/{}", machine["id"].as_str().unwrap());
+            assert_eq!(server.delete(&path).await.status(), 204);
+        }
+    }
+}
+
+/// Rounds of a machine deleted while measurements of it are posted: each post is 201 or
+/// 404, nothing else; a 201's measurement was stored while its machine was there and went
+/// with it (its Location answers 404 and no row is left); no row is ever without its machine.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_machine_deleted_while_measurements_arrive_leaves_none_behind() {
+    const ROUNDS: usize = 100;
+    const POSTS: usize = 3;
+    let server = TestServer::start("machine-orphans", |settings| {
+        settings.population_rigs = 8;
+    })
+    .await;
+    let mut healthy = drawn_rig(5);
+    healthy.rubs.clear();
+    let (samples, _) = tokio::task::block_in_place(|| record(&healthy, 2000.0, 1));
+    let body = measurement(&samples, 2000.0, "2026-12-10T08:00:00Z");
+    // The population at this point, simulated once here rather than in the first round.
+    let warm = created(&server, "/v1/machines", &machine_body("warm")).await;
+    let warm_path = format!("/v1/machines/{}/measurements", warm["id"].as_str().unwrap());
+    created(&server, &warm_path, &body).await;
+
+    let (mut stored, mut refused) = (0, 0);
+    for round in 0..ROUNDS {
+        let machine = created(
+            &server,
+            "/v1/machines",
+            &machine_body(&format!("rig-{round}")),
+        )
+        .await;
+        let id = machine["id"].as_str().unwrap();
+        let mut requests: Vec<_> = (0..POSTS)
+            .map(|_| {
+                server
+                    .client
+                    .post(server.url(&format!("/v1/machines/{id}/measurements")))
+                    .json(&body)
+            })
+            .collect();
+        requests.push(
+            server
+                .client
+                .delete(server.url(&format!("/v1/machines/{id}"))),
+        );
+        let mut answers = all_at_once(requests).await;
+        let deletion = answers.pop().unwrap();
+        assert_eq!(deletion.status(), 204, "round {round}");
+        for answer in answers {
+            match answer.status().as_u16() {
+                201 => {
+                    stored += 1;
+                    let location = answer.headers()["location"].to_str().unwrap().to_owned();
+                    let stored: Value = answer.json().await.unwrap();
+                    let (status, _) = server.get(&location).await;
+                    assert_eq!(
+                        status, 404,
+                        "round {round}: {location} outlived its machine"
+                    );
+                    let sql = format!(
+                        "SELECT count(*) FROM measurements WHERE id = '{}'",
+                        stored["id"].as_str().unwrap()
+                    );
+                    assert_eq!(
+                        tokio::task::block_in_place(|| count_rows(&server, &sql)),
+                        0,
+                        "round {round}: {location}'s row is left"
+                    );
+                }
+                404 => refused += 1,
+                other => panic!(
+                    "round {round}: a post answered {other}: {}",
+                    answer.text().await.unwrap()
+                ),
+            }
+        }
+    }
+    let orphans = tokio::task::block_in_place(|| {
+        count_rows(
+            &server,
+            "SELECT count(*) FROM measurements WHERE machine_id NOT IN (SELECT id FROM machines)",
+        )
+    });
+    assert_eq!(orphans, 0, "measurements without a machine");
+    assert_eq!(count(&server, warm["id"].as_str().unwrap()).await, 1);
+    println!("{stored} measurements stored before their machine was deleted, {refused} refused");
 }
