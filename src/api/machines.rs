@@ -131,7 +131,7 @@ impl IfMatch {
         Err(ApiError::new(
             Code::VersionMismatch,
             format!(
-                "If-Match: the request is for version {given} of the machine, which is at version {version} (ETag {current}) now: read it again and change that"
+                "If-Match: {given} names no version the machine is at; it is at version {version} now (ETag {current}): read it again and make the change on that"
             ),
         )
         .with_field("If-Match"))
