@@ -3,7 +3,8 @@
 //! Reports, for the preset with rub at the paper's point (lp 2000 rpm, hp 3160 rpm, rtol 1e-6,
 //! 2 s transient + 2 s record), the wall time per simulated second (median of 7 runs, one
 //! thread), the cost of one right-hand-side evaluation of the equations of motion, and the
-//! throughput of a model-based verdict's population (simulations per second on two threads).
+//! throughput of a model-based verdict's population of 64 rigs (simulations per second on two
+//! threads, 4 s and 2 s records).
 //!
 //! With `ROTORDIAG_BENCH_ONCE=1` it runs the simulation once and stops: the run to count
 //! under `valgrind --tool=callgrind` or to profile under `perf record`, whose figures do not
@@ -107,37 +108,42 @@ fn main() {
         median(times)
     );
 
-    // A model-based verdict's population: 32 rigs of the family, healthy and rubbing, at the
-    // paper's point, 2 s transient + 2 s record at 2 kHz, on two threads.
-    let settings = PopulationSettings {
-        threads: 2,
-        ..PopulationSettings::default()
-    };
-    let simulations = 2 * settings.rigs;
-    let mut walls = Vec::new();
-    for _ in 0..3 {
-        let started = Instant::now();
-        let population = Population::simulate(
-            &system,
-            [2000.0, 3160.0],
-            vec![Channel {
-                node: 7,
-                direction: Direction::Y,
-            }],
-            settings.clone(),
-            Progress {
-                report: &mut |_| {},
-                cancel: &cancel,
-            },
-        )
-        .expect("the population simulates");
-        walls.push(started.elapsed().as_secs_f64());
-        black_box(population);
+    // A model-based verdict's population: 64 rigs of the family, healthy and rubbing, at the
+    // paper's point, 0.5 s transient from the static equilibrium and a 4 s or 2 s record at
+    // 2 kHz, on two threads.
+    for record_time in [4.0, 2.0] {
+        let settings = PopulationSettings {
+            threads: 2,
+            record_time,
+            ..PopulationSettings::default()
+        };
+        let simulations = 2 * settings.rigs;
+        let mut walls = Vec::new();
+        for _ in 0..3 {
+            let started = Instant::now();
+            let population = Population::simulate(
+                &system,
+                [2000.0, 3160.0],
+                vec![Channel {
+                    node: 7,
+                    direction: Direction::Y,
+                }],
+                settings.clone(),
+                Progress {
+                    report: &mut |_| {},
+                    cancel: &cancel,
+                },
+            )
+            .expect("the population simulates");
+            walls.push(started.elapsed().as_secs_f64());
+            black_box(population);
+        }
+        let wall = median(walls);
+        println!(
+            "population of {} rigs ({simulations} simulations of {} s + {record_time} s), two threads: {wall:.2} s wall, {:.1} simulations per second (median of 3)",
+            settings.rigs,
+            settings.transient_time,
+            simulations as f64 / wall
+        );
     }
-    let wall = median(walls);
-    println!(
-        "population of {} rigs ({simulations} simulations of 4 s), two threads: {wall:.2} s wall, {:.1} simulations per second (median of 3)",
-        settings.rigs,
-        simulations as f64 / wall
-    );
 }

@@ -365,7 +365,8 @@ impl DiagnosisBody {
 /// What a diagnosis answers 200 with: its report, or the ended job of a model-based one.
 #[derive(Serialize, ToSchema)]
 #[serde(untagged)]
-#[allow(dead_code)] // Never built: the document is what it is for.
+// Never built (the document is what it is for), so its variants' sizes do not matter.
+#[allow(dead_code, clippy::large_enum_variant)]
 pub enum DiagnosisAnswer {
     Report(DiagnosisReport),
     Job(Job),

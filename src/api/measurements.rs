@@ -302,7 +302,7 @@ const MAX_REFERENCE_PROBABILITY: f64 = 0.5;
 /// probability of rub above [`MAX_REFERENCE_PROBABILITY`] (a marginal reading can be a
 /// healthy machine unlike its model, which is what a first reference teaches the verdict).
 fn reads_rubbing(report: &DiagnosisReport) -> bool {
-    report.verdict.reading == Reading::Rub
+    matches!(report.verdict.reading, Reading::Rub | Reading::UnlikeModel)
         || report
             .verdict
             .probability
@@ -324,7 +324,7 @@ fn mark_for(
             .map_or(String::new(), |p| format!(", probability of rub {p:.2}"));
         let word = report.verdict.reading.as_str();
         return Err(ApiError::unprocessable(format!(
-            "{force_field}: the measurement reads {word}{probability}, too like rub for a healthy reference; nothing was stored. Give {force_field}: true to mark it anyway"
+            "{force_field}: the measurement reads {word}{probability}, too like rub (or unlike the model) for a healthy reference; nothing was stored. Give {force_field}: true to mark it anyway"
         ))
         .with_field(force_field));
     }

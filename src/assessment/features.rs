@@ -157,7 +157,13 @@ impl LineReading {
             let apart = (f - n1_hz).abs().min((f - n2_hz).abs()) / spectrum.resolution_hz;
             apart > UNRESOLVED_BINS
         };
-        let read = |f: f64| if resolved(f) { amplitude_near(spectrum, f) } else { 0.0 };
+        let read = |f: f64| {
+            if resolved(f) {
+                amplitude_near(spectrum, f)
+            } else {
+                0.0
+            }
+        };
         let whole = FEATURE_LINES
             .iter()
             .map(|&line| read(line_frequency(line, n1_hz, n2_hz)));

@@ -162,7 +162,8 @@ pub fn rig_weights(
             .map(|(d, p)| p * (-0.5 * (d - nearest) / (tau * tau)).exp())
             .collect()
     };
-    let wanted = MIN_EFFECTIVE_RIGS.min(effective_count(&prior));
+    // At most half the population's own effective count: a small population keeps a choice.
+    let wanted = MIN_EFFECTIVE_RIGS.min(0.5 * effective_count(&prior));
     let weights = BANDWIDTHS
         .iter()
         .map(|&tau| weights_at(tau))
@@ -197,11 +198,19 @@ fn factor_moments(population: &Population, weights: &[f64]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// A proposal of the later rounds: a mixture of truncated normals around weighted rigs.
+/// A factor the references informed: its weighted variance is under this share of the
+/// declared (uniform) range's, 1/12.
+const INFORMED_VARIANCE: f64 = 0.5 / 12.0;
+
+/// A proposal of the later rounds: a mixture of truncated normals around weighted rigs in the
+/// factors the references informed, the declared range itself in the others. Moving only
+/// those keeps the importance weights even: over 35 factors, a normal in every one would
+/// leave a few rigs with all the weight.
 struct Proposal {
     centres: Vec<Vec<f64>>,
     weights: Vec<f64>,
-    spreads: Vec<f64>,
+    /// Each factor's spread, or `None` for one drawn from its declared range.
+    spreads: Vec<Option<f64>>,
 }
 
 impl Proposal {
@@ -209,7 +218,10 @@ impl Proposal {
         let total: f64 = weights.iter().sum::<f64>().max(f64::MIN_POSITIVE);
         let spreads = factor_moments(population, weights)
             .iter()
-            .map(|&(_, var)| (2.0 * var).sqrt().clamp(MIN_PROPOSAL_SPREAD, 1.0))
+            .map(|&(_, var)| {
+                (var < INFORMED_VARIANCE)
+                    .then(|| (2.0 * var).sqrt().clamp(MIN_PROPOSAL_SPREAD, 1.0))
+            })
             .collect();
         Self {
             centres: population.rigs.iter().map(|r| r.units.clone()).collect(),
@@ -232,13 +244,14 @@ impl Proposal {
         self.centres[centre]
             .iter()
             .zip(&self.spreads)
-            .map(|(&c, &h)| {
-                loop {
+            .map(|(&c, &h)| match h {
+                None => sampler.unit(),
+                Some(h) => loop {
                     let u = c + h * sampler.normal();
                     if (0.0..1.0).contains(&u) {
                         break u;
                     }
-                }
+                },
             })
             .collect()
     }
@@ -252,7 +265,8 @@ impl Proposal {
             .filter(|(_, w)| **w > 0.0)
             .map(|(centre, w)| {
                 let mut log = w.ln();
-                for ((&u, &c), &h) in units.iter().zip(centre).zip(&self.spreads) {
+                let informed = units.iter().zip(centre).zip(&self.spreads);
+                for ((&u, &c), h) in informed.filter_map(|(uc, h)| Some((uc, (*h)?))) {
                     let mass = 1.0 - normal_upper_tail((1.0 - c) / h) - normal_upper_tail(c / h);
                     let z = (u - c) / h;
                     log +=

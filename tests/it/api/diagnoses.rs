@@ -261,12 +261,32 @@ async fn a_diagnosis_with_its_machine_is_judged_against_the_machines_family() {
         verdict["false_alarm_rate"].as_f64().unwrap() <= 0.5,
         "{verdict}"
     );
-    assert_eq!(verdict["population"]["rigs"], 32, "{verdict}");
-    // Conditioned on the reference: the rigs that read like it there weigh more, and at
-    // least 12 effectively remain.
+    // The default population, and a second round of half as many near the reference.
+    let rigs = rotordiag::assessment::DEFAULT_RIGS;
+    assert_eq!(verdict["population"]["rigs"], rigs + rigs / 2, "{verdict}");
+    // Calibrated on the reference: the rigs that read like it there weigh more, and at
+    // least 32 effectively remain.
     assert_eq!(verdict["population"]["references"], 1, "{verdict}");
     let effective = verdict["population"]["effective_rigs"].as_f64().unwrap();
-    assert!((12.0..=32.0).contains(&effective), "{verdict}");
+    let most = (rigs + rigs / 2) as f64;
+    assert!((32.0 - 1e-9..=most).contains(&effective), "{verdict}");
+    let calibration = &verdict["population"]["calibration"];
+    assert_eq!(calibration["references"], 1, "{verdict}");
+    let parameters = calibration["parameters"].as_array().unwrap();
+    assert!(parameters.iter().any(|p| p["name"] == "rubs[0].clearance"));
+    for parameter in parameters {
+        let (low, high) = (
+            parameter["prior"][0].as_f64().unwrap(),
+            parameter["prior"][1].as_f64().unwrap(),
+        );
+        let fitted = &parameter["posterior"];
+        let (a, v, b) = (
+            fitted["low"].as_f64().unwrap(),
+            fitted["value"].as_f64().unwrap(),
+            fitted["high"].as_f64().unwrap(),
+        );
+        assert!(low <= a && a <= v && v <= b && b <= high, "{parameter}");
+    }
     assert!(
         verdict["estimate"]["contact_fraction"]["value"]
             .as_f64()

@@ -127,8 +127,8 @@ fn alert_threshold() -> f64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
-    // A population of 16 rigs, half the default, to keep the test short.
-    let server = TestServer::start("machine-life", |settings| settings.population_rigs = 16).await;
+    // A population of 32 rigs, half the default, to keep the test short.
+    let server = TestServer::start("machine-life", |settings| settings.population_rigs = 32).await;
     let machine = created(&server, "/v1/machines", &machine_body("rig-7")).await;
     let id = machine["id"].as_str().unwrap().to_owned();
     let measurements = format!("/v1/machines/{id}/measurements");
@@ -150,7 +150,8 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
         references.push(stored["id"].as_str().unwrap().to_owned());
     }
 
-    // The stream: the rig's clearance shrinks step by step, from no contact to 80%.
+    // The stream: the rig's clearance shrinks step by step, from no contact to 80%, past the
+    // family's least clearance (60 µm): there a record may read unlike every rig instead.
     let drawn = rig.rubs[0].clearance;
     let mut truth = Vec::new();
     for (k, factor) in [1.5, 1.2, 1.0, 0.9, 0.8, 0.7, 0.6, 0.5]
@@ -171,9 +172,18 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
         .await;
         let used = stored["references_used"].as_array().unwrap();
         assert_eq!(used.len(), 3, "every reference is within reach: {used:?}");
+        let verdict = &stored["report"]["verdict"];
+        let population = &verdict["population"];
         println!(
-            "clearance ×{factor}: contact {contact:.2}, read {} p = {}",
-            stored["report"]["verdict"]["reading"], stored["report"]["verdict"]["probability"]
+            "clearance ×{factor}: contact {contact:.2}, read {} p = {}, score {} (rub above {}, healthy below {}, {} effective rigs of {}, detection {})",
+            verdict["reading"],
+            verdict["probability"],
+            verdict["indicator"],
+            population["rub_threshold"],
+            population["healthy_threshold"],
+            population["effective_rigs"],
+            population["rigs"],
+            population["detection_rate"]
         );
     }
 
@@ -192,30 +202,47 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
             assert!(p(point) < threshold, "no contact yet, read {point}");
             assert_ne!(point["reading"], "rub", "no contact yet, read {point}");
         }
-        if *contact > 0.5 {
+        // Past the family's range (a clearance below its least, contact beyond any rig's)
+        // a record may read unlike the model instead: never healthy.
+        if *contact > 0.5 && point["reading"] != "unlike_model" {
             assert!(p(point) > threshold, "contact {contact}: {point}");
+        }
+        if *contact > 0.5 {
             assert_ne!(point["reading"], "healthy", "contact {contact}: {point}");
         }
     }
+    // The trend rises: the heaviest rub that reads rub stands well above the healthy start.
+    let heaviest = stream
+        .iter()
+        .rev()
+        .find(|point| point["reading"] == "rub")
+        .expect("a rub read rub");
     assert!(
-        p(&stream[7]) > p(&stream[0]) + 0.4,
+        p(heaviest) > p(&stream[0]) + 0.4,
         "the trend rises: {stream:?}"
     );
     let contact_estimate = |point: &Value| point["contact_fraction"].as_f64().unwrap_or(0.0);
     assert!(
-        contact_estimate(&stream[7]) > contact_estimate(&stream[0]),
+        contact_estimate(heaviest) > contact_estimate(&stream[0]),
         "{stream:?}"
     );
     assert_ne!(sensor["latest"]["reading"], "healthy", "{sensor}");
 
-    // The metrics carry the latest verdict, above the alert rule's threshold.
+    // The metrics carry the latest verdict: its probability above the alert rule's threshold
+    // when it reads rub, the verdict gauge at -1 when it reads unlike the model.
     let text = server.metrics().await;
-    let series = "rotordiag_machine_rub_probability{machine=\"rig-7\",sensor=\"7y\"}";
-    let latest = gauge(&text, series).expect("the gauge is exported");
-    assert!(
-        latest > alert_threshold(),
-        "{latest} under the alert threshold"
-    );
+    let latest_reading = stream[7]["reading"].as_str().unwrap();
+    if latest_reading == "rub" {
+        let series = "rotordiag_machine_rub_probability{machine=\"rig-7\",sensor=\"7y\"}";
+        let latest = gauge(&text, series).expect("the gauge is exported");
+        assert!(
+            latest > alert_threshold(),
+            "{latest} under the alert threshold"
+        );
+    } else {
+        let series = "rotordiag_machine_verdict{machine=\"rig-7\",sensor=\"7y\"}";
+        assert_eq!(gauge(&text, series), Some(-1.0), "{latest_reading}");
+    }
     assert!(text.contains(
         "rotordiag_machine_mixed_line_amplitude_metres{machine=\"rig-7\",sensor=\"7y\",line="
     ));

@@ -189,7 +189,8 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
             .unwrap();
         assert_eq!(heaviest, rig, "{weights:?}");
         let effective = effective_count(&weights);
-        assert!(effective >= MIN_EFFECTIVE_RIGS - 1e-9, "{weights:?}");
+        let wanted = MIN_EFFECTIVE_RIGS.min(0.5 * weights.len() as f64);
+        assert!(effective >= wanted - 1e-9, "{weights:?}");
         let sum: f64 = weights.iter().sum();
         assert!(
             (sum - effective).abs() < 1e-9 * effective,
@@ -201,7 +202,7 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
     odd.log_ratios.iter_mut().for_each(|x| *x += 5.0);
     let weights = rig_weights(&population, &[0], &[vec![odd]]);
     assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
-    assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS - 1e-9);
+    assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS.min(8.0) - 1e-9);
 }
 
 /// A cached population sits on a 0.5% speed grid (`POPULATION_SPEED_STEP`): a measurement
@@ -275,9 +276,18 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
             "contact {contact:.2}: exact p = {p:.3} ({:?}), on the grid p = {q:.3} ({:?})",
             exact.reading, snapped.reading
         );
+        // The decision: the same reading, and the score as far from its threshold within one
+        // healthy scores' spread σ = (rub − healthy threshold) / 0.68.
+        assert_eq!(exact.reading, snapped.reading, "contact {contact:.2}");
+        let margin = |v: &rotordiag::diagnosis::Verdict| {
+            let population = v.population.as_ref().unwrap();
+            let spread = (population.rub_threshold - population.healthy_threshold) / 0.6815;
+            (v.indicator - population.rub_threshold) / spread
+        };
+        let (a, b) = (margin(&exact), margin(&snapped));
         assert!(
-            (p - q).abs() < 0.1,
-            "contact {contact:.2}: {p} at the measured speeds, {q} on the grid"
+            (a - b).abs() < 1.0,
+            "contact {contact:.2}: {a:.2} σ from the rub threshold at the measured speeds, {b:.2} σ on the grid"
         );
     }
 }

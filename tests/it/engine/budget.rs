@@ -70,11 +70,11 @@ fn worst_line(
                 line_amplitude(reference, channel, f, 0.5),
                 line_amplitude(run, channel, f, 0.5),
             );
-            if !(a >= WEAKEST_LINE * fundamental) {
+            if a.is_nan() || a < WEAKEST_LINE * fundamental {
                 continue;
             }
             let change = (b - a).abs() / a;
-            if !(change <= worst.0) {
+            if change.is_nan() || change > worst.0 {
                 worst = (
                     change,
                     format!("{name} at channel {channel}: {a:e} → {b:e} m"),
