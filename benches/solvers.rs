@@ -286,7 +286,7 @@ fn main() {
                 );
             }
         }
-        // The velocities' absolute tolerance alone: it is what sets the step (see the README).
+        // The velocities' absolute tolerance alone: it is what sets the step (see docs/performance.md, "Which integrator").
         for scale in [3.0, 10.0] {
             let mut request = base.clone();
             request.solver.atol_velocity *= scale;

@@ -92,7 +92,7 @@ CREATE INDEX measurements_by_sensor ON measurements (machine_id, sensor, taken_a
 
 /// Version 3: results and reports compressed with lz4 rather than pglz where the server has
 /// it (measured on a 4 MB cascade result: stored in 0.99 MB against pglz's 1.01 MB, written in
-/// 45 ms against 95 ms; README, "Replicas"). A server built without lz4 keeps pglz.
+/// 45 ms against 95 ms; docs/operations.md, "Replicas"). A server built without lz4 keeps pglz.
 const LZ4_SCHEMA: &str = "
 DO $$ BEGIN
     ALTER TABLE jobs ALTER COLUMN result SET COMPRESSION lz4;

@@ -1,6 +1,6 @@
 //! Replicas over one PostgreSQL database, each a real `rotordiag serve` process: a replica
 //! killed mid-run loses nothing; a bad database is refused at the start; and (run by hand,
-//! `--ignored`) the throughput and claim-latency table of the README.
+//! `--ignored`) the throughput and claim-latency table of docs/performance.md.
 
 use std::collections::{HashMap, HashSet};
 use std::process::{Child, Command, Stdio};
@@ -383,7 +383,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-/// The README's scale table: jobs per second with 1, 2 and 4 replicas on this machine (short
+/// docs/performance.md's scale table: jobs per second with 1, 2 and 4 replicas on this machine (short
 /// jobs, so that the queue is what is measured), and the claim latency (submitted to started)
 /// of jobs submitted one at a time to an idle fleet. Run by hand:
 /// `cargo test --release --test it replicas::throughput -- --ignored --nocapture`.

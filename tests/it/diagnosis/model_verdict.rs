@@ -1,7 +1,7 @@
 //! The model-based verdict on rigs it never saw: held-out rigs of the preset's family (their
 //! own seed, not the population's), measured healthy and rubbing with sensor noise, judged
 //! against a population simulated at their speeds. The full validation fleet is
-//! `cargo run --release --example validation_fleet` (README, "The verdict").
+//! `cargo run --release --example validation_fleet` (docs/validation.md, "The verdict's fleets").
 
 use std::sync::atomic::AtomicBool;
 
@@ -125,7 +125,7 @@ fn held_out_rigs_read_as_their_truth() {
         }
     }
     let table = table.join("\n");
-    // The validation fleet measures a few per cent of false alarms at node 7 (README): one
+    // The validation fleet measures a few per cent of false alarms at node 7 (docs/validation.md): one
     // unusual rig in six may read rub, two may not.
     assert!(
         false_alarm_rigs.len() <= 1,

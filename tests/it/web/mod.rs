@@ -2,7 +2,7 @@
 //! against a real server: a rig record diagnosed and its labels drawn, a malformed file's
 //! error in words, a cascade watched to 100%, API strings shown as text. Skipped, saying so,
 //! where no Chromium is installed. With `ROTORDIAG_SCREENSHOTS=DIR` the diagnosis is also
-//! saved as `DIR/diagnose-1400.png` and `DIR/diagnose-390.png` (README, "The page").
+//! saved as `DIR/diagnose-1400.png` and `DIR/diagnose-390.png` (docs/guide.md, "The page").
 
 mod driver;
 
