@@ -504,23 +504,18 @@ pub fn judge_with_references(
         (population.clone(), None)
     } else {
         let mut twin = population.clone();
-        let (_, calibration) = calibrate(system, &mut twin, &all, readings, progress)?;
+        let calibration = calibrate(system, &mut twin, &all, readings, progress)?;
         (twin, Some(calibration))
     };
     let verdict_of = |set: &[usize]| {
-        let sub = judged.channels(set);
-        let local: Vec<usize> = (0..set.len()).collect();
-        let refs: Vec<Vec<LineReading>> = readings
-            .iter()
-            .map(|r| set.iter().map(|&k| r[k].clone()).collect())
-            .collect();
-        let weights = verdict_weights(&sub, &local, &refs);
-        let chosen: Vec<LineReading> = set.iter().map(|&k| measured[k].clone()).collect();
-        let mut verdict = assess(&sub, &local, &chosen, index, &weights, speeds_hz);
-        if let Some(summary) = &mut verdict.population {
-            summary.calibration = calibration.clone();
-        }
-        verdict
+        let judging = Judging {
+            measured,
+            references: readings,
+            calibration: calibration.as_ref(),
+            index,
+            speeds_hz,
+        };
+        judging.verdict(&judged, set)
     };
     let channel_verdicts = if measured.len() > 1 {
         all.iter()
@@ -535,8 +530,46 @@ pub fn judge_with_references(
     Ok((verdict_of(&all), channel_verdicts))
 }
 
+/// What a set of sensors is judged on: the measurement's and the references' line readings
+/// (one per population sensor), the twin's calibration if there are references, the
+/// signal-only verdict and the measured speeds.
+pub struct Judging<'a> {
+    pub measured: &'a [LineReading],
+    /// `references[r][k]`: reference r at sensor k.
+    pub references: &'a [Vec<LineReading>],
+    pub calibration: Option<&'a crate::diagnosis::Calibration>,
+    pub index: &'a crate::diagnosis::Verdict,
+    pub speeds_hz: [f64; 2],
+}
+
+impl Judging<'_> {
+    /// The verdict of sensors `set` (indices into `population`'s) together: the rigs weighed
+    /// by the references at those sensors, the twin's calibration reported.
+    pub fn verdict(&self, population: &Population, set: &[usize]) -> crate::diagnosis::Verdict {
+        let sub = population.channels(set);
+        let local: Vec<usize> = (0..set.len()).collect();
+        let pick = |readings: &[LineReading]| -> Vec<LineReading> {
+            set.iter().map(|&k| readings[k].clone()).collect()
+        };
+        let references: Vec<Vec<LineReading>> = self.references.iter().map(|r| pick(r)).collect();
+        let weights = verdict_weights(&sub, &local, &references);
+        let chosen = pick(self.measured);
+        let mut verdict = assess(&sub, &local, &chosen, self.index, &weights, self.speeds_hz);
+        if let Some(summary) = &mut verdict.population {
+            summary.calibration = self.calibration.cloned();
+        }
+        verdict
+    }
+}
+
 /// Ratio between neighbouring speeds of a cached population's grid.
 pub const POPULATION_SPEED_STEP: f64 = 1.005;
+
+/// `speeds_rpm` on the grid of [`POPULATION_SPEED_STEP`], each to its nearest point.
+pub fn on_speed_grid(speeds_rpm: [f64; 2]) -> [f64; 2] {
+    let step = POPULATION_SPEED_STEP.ln();
+    speeds_rpm.map(|rpm| ((rpm.ln() / step).round() * step).exp())
+}
 
 /// What a population is simulated from: the machine (as its JSON), the sensor, the speeds,
 /// the references' points and the settings.
@@ -552,10 +585,7 @@ struct PopulationKey {
 impl PopulationKey {
     /// The key with its speeds on the grid of [`POPULATION_SPEED_STEP`].
     fn snapped(mut self) -> Self {
-        let step = POPULATION_SPEED_STEP.ln();
-        self.speeds_rpm = self
-            .speeds_rpm
-            .map(|rpm| ((rpm.ln() / step).round() * step).exp());
+        self.speeds_rpm = on_speed_grid(self.speeds_rpm);
         self
     }
 

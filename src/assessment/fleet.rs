@@ -4,12 +4,12 @@
 
 use std::sync::atomic::AtomicBool;
 
+use super::diagnose::{Judging, on_speed_grid};
 use super::features::LineReading;
-use super::judge::{RigWeights, assess};
 use super::population::{
     Population, PopulationSettings, ReferencePoint, recording_request, with_noise,
 };
-use super::references::{calibrate, verdict_weights};
+use super::references::calibrate;
 use crate::diagnosis::Calibration;
 use crate::diagnosis::{
     DEFAULT_SPEED_WINDOW, DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum,
@@ -184,10 +184,7 @@ pub fn fleet_population(
     population: &PopulationSettings,
     references: &[ReferencePoint],
 ) -> Result<Population, SimulationError> {
-    let step = super::POPULATION_SPEED_STEP.ln();
-    let snapped = speeds_hz
-        .map(|f| ((f * 60.0).ln() / step).round() * step)
-        .map(f64::exp);
+    let snapped = on_speed_grid(speeds_hz.map(|f| f * 60.0));
     let cancel = AtomicBool::new(false);
     Population::simulate_with_references(
         system,
@@ -252,7 +249,7 @@ pub fn fleet_twin(
     let mut twin = population.clone();
     let sensors: Vec<usize> = (0..population.sensors.len()).collect();
     let cancel = AtomicBool::new(false);
-    let (_, calibration) = calibrate(
+    let calibration = calibrate(
         system,
         &mut twin,
         &sensors,
@@ -279,40 +276,33 @@ pub fn diagnose_measurement(
     twin: Option<&FleetTwin>,
 ) -> Result<Vec<SensorVerdicts>, SimulationError> {
     let (reports, speeds_hz) = refined(&records.spectra, nominal_rpm)?;
-    let local: Vec<usize> = (0..settings
-        .channel_sets
-        .iter()
-        .map(Vec::len)
-        .max()
-        .unwrap_or(0))
+    let measured: Vec<LineReading> = (0..records.samples.len())
+        .map(|k| records.reading(k, speeds_hz))
         .collect();
     let mut verdicts = Vec::new();
     for set in &settings.channel_sets {
-        let sensors = &local[..set.len()];
-        let chosen: Vec<LineReading> = set.iter().map(|&k| records.reading(k, speeds_hz)).collect();
         let index = &reports[set[0]].verdict;
-        let plain = population.channels(set);
-        let weights = RigWeights::family(&plain);
+        let family = Judging {
+            measured: &measured,
+            references: &[],
+            calibration: None,
+            index,
+            speeds_hz,
+        };
         let conditioned = twin.map(|twin| {
-            let sub = twin.population.channels(set);
-            let readings: Vec<Vec<LineReading>> = twin
-                .readings
-                .iter()
-                .map(|r| set.iter().map(|&k| r[k].clone()).collect())
-                .collect();
-            let weights = verdict_weights(&sub, sensors, &readings);
-            let mut verdict = assess(&sub, sensors, &chosen, index, &weights, speeds_hz);
-            if let Some(summary) = &mut verdict.population {
-                summary.calibration = Some(twin.calibration.clone());
-            }
-            verdict
+            let judging = Judging {
+                references: &twin.readings,
+                calibration: Some(&twin.calibration),
+                ..family
+            };
+            judging.verdict(&twin.population, set)
         });
         verdicts.push(SensorVerdicts {
             channels: set
                 .iter()
                 .map(|&k| settings.sensors[k].to_string())
                 .collect(),
-            model: assess(&plain, sensors, &chosen, index, &weights, speeds_hz),
+            model: family.verdict(population, set),
             conditioned,
             index: index.clone(),
         });
@@ -357,7 +347,7 @@ pub fn run_fleet(
             let noise_seed = settings.seed ^ ((2 * k + usize::from(rub_fitted)) as u64 + 1) << 20;
             let (records, contact_fraction) = measure(rig, speeds_rpm, settings, noise_seed)?;
             let (_, speeds_hz) = refined(&records.spectra, speeds_rpm)?;
-            let grid = speeds_hz.map(|f| (f.ln() / super::POPULATION_SPEED_STEP.ln()).round());
+            let grid = on_speed_grid(speeds_hz.map(|f| f * 60.0));
             if shared.as_ref().is_none_or(|(g, _, _)| *g != grid) {
                 let fresh = fleet_population(system, speeds_hz, settings, population, &points)?;
                 let twin = (!references.is_empty())

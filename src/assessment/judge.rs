@@ -92,7 +92,6 @@ pub struct Judge {
     /// Median log ratio of each feature over the healthy rigs.
     healthy_median: Vec<f64>,
     family: Family,
-    sensors: Vec<usize>,
     summary: PopulationSummary,
 }
 
@@ -247,7 +246,6 @@ impl Judge {
             rub_cases,
             healthy_median,
             family: Family::of(population, sensors),
-            sensors: sensors.to_vec(),
             summary: PopulationSummary {
                 rigs: population.rigs.len(),
                 rubbing: rubbing.len(),
@@ -268,11 +266,6 @@ impl Judge {
             judge.calibrate(&healthy, &rubbing, weights);
         }
         judge
-    }
-
-    /// The sensors judged, as indices into the population's sensors.
-    pub fn sensors(&self) -> &[usize] {
-        &self.sensors
     }
 
     /// Fits the classifier, and from cross-validated scores the healthy score distribution,
@@ -474,7 +467,7 @@ impl Judge {
                         reading.fundamental * 10f64.powf(self.healthy_median[j]),
                     ),
                     log_odds: Some(weights[j]),
-                    channel: (self.sensors.len() > 1)
+                    channel: (self.summary.channels.len() > 1)
                         .then(|| self.summary.channels[sensor].clone()),
                 }
             })

@@ -73,7 +73,7 @@ pub struct Rig {
     /// The first rub limiter's drawn clearance, m.
     pub rub_clearance: f64,
     /// Where the rig lies in the family: each factor's place in its range, 0 to 1, in the
-    /// order of [`crate::model::Uncertainty::factor_names`].
+    /// order of [`crate::model::Uncertainty::factors`].
     pub units: Vec<f64>,
     /// The rig's importance weight against the family's declared (uniform) uncertainty:
     /// 1 for a rig of the Latin hypercube, prior ÷ proposal for one drawn near references.
@@ -280,7 +280,7 @@ impl Population {
         progress: Progress<'_>,
     ) -> Result<Self, SimulationError> {
         let uncertainty = system.uncertainty();
-        let dimensions = uncertainty.factor_names(system).len();
+        let dimensions = uncertainty.factors(system).len();
         let units = RigSampler::new(settings.seed).latin_units(dimensions, settings.rigs);
         let mut population = Self {
             speeds_rpm,

@@ -23,7 +23,7 @@ use super::features::{FEATURES, LineReading};
 use super::judge::{RigWeights, effective_count};
 use super::population::Population;
 use crate::diagnosis::{CalibratedParameter, Calibration, Interval};
-use crate::model::{RigSampler, RotorSystem};
+use crate::model::{FactorRange, RigSampler, RotorSystem};
 use crate::simulation::{Progress, SimulationError};
 
 /// A healthy record of the machine at its own speeds.
@@ -281,15 +281,14 @@ impl Proposal {
 }
 
 /// Calibrates the twin: adds [`ROUNDS`] rounds of rigs drawn near those that read like the
-/// references, re-weighs every rig against the declared family, and reports the fit. Returns
-/// the rigs' final weights.
+/// references, re-weighs every rig against the declared family, and reports the fit.
 pub fn calibrate(
     system: &RotorSystem,
     population: &mut Population,
     sensors: &[usize],
     readings: &[Vec<LineReading>],
     progress: Progress<'_>,
-) -> Result<(Vec<f64>, Calibration), SimulationError> {
+) -> Result<Calibration, SimulationError> {
     let Progress { report, cancel } = progress;
     let first = population.rigs.len();
     let mut sampler = RigSampler::new(population.settings.seed ^ 0xca11_b8a7);
@@ -330,7 +329,7 @@ pub fn calibrate(
         effective_rigs: effective_count(&weights),
         parameters: calibrated_parameters(system, population, &weights),
     };
-    Ok((weights, calibration))
+    Ok(calibration)
 }
 
 /// Each factor's fitted median and 10–90% interval, in the factor's own units.
@@ -339,14 +338,11 @@ fn calibrated_parameters(
     population: &Population,
     weights: &[f64],
 ) -> Vec<CalibratedParameter> {
-    let uncertainty = system.uncertainty();
-    let names = uncertainty.factor_names(system);
-    let ranges = uncertainty.factor_ranges(system);
-    names
+    let factors = system.uncertainty().factors(system);
+    factors
         .into_iter()
-        .zip(ranges)
         .enumerate()
-        .map(|(d, (name, (low, high)))| {
+        .map(|(d, (name, FactorRange { low, high }))| {
             let mut values: Vec<(f64, f64)> = population
                 .rigs
                 .iter()

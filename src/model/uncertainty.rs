@@ -155,20 +155,6 @@ impl RigSampler {
             .collect()
     }
 
-    /// `count` rigs of `system`'s family on a Latin hypercube ([`RigSampler::latin_units`]).
-    pub fn latin_rigs(
-        &mut self,
-        system: &RotorSystem,
-        uncertainty: &Uncertainty,
-        count: usize,
-    ) -> Vec<RotorSystem> {
-        let dimensions = uncertainty.factor_names(system).len();
-        self.latin_units(dimensions, count)
-            .iter()
-            .map(|units| uncertainty.rig_at(system, units))
-            .collect()
-    }
-
     /// A standard normal draw (Box–Muller).
     pub fn normal(&mut self) -> f64 {
         let (u, v) = (1.0 - self.unit(), self.unit());
@@ -178,73 +164,55 @@ impl RigSampler {
 
 impl Uncertainty {
     /// The rig of `system`'s family at `units`: one value in [0, 1] per factor, in the order
-    /// of [`Uncertainty::factor_names`]; 0 is a factor's low end, 1 its high end.
+    /// of [`Uncertainty::factors`]; 0 is a factor's low end, 1 its high end.
     pub fn rig_at(&self, system: &RotorSystem, units: &[f64]) -> RotorSystem {
         let mut next = units.iter();
         self.apply(system, &mut || *next.next().unwrap_or(&0.5))
     }
 
-    /// Each factor's name, in the order [`Uncertainty::rig_at`] reads them: the element's
-    /// path in the rotor system and the uncertain quantity (`unbalances[0].eccentricity`,
-    /// `bearings[B1].radial_clearance`).
-    pub fn factor_names(&self, system: &RotorSystem) -> Vec<String> {
-        let mut names = Vec::new();
-        for (i, _) in system.unbalances.iter().enumerate() {
-            names.push(format!("unbalances[{i}].eccentricity"));
-            names.push(format!("unbalances[{i}].phase"));
+    /// Each factor, in the order [`Uncertainty::rig_at`] reads them: its name (the element's
+    /// path in the rotor system and the uncertain quantity, `unbalances[0].eccentricity`,
+    /// `bearings[B1].radial_clearance`) and its range (of the multiplier, or of the added
+    /// angle for a phase, rad).
+    pub fn factors(&self, system: &RotorSystem) -> Vec<(String, FactorRange)> {
+        let mut factors = Vec::new();
+        for i in 0..system.unbalances.len() {
+            factors.push((format!("unbalances[{i}].eccentricity"), self.eccentricity));
+            let phase = FactorRange::new(0.0, self.phase_spread);
+            factors.push((format!("unbalances[{i}].phase"), phase));
         }
         for n in &system.nodes {
-            names.push(format!("nodes[{}].damping", n.id));
+            factors.push((format!("nodes[{}].damping", n.id), self.damping));
         }
-        for (i, _) in system.shaft_segments.iter().enumerate() {
-            names.push(format!("shaft_segments[{i}].stiffness"));
+        for i in 0..system.shaft_segments.len() {
+            factors.push((
+                format!("shaft_segments[{i}].stiffness"),
+                self.shaft_stiffness,
+            ));
         }
         for p in &system.pedestals {
-            names.push(format!("pedestals[{}].stiffness", p.id));
+            factors.push((
+                format!("pedestals[{}].stiffness", p.id),
+                self.pedestal_stiffness,
+            ));
         }
         for b in &system.bearings {
             if matches!(b.kind, BearingKind::Ball { .. }) {
-                names.push(format!("bearings[{}].contact_stiffness", b.id));
-                names.push(format!("bearings[{}].radial_clearance", b.id));
+                let id = &b.id;
+                factors.push((
+                    format!("bearings[{id}].contact_stiffness"),
+                    self.bearing_contact_stiffness,
+                ));
+                factors.push((
+                    format!("bearings[{id}].radial_clearance"),
+                    self.bearing_clearance,
+                ));
             }
         }
-        for (i, _) in system.rubs.iter().enumerate() {
-            names.push(format!("rubs[{i}].clearance"));
+        for i in 0..system.rubs.len() {
+            factors.push((format!("rubs[{i}].clearance"), self.rub_clearance));
         }
-        names
-    }
-
-    /// The factor range of each factor, in the order of [`Uncertainty::factor_names`]:
-    /// (low, high) of the multiplier, or of the added angle for a phase, rad.
-    pub fn factor_ranges(&self, system: &RotorSystem) -> Vec<(f64, f64)> {
-        let mut ranges = Vec::new();
-        self.apply_ranges(system, &mut |r: &FactorRange| ranges.push((r.low, r.high)));
-        ranges
-    }
-
-    fn apply_ranges(&self, system: &RotorSystem, visit: &mut dyn FnMut(&FactorRange)) {
-        for _ in &system.unbalances {
-            visit(&self.eccentricity);
-            visit(&FactorRange::new(0.0, self.phase_spread));
-        }
-        for _ in &system.nodes {
-            visit(&self.damping);
-        }
-        for _ in &system.shaft_segments {
-            visit(&self.shaft_stiffness);
-        }
-        for _ in &system.pedestals {
-            visit(&self.pedestal_stiffness);
-        }
-        for b in &system.bearings {
-            if matches!(b.kind, BearingKind::Ball { .. }) {
-                visit(&self.bearing_contact_stiffness);
-                visit(&self.bearing_clearance);
-            }
-        }
-        for _ in &system.rubs {
-            visit(&self.rub_clearance);
-        }
+        factors
     }
 
     /// `system` with every factor applied, each from one draw of `unit` (uniform in [0, 1)),
