@@ -3,28 +3,28 @@ rule_files:
   - alerts.yml
 evaluation_interval: 1m
 tests:
-  # A machine whose probability rises past 0.5 and stays: the alert fires after 10 minutes
-  # above, not before; a healthy machine beside it never does.
+  # A machine whose evidence turns to rub and stays: the alert fires after 5 minutes of it,
+  # not before; a marginal machine beside it never does.
   - interval: 1m
     input_series:
-      - series: 'rotordiag_machine_rub_probability{machine="rig-7",sensor="7y"}'
-        values: "0.05 0.1 0.2 0.7 0.8x20"
-      - series: 'rotordiag_machine_rub_probability{machine="rig-3",sensor="7y"}'
-        values: "0.05x25"
+      - series: 'rotordiag_machine_evidence{machine="rig-7",sensor="7y"}'
+        values: "0 0 1 2x20"
+      - series: 'rotordiag_machine_evidence{machine="rig-3",sensor="7y"}'
+        values: "1x25"
     alert_rule_test:
-      - eval_time: 10m
-        alertname: MachineRubProbabilityHigh
+      - eval_time: 5m
+        alertname: MachineRubEvidence
         exp_alerts: []
-      - eval_time: 14m
-        alertname: MachineRubProbabilityHigh
+      - eval_time: 10m
+        alertname: MachineRubEvidence
         exp_alerts:
           - exp_labels:
               severity: warning
               machine: rig-7
               sensor: 7y
             exp_annotations:
-              summary: "rig-7 7y: rub-impact likely"
-              description: "The model-based probability of rub on rig-7 at sensor 7y has been 80% (above 50%) for 10 minutes. See GET /v1/machines/{id}/health for the trend and the evidence lines."
+              summary: "rig-7 7y: rub-impact found"
+              description: "The sequential test over the latest measurements of rig-7 at sensor 7y at one operating point reads rub (at most 1% of healthy machines do within ten measurements). See GET /v1/machines/{id}/health for its evidence, the trend and the evidence lines."
   # The last measurement two days old: stale after its 30 minutes.
   - interval: 1m
     input_series:

@@ -4,17 +4,18 @@
 groups:
   - name: rotordiag-machines
     rules:
-      - alert: MachineRubProbabilityHigh
-        expr: rotordiag_machine_rub_probability > 0.5
-        for: 10m
+      - alert: MachineRubEvidence
+        expr: rotordiag_machine_evidence == 2
+        for: 5m
         labels:
           severity: warning
         annotations:
-          summary: "{{ $labels.machine }} {{ $labels.sensor }}: rub-impact likely"
+          summary: "{{ $labels.machine }} {{ $labels.sensor }}: rub-impact found"
           description: >-
-            The model-based probability of rub on {{ $labels.machine }} at sensor
-            {{ $labels.sensor }} has been {{ $value | humanizePercentage }} (above 50%) for 10
-            minutes. See GET /v1/machines/{id}/health for the trend and the evidence lines.
+            The sequential test over the latest measurements of {{ $labels.machine }} at
+            sensor {{ $labels.sensor }} at one operating point reads rub (at most 1% of
+            healthy machines do within ten measurements). See GET /v1/machines/{id}/health
+            for its evidence, the trend and the evidence lines.
       - alert: MachineMeasurementStale
         expr: time() - rotordiag_machine_last_measurement_timestamp_seconds > 86400
         for: 30m

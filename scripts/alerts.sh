@@ -3,7 +3,7 @@
 # configuration (docker/prometheus.yml, its target and rule path pointed at this machine, its
 # intervals shortened) and the alerting rules of docker/alerts.yml: a machine gets one
 # measurement simulated from the preset with its rub clearance halved, and the rub alert must
-# go pending for that machine and sensor. (It fires after its 10 minutes; promtool's unit
+# go pending for that machine and sensor. (It fires after its 5 minutes; promtool's unit
 # tests, docker/alerts.test.yml, cover the timing.)
 #
 #   bash scripts/alerts.sh
@@ -48,17 +48,17 @@ curl -sf "localhost:8185/v1/machines/$machine/measurements" -H 'content-type: ap
 curl -sf localhost:9093/api/v1/rules | python3 -c '
 import json, sys
 names = [r["name"] for g in json.load(sys.stdin)["data"]["groups"] for r in g["rules"]]
-assert "MachineRubProbabilityHigh" in names, names
+assert "MachineRubEvidence" in names, names
 print("rules loaded:", ", ".join(names))'
 for _ in $(seq 60); do
     alerts=$(curl -sf localhost:9093/api/v1/alerts)
     if echo "$alerts" | python3 -c '
 import json, sys
 alerts = json.load(sys.stdin)["data"]["alerts"]
-hits = [a for a in alerts if a["labels"].get("alertname") == "MachineRubProbabilityHigh"
+hits = [a for a in alerts if a["labels"].get("alertname") == "MachineRubEvidence"
         and a["labels"].get("machine") == "alert-rig" and a["labels"].get("sensor") == "7y"]
 sys.exit(0 if hits else 1)'; then
-        echo "Prometheus: MachineRubProbabilityHigh is $(echo "$alerts" | python3 -c 'import json,sys; print(json.load(sys.stdin)["data"]["alerts"][0]["state"])') for alert-rig 7y"
+        echo "Prometheus: MachineRubEvidence is $(echo "$alerts" | python3 -c 'import json,sys; print(json.load(sys.stdin)["data"]["alerts"][0]["state"])') for alert-rig 7y"
         exit 0
     fi
     sleep 1

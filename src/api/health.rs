@@ -80,9 +80,14 @@ pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse,
             .filter_map(|latest| {
                 let machine = named.get(&latest.machine_id)?;
                 machine.spec.sensor(&latest.sensor)?;
-                Some(SensorFigures::of(&machine.spec.name, latest))
+                let evidence = crate::machines::sensor_evidence(
+                    machines.as_ref(),
+                    &latest.machine_id,
+                    &latest.sensor,
+                );
+                Some(evidence.map(|e| SensorFigures::of(&machine.spec.name, latest, e)))
             })
-            .collect();
+            .collect::<Result<_, _>>()?;
         figures.sort_by(|a, b| (&a.machine, &a.sensor).cmp(&(&b.machine, &b.sensor)));
         Ok::<_, crate::jobs::StoreError>((store.count_by_state()?, figures))
     })

@@ -16,6 +16,7 @@ use super::extract::{ApiQuery, JsonBody, off_runtime};
 use crate::diagnosis::Verdict;
 use crate::machines::{
     Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written, now, rfc3339,
+    sensor_evidence,
 };
 use crate::model::RotorSystem;
 
@@ -410,6 +411,10 @@ pub struct SensorHealth {
     pub latest_measurement: Option<String>,
     /// The newest `trend` measurements (default 100), oldest first.
     pub trend: Vec<TrendView>,
+    /// Evidence over time: the sequential test over the latest measurements at the latest's
+    /// operating point (references and `unlike_model` readings left out). What the alerting
+    /// rules read; none before the first model-based measurement.
+    pub evidence: Option<crate::assessment::SequentialReading>,
 }
 
 /// A machine's health.
@@ -456,7 +461,9 @@ fn machine_health(
     for sensor in &machine.spec.sensors {
         let latest = state.machines.latest(&machine.id, &sensor.name)?;
         let points = state.machines.trend(&machine.id, &sensor.name, trend)?;
+        let evidence = sensor_evidence(state.machines.as_ref(), &machine.id, &sensor.name)?;
         sensors.push(SensorHealth {
+            evidence,
             sensor: sensor.name.clone(),
             latest_taken_at: latest.as_ref().map(|m| rfc3339(m.taken_at)),
             latest_measurement: latest.as_ref().map(|m| m.id.clone()),

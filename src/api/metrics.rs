@@ -106,6 +106,10 @@ pub const MACHINE_RUB_PROBABILITY: &str = "rotordiag_machine_rub_probability";
 pub const MACHINE_CONTACT_FRACTION: &str = "rotordiag_machine_contact_fraction";
 /// The latest verdict: 0 healthy, 1 marginal, 2 rub.
 pub const MACHINE_VERDICT: &str = "rotordiag_machine_verdict";
+/// The sequential test over the latest measurements: 0 healthy, 1 marginal, 2 rub.
+pub const MACHINE_EVIDENCE: &str = "rotordiag_machine_evidence";
+/// How many measurements the sequential test's reading took.
+pub const MACHINE_EVIDENCE_MEASUREMENTS: &str = "rotordiag_machine_evidence_measurements";
 /// When the latest measurement was taken, s since the Unix epoch.
 pub const MACHINE_LAST_MEASUREMENT: &str = "rotordiag_machine_last_measurement_timestamp_seconds";
 /// The latest spectrum's strongest mixed lines, m.
@@ -124,11 +128,17 @@ pub struct SensorFigures {
     pub reading: Reading,
     /// The strongest mixed lines: label and amplitude, m.
     pub mixed_lines: Vec<(String, f64)>,
+    /// The sequential test over the latest measurements at the latest's operating point.
+    pub evidence: Option<crate::assessment::SequentialReading>,
 }
 
 impl SensorFigures {
     /// The figures of the latest measurement `m` of `machine`.
-    pub fn of(machine: &str, m: &StoredMeasurement) -> Self {
+    pub fn of(
+        machine: &str,
+        m: &StoredMeasurement,
+        evidence: Option<crate::assessment::SequentialReading>,
+    ) -> Self {
         let (probability, contact_fraction) = verdict_figures(&m.report);
         let mut mixed: Vec<(String, f64)> = m
             .report
@@ -147,6 +157,7 @@ impl SensorFigures {
             contact_fraction,
             reading: m.report.verdict.reading,
             mixed_lines: mixed,
+            evidence,
         }
     }
 }
@@ -169,7 +180,7 @@ type Gauge = (
 /// The machine gauges: one series per machine and sensor (per line for the mixed lines), so
 /// their number is bounded by `--max-machines`; a deleted machine's series go with it.
 fn render_machines(text: &mut String, machines: &[SensorFigures]) {
-    let gauges: [Gauge; 4] = [
+    let gauges: [Gauge; 6] = [
         (
             MACHINE_RUB_PROBABILITY,
             "The latest measurement's model-based probability of rub, 0 to 1.",
@@ -191,6 +202,22 @@ fn render_machines(text: &mut String, machines: &[SensorFigures]) {
                     Reading::UnlikeModel => -1.0,
                 })
             },
+        ),
+        (
+            MACHINE_EVIDENCE,
+            "The sequential test over the latest measurements at one operating point (1% false alarms per ten healthy measurements): 0 healthy, 1 marginal, 2 rub.",
+            |f| {
+                f.evidence.as_ref().map(|e| match e.reading {
+                    Reading::Rub => 2.0,
+                    Reading::Healthy => 0.0,
+                    _ => 1.0,
+                })
+            },
+        ),
+        (
+            MACHINE_EVIDENCE_MEASUREMENTS,
+            "How many of the latest measurements the sequential test judged together.",
+            |f| f.evidence.as_ref().map(|e| e.measurements as f64),
         ),
         (
             MACHINE_LAST_MEASUREMENT,

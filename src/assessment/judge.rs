@@ -24,6 +24,7 @@ use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, li
 use super::population::{Population, Response};
 use crate::diagnosis::{
     Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate, Verdict,
+    Z_HEALTHY, Z_RUB,
 };
 use crate::signal::{combination_label, half_order_label};
 
@@ -34,9 +35,6 @@ pub const MAX_FALSE_ALARM_RATE: f64 = 0.01;
 /// Share of healthy rigs scoring above the healthy threshold: at most this many healthy
 /// records read marginal (or rub).
 pub const HEALTHY_MARGIN_RATE: f64 = 0.05;
-/// The standard normal's upper 1% and 5% points.
-const Z_RUB: f64 = 2.326_347_874;
-const Z_HEALTHY: f64 = 1.644_853_627;
 /// Fewest rubbing rigs a classifier is trained on.
 const MIN_RUBBING: usize = 4;
 /// Folds of the cross-validation.

@@ -13,6 +13,7 @@ mod fleet;
 mod judge;
 mod population;
 mod references;
+mod sequential;
 
 pub use diagnose::{
     MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, POPULATION_SPEED_STEP, PopulationCache,
@@ -35,4 +36,8 @@ pub use population::{
 pub use references::{
     MAX_RATIO_OFFSET, MAX_REFERENCES, MAX_SPEED_OFFSET, MIN_EFFECTIVE_RIGS, ROUND_RIGS, ROUNDS,
     Reference, calibrate, rig_weights, speed_offset_reason, verdict_weights,
+};
+pub use sequential::{
+    Look, MAX_SCATTER_SHARE, OPERATING_POINT_TOLERANCE, PRIOR_LOOKS, SEQUENTIAL_FALSE_ALARM_RATE,
+    SEQUENTIAL_WINDOW, SequentialReading, SequentialTest,
 };

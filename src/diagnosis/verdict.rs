@@ -140,6 +140,29 @@ pub struct PopulationSummary {
     pub calibration: Option<Calibration>,
 }
 
+/// The standard normal's upper 1% point: a model verdict reads rub this many healthy-score
+/// standard deviations above the healthy rigs' mean.
+pub const Z_RUB: f64 = 2.326_347_874;
+/// The standard normal's upper 5% point: a model verdict reads healthy below this many.
+pub const Z_HEALTHY: f64 = 1.644_853_627;
+
+/// A model verdict's score as a standard score: how many standard deviations of the healthy
+/// rigs' scores it sits above their mean, recovered from the two thresholds (which sit
+/// [`Z_RUB`] and [`Z_HEALTHY`] of them above it). None when the thresholds do not give a
+/// spread (not a model verdict, or a population without one).
+pub fn standard_score(indicator: f64, rub_threshold: f64, healthy_threshold: f64) -> Option<f64> {
+    let spread = (rub_threshold - healthy_threshold) / (Z_RUB - Z_HEALTHY);
+    let z = (indicator - healthy_threshold) / spread + Z_HEALTHY;
+    (spread > 0.0 && z.is_finite()).then_some(z)
+}
+
+impl PopulationSummary {
+    /// `indicator` (the verdict's score) as a [`standard_score`].
+    pub fn standard_score(&self, indicator: f64) -> Option<f64> {
+        standard_score(indicator, self.rub_threshold, self.healthy_threshold)
+    }
+}
+
 /// The family narrowed to one machine by its healthy references: Bayesian model updating of
 /// the declared uncertainty by importance sampling in rounds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

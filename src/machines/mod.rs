@@ -19,8 +19,8 @@ pub use measurement::{
     pick_references,
 };
 pub use store::{
-    MACHINE_INTEGRITY_SCHEMA, MACHINE_SCHEMA, MachineStore, MeasurementQuery, MeasurementSummary,
-    TrendPoint, Written, verdict_figures,
+    EVIDENCE_LOOKBACK, MACHINE_INTEGRITY_SCHEMA, MACHINE_SCHEMA, MachineStore, MeasurementQuery,
+    MeasurementSummary, TrendPoint, Written, sensor_evidence, verdict_figures,
 };
 
 /// Most sensors a machine has.

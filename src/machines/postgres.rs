@@ -9,7 +9,7 @@ use super::Machine;
 use super::measurement::{ReferenceMark, StoredMeasurement};
 use super::store::{
     MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, corrupt,
-    reading_from_text, reading_text, verdict_figures, version_column, version_from,
+    model_figures, reading_from_text, reading_text, verdict_figures, version_column, version_from,
 };
 use crate::jobs::{PgStore, StoreError, bigint, waveform_bytes, waveform_samples};
 
@@ -65,9 +65,22 @@ fn row_to_measurement(row: &Row) -> Result<StoredMeasurement, StoreError> {
 }
 
 const SUMMARY_COLUMNS: &str =
-    "id, sensor, taken_at, reading, probability, contact_fraction, reference IS NOT NULL";
+    "id, sensor, taken_at, reading, probability, contact_fraction, reference IS NOT NULL,
+     (report #>> '{verdict,indicator}')::float8,
+     (report #>> '{verdict,population,rub_threshold}')::float8,
+     (report #>> '{verdict,population,healthy_threshold}')::float8,
+     (report #>> '{verdict,population,speeds_rpm,0}')::float8,
+     (report #>> '{verdict,population,speeds_rpm,1}')::float8";
 
 fn row_to_summary(row: &Row) -> Result<MeasurementSummary, StoreError> {
+    let figures = [
+        row.try_get(7)?,
+        row.try_get(8)?,
+        row.try_get(9)?,
+        row.try_get(10)?,
+        row.try_get(11)?,
+    ];
+    let (standard_score, population_speeds_rpm) = model_figures(figures);
     Ok(MeasurementSummary {
         id: row.try_get(0)?,
         sensor: row.try_get(1)?,
@@ -76,6 +89,8 @@ fn row_to_summary(row: &Row) -> Result<MeasurementSummary, StoreError> {
         probability: row.try_get(4)?,
         contact_fraction: row.try_get(5)?,
         reference: row.try_get(6)?,
+        standard_score,
+        population_speeds_rpm,
     })
 }
 

@@ -104,6 +104,57 @@ pub struct MeasurementSummary {
     pub contact_fraction: Option<f64>,
     /// Whether it is one of the machine's healthy references.
     pub reference: bool,
+    /// Model basis: the verdict's score as a standard score, standard deviations of the
+    /// family's healthy scores above their mean (what the sequential test reads).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub standard_score: Option<f64>,
+    /// Model basis: the speeds its population was simulated at (LP, HP), rpm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub population_speeds_rpm: Option<[f64; 2]>,
+}
+
+impl MeasurementSummary {
+    /// The measurement as a look of the sequential test: none for a reference, a verdict
+    /// that is not model-based, or one that reads unlike the model (evidence of neither).
+    pub fn look(&self) -> Option<crate::assessment::Look> {
+        if self.reference || self.reading == Reading::UnlikeModel {
+            return None;
+        }
+        Some(crate::assessment::Look {
+            standard_score: self.standard_score?,
+            speeds_rpm: self.population_speeds_rpm?,
+        })
+    }
+}
+
+/// Measurements a sensor's evidence over time looks back through for the latest operating
+/// point's window.
+pub const EVIDENCE_LOOKBACK: u64 = 50;
+
+/// A sensor's evidence over time: the sequential test ([`crate::assessment::SequentialTest`])
+/// over its latest measurements at the latest's operating point; none before the first
+/// model-based measurement.
+pub fn sensor_evidence(
+    store: &dyn MachineStore,
+    machine_id: &str,
+    sensor: &str,
+) -> Result<Option<crate::assessment::SequentialReading>, StoreError> {
+    let looks: Vec<_> = store
+        .trend(machine_id, sensor, EVIDENCE_LOOKBACK)?
+        .iter()
+        .filter_map(MeasurementSummary::look)
+        .collect();
+    Ok(crate::assessment::SequentialTest::shared().judge(&looks))
+}
+
+/// The standard score and population speeds from the report's figures as the stores read
+/// them: the indicator, the rub and healthy thresholds, and the LP and HP speeds.
+pub(crate) fn model_figures(figures: [Option<f64>; 5]) -> (Option<f64>, Option<[f64; 2]>) {
+    let [indicator, rub, healthy, lp, hp] = figures;
+    let score = indicator
+        .zip(rub.zip(healthy))
+        .and_then(|(i, (r, h))| crate::diagnosis::standard_score(i, r, h));
+    (score, lp.zip(hp).map(|(lp, hp)| [lp, hp]))
 }
 
 /// One point of a sensor's health trend.
@@ -350,6 +401,14 @@ pub(crate) fn reading_from_text(text: &str) -> Reading {
 
 fn row_to_summary(row: &rusqlite::Row<'_>) -> rusqlite::Result<MeasurementSummary> {
     let reading: String = row.get(3)?;
+    let figures = [
+        row.get(7)?,
+        row.get(8)?,
+        row.get(9)?,
+        row.get(10)?,
+        row.get(11)?,
+    ];
+    let (standard_score, population_speeds_rpm) = model_figures(figures);
     Ok(MeasurementSummary {
         id: row.get(0)?,
         sensor: row.get(1)?,
@@ -358,11 +417,18 @@ fn row_to_summary(row: &rusqlite::Row<'_>) -> rusqlite::Result<MeasurementSummar
         probability: row.get(4)?,
         contact_fraction: row.get(5)?,
         reference: row.get::<_, Option<String>>(6)?.is_some(),
+        standard_score,
+        population_speeds_rpm,
     })
 }
 
 const SUMMARY_COLUMNS: &str =
-    "id, sensor, taken_at, reading, probability, contact_fraction, reference";
+    "id, sensor, taken_at, reading, probability, contact_fraction, reference,
+     json_extract(report, '$.verdict.indicator'),
+     json_extract(report, '$.verdict.population.rub_threshold'),
+     json_extract(report, '$.verdict.population.healthy_threshold'),
+     json_extract(report, '$.verdict.population.speeds_rpm[0]'),
+     json_extract(report, '$.verdict.population.speeds_rpm[1]')";
 
 fn measurements_where(
     c: &Connection,

@@ -107,22 +107,23 @@ fn gauge(text: &str, series: &str) -> Option<f64> {
         .and_then(|rest| rest.trim().parse().ok())
 }
 
-/// The alert rule's threshold on the rub probability, read from the rule file.
-fn alert_threshold() -> f64 {
+/// The rub alert's value of the evidence gauge (the sequential test's reading), read from the
+/// rule file.
+fn alert_value() -> f64 {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docker/alerts.yml");
     let rules: Value = serde_yaml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let expr = rules["groups"][0]["rules"]
         .as_array()
         .unwrap()
         .iter()
-        .find(|r| r["alert"] == "MachineRubProbabilityHigh")
+        .find(|r| r["alert"] == "MachineRubEvidence")
         .expect("the rub alert")["expr"]
         .as_str()
         .unwrap()
         .to_owned();
-    let (metric, threshold) = expr.split_once('>').expect("metric > threshold");
-    assert_eq!(metric.trim(), "rotordiag_machine_rub_probability");
-    threshold.trim().parse().unwrap()
+    let (metric, value) = expr.split_once("==").expect("metric == value");
+    assert_eq!(metric.trim(), "rotordiag_machine_evidence");
+    value.trim().parse().unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -196,7 +197,8 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
     assert_eq!(trend.len(), 11, "3 references and 8 measurements");
     let stream = &trend[3..];
     let p = |point: &Value| point["probability"].as_f64().unwrap();
-    let threshold = alert_threshold();
+    // Above even odds once contact is well under way.
+    let threshold = 0.5;
     for (point, contact) in stream.iter().zip(&truth) {
         if *contact == 0.0 {
             assert!(p(point) < threshold, "no contact yet, read {point}");
@@ -228,18 +230,29 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
     );
     assert_ne!(sensor["latest"]["reading"], "healthy", "{sensor}");
 
-    // The metrics carry the latest verdict: its probability above the alert rule's threshold
-    // when it reads rub, the verdict gauge at -1 when it reads unlike the model.
+    // Evidence over time: the stream's measurements at 2000 rpm judged together (the
+    // references at their own speeds and the readings unlike the model left out); the rubs
+    // at its end make it read rub, decided by the latest run.
+    let evidence = &sensor["evidence"];
+    let judged = evidence["measurements"].as_u64().unwrap();
+    let modelled = stream
+        .iter()
+        .filter(|p| p["reading"] != "unlike_model")
+        .count() as u64;
+    assert_eq!(judged, modelled, "{evidence}");
+    assert_eq!(evidence["reading"], "rub", "{evidence}");
+    assert!(
+        evidence["decided_after"].as_u64().unwrap() <= judged,
+        "{evidence}"
+    );
+
+    // The metrics carry the evidence, at the alert rule's value, and the latest verdict (the
+    // verdict gauge at -1 when it reads unlike the model).
     let text = server.metrics().await;
+    let series = "rotordiag_machine_evidence{machine=\"rig-7\",sensor=\"7y\"}";
+    assert_eq!(gauge(&text, series), Some(alert_value()), "{text}");
     let latest_reading = stream[7]["reading"].as_str().unwrap();
-    if latest_reading == "rub" {
-        let series = "rotordiag_machine_rub_probability{machine=\"rig-7\",sensor=\"7y\"}";
-        let latest = gauge(&text, series).expect("the gauge is exported");
-        assert!(
-            latest > alert_threshold(),
-            "{latest} under the alert threshold"
-        );
-    } else {
+    if latest_reading == "unlike_model" {
         let series = "rotordiag_machine_verdict{machine=\"rig-7\",sensor=\"7y\"}";
         assert_eq!(gauge(&text, series), Some(-1.0), "{latest_reading}");
     }

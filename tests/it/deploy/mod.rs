@@ -175,6 +175,7 @@ async fn the_machine_health_dashboard_and_the_alerts_query_declared_gauges() {
     for wanted in [
         "rotordiag_machine_rub_probability",
         "rotordiag_machine_contact_fraction",
+        "rotordiag_machine_evidence",
         "rotordiag_machine_last_measurement_timestamp_seconds",
         "rotordiag_machine_mixed_line_amplitude_metres",
     ] {
