@@ -8,8 +8,8 @@ use rotordiag::assessment::{
     FleetSettings, Judge, Look, MAX_SCATTER_SHARE, Population, PopulationSettings, RigWeights,
     SEQUENTIAL_WINDOW, SequentialTest, measure,
 };
-use rotordiag::diagnosis::{DiagnosisOptions, Reading, SpeedSource, diagnose_spectrum};
-use rotordiag::model::{RigSampler, preset};
+use rotordiag::diagnosis::{DiagnosisOptions, Reading, SpeedSource, Z_RUB, diagnose_spectrum};
+use rotordiag::model::{RigSampler, RotorSystem, preset};
 use rotordiag::simulation::{Channel, Direction, Progress};
 
 const SPEEDS_RPM: [f64; 2] = [2230.0, 2230.0 * 1.53];
@@ -85,7 +85,7 @@ const STREAM_RIGS: usize = 10;
 const STREAM_LOOKS: usize = 5;
 const STREAM_SEED: u64 = 777;
 
-/// Rigs of the family (their own seed), each measured five times at 2100 / 3150 rpm with
+/// Rigs of the family (their own seed), each measured five times at 2230 / 3412 rpm with
 /// fresh noise and speeds jittered by up to 0.2%, judged against one population: at most one
 /// healthy stream in ten reads rub at any look (α = 1% per stream; the fleets measure a few
 /// per cent of single-verdict false alarms, from rigs at the family's edge).
@@ -124,45 +124,76 @@ fn healthy_rigs_measured_again_and_again_rarely_read_rub() {
     let test = SequentialTest::shared();
     let mut sampler = RigSampler::new(STREAM_SEED);
     let uncertainty = system.uncertainty();
-    let mut alarms = Vec::new();
+    let (mut alarms, mut rubs, mut found, mut found_singly) = (Vec::new(), 0, 0, 0);
     for k in 0..STREAM_RIGS {
-        let mut rig = sampler.rig(&system, &uncertainty);
-        rig.rubs.clear();
-        let mut stream = Vec::new();
-        for look in 0..STREAM_LOOKS {
-            let jitter = 1.0 + 0.002 * (2.0 * sampler.unit() - 1.0);
-            let speeds = SPEEDS_RPM.map(|rpm| rpm * jitter);
-            let noise_seed = STREAM_SEED ^ ((k * STREAM_LOOKS + look) as u64 + 1) << 16;
-            let (records, _) = measure(&rig, speeds, &fleet, noise_seed).unwrap();
-            let hz = speeds.map(|rpm| rpm / 60.0);
-            let options = DiagnosisOptions {
-                speeds: SpeedSource::Exact {
-                    n1_hz: hz[0],
-                    n2_hz: hz[1],
-                },
-                ..DiagnosisOptions::default()
-            };
-            let index = diagnose_spectrum(&records.spectra[0], None, &options)
-                .unwrap()
-                .verdict;
-            let verdict = judge.verdict(&[&records.reading(0, hz)], hz, &index);
-            if verdict.reading == Reading::UnlikeModel {
-                continue;
-            }
-            let population = verdict.population.as_ref().unwrap();
-            stream.push(Look {
-                standard_score: population.standard_score(verdict.indicator).unwrap(),
-                speeds_rpm: speeds,
-            });
-        }
-        let reading = test.judge(&stream);
-        println!("healthy rig {k}: scores {stream:?} → {reading:?}");
+        let rubbing = sampler.rig(&system, &uncertainty);
+        let mut healthy = rubbing.clone();
+        healthy.rubs.clear();
+        let (stream, _) = stream_of(&healthy, &judge, &fleet, &mut sampler, 2 * k);
+        println!(
+            "healthy rig {k}: scores {stream:?} → {:?}",
+            test.judge(&stream)
+        );
         if ever_reads_rub(test, &stream) {
             alarms.push(k);
         }
+        // The same rig with its limiter: reported, not asserted (a light rub may stay below
+        // the bound, as it stays below a single verdict's).
+        let (stream, contact) = stream_of(&rubbing, &judge, &fleet, &mut sampler, 2 * k + 1);
+        if contact >= 0.02 && !stream.is_empty() {
+            rubs += 1;
+            let reading = test.judge(&stream).unwrap();
+            found += usize::from(reading.reading == Reading::Rub);
+            found_singly += usize::from(stream.last().unwrap().standard_score >= Z_RUB);
+            println!("rubbing rig {k}: contact ≥ {contact:.3} → {reading:?}");
+        }
     }
+    println!(
+        "rubbing streams with at least 2% contact: {found} of {rubs} read rub after {STREAM_LOOKS} measurements; {found_singly} by their latest verdict alone"
+    );
     assert!(
         alarms.len() <= 1,
         "healthy streams that read rub: {alarms:?}"
     );
+}
+
+/// `rig` measured [`STREAM_LOOKS`] times at speeds jittered by up to 0.2%, with fresh noise:
+/// the looks of its model-based verdicts (those unlike the model left out), and the least
+/// contact fraction of its records.
+fn stream_of(
+    rig: &RotorSystem,
+    judge: &Judge,
+    fleet: &FleetSettings,
+    sampler: &mut RigSampler,
+    stream: usize,
+) -> (Vec<Look>, f64) {
+    let (mut looks, mut least_contact) = (Vec::new(), f64::INFINITY);
+    for look in 0..STREAM_LOOKS {
+        let jitter = 1.0 + 0.002 * (2.0 * sampler.unit() - 1.0);
+        let speeds = SPEEDS_RPM.map(|rpm| rpm * jitter);
+        let noise_seed = STREAM_SEED ^ ((stream * STREAM_LOOKS + look) as u64 + 1) << 16;
+        let (records, contact) = measure(rig, speeds, fleet, noise_seed).unwrap();
+        least_contact = least_contact.min(contact);
+        let hz = speeds.map(|rpm| rpm / 60.0);
+        let options = DiagnosisOptions {
+            speeds: SpeedSource::Exact {
+                n1_hz: hz[0],
+                n2_hz: hz[1],
+            },
+            ..DiagnosisOptions::default()
+        };
+        let index = diagnose_spectrum(&records.spectra[0], None, &options)
+            .unwrap()
+            .verdict;
+        let verdict = judge.verdict(&[&records.reading(0, hz)], hz, &index);
+        if verdict.reading == Reading::UnlikeModel {
+            continue;
+        }
+        let population = verdict.population.as_ref().unwrap();
+        looks.push(Look {
+            standard_score: population.standard_score(verdict.indicator).unwrap(),
+            speeds_rpm: speeds,
+        });
+    }
+    (looks, least_contact)
 }
