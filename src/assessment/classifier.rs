@@ -62,12 +62,9 @@ impl Logistic {
     pub fn fit(rows: &[&[f64]], labels: &[bool], weights: &[f64], ridge: f64) -> Self {
         let standardiser = Standardiser::fit(rows);
         let dims = rows[0].len();
+        let standardised: Vec<Vec<f64>> = rows.iter().map(|r| standardiser.apply(r)).collect();
         let x = DMatrix::from_fn(rows.len(), dims + 1, |i, j| {
-            if j == dims {
-                1.0
-            } else {
-                standardiser.apply(rows[i])[j]
-            }
+            if j == dims { 1.0 } else { standardised[i][j] }
         });
         let mut beta = DVector::zeros(dims + 1);
         for _ in 0..ITERATIONS {

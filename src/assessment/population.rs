@@ -29,8 +29,10 @@ pub struct PopulationSettings {
     pub threads: usize,
 }
 
-/// Rigs in a default population: 64 rigs, 128 simulations.
-pub const DEFAULT_RIGS: usize = 64;
+/// Rigs in a default population: 128 rigs, 256 simulations. Against 64, the same held-out
+/// rigs at four operating points read rub falsely at node 5 in 0 of 224 healthy records
+/// instead of 6, with as many rubs found (`examples/fixed_point_fleet`, docs/validation.md).
+pub const DEFAULT_RIGS: usize = 128;
 /// Seed of the default population. The validation fleet draws with other seeds.
 pub const DEFAULT_SEED: u64 = 0x5eed_f5a1;
 /// Transient of a population's simulation, s, started at the static equilibrium. The

@@ -1,0 +1,112 @@
+//! A quick fleet: held-out rigs at four fixed operating points, each judged at nodes 7 and 5
+//! (y) against one population per point, so that a population's size or a classifier's
+//! change can be tried in a minute rather than the validation fleet's twenty.
+//!
+//! `cargo run --release --example fixed_point_fleet [RIGS] [POPULATION_RIGS] [SEED] > out.tsv`
+//! (defaults 40, the service's default, 5): one line per record and sensor: LP rpm, rig,
+//! limiter fitted, contact fraction, sensor, standard score, reading. Summarise it with
+//! `python3 scripts/fleet_summary.py out.tsv`.
+use std::sync::atomic::AtomicBool;
+
+use rotordiag::assessment::{
+    FleetSettings, Judge, Population, PopulationSettings, RigWeights, measure,
+};
+use rotordiag::diagnosis::{DiagnosisOptions, Reading, SpeedSource, diagnose_spectrum};
+use rotordiag::model::{RigSampler, preset};
+use rotordiag::simulation::{Channel, Direction, Progress};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let rigs: usize = args.get(1).map_or(40, |a| a.parse().unwrap());
+    let pop_rigs: usize = args
+        .get(2)
+        .map_or(rotordiag::assessment::DEFAULT_RIGS, |a| a.parse().unwrap());
+    let seed: u64 = args.get(3).map_or(5, |a| a.parse().unwrap());
+    let system = preset("dual-rotor-rig").unwrap();
+    let sensors: Vec<Channel> = [7, 5]
+        .map(|node| Channel {
+            node,
+            direction: Direction::Y,
+        })
+        .to_vec();
+    for (lp, kappa) in [
+        (1700.0, 1.62),
+        (1900.0, 1.45),
+        (2450.0, 1.6),
+        (2700.0, 1.42),
+    ] {
+        let speeds = [lp, lp * kappa];
+        let cancel = AtomicBool::new(false);
+        let t = std::time::Instant::now();
+        let population = Population::simulate(
+            &system,
+            speeds,
+            sensors.clone(),
+            PopulationSettings {
+                rigs: pop_rigs,
+                ..PopulationSettings::default()
+            },
+            Progress {
+                report: &mut |_| {},
+                cancel: &cancel,
+            },
+        )
+        .unwrap();
+        eprintln!("population {:.1}s", t.elapsed().as_secs_f64());
+        let fleet = FleetSettings {
+            rigs,
+            seed,
+            lp_rpm: (lp, lp),
+            kappa: (kappa, kappa),
+            sensors: sensors.clone(),
+            transient_time: 2.0,
+            record_time: 2.0,
+            sample_rate_hz: 5000.0,
+            references: Vec::new(),
+            channel_sets: vec![vec![0]],
+        };
+        let judges: Vec<Judge> = (0..2)
+            .map(|s| Judge::train_weighted(&population, &[s], &RigWeights::family(&population)))
+            .collect();
+        let hz = speeds.map(|r| r / 60.0);
+        let options = DiagnosisOptions {
+            speeds: SpeedSource::Exact {
+                n1_hz: hz[0],
+                n2_hz: hz[1],
+            },
+            ..DiagnosisOptions::default()
+        };
+        let mut sampler = RigSampler::new(seed ^ lp as u64);
+        let uncertainty = system.uncertainty();
+        for k in 0..rigs {
+            let rubbing = sampler.rig(&system, &uncertainty);
+            let mut healthy = rubbing.clone();
+            healthy.rubs.clear();
+            for (fitted, rig) in [(false, &healthy), (true, &rubbing)] {
+                let (records, contact) =
+                    measure(rig, speeds, &fleet, 7 + 2 * k as u64 + u64::from(fitted)).unwrap();
+                for s in 0..2 {
+                    let index = diagnose_spectrum(&records.spectra[s], None, &options)
+                        .unwrap()
+                        .verdict;
+                    let v = judges[s].verdict(&[&records.reading(s, hz)], hz, &index);
+                    let z = v
+                        .population
+                        .as_ref()
+                        .and_then(|p| p.standard_score(v.indicator))
+                        .unwrap_or(f64::NAN);
+                    let r = match v.reading {
+                        Reading::Rub => "rub",
+                        Reading::Healthy => "healthy",
+                        Reading::Marginal => "marginal",
+                        Reading::UnlikeModel => "unlike",
+                    };
+                    println!(
+                        "{lp}\t{k}\t{fitted}\t{contact:.4}\t{}\t{z:.3}\t{r}",
+                        sensors[s]
+                    );
+                }
+            }
+        }
+    }
+}
