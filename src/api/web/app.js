@@ -119,6 +119,8 @@ async function loadMachineChoices() {
     for (const preset of await json("/v1/presets")) {
       choice.append(el("option", "preset " + preset.name, { value: "preset:" + preset.name }));
     }
+    // The preset by default: with the sensor's node it gives the model's verdict.
+    if (choice.options.length > 1) choice.selectedIndex = 1;
     machines = (await json("/v1/machines")).machines;
     for (const machine of machines) choice.append(el("option", "machine " + machine.name, { value: "machine:" + machine.id }));
   } catch (_) { /* a token may be needed first */ }
@@ -130,6 +132,8 @@ $("machine-choice").addEventListener("change", () => {
   const [kind, id] = $("machine-choice").value.split(":");
   const machine = kind === "machine" ? machines.find((m) => m.id === id) : null;
   sensors.disabled = !machine;
+  $("node-choice").disabled = kind !== "preset";
+  $("direction-choice").disabled = kind !== "preset";
   for (const sensor of machine ? machine.sensors : []) sensors.append(el("option", sensor.name, { value: sensor.name }));
 });
 
@@ -174,21 +178,51 @@ $("diagnose-form").addEventListener("submit", async (event) => {
       report = measurement.report;
       svg = await (await api(measurement.plot)).text();
     } else {
+      const node = kind === "preset" ? $("node-choice").value : "";
       const request = () => {
         const form = diagnosisForm();
         if (kind === "preset") form.append("preset", id);
+        if (node !== "") {
+          form.append("node", node);
+          form.append("direction", $("direction-choice").value);
+        }
         const reference = $("reference-file").files[0];
         if (reference) form.append("baseline", reference, reference.name);
         return form;
       };
-      report = await json("/v1/diagnoses", { method: "POST", body: request() });
-      svg = await (await api("/v1/diagnoses", { method: "POST", body: request(), headers: { Accept: "image/svg+xml" } })).text();
+      if (node !== "") {
+        // Judged against the machine's family: a job, followed to its end.
+        const job = await json("/v1/diagnoses?wait=60", { method: "POST", body: request() });
+        report = await finished(job);
+        svg = await (await api(`/v1/jobs/${encodeURIComponent(job.id)}/plots/spectrum.svg`)).text();
+      } else {
+        report = await json("/v1/diagnoses", { method: "POST", body: request() });
+        svg = await (await api("/v1/diagnoses", { method: "POST", body: request(), headers: { Accept: "image/svg+xml" } })).text();
+      }
     }
     showReport(report, svg);
   } catch (error) {
     showError($("diagnose-error"), error);
   }
 });
+
+/** A model-based diagnosis job's report, once the job has ended; its progress shown meanwhile. */
+async function finished(job) {
+  const status = $("diagnose-status");
+  status.hidden = false;
+  try {
+    for (;;) {
+      status.textContent = `Simulating the machine's family: ${percent(job.progress || 0)}`;
+      if (job.state === "succeeded") return job.result;
+      if (job.state === "failed") throw new ApiError(job.error.detail, job.error.field, 0);
+      if (job.state === "cancelled") throw new ApiError("The diagnosis was cancelled.", null, 0);
+      await new Promise((resolve) => setTimeout(resolve, 250));
+      job = await json(`/v1/jobs/${encodeURIComponent(job.id)}`);
+    }
+  } finally {
+    status.hidden = true;
+  }
+}
 
 function percent(x) { return (100 * x).toFixed(1) + "%"; }
 

@@ -32,6 +32,11 @@ async fn diagnose_the_rig_record(width: u32, height: u32) {
         .wait_for("const v = document.getElementById('verdict-reading'); return v && v.textContent")
         .await;
     assert_eq!(reading, "Verdict: rub", "the paper's point with rub");
+    // By default the page offers the preset and node 7: the model's verdict, not the index.
+    let basis = browser
+        .script("const dt = [...document.querySelectorAll('#verdict dt')].find(d => d.textContent === 'Basis'); return dt && dt.nextElementSibling.textContent")
+        .await;
+    assert_eq!(basis, "model", "the verdict's basis");
     let texts = browser.wait_for(SPECTRUM_TEXTS).await;
     let texts = texts.as_str().unwrap();
     for label in ["N2-N1", "2N1-N2"] {
