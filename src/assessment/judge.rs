@@ -23,8 +23,8 @@ use super::family::Family;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, line_frequency};
 use super::population::{Population, Response};
 use crate::diagnosis::{
-    Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate, Verdict,
-    Z_HEALTHY, Z_RUB,
+    Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate,
+    RubLocation, Verdict, Z_HEALTHY, Z_RUB,
 };
 use crate::signal::{combination_label, half_order_label};
 
@@ -73,6 +73,7 @@ impl AssessmentError {
 #[derive(Debug, Clone)]
 struct RubCase {
     row: Vec<f64>,
+    touching_node: Option<u32>,
     contact_fraction: f64,
     clearance: f64,
     max_normal_force: f64,
@@ -223,6 +224,7 @@ impl Judge {
                 let rig = &population.rigs[*i];
                 RubCase {
                     row: row.clone(),
+                    touching_node: rig.rubbing.touching_node,
                     contact_fraction: rig.rubbing.contact_fraction,
                     clearance: rig.rub_clearance,
                     max_normal_force: rig.rubbing.max_normal_force,
@@ -361,15 +363,18 @@ impl Judge {
         };
         let contributions = classifier.contributions(&row);
         let threshold = self.summary.rub_threshold;
+        let (estimate, location) = matches!(reading, Reading::Rub | Reading::Marginal)
+            .then(|| self.estimate(classifier, &row))
+            .flatten()
+            .map_or((None, None), |(e, l)| (Some(e), l));
         Verdict {
             rub_impact: reading == Reading::Rub,
             marginal: reading == Reading::Marginal,
             reading,
             probability: Some(probability),
             false_alarm_rate: Some(false_alarm_rate),
-            estimate: matches!(reading, Reading::Rub | Reading::Marginal)
-                .then(|| self.estimate(classifier, &row))
-                .flatten(),
+            estimate,
+            location,
             population: Some(self.summary.clone()),
             note: unlike,
             severity: if threshold.is_finite() && threshold != 0.0 {
@@ -416,6 +421,7 @@ impl Judge {
             probability: None,
             false_alarm_rate: None,
             estimate: None,
+            location: None,
             population: Some(self.summary.clone()),
             note: Some(note),
             severity: 0.0,
@@ -473,7 +479,13 @@ impl Judge {
     }
 
     /// The rub's severity from the rubbing rigs nearest `row`.
-    fn estimate(&self, classifier: &Logistic, row: &[f64]) -> Option<RubEstimate> {
+    /// The rub's severity and location from the rubbing rigs nearest `row` in the
+    /// classifier's standardised feature space.
+    fn estimate(
+        &self,
+        classifier: &Logistic,
+        row: &[f64],
+    ) -> Option<(RubEstimate, Option<RubLocation>)> {
         let z = classifier.standardiser.apply(row);
         let mut near: Vec<(f64, &RubCase)> = self
             .rub_cases
@@ -497,13 +509,32 @@ impl Judge {
                 high: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
             }
         };
-        Some(RubEstimate {
+        let estimate = RubEstimate {
             contact_fraction: interval(&|c| c.contact_fraction),
             clearance_m: interval(&|c| c.clearance),
             max_normal_force_n: interval(&|c| c.max_normal_force),
             neighbours: near.len(),
-        })
+        };
+        let nodes: Vec<u32> = near.iter().filter_map(|(_, c)| c.touching_node).collect();
+        Some((estimate, location(&nodes)))
     }
+}
+
+/// The node most of `nodes` touched at, with its share; none when none touched.
+fn location(nodes: &[u32]) -> Option<RubLocation> {
+    let mut counts: Vec<(u32, usize)> = Vec::new();
+    for &node in nodes {
+        match counts.iter_mut().find(|(n, _)| *n == node) {
+            Some((_, count)) => *count += 1,
+            None => counts.push((node, 1)),
+        }
+    }
+    let &(node, count) = counts.iter().max_by_key(|&&(_, count)| count)?;
+    Some(RubLocation {
+        node,
+        share: count as f64 / nodes.len() as f64,
+        neighbours: nodes.len(),
+    })
 }
 
 const NO_RUB_NOTE: &str = "No rig of the machine's family touches its rub limiter at these speeds, so the model gives no rub class to compare with.";

@@ -59,10 +59,12 @@ impl Default for PopulationSettings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Response {
     pub readings: Vec<LineReading>,
-    /// Fraction of the record in contact (the first limiter's), 0 to 1.
+    /// Fraction of the record in contact, 0 to 1: the limiter in contact longest.
     pub contact_fraction: f64,
-    /// Largest normal force, N.
+    /// Largest normal force at that limiter, N.
     pub max_normal_force: f64,
+    /// The node of that limiter; none when no limiter touched.
+    pub touching_node: Option<u32>,
 }
 
 /// One rig of the family, healthy and rubbing.
@@ -201,11 +203,15 @@ fn respond(
             LineReading::of_record(&samples, point.sample_rate_hz, n1, n2)
         })
         .collect();
-    let rub = result.rub.first();
+    let rub = result
+        .rub
+        .iter()
+        .max_by(|a, b| a.contact_fraction.total_cmp(&b.contact_fraction));
     Ok(Response {
         readings,
         contact_fraction: rub.map_or(0.0, |r| r.contact_fraction),
         max_normal_force: rub.map_or(0.0, |r| r.max_normal_force),
+        touching_node: rub.filter(|r| r.contact_fraction > 0.0).map(|r| r.node),
     })
 }
 

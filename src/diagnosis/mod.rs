@@ -6,7 +6,7 @@ mod verdict;
 pub use verdict::{
     BASELINE_THRESHOLD, Basis, CalibratedParameter, Calibration, EVIDENCE_LINES, Evidence,
     Interval, MARGINAL_FACTOR, PopulationSummary, RUB_INDEX_THRESHOLD, Reading, RubEstimate,
-    Verdict, Z_HEALTHY, Z_RUB, standard_score, verdict,
+    RubLocation, Verdict, Z_HEALTHY, Z_RUB, standard_score, verdict,
 };
 
 use serde::{Deserialize, Serialize};

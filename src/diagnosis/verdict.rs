@@ -97,6 +97,19 @@ pub struct RubEstimate {
     pub neighbours: usize,
 }
 
+/// Which rub limiter is touching, from the simulated rigs that read most like this
+/// measurement: the limiter most of them touched at.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RubLocation {
+    /// The node of the limiter.
+    pub node: u32,
+    /// The share of those rigs that touched there, 0 to 1 (the rest touched elsewhere).
+    pub share: f64,
+    /// How many rigs that share is of.
+    pub neighbours: usize,
+}
+
 /// What a model-based verdict was judged against.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -249,6 +262,10 @@ pub struct Verdict {
     /// Model basis, when it reads rub or marginal: the rub's severity with intervals.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub estimate: Option<RubEstimate>,
+    /// Model basis, when it reads rub or marginal: which rub limiter is touching (with more
+    /// than one, the one the rigs that read most like it touched at).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub location: Option<RubLocation>,
     /// Model basis: the population judged against.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub population: Option<PopulationSummary>,
@@ -393,6 +410,7 @@ pub fn verdict(peaks: &[LabelledPeak], baseline: Option<(&[LabelledPeak], f64)>)
         probability: None,
         false_alarm_rate: None,
         estimate: None,
+        location: None,
         population: None,
         note: None,
         severity,

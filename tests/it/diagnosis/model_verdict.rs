@@ -115,6 +115,9 @@ fn held_out_rigs_read_as_their_truth() {
                     assert_eq!(verdict.reading, Reading::Healthy, "{verdict:?}");
                     continue;
                 };
+                // The preset's one limiter, at node 7, is where every rubbing rig touched.
+                let location = verdict.location.as_ref().expect("a rub has a location");
+                assert_eq!((location.node, location.share), (7, 1.0), "{location:?}");
                 let c = estimate.contact_fraction;
                 assert!(c.low <= c.value && c.value <= c.high, "{estimate:?}");
                 assert!(
