@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use serde::Serialize;
 
 use super::failure::{FailureCode, JobFailure};
-use super::runner::JobRequest;
+use super::request::JobRequest;
 use crate::assessment::{AssessmentError, PopulationSettings, diagnose_against_model};
 use crate::simulation::{CascadeError, Progress, SimulationError, cascade, simulate};
 

@@ -4,13 +4,15 @@
 mod execute;
 mod failure;
 mod postgres;
+mod request;
 mod runner;
 mod store;
 
 pub use failure::{FailureCode, JobFailure};
 pub use postgres::PgStore;
 pub(crate) use postgres::bigint;
-pub use runner::{JobRequest, JobRunner, JobView, RunnerConfig, RunnerError, replica_name};
+pub use request::JobRequest;
+pub use runner::{JobRunner, JobView, RunnerConfig, RunnerError, replica_name};
 pub use store::{
     Attempt, CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
     SCHEMA_VERSION, SqliteStore, StoreError, waveform_bytes, waveform_samples,

@@ -16,74 +16,15 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, Weak};
 use std::time::Duration;
 
-use serde::{Deserialize, Serialize};
 use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore, watch};
 
 use super::execute::{Controls, Failure, execute};
 use super::failure::{FailureCode, JobFailure};
+use super::request::JobRequest;
 use super::store::{
     Attempt, CancelOutcome, JobEvent, JobRecord, JobState, JobStore, Lease, Retention, StoreError,
     now,
 };
-use crate::assessment::{DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings};
-use crate::model::RotorSystem;
-use crate::simulation::{CascadeRequest, SimulationRequest};
-
-/// What a job does, as stored: everything needed to run it again after a restart.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum JobRequest {
-    /// One simulation at fixed speeds.
-    Simulation {
-        system: RotorSystem,
-        simulation: SimulationRequest,
-    },
-    /// A spectrum cascade: one simulation per speed, run in parallel.
-    Cascade {
-        system: RotorSystem,
-        cascade: CascadeRequest,
-    },
-    /// A measured signal diagnosed against its machine's simulated family.
-    Diagnosis {
-        system: RotorSystem,
-        diagnosis: ModelDiagnosis,
-    },
-}
-
-impl JobRequest {
-    fn kind(&self) -> &'static str {
-        match self {
-            Self::Simulation { .. } => "simulation",
-            Self::Cascade { .. } => "cascade",
-            Self::Diagnosis { .. } => "diagnosis",
-        }
-    }
-
-    /// Speeds simulated one after another or side by side: 1, or a cascade's points.
-    fn points(&self) -> usize {
-        match self {
-            Self::Simulation { .. } | Self::Diagnosis { .. } => 1,
-            Self::Cascade { system, cascade } => cascade.points(system).map_or(1, |p| p.len()),
-        }
-    }
-
-    /// Seconds of machine time the job simulates.
-    pub fn simulated_seconds(&self) -> f64 {
-        match self {
-            Self::Simulation { simulation, .. } => {
-                simulation.transient_time + simulation.record_time
-            }
-            Self::Cascade { cascade, .. } => {
-                self.points() as f64 * (cascade.transient_time + cascade.record_time)
-            }
-            Self::Diagnosis { diagnosis, .. } => {
-                let per_rig = PopulationSettings::default().transient_time
-                    + diagnosis.duration().min(MAX_VERDICT_RECORD);
-                2.0 * DEFAULT_RIGS as f64 * per_rig
-            }
-        }
-    }
-}
 
 /// How often a running job's progress is stored (with its lease), at the longest.
 pub const PROGRESS_INTERVAL: Duration = Duration::from_secs(1);

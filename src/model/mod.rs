@@ -3,7 +3,9 @@
 
 mod dynamics;
 mod equilibrium;
+mod error;
 mod presets;
+mod rigs;
 mod system;
 pub mod trig;
 mod uncertainty;
@@ -11,12 +13,12 @@ mod validate;
 
 pub use dynamics::{RotorDynamics, RubStatistics};
 pub use equilibrium::{Equilibrium, EquilibriumError, static_equilibrium};
+pub use error::ModelError;
 pub use presets::{PRESET_NAMES, preset, preset_json};
+pub use rigs::RigSampler;
 pub use system::{
     Bearing, BearingKind, ContactBody, Node, Pedestal, Rotor, RotorSystem, RubLimiter,
     ShaftSegment, Support, Unbalance,
 };
-pub use uncertainty::{FactorRange, RigSampler, Uncertainty};
-pub use validate::{
-    BallBearing, GRAVITY, Model, ModelError, Rub, Spring, UnbalanceLoad, cage_speed,
-};
+pub use uncertainty::{FactorRange, Uncertainty};
+pub use validate::{BallBearing, GRAVITY, Model, Rub, Spring, UnbalanceLoad, cage_speed};

@@ -68,8 +68,6 @@ pub struct CascadeRequest {
     pub solver: SolverSettings,
 }
 
-/// Default highest frequency of a cascade, Hz.
-pub const DEFAULT_MAX_FREQUENCY_HZ: f64 = 250.0;
 /// Most points a cascade may have.
 pub const MAX_CASCADE_POINTS: usize = 1000;
 

@@ -8,13 +8,14 @@ mod run;
 
 pub use cascade::{
     CascadeChannel, CascadeError, CascadePoint, CascadeRequest, CascadeResult, ComponentTrack,
-    DEFAULT_MAX_FREQUENCY_HZ, FrequencyGrid, MAX_CASCADE_POINTS, PreparedCascade, SpeedSweep,
-    cascade, prepare_cascade, run_cascade,
+    FrequencyGrid, MAX_CASCADE_POINTS, PreparedCascade, SpeedSweep, cascade, prepare_cascade,
+    run_cascade,
 };
 pub(crate) use request::defaults;
 pub use request::{
-    Channel, ChannelResult, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ, DEFAULT_TRANSIENT_TIME,
-    Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL, RequestError, RubResult,
-    SimulationRequest, SimulationResult, SolverSettings, SpectrumSummary, Start,
+    Channel, ChannelResult, DEFAULT_MAX_FREQUENCY_HZ, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ,
+    DEFAULT_TRANSIENT_TIME, Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL,
+    RequestError, RubResult, SimulationRequest, SimulationResult, SolverSettings, SpectrumSummary,
+    Start,
 };
 pub use run::{Prepared, Progress, SimulationError, bearing_geometries, prepare, run, simulate};

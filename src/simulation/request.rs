@@ -152,6 +152,8 @@ pub struct SimulationRequest {
 pub const DEFAULT_TRANSIENT_TIME: f64 = 2.0;
 /// Default time recorded, s.
 pub const DEFAULT_RECORD_TIME: f64 = 2.0;
+/// Default highest frequency of a cascade, Hz.
+pub const DEFAULT_MAX_FREQUENCY_HZ: f64 = 250.0;
 /// Default sample rate, Hz.
 pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 5000.0;
 
@@ -167,7 +169,7 @@ pub(crate) mod defaults {
         super::DEFAULT_SAMPLE_RATE_HZ
     }
     pub fn max_frequency_hz() -> f64 {
-        crate::simulation::DEFAULT_MAX_FREQUENCY_HZ
+        super::DEFAULT_MAX_FREQUENCY_HZ
     }
 }
 
