@@ -245,7 +245,7 @@ def main():
         while common < min(len(a), len(b)) and a[common] == b[common]:
             common += 1
         parent = a[:common]
-        if common and not (reexport and a == parent):
+        if common and a != parent:
             folder[parent][a[: common + 1]].add(b[: common + 1])
         if a[:1] != b[:1] and a and b:
             top[a[:1]].add(b[:1])

@@ -2,11 +2,11 @@
 //! and a job's cost, estimated before the job is queued. A job that outruns its estimate is
 //! still stopped by the runner's wall-clock limit (`--max-job-seconds`).
 
-use super::ServiceConfig;
 use super::error::ApiError;
+use super::{AppState, ServiceConfig};
 use crate::jobs::JobRequest;
 use crate::model::{BearingKind, RotorSystem};
-use crate::simulation::SolverSettings;
+use crate::simulation::{SimulationRequest, SolverSettings};
 use crate::solver::Method;
 
 /// Checks a rotor system's size against the service's limits. It counts only, in O(n), so it
@@ -114,4 +114,58 @@ pub(super) fn check_cost(config: &ServiceConfig, request: &JobRequest) -> Result
         config.max_job_seconds
     ))
     .with_field(field))
+}
+
+/// Checks one simulation against the service's limits; `parallel` simulations of it may run
+/// at once (a cascade's worker threads).
+pub(super) fn check_limits(
+    state: &AppState,
+    simulation: &SimulationRequest,
+    channels: usize,
+    parallel: usize,
+) -> Result<(), ApiError> {
+    let limits = &state.config;
+    let simulated = simulation.transient_time + simulation.record_time;
+    if simulated > limits.max_simulated_seconds {
+        return Err(ApiError::unprocessable(format!(
+            "record_time: transient_time + record_time is {simulated} s; this service simulates at most {} s per job (per speed, in a cascade)",
+            limits.max_simulated_seconds
+        ))
+        .with_field("record_time"));
+    }
+    if simulation.sample_count() > limits.max_samples_per_channel {
+        return Err(ApiError::unprocessable(format!(
+            "sample_rate_hz: {} samples per channel; this service records at most {}",
+            simulation.sample_count(),
+            limits.max_samples_per_channel
+        ))
+        .with_field("sample_rate_hz"));
+    }
+    if channels > limits.max_channels {
+        return Err(ApiError::unprocessable(format!(
+            "channels: {channels} channels; this service records at most {}",
+            limits.max_channels
+        ))
+        .with_field("channels"));
+    }
+    // Bytes per recorded sample: the sample, its FFT buffer slot, its spectrum bin.
+    const BYTES_PER_SAMPLE: usize = 24;
+    let memory = channels
+        .saturating_mul(simulation.sample_count())
+        .saturating_mul(BYTES_PER_SAMPLE)
+        .saturating_mul(parallel.max(1));
+    if memory > limits.max_job_memory {
+        return Err(ApiError::unprocessable(format!(
+            "channels: {channels} channels of {} samples{} need about {memory} bytes; this service allows {} per job",
+            simulation.sample_count(),
+            if parallel > 1 {
+                format!(" on {parallel} threads")
+            } else {
+                String::new()
+            },
+            limits.max_job_memory
+        ))
+        .with_field("channels"));
+    }
+    Ok(())
 }

@@ -7,12 +7,12 @@ use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::AppState;
-use super::admission::{check_cost, check_size};
+use super::admission::{check_cost, check_limits, check_size};
 use super::error::{ApiError, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
 use super::jobs::Job;
-use super::openapi::RequestSlot;
-use super::simulations::{WaitQuery, check_limits, checked_wait, resolve_system, submit};
+use super::slot::RequestSlot;
+use super::submit::{WaitQuery, checked_wait, resolve_system, submit};
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
 use crate::simulation::{

@@ -12,9 +12,10 @@ use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, body_bytes, is_json, media_type, off_runtime, parse_json};
 use super::jobs::Job;
-use super::openapi::RequestSlot;
 use super::plots::SVG;
-use super::simulations::{checked_wait, resolve_system, submit};
+use super::slot::RequestSlot;
+use super::submit::{checked_wait, resolve_system, submit};
+use super::upload::{UploadPart, number, read_parts};
 use super::{AppState, ServiceConfig};
 use crate::assessment::{MAX_REFERENCES, ModelDiagnosis, Reference, SensorRecord};
 use crate::diagnosis::{
@@ -24,7 +25,7 @@ use crate::diagnosis::{
 use crate::jobs::JobRequest;
 use crate::model::{Model, RotorSystem};
 use crate::plot::{AmplitudeScale, plot_diagnosis};
-use crate::signal::readers::{Format, ReadOptions, Signal, read_signal, signal_from_samples};
+use crate::signal::readers::{ReadOptions, Signal, signal_from_samples};
 use crate::simulation::bearing_geometries;
 use crate::simulation::{Channel, Direction};
 
@@ -306,35 +307,6 @@ enum DiagnosisBody {
     Upload(Vec<UploadPart>),
 }
 
-/// One part of an upload: its name, its file name, its bytes.
-pub(super) struct UploadPart {
-    pub name: String,
-    pub file_name: Option<String>,
-    pub bytes: axum::body::Bytes,
-}
-
-impl UploadPart {
-    /// The part read as a signal in the format its file name (or its bytes) says; an error's
-    /// field is put under `prefix`, `fallback` where the reader names none.
-    pub(super) fn signal(
-        &self,
-        read: &ReadOptions,
-        prefix: &str,
-        fallback: &str,
-    ) -> Result<Signal, ApiError> {
-        let format = self
-            .file_name
-            .as_deref()
-            .and_then(Format::from_name)
-            .unwrap_or_else(|| Format::sniff(&self.bytes));
-        read_signal(&self.bytes, format, read).map_err(|e| {
-            let api = ApiError::from(e);
-            let field = api.field.clone().unwrap_or_else(|| fallback.to_owned());
-            api.with_field(format!("{prefix}{field}"))
-        })
-    }
-}
-
 /// A diagnosis answered at once, or a model-based one to run as a job.
 enum Answer {
     Now(Response),
@@ -517,62 +489,10 @@ fn direction(text: &str) -> Result<Direction, ApiError> {
     }
 }
 
-/// A form field as a number.
-pub(super) fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, ApiError> {
-    text.trim().parse().map_err(|_| {
-        ApiError::unprocessable(format!("{name}: {text:?} is not a number")).with_field(name)
-    })
-}
-
 /// The parts of an upload as they arrive, each name at most once (reading them is all this
 /// does on the runtime).
 async fn upload_parts(multipart: Multipart) -> Result<Vec<UploadPart>, ApiError> {
     read_parts(multipart, &UPLOAD_PARTS, &REPEATABLE_PARTS).await
-}
-
-/// The parts of an upload as they arrive: each one of `allowed`, each at most once unless
-/// `repeatable`.
-pub(super) async fn read_parts(
-    mut multipart: Multipart,
-    allowed: &[&str],
-    repeatable: &[&str],
-) -> Result<Vec<UploadPart>, ApiError> {
-    let malformed = |e: axum::extract::multipart::MultipartError| {
-        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::new(Code::PayloadTooLarge, e.body_text())
-        } else {
-            ApiError::new(Code::MalformedMultipart, e.body_text())
-        }
-    };
-    let mut parts: Vec<UploadPart> = Vec::new();
-    while let Some(field) = multipart.next_field().await.map_err(malformed)? {
-        let name = field.name().unwrap_or_default().to_owned();
-        if parts.iter().any(|p| p.name == name) && !repeatable.contains(&name.as_str()) {
-            return Err(ApiError::new(
-                Code::DuplicatePart,
-                format!("{name:?}: given twice; each part of an upload is taken once"),
-            )
-            .with_field(name));
-        }
-        if !allowed.contains(&name.as_str()) {
-            return Err(ApiError::new(
-                Code::UnknownPart,
-                format!(
-                    "{name:?}: not a part this upload takes ({})",
-                    allowed.join(", ")
-                ),
-            )
-            .with_field(name));
-        }
-        let file_name = field.file_name().map(str::to_owned);
-        let bytes = field.bytes().await.map_err(malformed)?;
-        parts.push(UploadPart {
-            name,
-            file_name,
-            bytes,
-        });
-    }
-    Ok(parts)
 }
 
 /// The parts an upload may repeat.

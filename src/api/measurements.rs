@@ -9,11 +9,11 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
-use super::diagnoses::{UploadPart, number, read_parts};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, body_bytes, is_json, located, media_type, off_runtime};
 use super::machines::find_machine;
 use super::plots::SVG;
+use super::upload::{UploadPart, number, read_parts};
 use crate::assessment::PopulationSettings;
 use crate::diagnosis::{DiagnosisReport, Reading};
 use crate::machines::{

@@ -17,18 +17,21 @@ mod jobs;
 mod machines;
 mod measurements;
 mod metrics;
-mod openapi;
 mod plots;
 mod presets;
+mod router;
 mod simulations;
+mod slot;
+mod submit;
 mod transport;
+mod upload;
 mod waveforms;
 mod web;
 
 pub use code::Code;
 pub use config::{Database, LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
-pub use openapi::openapi_json;
+pub use router::openapi_json;
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -77,7 +80,7 @@ impl AppState {
 
 /// Builds the router with every route, layer and the API documentation.
 pub fn router(state: AppState) -> Result<Router, String> {
-    openapi::routes(state)
+    router::routes(state)
 }
 
 /// A server started by [`start`].

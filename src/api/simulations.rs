@@ -1,23 +1,22 @@
 //! `POST /v1/simulations`: a simulation as a job.
 
 use std::collections::BTreeMap;
-use std::time::Duration;
 
 use axum::Extension;
 use axum::extract::State;
-use axum::http::StatusCode;
 use axum::response::Response;
 use serde::Deserialize;
-use utoipa::{IntoParams, ToSchema};
+use utoipa::ToSchema;
 
 use super::AppState;
-use super::admission::{check_cost, check_size};
-use super::error::{ApiError, Code, Problem};
-use super::extract::{ApiQuery, JsonBody, located, off_runtime};
+use super::admission::{check_cost, check_limits, check_size};
+use super::error::{ApiError, Problem};
+use super::extract::{ApiQuery, JsonBody, off_runtime};
 use super::jobs::Job;
-use super::openapi::RequestSlot;
+use super::slot::RequestSlot;
+use super::submit::{WaitQuery, checked_wait, resolve_system, submit};
 use crate::jobs::JobRequest;
-use crate::model::{RotorSystem, preset};
+use crate::model::RotorSystem;
 use crate::simulation::{Channel, SimulationRequest, SolverSettings, Start, prepare};
 
 /// A simulation of a rotor system at fixed speeds.
@@ -60,88 +59,6 @@ pub struct SimulationJobRequest {
     /// Whether each channel's samples (m) are returned.
     #[serde(default)]
     pub include_waveforms: bool,
-}
-
-/// `?wait=S`.
-#[derive(Debug, Deserialize, IntoParams)]
-#[into_params(parameter_in = Query)]
-pub struct WaitQuery {
-    /// Wait up to this many seconds (capped by the service's `--max-wait`, default 30) for
-    /// the job to end; answered 200 with the ended job if it does, 202 otherwise.
-    #[param(minimum = 0.0)]
-    pub wait: Option<f64>,
-}
-
-/// The rotor system of a job request: a preset by name, or the system given.
-pub(super) fn resolve_system(
-    preset_name: Option<String>,
-    system: Option<RotorSystem>,
-) -> Result<RotorSystem, ApiError> {
-    match (preset_name, system) {
-        (Some(name), None) => preset(&name).ok_or_else(|| {
-            ApiError::unprocessable(format!("preset: there is no preset named {name:?}"))
-                .with_field("preset")
-        }),
-        (None, Some(system)) => Ok(system),
-        _ => Err(
-            ApiError::unprocessable("preset: give exactly one of preset and system")
-                .with_field("preset"),
-        ),
-    }
-}
-
-/// Checks one simulation against the service's limits; `parallel` simulations of it may run
-/// at once (a cascade's worker threads).
-pub(super) fn check_limits(
-    state: &AppState,
-    simulation: &SimulationRequest,
-    channels: usize,
-    parallel: usize,
-) -> Result<(), ApiError> {
-    let limits = &state.config;
-    let simulated = simulation.transient_time + simulation.record_time;
-    if simulated > limits.max_simulated_seconds {
-        return Err(ApiError::unprocessable(format!(
-            "record_time: transient_time + record_time is {simulated} s; this service simulates at most {} s per job (per speed, in a cascade)",
-            limits.max_simulated_seconds
-        ))
-        .with_field("record_time"));
-    }
-    if simulation.sample_count() > limits.max_samples_per_channel {
-        return Err(ApiError::unprocessable(format!(
-            "sample_rate_hz: {} samples per channel; this service records at most {}",
-            simulation.sample_count(),
-            limits.max_samples_per_channel
-        ))
-        .with_field("sample_rate_hz"));
-    }
-    if channels > limits.max_channels {
-        return Err(ApiError::unprocessable(format!(
-            "channels: {channels} channels; this service records at most {}",
-            limits.max_channels
-        ))
-        .with_field("channels"));
-    }
-    // Bytes per recorded sample: the sample, its FFT buffer slot, its spectrum bin.
-    const BYTES_PER_SAMPLE: usize = 24;
-    let memory = channels
-        .saturating_mul(simulation.sample_count())
-        .saturating_mul(BYTES_PER_SAMPLE)
-        .saturating_mul(parallel.max(1));
-    if memory > limits.max_job_memory {
-        return Err(ApiError::unprocessable(format!(
-            "channels: {channels} channels of {} samples{} need about {memory} bytes; this service allows {} per job",
-            simulation.sample_count(),
-            if parallel > 1 {
-                format!(" on {parallel} threads")
-            } else {
-                String::new()
-            },
-            limits.max_job_memory
-        ))
-        .with_field("channels"));
-    }
-    Ok(())
 }
 
 impl SimulationJobRequest {
@@ -209,54 +126,4 @@ pub async fn submit_simulation(
     })
     .await?;
     submit(&state, request, wait, slot.as_deref()).await
-}
-
-/// `wait` seconds checked (not negative, finite) and capped by the service.
-pub(super) fn checked_wait(state: &AppState, wait: Option<f64>) -> Result<Option<f64>, ApiError> {
-    match wait {
-        None => Ok(None),
-        Some(s) if s.is_finite() && s >= 0.0 => Ok(Some(s.min(state.config.max_wait))),
-        Some(s) => Err(ApiError::new(
-            Code::BadQuery,
-            format!("wait: must be a non-negative number of seconds, got {s}"),
-        )
-        .with_field("wait")),
-    }
-}
-
-/// Submits a job and answers 202 with it, or 200 once it has ended within `wait` seconds.
-///
-/// The request gives up its place under the concurrency bound before it waits.
-pub(super) async fn submit(
-    state: &AppState,
-    request: JobRequest,
-    wait: Option<f64>,
-    slot: Option<&RequestSlot>,
-) -> Result<Response, ApiError> {
-    let record = state.runner.submit(request).await?;
-    if let (Some(slot), Some(_)) = (slot, wait) {
-        slot.release();
-    }
-    let mut status = StatusCode::ACCEPTED;
-    let job = match wait {
-        Some(seconds)
-            if state
-                .runner
-                .wait(&record.id, Duration::from_secs_f64(seconds))
-                .await =>
-        {
-            let view = state.runner.get(&record.id).await?;
-            match view {
-                Some(view) if view.record.state.is_final() => {
-                    status = StatusCode::OK;
-                    Job::from(view)
-                }
-                Some(view) => Job::from(view),
-                None => Job::from_record(record, 0.0),
-            }
-        }
-        _ => Job::from_record(record, 0.0),
-    };
-    let location = job.href.clone();
-    located(status, &location, job)
 }

@@ -5,10 +5,10 @@ use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::{HeaderName, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use axum::{Extension, Router};
-use tokio::sync::{OwnedSemaphorePermit, Semaphore};
+use tokio::sync::Semaphore;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
@@ -20,6 +20,7 @@ use utoipa_swagger_ui::SwaggerUi;
 use super::auth::{Tokens, cors, require_token};
 use super::error::{ApiError, Code, PROBLEM_JSON};
 use super::extract::JsonLimit;
+use super::slot::bound_concurrency;
 use super::{
     AppState, ServiceConfig, cascades, diagnoses, health, jobs, machines, measurements, metrics,
     plots, presets, simulations, waveforms,
@@ -198,22 +199,6 @@ async fn refuse_oversized_early(limit: usize, request: Request, next: Next) -> R
     }
 }
 
-/// A `/v1/*` request's place under the concurrency bound, which a handler may give up early:
-/// a `?wait=` gives it up before it waits, so that waiting clients do not hold the places that
-/// requests doing work need.
-///
-/// This is why the bound is not tower's `ConcurrencyLimitLayer` (with `LoadShedLayer`): a
-/// tower layer holds its permit until the response is done, and cannot let it go mid-request.
-#[derive(Clone)]
-pub(super) struct RequestSlot(Arc<Mutex<Option<OwnedSemaphorePermit>>>);
-
-impl RequestSlot {
-    /// Gives the place back; the request goes on outside the bound.
-    pub(super) fn release(&self) {
-        self.0.lock().unwrap_or_else(|e| e.into_inner()).take();
-    }
-}
-
 /// The bytes of request bodies in flight, counted in KiB.
 #[derive(Clone)]
 struct BodyBudget(Arc<Semaphore>);
@@ -251,32 +236,6 @@ async fn bound_bodies(
         Err(_) => ApiError::unavailable(
             Code::TooManyRequests,
             format!("the service is receiving as many request bodies as it holds at once (--body-bytes-in-flight); this one declares {bytes} bytes"),
-            1,
-        )
-        .into_response(),
-    }
-}
-
-/// Answers `/v1/*` requests over the concurrency bound with 503 rather than queueing them.
-async fn bound_concurrency(
-    in_flight: Arc<Semaphore>,
-    mut request: Request,
-    next: Next,
-) -> Response {
-    if !request.uri().path().starts_with("/v1/") {
-        return next.run(request).await;
-    }
-    match in_flight.try_acquire_owned() {
-        Ok(permit) => {
-            let slot = RequestSlot(Arc::new(Mutex::new(Some(permit))));
-            request.extensions_mut().insert(slot.clone());
-            let response = next.run(request).await;
-            slot.release();
-            response
-        }
-        Err(_) => ApiError::unavailable(
-            Code::TooManyRequests,
-            "the service is handling as many requests as it takes at once",
             1,
         )
         .into_response(),
