@@ -27,7 +27,8 @@ LAYERS = [
     ["model", "solver", "signal"],
     ["diagnosis", "simulation", "plot"],
     ["assessment"],
-    ["store", "jobs", "machines"],
+    ["store"],
+    ["jobs", "machines"],
     ["app"],
     ["api", "cli"],
 ]

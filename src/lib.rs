@@ -27,3 +27,4 @@ pub mod plot;
 pub mod signal;
 pub mod simulation;
 pub mod solver;
+pub mod store;

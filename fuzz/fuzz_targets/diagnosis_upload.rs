@@ -8,7 +8,8 @@ use axum::body::Body;
 use axum::http::Request;
 use libfuzzer_sys::fuzz_target;
 use rotordiag::api::{AppState, ServiceConfig, router};
-use rotordiag::jobs::{JobRunner, Retention, RunnerConfig, SqliteStore};
+use rotordiag::jobs::{JobRunner, Retention, RunnerConfig};
+use rotordiag::store::SqliteStore;
 use tower::ServiceExt;
 
 static RUNTIME: LazyLock<tokio::runtime::Runtime> = LazyLock::new(|| {

@@ -12,10 +12,11 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 use crate::diagnosis::DiagnosisError;
-use crate::jobs::{RunnerError, StoreError};
+use crate::jobs::RunnerError;
 use crate::plot::PlotError;
 use crate::signal::readers::ReadError;
 use crate::simulation::{CascadeError, SimulationError};
+use crate::store::StoreError;
 
 /// A problem report (RFC 9457).
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]

@@ -84,7 +84,7 @@ pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse,
             })
             .collect();
         figures.sort_by(|a, b| (&a.machine, &a.sensor).cmp(&(&b.machine, &b.sensor)));
-        Ok::<_, crate::jobs::StoreError>((store.count_by_state()?, figures))
+        Ok::<_, crate::store::StoreError>((store.count_by_state()?, figures))
     })
     .await
     .map_err(ApiError::internal)??;

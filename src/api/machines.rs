@@ -15,9 +15,10 @@ use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
 use crate::diagnosis::Verdict;
 use crate::machines::{
-    Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written, now, rfc3339,
+    Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written, rfc3339,
 };
 use crate::model::RotorSystem;
+use crate::store::now;
 
 /// A machine as the service answers it.
 #[derive(Debug, Serialize, ToSchema)]

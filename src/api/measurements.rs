@@ -18,11 +18,12 @@ use crate::assessment::PopulationSettings;
 use crate::diagnosis::{DiagnosisReport, Reading};
 use crate::machines::{
     Machine, MeasurementInput, MeasurementQuery, ReferenceMark, StoredMeasurement,
-    diagnose_measurement, now, parse_rfc3339, rfc3339,
+    diagnose_measurement, parse_rfc3339, rfc3339,
 };
 use crate::plot::{AmplitudeScale, plot_diagnosis};
 use crate::signal::readers::{ReadOptions, signal_from_samples};
 use crate::signal::{Spectrum, Window};
+use crate::store::now;
 
 /// A measurement as JSON. The same fields, as text parts beside a `file` part, make an upload.
 #[derive(Debug, Deserialize, ToSchema)]

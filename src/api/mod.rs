@@ -43,8 +43,9 @@ use tokio::sync::{Semaphore, watch};
 use tracing_subscriber::filter::Targets;
 
 use crate::assessment::PopulationCache;
-use crate::jobs::{JobRunner, JobStore, PgStore, RunnerConfig, SqliteStore, replica_name};
+use crate::jobs::{JobRunner, JobStore, RunnerConfig, replica_name};
 use crate::machines::MachineStore;
+use crate::store::{PgStore, SqliteStore};
 
 /// What every handler shares.
 #[derive(Clone)]
@@ -257,7 +258,7 @@ async fn expire_samples_every_hour(store: Arc<dyn MachineStore>, retention: f64)
     loop {
         every.tick().await;
         let store = store.clone();
-        let cut = crate::machines::now() - retention;
+        let cut = crate::store::now() - retention;
         match tokio::task::spawn_blocking(move || store.expire_samples(cut)).await {
             Ok(Ok(0)) => {}
             Ok(Ok(dropped)) => {

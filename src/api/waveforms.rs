@@ -10,7 +10,7 @@ use axum::response::{IntoResponse, Response};
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
 use super::jobs::{succeeded_job, waveform_links};
-use crate::jobs::waveform_bytes;
+use crate::store::waveform_bytes;
 
 const OCTETS: &str = "application/octet-stream";
 const CSV: &str = "text/csv";

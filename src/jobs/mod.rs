@@ -6,14 +6,12 @@ mod failure;
 mod postgres;
 mod request;
 mod runner;
+mod sqlite;
 mod store;
 
 pub use failure::{FailureCode, JobFailure};
-pub use postgres::PgStore;
-pub(crate) use postgres::bigint;
 pub use request::JobRequest;
 pub use runner::{JobRunner, JobView, RunnerConfig, RunnerError, replica_name};
 pub use store::{
     Attempt, CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
-    SCHEMA_VERSION, SqliteStore, StoreError, waveform_bytes, waveform_samples,
 };

@@ -22,9 +22,9 @@ use super::execute::{Controls, Failure, execute};
 use super::failure::{FailureCode, JobFailure};
 use super::request::JobRequest;
 use super::store::{
-    Attempt, CancelOutcome, JobEvent, JobRecord, JobState, JobStore, Lease, Retention, StoreError,
-    now,
+    Attempt, CancelOutcome, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
 };
+use crate::store::{StoreError, now};
 
 /// How often a running job's progress is stored (with its lease), at the longest.
 pub const PROGRESS_INTERVAL: Duration = Duration::from_secs(1);

@@ -5,6 +5,7 @@
 
 mod measurement;
 mod postgres;
+mod sqlite;
 mod store;
 
 use std::collections::BTreeMap;
@@ -19,8 +20,7 @@ pub use measurement::{
     pick_references,
 };
 pub use store::{
-    MACHINE_INTEGRITY_SCHEMA, MACHINE_SCHEMA, MachineStore, MeasurementQuery, MeasurementSummary,
-    TrendPoint, Written, verdict_figures,
+    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, verdict_figures,
 };
 
 /// Most sensors a machine has.
@@ -304,13 +304,6 @@ pub struct Machine {
     /// 1 when created, one more on each change: a write names the version it read and is
     /// refused when the machine has moved on ([`MachineStore::update_machine`]).
     pub version: u64,
-}
-
-/// Seconds since the Unix epoch, now.
-pub fn now() -> f64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// Seconds since the Unix epoch as RFC 3339 in UTC, to the millisecond.

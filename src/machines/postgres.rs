@@ -8,10 +8,10 @@ use postgres::types::ToSql;
 use super::Machine;
 use super::measurement::{ReferenceMark, StoredMeasurement};
 use super::store::{
-    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, corrupt,
-    reading_from_text, reading_text, verdict_figures, version_column, version_from,
+    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, reading_from_text,
+    reading_text, verdict_figures, version_column, version_from,
 };
-use crate::jobs::{PgStore, StoreError, bigint, waveform_bytes, waveform_samples};
+use crate::store::{PgStore, StoreError, bigint, corrupt, waveform_bytes, waveform_samples};
 
 fn json<T: serde::Serialize>(value: &T) -> serde_json::Value {
     serde_json::to_value(value).expect("stored values serialise")
@@ -22,7 +22,7 @@ fn name_conflict(error: postgres::Error, name: &str) -> StoreError {
     if error.code() == Some(&SqlState::UNIQUE_VIOLATION) {
         StoreError::Conflict(format!("a machine named {name:?} exists"))
     } else {
-        StoreError::Postgres(error)
+        StoreError::from(error)
     }
 }
 

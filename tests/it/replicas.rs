@@ -302,7 +302,7 @@ fn a_bad_database_is_refused_at_the_start_never_replaced_by_sqlite() {
     assert!(said.contains("password authentication failed"), "{said}");
 
     let url = cluster.database("replicas_newer_schema");
-    drop(rotordiag::jobs::PgStore::open(&url).unwrap());
+    drop(rotordiag::store::PgStore::open(&url).unwrap());
     Db::connect(&url).query("UPDATE rotordiag_schema SET version = 99", &[]);
     let said = refused(&url);
     assert!(

@@ -176,8 +176,9 @@ async fn a_job_that_would_outrun_the_time_limit_is_refused_up_front() {
 /// its estimate said.
 #[tokio::test]
 async fn a_job_past_the_wall_clock_limit_fails_with_its_reason() {
+    use rotordiag::jobs::Retention;
     use rotordiag::jobs::{FailureCode, JobRequest, JobRunner, JobState, RunnerConfig};
-    use rotordiag::jobs::{Retention, SqliteStore};
+    use rotordiag::store::SqliteStore;
     let folder = super::folder("wall-clock");
     let store = SqliteStore::open(&folder.join("jobs.db")).unwrap();
     let runner = JobRunner::new(

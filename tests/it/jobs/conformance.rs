@@ -10,10 +10,10 @@ use std::time::Duration;
 
 use rotordiag::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose};
 use rotordiag::jobs::{
-    Attempt, CancelOutcome, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease, PgStore,
-    SqliteStore,
+    Attempt, CancelOutcome, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease,
 };
 use rotordiag::machines::{Machine, MachineSpec, MachineStore, StoredMeasurement, Written};
+use rotordiag::store::{PgStore, SqliteStore};
 
 /// Both stores' traits in one object.
 pub trait Store: JobStore + MachineStore {}

@@ -4,9 +4,10 @@ use std::time::Duration;
 
 use rotordiag::jobs::{
     Attempt, CancelOutcome, FailureCode, JobRecord, JobRequest, JobRunner, JobState, JobStore,
-    Lease, Retention, RunnerConfig, SqliteStore, StoreError,
+    Lease, Retention, RunnerConfig,
 };
 use rotordiag::simulation::SimulationRequest;
+use rotordiag::store::{SqliteStore, StoreError};
 
 /// A SQLite store with a fault of a real deployment put in.
 struct Faulty {
@@ -70,7 +71,7 @@ impl JobStore for Faulty {
         waveforms: &[Vec<f64>],
     ) -> Result<bool, StoreError> {
         if matches!(self.fault, Fault::FullDisk) && job.result.is_some() {
-            return Err(StoreError::Database(rusqlite::Error::SqliteFailure(
+            return Err(StoreError::from(rusqlite::Error::SqliteFailure(
                 rusqlite::ffi::Error::new(rusqlite::ffi::SQLITE_FULL),
                 Some("database or disk is full".into()),
             )));

@@ -1,4 +1,5 @@
-use rotordiag::jobs::{JobRecord, JobState, JobStore, SqliteStore};
+use rotordiag::jobs::{JobRecord, JobState, JobStore};
+use rotordiag::store::SqliteStore;
 
 fn job(id: &str, state: JobState) -> JobRecord {
     let request = serde_json::json!({"speeds_rpm": {"lp": 2000}});
@@ -170,8 +171,8 @@ fn version(path: &std::path::Path) -> i64 {
 
 #[test]
 fn migrations_run_from_an_empty_database_and_from_the_schema_before_machines() {
-    use rotordiag::jobs::SCHEMA_VERSION;
     use rotordiag::machines::MachineStore;
+    use rotordiag::store::SCHEMA_VERSION;
     let dir = std::env::temp_dir().join(format!("rotordiag-migrate-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
 
@@ -307,7 +308,8 @@ ALTER TABLE jobs ADD COLUMN progress REAL NOT NULL DEFAULT 0;
 /// holds from then on (a deleted machine takes its measurements).
 #[test]
 fn the_integrity_migration_versions_machines_and_keys_measurements() {
-    use rotordiag::machines::{MACHINE_SCHEMA, MachineStore, Written};
+    use rotordiag::machines::{MachineStore, Written};
+    use rotordiag::store::MACHINE_SCHEMA;
     let dir = std::env::temp_dir().join(format!("rotordiag-integrity-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("v3.db");
@@ -339,7 +341,7 @@ fn the_integrity_migration_versions_machines_and_keys_measurements() {
         }
     }
     let store = SqliteStore::open(&path).unwrap();
-    assert_eq!(version(&path), rotordiag::jobs::SCHEMA_VERSION);
+    assert_eq!(version(&path), rotordiag::store::SCHEMA_VERSION);
     assert_eq!(store.machine("m").unwrap().unwrap().version, 1);
     assert!(store.measurement("m", "kept").unwrap().is_some());
     assert!(store.measurement("gone", "orphan").unwrap().is_none());
