@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::assessment::{DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings};
 use crate::model::RotorSystem;
-use crate::simulation::{CascadeRequest, SimulationRequest};
+use crate::simulation::{CascadeRequest, SimulationRequest, SolverSettings, cost};
 
 /// What a job does, as stored: everything needed to run it again after a restart.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,5 +60,16 @@ impl JobRequest {
                 2.0 * DEFAULT_RIGS as f64 * per_rig
             }
         }
+    }
+
+    /// The estimated wall time of the job on `threads` threads, s (the cost model of
+    /// [`crate::simulation::cost`]).
+    pub fn estimated_seconds(&self, threads: usize) -> f64 {
+        let (system, solver, parallel) = match self {
+            Self::Simulation { system, simulation } => (system, &simulation.solver, 1),
+            Self::Cascade { system, cascade } => (system, &cascade.solver, threads),
+            Self::Diagnosis { system, .. } => (system, &SolverSettings::default(), threads),
+        };
+        cost::wall_seconds(system, solver, self.simulated_seconds(), parallel)
     }
 }

@@ -7,11 +7,10 @@
 //! collects results, reports progress (points finished / points) and keeps the order.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc;
 
 use serde::{Deserialize, Serialize};
 
+use super::parallel::parallel_map;
 use super::request::{Channel, RubResult, SimulationRequest, SolverSettings, Start};
 use super::run::{Progress, SimulationError, check_nyquist, prepare, rotor_frequencies_hz, run_at};
 use crate::diagnosis::Verdict;
@@ -388,47 +387,30 @@ pub fn run_cascade(
         };
         cost(b).total_cmp(&cost(a))
     });
-    let next = AtomicUsize::new(0);
     let cancel = progress.cancel;
+    let outcomes = parallel_map(
+        &order,
+        threads,
+        |&k| run_point(prepared, request, k, cancel),
+        |finished, outcome| {
+            (progress.report)(finished as f64 / total as f64);
+            !matches!(outcome, Err(e) if e.is_cancelled())
+        },
+    );
     let mut points: Vec<Option<CascadePoint>> = vec![None; total];
     let mut rhs_evaluations = 0;
     let mut cancelled = None;
-    std::thread::scope(|scope| {
-        let (sender, receiver) = mpsc::channel();
-        for _ in 0..threads {
-            let sender = sender.clone();
-            let (next, order) = (&next, &order);
-            scope.spawn(move || {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&k) = order.get(i) else { break };
-                    let outcome = run_point(prepared, request, k, cancel);
-                    let stop = matches!(&outcome, Err(e) if e.is_cancelled());
-                    if sender.send((k, outcome)).is_err() || stop {
-                        break;
-                    }
-                }
-            });
-        }
-        drop(sender);
-        let mut finished = 0;
-        for (k, outcome) in receiver {
-            match outcome {
-                Ok((point, evaluations)) => {
-                    rhs_evaluations += evaluations;
-                    points[k] = Some(point);
-                }
-                Err(error) if error.is_cancelled() => {
-                    cancelled = Some(error);
-                }
-                Err(error) => {
-                    points[k] = Some(failed_point(prepared, k, &error));
-                }
+    for (&k, outcome) in order.iter().zip(outcomes) {
+        match outcome {
+            Some(Ok((point, evaluations))) => {
+                rhs_evaluations += evaluations;
+                points[k] = Some(point);
             }
-            finished += 1;
-            (progress.report)(finished as f64 / total as f64);
+            Some(Err(error)) if error.is_cancelled() => cancelled = Some(error),
+            Some(Err(error)) => points[k] = Some(failed_point(prepared, k, &error)),
+            None => {}
         }
-    });
+    }
     if let Some(error) = cancelled {
         return Err(error.into());
     }

@@ -3,6 +3,8 @@
 //! later, by the job runner.
 
 mod cascade;
+pub mod cost;
+mod parallel;
 mod request;
 mod run;
 
@@ -11,6 +13,7 @@ pub use cascade::{
     FrequencyGrid, MAX_CASCADE_POINTS, PreparedCascade, SpeedSweep, cascade, prepare_cascade,
     run_cascade,
 };
+pub use parallel::parallel_map;
 pub(crate) use request::defaults;
 pub use request::{
     Channel, ChannelResult, DEFAULT_MAX_FREQUENCY_HZ, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ,
