@@ -16,6 +16,7 @@
 
 #[cfg(feature = "openapi")]
 pub mod api;
+pub mod app;
 pub mod assessment;
 #[cfg(feature = "openapi")]
 pub mod cli;

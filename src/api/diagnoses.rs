@@ -17,16 +17,16 @@ use super::slot::RequestSlot;
 use super::submit::{checked_wait, resolve_system, submit};
 use super::upload::{UploadPart, number, read_parts};
 use super::{AppState, ServiceConfig};
-use crate::assessment::{MAX_REFERENCES, ModelDiagnosis, Reference, SensorRecord};
-use crate::diagnosis::{
-    DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
-    diagnose_keeping_spectrum,
+use crate::app::diagnose::{
+    Diagnosed, MachineDiagnosis, SignalDiagnosis, check_reference_count, diagnose_signal,
+    model_diagnosis,
 };
+use crate::assessment::{Reference, SensorRecord};
+use crate::diagnosis::{DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisReport};
 use crate::jobs::JobRequest;
-use crate::model::{Model, RotorSystem};
+use crate::model::RotorSystem;
 use crate::plot::{AmplitudeScale, plot_diagnosis};
 use crate::signal::readers::{ReadOptions, Signal, signal_from_samples};
-use crate::simulation::bearing_geometries;
 use crate::simulation::{Channel, Direction};
 
 /// A signal given as numbers.
@@ -274,15 +274,8 @@ pub async fn create_diagnosis(
             check_cost(&config, &request)?;
             return Ok(Answer::Job(Box::new(request)));
         }
-        let options = diagnosis_options(&parameters, &config)?;
-        let (report, spectrum) = diagnose_keeping_spectrum(
-            &signal.samples,
-            signal.sample_rate_hz,
-            baseline
-                .as_ref()
-                .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
-            &options,
-        )?;
+        let request = signal_diagnosis(parameters, signal, baseline, &config)?;
+        let Diagnosed { report, spectrum } = diagnose_signal(&request)?;
         Ok(Answer::Now(if svg {
             let drawing = plot_diagnosis(&report, &spectrum, scale)?;
             (
@@ -365,13 +358,7 @@ fn model_job(
     signal: Signal,
     config: &ServiceConfig,
 ) -> Result<JobRequest, ApiError> {
-    if parameters.references.len() > MAX_REFERENCES {
-        return Err(ApiError::unprocessable(format!(
-            "references: {} references; a diagnosis takes at most {MAX_REFERENCES}",
-            parameters.references.len()
-        ))
-        .with_field("references"));
-    }
+    check_reference_count(parameters.references.len())?;
     if parameters.preset.is_none() && parameters.system.is_none() {
         return Err(ApiError::unprocessable(
             "node: a model-based verdict needs the machine; give preset or system with node",
@@ -380,9 +367,8 @@ fn model_job(
     }
     let system = resolve_system(parameters.preset, parameters.system)?;
     check_size(config, &system)?;
-    let diagnosis = ModelDiagnosis {
-        samples: signal.samples,
-        sample_rate_hz: signal.sample_rate_hz,
+    let request = MachineDiagnosis {
+        signal,
         sensor: Channel {
             node,
             direction: parameters.direction.unwrap_or(Direction::Y),
@@ -394,8 +380,7 @@ fn model_job(
         references: parameters.references,
         other_channels: parameters.other_channels,
     };
-    diagnosis.check(&system)?;
-    diagnosis.options(Vec::new())?;
+    let diagnosis = model_diagnosis(&system, request)?;
     Ok(JobRequest::Diagnosis { system, diagnosis })
 }
 
@@ -434,28 +419,31 @@ fn read_options(
     }
 }
 
-fn diagnosis_options(
-    parameters: &DiagnosisParameters,
+/// The index diagnosis the parameters ask for: the machine, when named, checked against the
+/// service's size limits.
+fn signal_diagnosis(
+    parameters: DiagnosisParameters,
+    signal: Signal,
+    baseline: Option<Signal>,
     config: &ServiceConfig,
-) -> Result<DiagnosisOptions, ApiError> {
-    let bearings = match (&parameters.preset, &parameters.system) {
-        (None, None) => Vec::new(),
+) -> Result<SignalDiagnosis, ApiError> {
+    let machine = match (parameters.preset, parameters.system) {
+        (None, None) => None,
         (preset, system) => {
-            let system = resolve_system(preset.clone(), system.clone())?;
+            let system = resolve_system(preset, system)?;
             check_size(config, &system)?;
-            bearing_geometries(&Model::new(&system).map_err(|e| {
-                ApiError::unprocessable(format!("system.{e}"))
-                    .with_field(format!("system.{}", e.field()))
-            })?)
+            Some(system)
         }
     };
-    Ok(DiagnosisOptions::checked(
-        parameters.n1_rpm,
-        parameters.n2_rpm,
-        parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
-        parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
-        bearings,
-    )?)
+    Ok(SignalDiagnosis {
+        signal,
+        baseline,
+        n1_rpm: parameters.n1_rpm,
+        n2_rpm: parameters.n2_rpm,
+        speed_window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
+        max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
+        machine,
+    })
 }
 
 /// The `system` part of an upload: a rotor system as JSON text. A part that is not one is a

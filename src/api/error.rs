@@ -11,6 +11,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use utoipa::ToSchema;
 
+use crate::app::AppError;
 use crate::diagnosis::DiagnosisError;
 use crate::jobs::RunnerError;
 use crate::plot::PlotError;
@@ -224,6 +225,22 @@ impl From<AssessmentError> for ApiError {
 impl From<DiagnosisError> for ApiError {
     fn from(error: DiagnosisError) -> Self {
         Self::unprocessable(error.to_string()).with_field(error.field())
+    }
+}
+
+impl From<AppError> for ApiError {
+    fn from(error: AppError) -> Self {
+        match error {
+            AppError::Refused { field, message } => Self::unprocessable(message).with_field(field),
+            AppError::NotFound(message) => Self::not_found(message),
+            AppError::SamplesExpired => Self::new(Code::SamplesExpired, error.to_string()),
+            AppError::TooLikeRub { .. } => Self::unprocessable(error.to_string()),
+            AppError::Diagnosis(e) => e.into(),
+            AppError::Assessment(e) => e.into(),
+            AppError::Simulation(e) => e.into(),
+            AppError::Cascade(e) => e.into(),
+            AppError::Store(e) => e.into(),
+        }
     }
 }
 

@@ -14,11 +14,13 @@ use super::extract::{ApiQuery, JsonBody, body_bytes, is_json, located, media_typ
 use super::machines::find_machine;
 use super::plots::SVG;
 use super::upload::{UploadPart, number, read_parts};
+use crate::app::AppError;
+use crate::app::measure::{self, Bench, MarkRequest, NewMeasurement, kept_samples};
 use crate::assessment::PopulationSettings;
 use crate::diagnosis::{DiagnosisReport, Reading};
 use crate::machines::{
-    Machine, MeasurementInput, MeasurementQuery, ReferenceMark, StoredMeasurement,
-    diagnose_measurement, parse_rfc3339, rfc3339,
+    Machine, MeasurementInput, MeasurementQuery, ReferenceMark, StoredMeasurement, parse_rfc3339,
+    rfc3339,
 };
 use crate::plot::{AmplitudeScale, plot_diagnosis};
 use crate::signal::readers::{ReadOptions, signal_from_samples};
@@ -161,12 +163,6 @@ enum MeasurementBody {
     Upload(Vec<UploadPart>),
 }
 
-/// A measurement parsed: the input in metres, and whether to mark it a reference.
-struct Arrival {
-    input: MeasurementInput,
-    mark: Option<(String, bool)>,
-}
-
 fn flag(name: &str, text: &str) -> Result<bool, ApiError> {
     match text.trim() {
         "true" => Ok(true),
@@ -213,7 +209,11 @@ fn upload_fields(parts: &[UploadPart]) -> Result<MeasurementRequest, ApiError> {
 
 /// The body read against the machine: the sensor known, the samples in metres at a known
 /// sample rate, the time parsed.
-fn arrival(body: MeasurementBody, machine: &Machine, cap: usize) -> Result<Arrival, ApiError> {
+fn arrival(
+    body: MeasurementBody,
+    machine: &Machine,
+    cap: usize,
+) -> Result<NewMeasurement, ApiError> {
     let (request, parts) = match body {
         MeasurementBody::Json(json) => (json.parse::<MeasurementRequest>()?, None),
         MeasurementBody::Upload(parts) => (upload_fields(&parts)?, Some(parts)),
@@ -270,10 +270,10 @@ fn arrival(body: MeasurementBody, machine: &Machine, cap: usize) -> Result<Arriv
         })?,
     };
     let mark = match (request.reference, request.reference_reason) {
-        (Some(true), reason) => Some((
-            reason.unwrap_or_else(|| "marked healthy when it was taken".to_owned()),
-            request.force_reference.unwrap_or(false),
-        )),
+        (Some(true), reason) => Some(MarkRequest {
+            reason: reason.unwrap_or_else(|| "marked healthy when it was taken".to_owned()),
+            force: request.force_reference.unwrap_or(false),
+        }),
         (_, Some(_)) => {
             return Err(
                 ApiError::unprocessable("reference_reason: only with reference: true")
@@ -282,7 +282,7 @@ fn arrival(body: MeasurementBody, machine: &Machine, cap: usize) -> Result<Arriv
         }
         _ => None,
     };
-    Ok(Arrival {
+    Ok(NewMeasurement {
         input: MeasurementInput {
             sensor: sensor.name.clone(),
             samples: signal.samples.iter().map(|x| x * factor).collect(),
@@ -295,125 +295,29 @@ fn arrival(body: MeasurementBody, machine: &Machine, cap: usize) -> Result<Arriv
     })
 }
 
-/// Above this probability of rub a record is more likely rubbing than not: no healthy
-/// reference without force.
-const MAX_REFERENCE_PROBABILITY: f64 = 0.5;
-
-/// Whether a report reads too much like rub to be a healthy reference: a rub reading, or a
-/// probability of rub above [`MAX_REFERENCE_PROBABILITY`] (a marginal reading can be a
-/// healthy machine unlike its model, which is what a first reference teaches the verdict).
-fn reads_rubbing(report: &DiagnosisReport) -> bool {
-    matches!(report.verdict.reading, Reading::Rub | Reading::UnlikeModel)
-        || report
-            .verdict
-            .probability
-            .is_some_and(|p| p > MAX_REFERENCE_PROBABILITY)
+/// Where the service judges measurements: its store, its populations, `--population-rigs`
+/// rigs on the service's threads.
+fn bench(state: &AppState) -> Bench<'_> {
+    Bench {
+        store: state.machines.as_ref(),
+        populations: &state.populations,
+        settings: PopulationSettings {
+            rigs: state.config.population_rigs,
+            threads: state.config.max_running().clamp(1, 4),
+            ..PopulationSettings::default()
+        },
+    }
 }
 
-/// A reference mark for `report`, refused when it reads like rub unless forced.
-fn mark_for(
-    report: &DiagnosisReport,
-    reason: String,
-    force: bool,
-    force_field: &str,
-) -> Result<ReferenceMark, ApiError> {
-    let rubbing = reads_rubbing(report);
-    if rubbing && !force {
-        let probability = report
-            .verdict
-            .probability
-            .map_or(String::new(), |p| format!(", probability of rub {p:.2}"));
-        let word = report.verdict.reading.as_str();
-        return Err(ApiError::unprocessable(format!(
-            "{force_field}: the measurement reads {word}{probability}, too like rub (or unlike the model) for a healthy reference; nothing was stored. Give {force_field}: true to mark it anyway"
+/// A refused reference, naming the request's field that forces it (`force_field`).
+fn reference_refusal(error: AppError, force_field: &str) -> ApiError {
+    match error {
+        AppError::TooLikeRub { .. } => ApiError::unprocessable(format!(
+            "{force_field}: {error}. Give {force_field}: true to mark it anyway"
         ))
-        .with_field(force_field));
+        .with_field(force_field),
+        other => other.into(),
     }
-    if reason.chars().count() > 500 {
-        return Err(ApiError::unprocessable("reason: at most 500 characters").with_field("reason"));
-    }
-    Ok(ReferenceMark {
-        reason,
-        marked_at: rfc3339(now()),
-        forced: force && rubbing,
-    })
-}
-
-/// The population settings of a machine's diagnoses: `--population-rigs` rigs on the
-/// service's threads.
-fn population_settings(state: &AppState) -> PopulationSettings {
-    PopulationSettings {
-        rigs: state.config.population_rigs,
-        threads: state.config.max_running().clamp(1, 4),
-        ..PopulationSettings::default()
-    }
-}
-
-/// Diagnoses `input` against `machine` with its references (never `excluding` itself).
-fn judge(
-    state: &AppState,
-    machine: &Machine,
-    input: &MeasurementInput,
-    excluding: Option<&str>,
-) -> Result<(DiagnosisReport, Vec<String>), ApiError> {
-    let references = state.machines.references(&machine.id, &input.sensor)?;
-    let cancel = std::sync::atomic::AtomicBool::new(false);
-    let progress = crate::simulation::Progress {
-        report: &mut |_| {},
-        cancel: &cancel,
-    };
-    Ok(diagnose_measurement(
-        machine,
-        input,
-        &references,
-        excluding,
-        population_settings(state),
-        &state.populations,
-        progress,
-    )?)
-}
-
-/// Reads, diagnoses and stores one measurement.
-fn ingest(
-    state: &AppState,
-    machine: &Machine,
-    arrival: Arrival,
-) -> Result<MeasurementView, ApiError> {
-    let Arrival { input, mark } = arrival;
-    let (report, references_used) = judge(state, machine, &input, None)?;
-    let reference = mark
-        .map(|(reason, force)| mark_for(&report, reason, force, "force_reference"))
-        .transpose()?;
-    let stored = StoredMeasurement {
-        id: uuid::Uuid::new_v4().to_string(),
-        machine_id: machine.id.clone(),
-        sensor: input.sensor,
-        taken_at: input.taken_at,
-        created_at: now(),
-        sample_rate_hz: input.sample_rate_hz,
-        n1_rpm: input.n1_rpm,
-        n2_rpm: input.n2_rpm,
-        sample_count: input.samples.len(),
-        samples: Some(input.samples),
-        report,
-        reference,
-        references_used,
-    };
-    // Stored only if the machine is still there: one deleted while this was diagnosed is 404.
-    if !state.machines.add_measurement(&stored)? {
-        return Err(ApiError::not_found(format!(
-            "the machine {:?} was deleted while the measurement was diagnosed; nothing was stored",
-            machine.id
-        )));
-    }
-    Ok(stored.into())
-}
-
-/// A measurement that went (with its machine) while a request changed it.
-fn measurement_gone(mid: &str) -> ApiError {
-    ApiError::not_found(format!(
-        "the measurement {mid:?} was deleted, with its machine, while the request changed it"
-    ))
 }
 
 /// Add a measurement of the machine: it is diagnosed against the machine's model and its
@@ -475,7 +379,10 @@ pub async fn create_measurement(
     let view = off_runtime(move || {
         let machine = find_machine(&state, &id)?;
         let arrival = arrival(body, &machine, state.config.max_signal_samples)?;
-        ingest(&state, &machine, arrival)
+        let stored = bench(&state)
+            .measure(&machine, arrival)
+            .map_err(|e| reference_refusal(e, "force_reference"))?;
+        Ok(MeasurementView::from(stored))
     })
     .await?;
     let location = format!("/v1/machines/{}/measurements/{}", view.machine, view.id);
@@ -617,15 +524,6 @@ pub async fn get_measurement(
     Ok(Json(measurement.into()))
 }
 
-fn kept_samples(measurement: &StoredMeasurement) -> Result<&[f64], ApiError> {
-    measurement.samples.as_deref().ok_or_else(|| {
-        ApiError::new(
-            Code::SamplesExpired,
-            "the measurement's raw samples are past the service's --raw-retention-days; only its report is kept",
-        )
-    })
-}
-
 /// Diagnose a measurement again, with the machine and its references as they are now (never
 /// itself): its report is replaced. A reference keeps its mark.
 #[utoipa::path(post, path = "/v1/machines/{id}/measurements/{mid}/rediagnose", tag = "machines",
@@ -646,21 +544,8 @@ pub async fn rediagnose_measurement(
         .await
         .map_err(ApiError::internal)?;
     let view = off_runtime(move || {
-        let (machine, mut measurement) = find_measurement(&state, &id, &mid)?;
-        let input = MeasurementInput {
-            sensor: measurement.sensor.clone(),
-            samples: kept_samples(&measurement)?.to_vec(),
-            sample_rate_hz: measurement.sample_rate_hz,
-            n1_rpm: measurement.n1_rpm,
-            n2_rpm: measurement.n2_rpm,
-            taken_at: measurement.taken_at,
-        };
-        let (report, used) = judge(&state, &machine, &input, Some(&measurement.id))?;
-        measurement.report = report;
-        measurement.references_used = used;
-        if !state.machines.update_report(&measurement)? {
-            return Err(measurement_gone(&mid));
-        }
+        let (machine, measurement) = find_measurement(&state, &id, &mid)?;
+        let measurement = bench(&state).rediagnose(&machine, measurement)?;
         Ok(MeasurementView::from(measurement))
     })
     .await?;
@@ -698,25 +583,11 @@ pub async fn mark_reference(
 ) -> Result<Json<MeasurementView>, ApiError> {
     let view = off_runtime(move || {
         let request: ReferenceRequest = body.parse()?;
-        if request.reason.trim().is_empty() {
-            return Err(
-                ApiError::unprocessable("reason: say why it is healthy").with_field("reason")
-            );
-        }
-        let (_, mut measurement) = find_measurement(&state, &id, &mid)?;
-        kept_samples(&measurement)?;
-        let force = request.force.unwrap_or(false);
-        measurement.reference = Some(mark_for(
-            &measurement.report,
-            request.reason,
-            force,
-            "force",
-        )?);
-        let mark = measurement.reference.as_ref();
-        if !state.machines.set_reference(&id, &mid, mark)? {
-            return Err(measurement_gone(&mid));
-        }
-        Ok(MeasurementView::from(measurement))
+        let mark = MarkRequest::new(request.reason, request.force.unwrap_or(false))?;
+        let (_, measurement) = find_measurement(&state, &id, &mid)?;
+        let marked = measure::mark_reference(state.machines.as_ref(), measurement, mark)
+            .map_err(|e| reference_refusal(e, "force"))?;
+        Ok(MeasurementView::from(marked))
     })
     .await?;
     Ok(Json(view))
@@ -734,12 +605,9 @@ pub async fn unmark_reference(
     Path((id, mid)): Path<(String, String)>,
 ) -> Result<Json<MeasurementView>, ApiError> {
     let view = off_runtime(move || {
-        let (_, mut measurement) = find_measurement(&state, &id, &mid)?;
-        measurement.reference = None;
-        if !state.machines.set_reference(&id, &mid, None)? {
-            return Err(measurement_gone(&mid));
-        }
-        Ok(MeasurementView::from(measurement))
+        let (_, measurement) = find_measurement(&state, &id, &mid)?;
+        let unmarked = measure::unmark_reference(state.machines.as_ref(), measurement)?;
+        Ok(MeasurementView::from(unmarked))
     })
     .await?;
     Ok(Json(view))
@@ -771,7 +639,7 @@ pub async fn measurement_plot(
     let svg = off_runtime(move || {
         let (_, measurement) = find_measurement(&state, &id, &mid)?;
         let spectrum = Spectrum::new(
-            kept_samples(&measurement)?,
+            kept_samples(&measurement).map_err(ApiError::from)?,
             measurement.sample_rate_hz,
             Window::Hann,
         );

@@ -11,21 +11,22 @@ use std::sync::atomic::AtomicBool;
 use clap::{Args, Parser, Subcommand};
 
 use crate::api::{ServiceConfig, init_logging, openapi_json, start};
-use crate::assessment::{
-    MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, SensorRecord,
-    diagnose_against_model,
+use crate::app::diagnose::{
+    Diagnosed, MachineDiagnosis, SignalDiagnosis, diagnose_against_machine_model, diagnose_signal,
+    model_diagnosis,
 };
-use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
-use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
+use crate::app::simulate::{Simulation, simulate};
+use crate::app::sweep::{Sweep, sweep};
+use crate::assessment::{MAX_REFERENCES, PopulationSettings, Reference, SensorRecord};
+use crate::model::{PRESET_NAMES, RotorSystem, preset, preset_json};
 use crate::plot::{
     AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_diagnosis,
     plot_simulation,
 };
 use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
-use crate::signal::{Spectrum, Window};
 use crate::simulation::{
     CascadeRequest, CascadeResult, Channel, Direction, Progress, SimulationRequest,
-    SimulationResult, SolverSettings, SpeedSweep, Start, bearing_geometries, cascade, simulate,
+    SimulationResult, SolverSettings, SpeedSweep, Start,
 };
 use crate::solver::Method;
 
@@ -376,15 +377,16 @@ pub fn run(cli: Cli) -> Result<(), String> {
             let mut request = args.request()?;
             request.include_waveforms |= args.plot.needs_samples();
             let cancel = AtomicBool::new(false);
+            let simulation = Simulation { system, request };
             let mut result = simulate(
-                &system,
-                &request,
+                &simulation,
                 Progress {
                     report: &mut |_| {},
                     cancel: &cancel,
                 },
             )
             .map_err(|e| e.to_string())?;
+            let system = simulation.system;
             args.plot.write(PlotKind::Spectrum, |kind, options| {
                 plot_simulation(&result, Some(&system), kind, options)
             })?;
@@ -403,10 +405,12 @@ pub fn run(cli: Cli) -> Result<(), String> {
                 return Err("--threads: must be at least 1".to_owned());
             }
             let cancel = AtomicBool::new(false);
-            let total = match &request.speeds {
-                SpeedSweep::Range { steps, .. } => *steps,
-                SpeedSweep::Points(points) => points.len(),
+            let run = Sweep {
+                system,
+                request,
+                threads,
             };
+            let total = run.speeds();
             // Progress on a terminal only: a log or a pipe wants the JSON alone.
             let terminal = std::io::stderr().is_terminal();
             let mut report = |fraction: f64| {
@@ -418,10 +422,8 @@ pub fn run(cli: Cli) -> Result<(), String> {
                     }
                 }
             };
-            let result = cascade(
-                &system,
-                &request,
-                threads,
+            let result = sweep(
+                &run,
                 Progress {
                     report: &mut report,
                     cancel: &cancel,
@@ -434,7 +436,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
             print_json(&result)
         }
         Command::Diagnose(args) => {
-            let (report, spectrum) = args.diagnose()?;
+            let Diagnosed { report, spectrum } = args.diagnose()?;
             args.plot
                 .write(PlotKind::Spectrum, |kind, options| match kind {
                     PlotKind::Spectrum => plot_diagnosis(&report, &spectrum, options.scale),
@@ -544,7 +546,7 @@ fn parse_baseline(text: &str) -> Result<BaselineArg, String> {
 }
 
 impl DiagnoseArgs {
-    fn diagnose(&self) -> Result<(DiagnosisReport, Spectrum), String> {
+    fn diagnose(&self) -> Result<Diagnosed, String> {
         let read = ReadOptions {
             sample_rate_hz: self.sample_rate,
             channel: self.channel.clone(),
@@ -571,30 +573,21 @@ impl DiagnoseArgs {
                 return Err("--baseline: without --node, one baseline at the measurement's speeds (no @N1:N2); several references at their own speeds need --node and the machine".to_owned());
             }
         };
-        let bearings = if self.preset.is_some() || self.system.is_some() {
-            let system = load_system(self.preset.as_deref(), self.system.as_ref())?;
-            let model = Model::new(&system).map_err(|e| format!("system.{e}"))?;
-            bearing_geometries(&model)
+        let machine = if self.preset.is_some() || self.system.is_some() {
+            Some(load_system(self.preset.as_deref(), self.system.as_ref())?)
         } else {
-            Vec::new()
+            None
         };
-        let options = DiagnosisOptions::checked(
-            self.n1_rpm,
-            self.n2_rpm,
-            self.speed_window,
-            self.max_order,
-            bearings,
-        )
-        .map_err(|e| e.to_string())?;
-        diagnose_keeping_spectrum(
-            &signal.samples,
-            signal.sample_rate_hz,
-            baseline
-                .as_ref()
-                .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
-            &options,
-        )
-        .map_err(|e| e.to_string())
+        let request = SignalDiagnosis {
+            signal,
+            baseline,
+            n1_rpm: self.n1_rpm,
+            n2_rpm: self.n2_rpm,
+            speed_window: self.speed_window,
+            max_order: self.max_order,
+            machine,
+        };
+        diagnose_signal(&request).map_err(|e| e.to_string())
     }
 }
 
@@ -664,12 +657,11 @@ impl DiagnoseArgs {
         signal: Signal,
         sensor: Channel,
         read: &ReadOptions,
-    ) -> Result<(DiagnosisReport, Spectrum), String> {
+    ) -> Result<Diagnosed, String> {
         let system = load_system(self.preset.as_deref(), self.system.as_ref())
             .map_err(|e| format!("--node needs the machine: {e}"))?;
-        let diagnosis = ModelDiagnosis {
-            samples: signal.samples,
-            sample_rate_hz: signal.sample_rate_hz,
+        let request = MachineDiagnosis {
+            signal,
             sensor,
             n1_rpm: self.n1_rpm,
             n2_rpm: self.n2_rpm,
@@ -678,8 +670,9 @@ impl DiagnoseArgs {
             references: self.references(read)?,
             other_channels: self.other_channels(&self.file, read)?,
         };
+        let diagnosis = model_diagnosis(&system, request).map_err(|e| e.to_string())?;
         let cancel = AtomicBool::new(false);
-        let report = diagnose_against_model(
+        diagnose_against_machine_model(
             &system,
             &diagnosis,
             PopulationSettings::default(),
@@ -688,9 +681,7 @@ impl DiagnoseArgs {
                 cancel: &cancel,
             },
         )
-        .map_err(|e| e.to_string())?;
-        let spectrum = Spectrum::new(&diagnosis.samples, diagnosis.sample_rate_hz, Window::Hann);
-        Ok((report, spectrum))
+        .map_err(|e| e.to_string())
     }
 }
 

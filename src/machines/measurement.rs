@@ -103,7 +103,7 @@ pub fn pick_references<'a>(
 /// estimated, checked against the machine's range, then the model-based verdict with the
 /// nearest of `references` (the sensor's marked references). Returns the report and the ids
 /// of the references used.
-pub fn diagnose_measurement(
+pub fn diagnose_against_machine(
     machine: &Machine,
     input: &MeasurementInput,
     references: &[StoredMeasurement],

@@ -16,8 +16,8 @@ use crate::model::{RotorSystem, preset};
 use crate::simulation::{Channel, Direction};
 
 pub use measurement::{
-    MAX_REFERENCES_USED, MeasurementInput, ReferenceMark, StoredMeasurement, diagnose_measurement,
-    pick_references,
+    MAX_REFERENCES_USED, MeasurementInput, ReferenceMark, StoredMeasurement,
+    diagnose_against_machine, pick_references,
 };
 pub use store::{
     MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, verdict_figures,

@@ -1,0 +1,129 @@
+//! Diagnosing a measured signal: at once by the index verdict ([`diagnose_signal`]), or
+//! against the machine's simulated family ([`model_diagnosis`] checks the request, which the
+//! service runs as a job and the command line with [`diagnose_against_machine_model`]).
+
+use crate::assessment::{
+    MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, SensorRecord,
+    diagnose_against_model,
+};
+use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
+use crate::model::{Model, RotorSystem};
+use crate::signal::readers::Signal;
+use crate::signal::{Spectrum, Window};
+use crate::simulation::{Channel, Progress, bearing_geometries};
+
+use super::AppError;
+
+/// A signal to diagnose by the index verdict.
+#[derive(Debug, Clone)]
+pub struct SignalDiagnosis {
+    pub signal: Signal,
+    /// A healthy signal at the same speeds to judge against (the D index).
+    pub baseline: Option<Signal>,
+    /// Nominal speeds, rpm: both, or neither (then estimated from the spectrum).
+    pub n1_rpm: Option<f64>,
+    pub n2_rpm: Option<f64>,
+    /// How far a nominal speed may be refined, as a fraction of it.
+    pub speed_window: f64,
+    /// Highest |m| and |n| of a combination line m·N1 + n·N2.
+    pub max_order: u32,
+    /// The machine, when known: its ball bearings' VC lines are labelled.
+    pub machine: Option<RotorSystem>,
+}
+
+/// A diagnosis's report and the spectrum it read, for drawing.
+pub struct Diagnosed {
+    pub report: DiagnosisReport,
+    pub spectrum: Spectrum,
+}
+
+/// Diagnoses a signal at once: its spectrum, shaft speeds, labelled peaks and index verdict.
+pub fn diagnose_signal(request: &SignalDiagnosis) -> Result<Diagnosed, AppError> {
+    let bearings = match &request.machine {
+        Some(system) => bearing_geometries(&Model::new(system).map_err(|e| AppError::system(&e))?),
+        None => Vec::new(),
+    };
+    let options = DiagnosisOptions::checked(
+        request.n1_rpm,
+        request.n2_rpm,
+        request.speed_window,
+        request.max_order,
+        bearings,
+    )?;
+    let baseline = request
+        .baseline
+        .as_ref()
+        .map(|b| (b.samples.as_slice(), b.sample_rate_hz));
+    let (report, spectrum) = diagnose_keeping_spectrum(
+        &request.signal.samples,
+        request.signal.sample_rate_hz,
+        baseline,
+        &options,
+    )?;
+    Ok(Diagnosed { report, spectrum })
+}
+
+/// A signal to diagnose against its machine's physics.
+#[derive(Debug, Clone)]
+pub struct MachineDiagnosis {
+    pub signal: Signal,
+    /// The sensor the signal was measured by.
+    pub sensor: Channel,
+    /// Nominal speeds, rpm: both, or neither (then estimated from the spectrum).
+    pub n1_rpm: Option<f64>,
+    pub n2_rpm: Option<f64>,
+    pub speed_window: f64,
+    pub max_order: u32,
+    /// Healthy references of the machine at their own speeds.
+    pub references: Vec<Reference>,
+    /// The record's other sensors.
+    pub other_channels: Vec<SensorRecord>,
+}
+
+/// Refuses more than [`MAX_REFERENCES`] references.
+pub fn check_reference_count(count: usize) -> Result<(), AppError> {
+    if count > MAX_REFERENCES {
+        return Err(AppError::refused(
+            "references",
+            format!("{count} references; a diagnosis takes at most {MAX_REFERENCES}"),
+        ));
+    }
+    Ok(())
+}
+
+/// The model-based diagnosis of `request` on `system`, checked: at most [`MAX_REFERENCES`]
+/// references, a system with two rotors and a rub limiter, the sensor's node in it, a record
+/// long enough for its beat.
+pub fn model_diagnosis(
+    system: &RotorSystem,
+    request: MachineDiagnosis,
+) -> Result<ModelDiagnosis, AppError> {
+    check_reference_count(request.references.len())?;
+    let diagnosis = ModelDiagnosis {
+        samples: request.signal.samples,
+        sample_rate_hz: request.signal.sample_rate_hz,
+        sensor: request.sensor,
+        n1_rpm: request.n1_rpm,
+        n2_rpm: request.n2_rpm,
+        speed_window: request.speed_window,
+        max_order: request.max_order,
+        references: request.references,
+        other_channels: request.other_channels,
+    };
+    diagnosis.check(system)?;
+    diagnosis.options(Vec::new())?;
+    Ok(diagnosis)
+}
+
+/// Diagnoses a checked model-based diagnosis now, on the calling thread's budget of
+/// `settings`: the report, and the measurement's spectrum for drawing.
+pub fn diagnose_against_machine_model(
+    system: &RotorSystem,
+    diagnosis: &ModelDiagnosis,
+    settings: PopulationSettings,
+    progress: Progress<'_>,
+) -> Result<Diagnosed, AppError> {
+    let report = diagnose_against_model(system, diagnosis, settings, progress)?;
+    let spectrum = Spectrum::new(&diagnosis.samples, diagnosis.sample_rate_hz, Window::Hann);
+    Ok(Diagnosed { report, spectrum })
+}
