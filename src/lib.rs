@@ -11,21 +11,29 @@
 //!   seen from the front.
 //! - N1 and N2 are the rotation frequencies (Hz) of the first (LP) and second (HP) rotor.
 //!
-//! Data flows one way: [`cli`] → [`assessment`] → [`simulation`] → [`diagnosis`] →
-//! [`signal`]; [`simulation`] → [`model`] + [`solver`].
+//! The numerical core (always built): [`model`], [`solver`] and [`signal`]; above them
+//! [`diagnosis`], [`simulation`] and [`plot`]; above those [`assessment`]. With the `service`
+//! feature (the default), above the core: `store`, then `jobs` and `machines`, then the use
+//! cases of `app`, then the HTTP service `api` and the command line `cli`. Every arrow points
+//! down the layers (`scripts/import-graph.py`, ARCHITECTURE.md).
 
-#[cfg(feature = "openapi")]
-pub mod api;
-pub mod app;
 pub mod assessment;
-#[cfg(feature = "openapi")]
-pub mod cli;
 pub mod diagnosis;
-pub mod jobs;
-pub mod machines;
 pub mod model;
 pub mod plot;
 pub mod signal;
 pub mod simulation;
 pub mod solver;
+
+#[cfg(feature = "service")]
+pub mod api;
+#[cfg(feature = "service")]
+pub mod app;
+#[cfg(feature = "service")]
+pub mod cli;
+#[cfg(feature = "service")]
+pub mod jobs;
+#[cfg(feature = "service")]
+pub mod machines;
+#[cfg(feature = "service")]
 pub mod store;

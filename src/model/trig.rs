@@ -79,7 +79,7 @@ const LARGEST_TURN: f64 = 0.1;
 
 /// (sin, cos) of the phases ω_l t of fixed angular speeds, `N` at a time, as the right-hand
 /// side asks for them: at times close to each other, step after step. Time is cut into cells
-/// short enough that no phase turns by more than [`LARGEST_TURN`] within one; the phases at a
+/// short enough that no phase turns by more than `LARGEST_TURN` within one; the phases at a
 /// cell's start come from [`sin_cos_lanes`] and are kept, and a time inside the cell turns them
 /// by ω_l (t − t_cell) through short polynomials. The value is a function of t alone (the
 /// cell's start is), whatever was asked before; the kept cell only saves work.

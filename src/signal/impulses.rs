@@ -21,7 +21,7 @@ pub const HIGH_BAND_ORDER: f64 = 6.0;
 /// A record's high band, as kurtosis and beat modulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Impulsiveness {
-    /// E[h⁴] / E[h²]² of the high band h, dimensionless (3 for Gaussian noise); 0 when the
+    /// E\[h⁴\] / E\[h²\]² of the high band h, dimensionless (3 for Gaussian noise); 0 when the
     /// band is empty.
     pub kurtosis: f64,
     /// The depth of the high band's power envelope's line at the beat N2 − N1, 0 to 2.

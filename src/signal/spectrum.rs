@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Window {
-    /// Periodic Hann, w[n] = 0.5 − 0.5 cos(2π n / N): sidelobes −31 dB, falling 18 dB/octave.
+    /// Periodic Hann, w\[n\] = 0.5 − 0.5 cos(2π n / N): sidelobes −31 dB, falling 18 dB/octave.
     #[default]
     Hann,
     /// No window: exact for lines on bins, heavy leakage between them.

@@ -3,7 +3,7 @@
 //! Each pair is given by its stages k_1 … k_s before the solution, the stage at the solution
 //! k_{s+1} = f(t + h, y_{n+1}) (first same as last: it is the next step's k_1), and any extra
 //! stages the dense output needs. Rows of `a` cover every stage, the solution's row being the
-//! weights b. The dense output is y(t + θh) = y_n + h Σ_j θ^(j+1) Σ_i dense[j][i] k_i.
+//! weights b. The dense output is y(t + θh) = y_n + h Σ_j θ^(j+1) Σ_i dense\[j\]\[i\] k_i.
 //!
 //! Sources of the coefficients (rational ones printed as the nearest double):
 //! - Dormand–Prince 5(4): Hairer, Nørsett & Wanner, *Solving ODEs I*, Table II.5.2, and the
