@@ -203,8 +203,8 @@ impl DiagnosisJsonRequest {
 /// (default 256 MiB): one that does not fit is answered 503 with Retry-After.
 ///
 /// With `node` and a machine (`preset` or `system`) the verdict is judged against the
-/// machine's physics: 24 rigs drawn from its declared uncertainty, each simulated healthy and
-/// rubbing at the measured speeds (about 2 s on two cores). That runs as a job: 202 with its
+/// machine's physics: 64 rigs drawn from its declared uncertainty, each simulated healthy and
+/// rubbing at the measured speeds (seconds on two cores). That runs as a job: 202 with its
 /// `Location`, or 200 with the ended job within `?wait=`; its progress is the population's.
 /// Further rules, each 422 naming the field: exactly one of `preset` and `system`; the system
 /// is valid, has two rotors and a rub limiter, and `node` exists in it; the record lasts at

@@ -33,6 +33,7 @@ pub use config::{Database, LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
 pub use router::openapi_json;
 
+use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
@@ -233,11 +234,12 @@ pub fn init_logging(format: LogFormat) {
         Targets::new().with_default(tracing::Level::INFO)
     });
     let registry = tracing_subscriber::registry().with(filter);
+    // Colours only for a person at a terminal: a file, a pipe or a log collector gets plain
+    // text (the logs go to stdout).
+    let layer = tracing_subscriber::fmt::layer().with_ansi(std::io::stdout().is_terminal());
     let _ = match format {
-        LogFormat::Text => registry.with(tracing_subscriber::fmt::layer()).try_init(),
-        LogFormat::Json => registry
-            .with(tracing_subscriber::fmt::layer().json())
-            .try_init(),
+        LogFormat::Text => registry.with(layer).try_init(),
+        LogFormat::Json => registry.with(layer.json()).try_init(),
     };
 }
 

@@ -12,14 +12,24 @@ use serde_json::{Value, json};
 #[derive(Debug, Clone, Args)]
 pub struct Connection {
     /// The service's base URL (plain HTTP).
-    #[arg(long, env = "ROTORDIAG_URL", default_value = "http://127.0.0.1:8080")]
+    #[arg(
+        long,
+        env = "ROTORDIAG_URL",
+        default_value = "http://127.0.0.1:8080",
+        global = true
+    )]
     pub url: String,
     /// A bearer token, when the service has tokens.
-    #[arg(long, env = "ROTORDIAG_TOKEN", hide_env_values = true)]
+    #[arg(long, env = "ROTORDIAG_TOKEN", hide_env_values = true, global = true)]
     pub token: Option<String>,
     /// Seconds to wait for an answer (a measurement at a new operating point simulates its
     /// machine's population first).
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(
+        long,
+        default_value_t = 120.0,
+        global = true,
+        allow_negative_numbers = true
+    )]
     pub timeout: f64,
 }
 
@@ -101,7 +111,7 @@ pub struct MeasureArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub n2_rpm: Option<f64>,
     /// Sample rate, Hz, for a file that carries none (default the sensor's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub sample_rate_hz: Option<f64>,
     /// When it was taken, RFC 3339 (default now).
     #[arg(long)]
@@ -176,10 +186,24 @@ impl Service {
             return Ok(body);
         }
         let detail = body["detail"].as_str().unwrap_or(&text);
-        let field = body["field"]
-            .as_str()
-            .map_or(String::new(), |f| format!(" (field {f})"));
-        Err(format!("{status}: {detail}{field}"))
+        Err(format!(
+            "{status}: {}",
+            in_cli_words(detail, body["field"].as_str())
+        ))
+    }
+}
+
+/// A refusal in the command line's words: the field it names, and the service's `force` and
+/// `force_reference` fields as the `--force` that sets them.
+fn in_cli_words(detail: &str, field: Option<&str>) -> String {
+    match field {
+        Some(field @ ("force" | "force_reference")) => {
+            let detail = detail.strip_prefix(&format!("{field}: ")).unwrap_or(detail);
+            let detail = detail.replace(&format!("Give {field}: true"), "Give --force");
+            format!("{detail} (--force)")
+        }
+        Some(field) => format!("{detail} (field {field})"),
+        None => detail.to_owned(),
     }
 }
 
@@ -194,13 +218,11 @@ fn runtime() -> Result<tokio::runtime::Runtime, String> {
 pub fn machine(connection: Connection, command: MachineCommand) -> Result<(), String> {
     let service = Service::new(connection)?;
     let answer = runtime()?.block_on(machine_request(&service, command))?;
-    if !answer.is_null() {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&answer).expect("JSON prints")
-        );
+    if answer.is_null() {
+        return Ok(());
     }
-    Ok(())
+    let json = serde_json::to_string_pretty(&answer).expect("JSON prints");
+    super::write_stdout(&format!("{json}\n"))
 }
 
 async fn machine_request(service: &Service, command: MachineCommand) -> Result<Value, String> {

@@ -4,7 +4,7 @@ mod client;
 mod healthcheck;
 
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
@@ -71,7 +71,7 @@ pub enum Command {
         #[arg(long, env = "ROTORDIAG_LISTEN", default_value = "127.0.0.1:8080")]
         listen: std::net::SocketAddr,
         /// Seconds to wait for the answer.
-        #[arg(long, default_value_t = 3.0)]
+        #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
         timeout: f64,
     },
     /// Write the OpenAPI document (to stdout, or to FILE).
@@ -86,7 +86,7 @@ pub struct DiagnoseArgs {
     /// The signal file: CSV, WAV or JSON (by extension, else by content).
     pub file: PathBuf,
     /// The sample rate, Hz, when the file carries none.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub sample_rate: Option<f64>,
     /// Nominal LP speed N1, rpm; refined on the spectrum. Without speeds they are estimated.
     #[arg(long, requires = "n2_rpm", allow_negative_numbers = true)]
@@ -95,7 +95,7 @@ pub struct DiagnoseArgs {
     #[arg(long, requires = "n1_rpm", allow_negative_numbers = true)]
     pub n2_rpm: Option<f64>,
     /// How far from nominal a speed may be refined, as a fraction of it.
-    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_SPEED_WINDOW)]
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_SPEED_WINDOW, allow_negative_numbers = true)]
     pub speed_window: f64,
     /// A healthy measurement to judge against, as FILE or FILE@N1_RPM:N2_RPM. Without --node,
     /// one, at the same speeds (the D index). With --node, repeatable: healthy references of
@@ -103,17 +103,17 @@ pub struct DiagnoseArgs {
     #[arg(long, value_parser = parse_baseline)]
     pub baseline: Vec<BaselineArg>,
     /// Highest |m| and |n| of a combination line m·N1 + n·N2.
-    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_ORDER)]
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_ORDER, allow_negative_numbers = true)]
     pub max_order: u32,
     /// The channel: a CSV column name, or an index counting value columns (or WAV channels)
     /// from 0.
     #[arg(long)]
     pub channel: Option<String>,
     /// The finest frequency resolution needed, Hz: shorter signals are refused.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub resolution: f64,
     /// The most samples a signal may have.
-    #[arg(long, default_value_t = crate::signal::readers::DEFAULT_MAX_SAMPLES)]
+    #[arg(long, default_value_t = crate::signal::readers::DEFAULT_MAX_SAMPLES, allow_negative_numbers = true)]
     pub max_samples: usize,
     /// The machine as a preset: its ball bearings' VC lines are labelled and, with --node,
     /// the verdict is judged against its simulated family.
@@ -123,10 +123,8 @@ pub struct DiagnoseArgs {
     /// The machine as a rotor system (JSON file), with its declared uncertainty.
     #[arg(long)]
     pub system: Option<PathBuf>,
-    /// The node the signal was measured at: judge the verdict against the machine's physics
-    /// (64 rigs of its family simulated healthy and rubbing at the measured speeds, half as
-    /// many again near the references when there are any).
-    #[arg(long)]
+    // The help says how many rigs the verdict simulates, from the population's default.
+    #[arg(long, allow_negative_numbers = true, help = node_help())]
     pub node: Option<u32>,
     /// A sensor of the record and its column, as SENSOR=COLUMN (`7x=probe_a`, `5y=2`; the
     /// column by header or by index from 0). Repeatable: every sensor is judged together
@@ -139,6 +137,14 @@ pub struct DiagnoseArgs {
     pub direction: String,
     #[command(flatten)]
     pub plot: PlotArgs,
+}
+
+/// `diagnose --node`'s help: what the verdict simulates, with the population's own size.
+fn node_help() -> String {
+    let rigs = crate::assessment::DEFAULT_RIGS;
+    format!(
+        "The node the signal was measured at: judge the verdict against the machine's physics ({rigs} rigs of its family simulated healthy and rubbing at the measured speeds, half as many again near the references when there are any)"
+    )
 }
 
 /// The rotor system of a run: a preset or a file.
@@ -166,16 +172,16 @@ pub struct RecordArgs {
     #[arg(long = "channel")]
     pub channels: Vec<Channel>,
     /// Time simulated and discarded before the record, s.
-    #[arg(long, default_value_t = crate::simulation::DEFAULT_TRANSIENT_TIME)]
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_TRANSIENT_TIME, allow_negative_numbers = true)]
     pub transient: f64,
     /// Time recorded, s.
-    #[arg(long, default_value_t = crate::simulation::DEFAULT_RECORD_TIME)]
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_RECORD_TIME, allow_negative_numbers = true)]
     pub record: f64,
     /// Sample rate of the record, Hz.
-    #[arg(long, default_value_t = crate::simulation::DEFAULT_SAMPLE_RATE_HZ)]
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_SAMPLE_RATE_HZ, allow_negative_numbers = true)]
     pub sample_rate: f64,
     /// Relative tolerance of the adaptive integrator.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, allow_negative_numbers = true)]
     pub rtol: f64,
     /// Start at the static equilibrium under gravity instead of at rest at X = 0.
     #[arg(long)]
@@ -202,7 +208,7 @@ pub struct SimulateArgs {
     #[command(flatten)]
     pub record: RecordArgs,
     /// Use the fixed-step RK4 reference with this step, s, instead of the adaptive integrator.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub rk4_step: Option<f64>,
     /// Include each channel's samples (m) in the output.
     #[arg(long)]
@@ -216,21 +222,21 @@ pub struct CascadeArgs {
     #[command(flatten)]
     pub system: SystemArgs,
     /// The first (LP) rotor's speed range, rpm, as START:STOP (for example 1000:3200).
-    #[arg(long, value_parser = parse_range)]
+    #[arg(long, value_parser = parse_range, allow_hyphen_values = true)]
     pub lp_rpm: (f64, f64),
     /// Number of speeds, both ends included.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub steps: usize,
     /// The second (HP) rotor's speed over the first's, κ.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub speed_ratio: f64,
     #[command(flatten)]
     pub record: RecordArgs,
     /// Highest frequency kept, Hz.
-    #[arg(long, default_value_t = crate::simulation::DEFAULT_MAX_FREQUENCY_HZ)]
+    #[arg(long, default_value_t = crate::simulation::DEFAULT_MAX_FREQUENCY_HZ, allow_negative_numbers = true)]
     pub max_frequency: f64,
     /// Worker threads (default: every core).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
     #[command(flatten)]
     pub plot: PlotArgs,
@@ -258,7 +264,7 @@ pub struct PlotArgs {
           value_parser = |s: &str| s.parse::<CascadeStyle>().map_err(|e| e.to_string()))]
     pub plot_style: CascadeStyle,
     /// The cascade point whose spectrum is drawn (from 0; default the middle one).
-    #[arg(long, requires = "plot")]
+    #[arg(long, requires = "plot", allow_negative_numbers = true)]
     pub plot_point: Option<usize>,
 }
 
@@ -369,8 +375,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Preset { name } => {
             let json = preset_json(&name).ok_or_else(|| format!("no preset named {name}"))?;
-            print!("{json}");
-            Ok(())
+            write_stdout(json)
         }
         Command::Simulate(args) => {
             let system = args.system.load()?;
@@ -463,10 +468,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
             match file {
                 Some(path) => std::fs::write(&path, json)
                     .map_err(|e| format!("{}: cannot write: {e}", path.display())),
-                None => {
-                    print!("{json}");
-                    Ok(())
-                }
+                None => write_stdout(&json),
             }
         }
     }
@@ -488,8 +490,17 @@ fn serve(config: ServiceConfig) -> Result<(), String> {
 
 fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
     let json = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
-    println!("{json}");
-    Ok(())
+    write_stdout(&format!("{json}\n"))
+}
+
+/// Writes `text` to stdout. A reader that has gone (`rotordiag openapi | head -c 10`) ends
+/// the output quietly: what it did not read was not wanted.
+pub(crate) fn write_stdout(text: &str) -> Result<(), String> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(error) if error.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        written => written.map_err(|e| format!("stdout: {e}")),
+    }
 }
 
 /// Reads a signal file, the format from its name or its bytes.

@@ -587,21 +587,25 @@ async fn machine_commands_talk_to_a_running_service() {
     let file = temp_file("record.csv", &text.join("\n"));
     let file = file.to_str().unwrap();
     let (rate, n2) = (RATE_HZ.to_string(), (2000.0 * RATIO).to_string());
-    let measured = json(&machine(&[
-        "measure",
-        &id,
-        file,
-        "--sensor",
-        "7y",
-        "--sample-rate-hz",
-        &rate,
-        "--n1-rpm",
-        "2000",
-        "--n2-rpm",
-        &n2,
-        "--taken-at",
-        "2026-12-16T08:00:00Z",
-    ]));
+    // A record of sensor 7y at 2000 rpm, with `extra` arguments.
+    let measure = |file: &str, extra: &[&str]| {
+        let mut args = vec![
+            "measure",
+            &id,
+            file,
+            "--sensor",
+            "7y",
+            "--sample-rate-hz",
+            &rate,
+            "--n1-rpm",
+            "2000",
+            "--n2-rpm",
+            &n2,
+        ];
+        args.extend_from_slice(extra);
+        machine(&args)
+    };
+    let measured = json(&measure(file, &["--taken-at", "2026-12-16T08:00:00Z"]));
     assert_eq!(
         measured["report"]["verdict"]["basis"], "model",
         "{measured}"
@@ -638,6 +642,25 @@ async fn machine_commands_talk_to_a_running_service() {
         stderr(&unauthorised)
     );
 
+    // The service's options after the subcommand, as a user types them.
+    let listed = tokio::task::block_in_place(|| {
+        rotordiag(&["machine", "list", "--url", &url, "--token", "secret"])
+    });
+    assert_eq!(json(&listed)["machines"][0]["name"], "cli-rig");
+
+    // A rubbing record is no healthy reference: the refusal names the command line's --force.
+    let mut worn = drawn_rig(5);
+    worn.rubs[0].clearance *= 0.5;
+    let (samples, _) = tokio::task::block_in_place(|| record(&worn, 2000.0, 4));
+    let text: Vec<String> = samples.iter().map(f64::to_string).collect();
+    let worn_file = temp_file("worn.csv", &text.join("\n"));
+    let refused = measure(worn_file.to_str().unwrap(), &["--reference"]);
+    std::fs::remove_file(&worn_file).ok();
+    assert!(!refused.status.success());
+    let said = stderr(&refused);
+    assert!(said.contains("Give --force"), "{said}");
+    assert!(!said.contains("force_reference"), "{said}");
+
     assert!(machine(&["delete", &id]).status.success());
     assert!(
         json(&machine(&["list"]))["machines"]
@@ -645,4 +668,121 @@ async fn machine_commands_talk_to_a_running_service() {
             .unwrap()
             .is_empty()
     );
+}
+
+/// The stderr of a command line that fails.
+fn refusal(args: &[&str]) -> String {
+    let output = rotordiag(args);
+    assert!(!output.status.success(), "{args:?} succeeded");
+    stderr(&output)
+}
+
+#[test]
+fn service_options_are_taken_after_the_machine_subcommand() {
+    let unreachable = ["--url", "http://127.0.0.1:1", "--timeout", "2"];
+    let said = refusal(&[&["machine", "list"][..], &unreachable].concat());
+    assert!(said.contains("cannot reach http://127.0.0.1:1"), "{said}");
+}
+
+#[test]
+fn negative_numbers_reach_the_checks_that_name_their_fields() {
+    let rig = ["--preset", "dual-rotor-rig"];
+    let sweep = [
+        "--lp-rpm",
+        "1000:1200",
+        "--steps",
+        "2",
+        "--speed-ratio",
+        "-1.58",
+    ];
+    let said = refusal(&[&["cascade"][..], &rig, &sweep].concat());
+    assert!(said.contains("speeds.range.speed_ratio"), "{said}");
+    let speeds = [
+        "--speed",
+        "lp=2000",
+        "--speed",
+        "hp=3160",
+        "--transient",
+        "-1",
+    ];
+    let said = refusal(&[&["simulate"][..], &rig, &speeds].concat());
+    assert!(said.contains("transient_time"), "{said}");
+}
+
+/// Runs the binary with its stdout closed before it writes, as `| head` leaves it.
+fn with_stdout_closed(args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rotordiag"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("the binary ends")
+}
+
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    let short_simulation: Vec<&str> = "simulate --preset dual-rotor-rig --speed lp=2000 \
+        --speed hp=3160 --transient 0.05 --record 0.05 --sample-rate 2000"
+        .split_whitespace()
+        .collect();
+    for args in [
+        &["openapi"][..],
+        &["preset", "dual-rotor-rig"],
+        &short_simulation,
+    ] {
+        let output = with_stdout_closed(args);
+        let said = stderr(&output);
+        assert!(output.status.success(), "{args:?}: {said}");
+        assert!(!said.contains("panicked"), "{args:?}: {said}");
+        assert!(!said.contains("Broken pipe"), "{args:?}: {said}");
+    }
+}
+
+#[test]
+fn logs_off_a_terminal_carry_no_colour_codes() {
+    use std::io::BufRead;
+    let folder = std::env::temp_dir().join(format!("rotordiag-cli-logs-{}", std::process::id()));
+    std::fs::create_dir_all(&folder).unwrap();
+    let database = folder.join("jobs.db");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rotordiag"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--database"])
+        .arg(&database)
+        .env_remove("RUST_LOG")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the service starts");
+    let lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut seen = Vec::new();
+    for line in lines {
+        let line = line.unwrap();
+        let listening = line.contains("rotordiag listening");
+        seen.push(line);
+        if listening {
+            break;
+        }
+    }
+    child.kill().ok();
+    let output = child.wait_with_output().unwrap();
+    std::fs::remove_dir_all(&folder).ok();
+    assert!(
+        seen.last()
+            .is_some_and(|l| l.contains("rotordiag listening")),
+        "{seen:?} {}",
+        stderr(&output)
+    );
+    for line in seen.iter().chain([&stderr(&output)]) {
+        assert!(!line.contains('\u{1b}'), "a colour code in {line:?}");
+    }
+}
+
+#[test]
+fn diagnose_help_gives_the_verdicts_population_size() {
+    let output = rotordiag(&["diagnose", "--help"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let help = String::from_utf8_lossy(&output.stdout);
+    let rigs = format!("{} rigs", rotordiag::assessment::DEFAULT_RIGS);
+    assert!(help.contains(&rigs), "{help}");
 }
