@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Time integration of first-order systems y' = f(t, y) with discrete state.
 //!
 //! The methods share one driver interface, [`integrate`]:
@@ -76,7 +77,9 @@ const MAX_DEGREE: usize = 7;
 /// a few of them, never the whole state.
 #[derive(Debug, Clone)]
 pub struct DenseStep {
+    /// The step's start time, s.
     pub t0: f64,
+    /// The step's length, s (up to an event that cut it).
     pub h: f64,
     /// y0, the state at the step's start.
     start: Vec<f64>,
@@ -371,7 +374,9 @@ pub struct Tolerances {
 /// Integration settings common to both methods.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IntegratorOptions {
+    /// The integrator.
     pub method: Method,
+    /// The error control's relative and absolute tolerances (the adaptive methods).
     pub tolerances: Tolerances,
     /// Largest step, s (Dormand–Prince).
     pub max_step: f64,
@@ -386,12 +391,16 @@ pub struct IntegratorOptions {
 /// A uniform sampling grid: `count` samples at `start + k / rate`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampleGrid {
+    /// The first sample's time, s.
     pub start: f64,
+    /// Samples per second, Hz.
     pub rate: f64,
+    /// How many samples.
     pub count: usize,
 }
 
 impl SampleGrid {
+    /// The time of sample `k`, s.
     pub fn time(&self, k: usize) -> f64 {
         self.start + k as f64 / self.rate
     }
@@ -417,6 +426,7 @@ pub struct SolverStatistics {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{reason}")]
 pub struct SolverError {
+    /// What stopped it.
     pub reason: StopReason,
     /// Steps, rejections and right-hand-side evaluations up to the stop.
     pub statistics: SolverStatistics,
@@ -433,20 +443,41 @@ impl SolverError {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum StopReason {
+    /// The error control shrank the step below what time can resolve at `t` (s); `h` is the
+    /// last step tried, s.
     #[error(
         "step size collapsed to {h:e} s at t = {t} s (the problem is too stiff or discontinuous for the tolerances)"
     )]
-    StepSizeTooSmall { t: f64, h: f64 },
+    StepSizeTooSmall {
+        /// When, s.
+        t: f64,
+        /// The last step tried, s.
+        h: f64,
+    },
+    /// A state component passed the divergence bound.
     #[error("the solution blew up at t = {t} s: state component {component} reached {value:e}")]
     Diverged {
+        /// When, s.
         t: f64,
+        /// The component's index in the state.
         component: usize,
+        /// Its value, in its own units.
         value: f64,
     },
+    /// The step budget ran out.
     #[error("gave up after {steps} steps at t = {t} s")]
-    TooManySteps { t: f64, steps: u64 },
+    TooManySteps {
+        /// When, s.
+        t: f64,
+        /// Steps taken, accepted and rejected.
+        steps: u64,
+    },
+    /// The caller's cancel flag was set.
     #[error("cancelled at t = {t} s")]
-    Cancelled { t: f64 },
+    Cancelled {
+        /// When, s.
+        t: f64,
+    },
 }
 
 /// Hooks the caller gives the driver: where the samples go, how progress is reported, and the
