@@ -19,17 +19,27 @@ use crate::solver::OdeSystem;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum EquilibriumError {
+    /// Newton's iterations ran out before the forces balanced.
     #[error(
         "the static equilibrium was not found: after {iterations} Newton iterations the force \
          balance is still out by {residual:.3e} N (a body may hang free, held by nothing but a \
          bearing clearance)"
     )]
-    NotConverged { iterations: usize, residual: f64 },
+    NotConverged {
+        /// Iterations done.
+        iterations: usize,
+        /// Largest force still out of balance, N.
+        residual: f64,
+    },
+    /// The stiffness matrix could not be inverted: a body is held by nothing.
     #[error(
         "the static equilibrium was not found: the stiffness at X = {at_m:.3e} m is singular \
          (a body is held by nothing)"
     )]
-    Singular { at_m: f64 },
+    Singular {
+        /// Largest displacement of the state where it was singular, m.
+        at_m: f64,
+    },
 }
 
 /// The converged equilibrium.
@@ -39,6 +49,7 @@ pub struct Equilibrium {
     pub positions: Vec<f64>,
     /// Largest force out of balance at the solution, N.
     pub residual: f64,
+    /// Newton iterations it took.
     pub iterations: usize,
 }
 

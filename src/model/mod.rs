@@ -1,3 +1,5 @@
+#![warn(missing_docs)]
+#![warn(missing_docs)]
 //! The rotor system: its JSON description, validation into the simulation's internal form,
 //! presets, and the equations of motion.
 

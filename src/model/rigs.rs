@@ -21,6 +21,7 @@ pub struct RigSampler {
 }
 
 impl RigSampler {
+    /// A sampler seeded with `seed`.
     pub fn new(seed: u64) -> Self {
         Self {
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),

@@ -17,28 +17,38 @@ pub const GRAVITY: f64 = 9.81;
 /// segments, linear bearings and pedestal supports.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spring {
+    /// One end's body.
     pub a: usize,
+    /// The other end's body; `None` is ground.
     pub b: Option<usize>,
+    /// Stiffness, N/m.
     pub stiffness: f64,
+    /// Damping, N·s/m.
     pub damping: f64,
 }
 
 /// A validated ball bearing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BallBearing {
+    /// The bearing's id in the rotor system.
     pub id: String,
     /// Body of the inner race.
     pub inner: usize,
     /// Body of the outer race; `None` is ground.
     pub outer: Option<usize>,
+    /// Hertzian contact stiffness of a ball, N/m^1.5.
     pub contact_stiffness: f64,
+    /// Radial clearance, m.
     pub radial_clearance: f64,
+    /// Number of balls.
     pub balls: u32,
     /// Rotor carrying the inner race.
     pub inner_rotor: usize,
     /// Rotor carrying the outer race; `None` for a pedestal or ground.
     pub outer_rotor: Option<usize>,
+    /// Inner race radius R_i, m.
     pub inner_race_radius: f64,
+    /// Outer race radius R_o, m.
     pub outer_race_radius: f64,
 }
 
@@ -64,24 +74,34 @@ impl BallBearing {
 /// A validated unbalance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UnbalanceLoad {
+    /// The body it acts on.
     pub body: usize,
+    /// The rotor whose speed turns it.
     pub rotor: usize,
     /// m e, kg·m.
     pub mass_eccentricity: f64,
+    /// Its angle at t = 0, rad.
     pub phase: f64,
 }
 
 /// A validated rub limiter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rub {
+    /// The node's id in the rotor system.
     pub node: u32,
+    /// The node's body.
     pub body: usize,
+    /// The node's rotor.
     pub rotor: usize,
+    /// Radial clearance to the limiter, m.
     pub clearance: f64,
     /// k_c, N/m^1.5.
     pub contact_stiffness: f64,
+    /// Coefficient of restitution, dimensionless.
     pub restitution: f64,
+    /// Coulomb friction coefficient, dimensionless.
     pub friction_coefficient: f64,
+    /// Floor v_min on the impact speed, m/s.
     pub min_impact_speed: f64,
 }
 
@@ -100,10 +120,15 @@ pub struct Model {
     pub mass: Vec<f64>,
     /// Absolute damping of each body (to the inertial frame), N·s/m.
     pub damping: Vec<f64>,
+    /// Shaft segments, linear bearings and pedestal supports.
     pub springs: Vec<Spring>,
+    /// Ball bearings.
     pub ball_bearings: Vec<BallBearing>,
+    /// Unbalances.
     pub unbalances: Vec<UnbalanceLoad>,
+    /// Rub limiters.
     pub rubs: Vec<Rub>,
+    /// Whether gravity acts (in −y).
     pub gravity: bool,
 }
 
