@@ -1,7 +1,7 @@
-#![warn(missing_docs)]
-#![warn(missing_docs)]
 //! The rotor system: its JSON description, validation into the simulation's internal form,
 //! presets, and the equations of motion.
+
+#![warn(missing_docs)]
 
 mod dynamics;
 mod equilibrium;

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Time integration of first-order systems y' = f(t, y) with discrete state.
 //!
 //! The methods share one driver interface, [`integrate`]:
@@ -16,6 +15,8 @@
 //! speed): it may ask for an accepted step to be cut short at an event that it locates on the
 //! dense output, and it is told of every accepted step, so that its discrete state changes only
 //! between steps.
+
+#![warn(missing_docs)]
 
 mod explicit;
 // The stage loops index several vectors in step; zipped iterators would only hide that.
