@@ -25,10 +25,14 @@ pub enum SpeedSweep {
     /// The first rotor (LP) from `lp_rpm_start` to `lp_rpm_stop` in `steps` evenly spaced
     /// points (both ends included), the second (HP) at `speed_ratio` × LP.
     Range {
+        /// The first rotor's first speed, rpm.
         lp_rpm_start: f64,
+        /// The first rotor's last speed, rpm.
         lp_rpm_stop: f64,
+        /// Number of speeds, both ends included.
         #[cfg_attr(feature = "openapi", schema(minimum = 1))]
         steps: usize,
+        /// The second rotor's speed over the first's, κ.
         #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         speed_ratio: f64,
     },
@@ -41,6 +45,7 @@ pub enum SpeedSweep {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct CascadeRequest {
+    /// The speeds: a range of the first rotor's with the second at a ratio, or explicit points.
     pub speeds: SpeedSweep,
     /// Time simulated and discarded before each record, s (default 2).
     #[serde(default = "crate::simulation::defaults::transient_time")]
@@ -61,8 +66,10 @@ pub struct CascadeRequest {
     /// Channels to record; empty means x and y of every node that carries an unbalance.
     #[serde(default)]
     pub channels: Vec<Channel>,
+    /// Where each speed's integration starts: at rest (default) or the static equilibrium.
     #[serde(default)]
     pub start: Start,
+    /// Integrator settings (defaults: Dormand–Prince, rtol 1e-6).
     #[serde(default)]
     pub solver: SolverSettings,
 }
@@ -74,31 +81,71 @@ pub const MAX_CASCADE_POINTS: usize = 1000;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum CascadeError {
+    /// A range's number of speeds outside 1 to `max`.
     #[error("speeds.range.steps: must be between 1 and {max}, got {steps}")]
-    Steps { steps: usize, max: usize },
+    Steps {
+        /// The number given.
+        steps: usize,
+        /// The most a cascade takes.
+        max: usize,
+    },
+    /// A list of points outside 1 to `max` long.
     #[error("speeds.points: must hold between 1 and {max} points, got {points}")]
-    Points { points: usize, max: usize },
+    Points {
+        /// The number given.
+        points: usize,
+        /// The most a cascade takes.
+        max: usize,
+    },
+    /// A speed that is NaN or infinite.
     #[error("{field}: must be a finite number, got {value}")]
-    NotFinite { field: &'static str, value: f64 },
+    NotFinite {
+        /// The value's JSON path.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A speed ratio that is not positive.
     #[error("speeds.range.speed_ratio: must be positive, got {value}")]
-    Ratio { value: f64 },
+    Ratio {
+        /// The ratio given.
+        value: f64,
+    },
+    /// A highest frequency that is not positive or above the Nyquist frequency.
     #[error(
         "max_frequency_hz: must be positive and at most the Nyquist frequency {nyquist_hz} Hz, got {value}"
     )]
-    MaxFrequency { value: f64, nyquist_hz: f64 },
+    MaxFrequency {
+        /// The frequency given, Hz.
+        value: f64,
+        /// Half the sample rate, Hz.
+        nyquist_hz: f64,
+    },
+    /// A range of speeds for a system that has not two rotors.
     #[error("speeds: a range needs a system of two rotors; this one has {rotors}")]
-    RangeNeedsTwoRotors { rotors: usize },
+    RangeNeedsTwoRotors {
+        /// The system's rotors.
+        rotors: usize,
+    },
     /// A point's speeds do not fit the system; `index` is the point.
     #[error("speeds.points[{index}]: {error}")]
     Point {
+        /// The point, from 0.
         index: usize,
+        /// Why its simulation was refused.
         error: Box<SimulationError>,
     },
+    /// A simulation refused the request (the system, the record) or stopped (cancelled).
     #[error("{0}")]
     Simulation(#[from] SimulationError),
     /// Every speed failed: there is no cascade to show.
     #[error("every one of the {points} speeds failed; the first: {first}")]
-    NoSpeedSucceeded { points: usize, first: String },
+    NoSpeedSucceeded {
+        /// The number of speeds.
+        points: usize,
+        /// The first one's error.
+        first: String,
+    },
 }
 
 impl CascadeError {
@@ -290,12 +337,15 @@ pub struct PreparedCascade {
 }
 
 impl PreparedCascade {
+    /// How many speeds it simulates.
     pub fn point_count(&self) -> usize {
         self.points.len()
     }
+    /// How many channels each speed records.
     pub fn channel_count(&self) -> usize {
         self.prepared.channel_count()
     }
+    /// The frequencies every point's spectra are kept at.
     pub fn frequency_grid(&self) -> FrequencyGrid {
         self.grid
     }

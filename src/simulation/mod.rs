@@ -2,6 +2,8 @@
 //! result (waveforms, spectra, rub and solver statistics). Used alike by the command line and,
 //! later, by the job runner.
 
+#![warn(missing_docs)]
+
 mod cascade;
 pub mod cost;
 mod parallel;

@@ -13,7 +13,9 @@ use crate::solver::{Method, SolverStatistics};
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
+    /// Horizontal.
     X,
+    /// Vertical, up.
     Y,
 }
 
@@ -141,6 +143,7 @@ pub struct SimulationRequest {
     /// Where the integration starts (default `rest`).
     #[serde(default)]
     pub start: Start,
+    /// Integrator settings (defaults: Dormand–Prince, rtol 1e-6).
     #[serde(default)]
     pub solver: SolverSettings,
     /// Whether each channel's samples are returned.
@@ -198,26 +201,63 @@ pub const MIN_SAMPLES_PER_CHANNEL: f64 = 16.0;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum RequestError {
+    /// A number that is NaN or infinite.
     #[error("{field}: must be a finite number, got {value}")]
-    NotFinite { field: &'static str, value: f64 },
+    NotFinite {
+        /// The value's JSON path.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A number that must be above zero.
     #[error("{field}: must be positive, got {value}")]
-    NotPositive { field: &'static str, value: f64 },
+    NotPositive {
+        /// The value's JSON path.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A number that must be zero or above.
     #[error("{field}: must not be negative, got {value}")]
-    Negative { field: &'static str, value: f64 },
+    Negative {
+        /// The value's JSON path.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A record of too few or too many samples.
     #[error(
         "record_time × sample_rate_hz gives {samples} samples; between {min} and {max} are allowed"
     )]
-    SampleCount { samples: f64, min: f64, max: f64 },
+    SampleCount {
+        /// record_time × sample_rate_hz.
+        samples: f64,
+        /// The fewest allowed.
+        min: f64,
+        /// The most allowed.
+        max: f64,
+    },
+    /// A step budget of zero.
     #[error("solver.max_steps: must be at least 1")]
     NoSteps,
+    /// A channel at a node the system does not have.
     #[error("channels[{index}].node: there is no node with id {node}")]
-    UnknownChannelNode { index: usize, node: u32 },
+    UnknownChannelNode {
+        /// The channel, from 0.
+        index: usize,
+        /// The node given.
+        node: u32,
+    },
+    /// A rotor turning at or above the record's Nyquist frequency.
     #[error(
         "sample_rate_hz: rotor {rotor} turns at {hz:.3} Hz, at or above the record's Nyquist frequency {nyquist_hz:.3} Hz; sample at more than twice its frequency"
     )]
     SpeedAboveNyquist {
+        /// The rotor's id.
         rotor: String,
+        /// Its frequency, Hz.
         hz: f64,
+        /// Half the sample rate, Hz.
         nyquist_hz: f64,
     },
 }

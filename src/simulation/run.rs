@@ -24,17 +24,22 @@ use crate::solver::{
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SimulationError {
+    /// The rotor system does not validate.
     #[error("system.{0}")]
     Model(#[from] ModelError),
     /// The speeds do not fit the system's rotors.
     #[error("{0}")]
     Speeds(ModelError),
+    /// The request (its times, rate, channels, solver) is refused.
     #[error("{0}")]
     Request(#[from] RequestError),
+    /// The integration stopped before its end (or was cancelled).
     #[error("{0}")]
     Solver(#[from] SolverError),
+    /// A recorded channel's spectrum could not be diagnosed.
     #[error("{0}")]
     Diagnosis(#[from] DiagnosisError),
+    /// The static equilibrium start was not found.
     #[error("start: {0}")]
     Equilibrium(#[from] EquilibriumError),
 }
