@@ -49,13 +49,19 @@ impl Unit {
 
 /// A spectrum to draw.
 pub struct SpectrumView<'a> {
+    /// The chart's title.
     pub title: String,
+    /// What the amplitudes measure.
     pub unit: Unit,
+    /// The spectrum's bin width, Hz.
     pub resolution_hz: f64,
     /// The amplitude spectrum from 0 Hz; without it only the peaks are drawn, as stems.
     pub amplitudes: Option<&'a [f64]>,
+    /// The labelled peaks, drawn with their labels.
     pub peaks: &'a [LabelledPeak],
+    /// The frequency axis's end, Hz.
     pub max_frequency_hz: f64,
+    /// The amplitude axis.
     pub scale: AmplitudeScale,
 }
 
@@ -863,7 +869,9 @@ pub fn waveform_svg(
 /// A receiver operating characteristic: (false-alarm rate, detection rate) pairs from 0 to 1.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RocCurve {
+    /// Its name in the legend.
     pub name: String,
+    /// (false-alarm rate, detection rate), each 0 to 1.
     pub points: Vec<(f64, f64)>,
 }
 

@@ -4,6 +4,8 @@
 //!
 //! Displacements are drawn in µm and frequencies in Hz; a measured signal keeps its own unit.
 
+#![warn(missing_docs)]
+
 mod draw;
 
 use std::str::FromStr;
@@ -21,14 +23,20 @@ pub use draw::{
 /// What is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlotKind {
+    /// An amplitude spectrum with its labelled peaks.
     Spectrum,
+    /// A cascade's spectra over speed, as a waterfall or a heatmap.
     Cascade,
+    /// A cascade's labelled components' amplitudes against speed.
     Tracks,
+    /// A node's y against its x (with the rub clearance, when the system is given).
     Orbit,
+    /// A channel's samples against time.
     Waveform,
 }
 
 impl PlotKind {
+    /// Every kind, in the order the help lists them.
     pub const ALL: [Self; 5] = [
         Self::Spectrum,
         Self::Cascade,
@@ -37,6 +45,7 @@ impl PlotKind {
         Self::Waveform,
     ];
 
+    /// Its name (`spectrum`, `orbit`), as `?kind=` and `--plot-kind` take it.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Spectrum => "spectrum",
@@ -66,8 +75,10 @@ impl FromStr for PlotKind {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[cfg_attr(feature = "openapi", schema(rename_all = "lowercase"))]
 pub enum AmplitudeScale {
+    /// Amplitudes as they are.
     #[default]
     Linear,
+    /// Amplitudes on a logarithmic axis.
     Log,
 }
 
@@ -124,7 +135,9 @@ pub struct PlotOptions {
     pub channel: Option<Channel>,
     /// The node of an orbit, when no channel is given.
     pub node: Option<u32>,
+    /// A spectrum's amplitude axis.
     pub scale: AmplitudeScale,
+    /// A cascade's drawing: waterfall or heatmap.
     pub style: CascadeStyle,
     /// The point of a cascade whose spectrum is drawn (index in the sweep).
     pub point: Option<usize>,
@@ -134,34 +147,75 @@ pub struct PlotOptions {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlotError {
+    /// A plot kind that does not exist.
     #[error(
         "kind: there is no plot kind {kind:?}; the kinds are spectrum, cascade, tracks, orbit, waveform"
     )]
-    UnknownKind { kind: String },
+    UnknownKind {
+        /// The kind asked for.
+        kind: String,
+    },
+    /// An option's value that is not one it takes.
     #[error("{option}: {value:?} is not one of {allowed}")]
     BadOption {
+        /// The option (`scale`, `style`).
         option: &'static str,
+        /// The value given.
         value: String,
+        /// The values it takes.
         allowed: &'static str,
     },
+    /// A kind this result cannot be drawn as (tracks of a simulation, say).
     #[error("kind: {kind} plots are drawn from {needs}, not from {from}")]
     WrongResult {
+        /// The kind asked for.
         kind: &'static str,
+        /// What it is drawn from.
         needs: &'static str,
+        /// What was given.
         from: &'static str,
     },
+    /// A channel the result did not record.
     #[error("channel: {channel} was not recorded; the channels are {available}")]
-    UnknownChannel { channel: String, available: String },
+    UnknownChannel {
+        /// The channel asked for (`7y`).
+        channel: String,
+        /// The channels recorded.
+        available: String,
+    },
+    /// An orbit of a node without both of its directions recorded.
     #[error("channel: an orbit needs x and y of node {node}; the channels are {available}")]
-    NoOrbit { node: u32, available: String },
+    NoOrbit {
+        /// The node asked for.
+        node: u32,
+        /// The channels recorded.
+        available: String,
+    },
+    /// A plot of samples from a simulation that kept none.
     #[error(
         "kind: a {kind} plot needs the samples, and this simulation kept none; run it with include_waveforms (--waveform)"
     )]
-    NoWaveforms { kind: &'static str },
+    NoWaveforms {
+        /// The kind asked for.
+        kind: &'static str,
+    },
+    /// A cascade point that does not exist.
     #[error("point: the cascade has {points} points, numbered from 0; got {point}")]
-    NoSuchPoint { point: usize, points: usize },
+    NoSuchPoint {
+        /// The point asked for.
+        point: usize,
+        /// The cascade's number of points.
+        points: usize,
+    },
+    /// A cascade point whose simulation failed.
     #[error("point: point {point} failed ({error}) and has no spectrum")]
-    FailedPoint { point: usize, error: String },
+    FailedPoint {
+        /// The point asked for.
+        point: usize,
+        /// Its simulation's error.
+        error: String,
+    },
+    /// The drawing itself failed.
     #[error("the plot could not be drawn: {0}")]
     Draw(String),
 }
