@@ -12,20 +12,21 @@ use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, body_bytes, is_json, media_type, off_runtime, parse_json};
 use super::jobs::Job;
-use super::openapi::RequestSlot;
 use super::plots::SVG;
-use super::simulations::{checked_wait, resolve_system, submit};
+use super::slot::RequestSlot;
+use super::submit::{checked_wait, resolve_system, submit};
+use super::upload::{UploadPart, number, read_parts};
 use super::{AppState, ServiceConfig};
-use crate::assessment::{MAX_REFERENCES, ModelDiagnosis, Reference, SensorRecord};
-use crate::diagnosis::{
-    DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
-    diagnose_keeping_spectrum,
+use crate::app::diagnose::{
+    Diagnosed, MachineDiagnosis, SignalDiagnosis, check_reference_count, diagnose_signal,
+    model_diagnosis,
 };
+use crate::assessment::{Reference, SensorRecord};
+use crate::diagnosis::{DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisReport};
 use crate::jobs::JobRequest;
-use crate::model::{Model, RotorSystem};
+use crate::model::RotorSystem;
 use crate::plot::{AmplitudeScale, plot_diagnosis};
-use crate::signal::readers::{Format, ReadOptions, Signal, read_signal, signal_from_samples};
-use crate::simulation::bearing_geometries;
+use crate::signal::readers::{ReadOptions, Signal, signal_from_samples};
 use crate::simulation::{Channel, Direction};
 
 /// A signal given as numbers.
@@ -202,8 +203,8 @@ impl DiagnosisJsonRequest {
 /// (default 256 MiB): one that does not fit is answered 503 with Retry-After.
 ///
 /// With `node` and a machine (`preset` or `system`) the verdict is judged against the
-/// machine's physics: 24 rigs drawn from its declared uncertainty, each simulated healthy and
-/// rubbing at the measured speeds (about 2 s on two cores). That runs as a job: 202 with its
+/// machine's physics: 64 rigs drawn from its declared uncertainty, each simulated healthy and
+/// rubbing at the measured speeds (seconds on two cores). That runs as a job: 202 with its
 /// `Location`, or 200 with the ended job within `?wait=`; its progress is the population's.
 /// Further rules, each 422 naming the field: exactly one of `preset` and `system`; the system
 /// is valid, has two rotors and a rub limiter, and `node` exists in it; the record lasts at
@@ -273,15 +274,8 @@ pub async fn create_diagnosis(
             check_cost(&config, &request)?;
             return Ok(Answer::Job(Box::new(request)));
         }
-        let options = diagnosis_options(&parameters, &config)?;
-        let (report, spectrum) = diagnose_keeping_spectrum(
-            &signal.samples,
-            signal.sample_rate_hz,
-            baseline
-                .as_ref()
-                .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
-            &options,
-        )?;
+        let request = signal_diagnosis(parameters, signal, baseline, &config)?;
+        let Diagnosed { report, spectrum } = diagnose_signal(&request)?;
         Ok(Answer::Now(if svg {
             let drawing = plot_diagnosis(&report, &spectrum, scale)?;
             (
@@ -304,35 +298,6 @@ pub async fn create_diagnosis(
 enum DiagnosisBody {
     Json(axum::body::Bytes),
     Upload(Vec<UploadPart>),
-}
-
-/// One part of an upload: its name, its file name, its bytes.
-pub(super) struct UploadPart {
-    pub name: String,
-    pub file_name: Option<String>,
-    pub bytes: axum::body::Bytes,
-}
-
-impl UploadPart {
-    /// The part read as a signal in the format its file name (or its bytes) says; an error's
-    /// field is put under `prefix`, `fallback` where the reader names none.
-    pub(super) fn signal(
-        &self,
-        read: &ReadOptions,
-        prefix: &str,
-        fallback: &str,
-    ) -> Result<Signal, ApiError> {
-        let format = self
-            .file_name
-            .as_deref()
-            .and_then(Format::from_name)
-            .unwrap_or_else(|| Format::sniff(&self.bytes));
-        read_signal(&self.bytes, format, read).map_err(|e| {
-            let api = ApiError::from(e);
-            let field = api.field.clone().unwrap_or_else(|| fallback.to_owned());
-            api.with_field(format!("{prefix}{field}"))
-        })
-    }
 }
 
 /// A diagnosis answered at once, or a model-based one to run as a job.
@@ -393,13 +358,7 @@ fn model_job(
     signal: Signal,
     config: &ServiceConfig,
 ) -> Result<JobRequest, ApiError> {
-    if parameters.references.len() > MAX_REFERENCES {
-        return Err(ApiError::unprocessable(format!(
-            "references: {} references; a diagnosis takes at most {MAX_REFERENCES}",
-            parameters.references.len()
-        ))
-        .with_field("references"));
-    }
+    check_reference_count(parameters.references.len())?;
     if parameters.preset.is_none() && parameters.system.is_none() {
         return Err(ApiError::unprocessable(
             "node: a model-based verdict needs the machine; give preset or system with node",
@@ -408,9 +367,8 @@ fn model_job(
     }
     let system = resolve_system(parameters.preset, parameters.system)?;
     check_size(config, &system)?;
-    let diagnosis = ModelDiagnosis {
-        samples: signal.samples,
-        sample_rate_hz: signal.sample_rate_hz,
+    let request = MachineDiagnosis {
+        signal,
         sensor: Channel {
             node,
             direction: parameters.direction.unwrap_or(Direction::Y),
@@ -422,8 +380,7 @@ fn model_job(
         references: parameters.references,
         other_channels: parameters.other_channels,
     };
-    diagnosis.check(&system)?;
-    diagnosis.options(Vec::new())?;
+    let diagnosis = model_diagnosis(&system, request)?;
     Ok(JobRequest::Diagnosis { system, diagnosis })
 }
 
@@ -462,28 +419,31 @@ fn read_options(
     }
 }
 
-fn diagnosis_options(
-    parameters: &DiagnosisParameters,
+/// The index diagnosis the parameters ask for: the machine, when named, checked against the
+/// service's size limits.
+fn signal_diagnosis(
+    parameters: DiagnosisParameters,
+    signal: Signal,
+    baseline: Option<Signal>,
     config: &ServiceConfig,
-) -> Result<DiagnosisOptions, ApiError> {
-    let bearings = match (&parameters.preset, &parameters.system) {
-        (None, None) => Vec::new(),
+) -> Result<SignalDiagnosis, ApiError> {
+    let machine = match (parameters.preset, parameters.system) {
+        (None, None) => None,
         (preset, system) => {
-            let system = resolve_system(preset.clone(), system.clone())?;
+            let system = resolve_system(preset, system)?;
             check_size(config, &system)?;
-            bearing_geometries(&Model::new(&system).map_err(|e| {
-                ApiError::unprocessable(format!("system.{e}"))
-                    .with_field(format!("system.{}", e.field()))
-            })?)
+            Some(system)
         }
     };
-    Ok(DiagnosisOptions::checked(
-        parameters.n1_rpm,
-        parameters.n2_rpm,
-        parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
-        parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
-        bearings,
-    )?)
+    Ok(SignalDiagnosis {
+        signal,
+        baseline,
+        n1_rpm: parameters.n1_rpm,
+        n2_rpm: parameters.n2_rpm,
+        speed_window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
+        max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
+        machine,
+    })
 }
 
 /// The `system` part of an upload: a rotor system as JSON text. A part that is not one is a
@@ -517,62 +477,10 @@ fn direction(text: &str) -> Result<Direction, ApiError> {
     }
 }
 
-/// A form field as a number.
-pub(super) fn number<T: std::str::FromStr>(name: &str, text: &str) -> Result<T, ApiError> {
-    text.trim().parse().map_err(|_| {
-        ApiError::unprocessable(format!("{name}: {text:?} is not a number")).with_field(name)
-    })
-}
-
 /// The parts of an upload as they arrive, each name at most once (reading them is all this
 /// does on the runtime).
 async fn upload_parts(multipart: Multipart) -> Result<Vec<UploadPart>, ApiError> {
     read_parts(multipart, &UPLOAD_PARTS, &REPEATABLE_PARTS).await
-}
-
-/// The parts of an upload as they arrive: each one of `allowed`, each at most once unless
-/// `repeatable`.
-pub(super) async fn read_parts(
-    mut multipart: Multipart,
-    allowed: &[&str],
-    repeatable: &[&str],
-) -> Result<Vec<UploadPart>, ApiError> {
-    let malformed = |e: axum::extract::multipart::MultipartError| {
-        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::new(Code::PayloadTooLarge, e.body_text())
-        } else {
-            ApiError::new(Code::MalformedMultipart, e.body_text())
-        }
-    };
-    let mut parts: Vec<UploadPart> = Vec::new();
-    while let Some(field) = multipart.next_field().await.map_err(malformed)? {
-        let name = field.name().unwrap_or_default().to_owned();
-        if parts.iter().any(|p| p.name == name) && !repeatable.contains(&name.as_str()) {
-            return Err(ApiError::new(
-                Code::DuplicatePart,
-                format!("{name:?}: given twice; each part of an upload is taken once"),
-            )
-            .with_field(name));
-        }
-        if !allowed.contains(&name.as_str()) {
-            return Err(ApiError::new(
-                Code::UnknownPart,
-                format!(
-                    "{name:?}: not a part this upload takes ({})",
-                    allowed.join(", ")
-                ),
-            )
-            .with_field(name));
-        }
-        let file_name = field.file_name().map(str::to_owned);
-        let bytes = field.bytes().await.map_err(malformed)?;
-        parts.push(UploadPart {
-            name,
-            file_name,
-            bytes,
-        });
-    }
-    Ok(parts)
 }
 
 /// The parts an upload may repeat.

@@ -11,11 +11,13 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use utoipa::ToSchema;
 
+use crate::app::AppError;
 use crate::diagnosis::DiagnosisError;
-use crate::jobs::{RunnerError, StoreError};
+use crate::jobs::RunnerError;
 use crate::plot::PlotError;
 use crate::signal::readers::ReadError;
 use crate::simulation::{CascadeError, SimulationError};
+use crate::store::StoreError;
 
 /// A problem report (RFC 9457).
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
@@ -223,6 +225,22 @@ impl From<AssessmentError> for ApiError {
 impl From<DiagnosisError> for ApiError {
     fn from(error: DiagnosisError) -> Self {
         Self::unprocessable(error.to_string()).with_field(error.field())
+    }
+}
+
+impl From<AppError> for ApiError {
+    fn from(error: AppError) -> Self {
+        match error {
+            AppError::Refused { field, message } => Self::unprocessable(message).with_field(field),
+            AppError::NotFound(message) => Self::not_found(message),
+            AppError::SamplesExpired => Self::new(Code::SamplesExpired, error.to_string()),
+            AppError::TooLikeRub { .. } => Self::unprocessable(error.to_string()),
+            AppError::Diagnosis(e) => e.into(),
+            AppError::Assessment(e) => e.into(),
+            AppError::Simulation(e) => e.into(),
+            AppError::Cascade(e) => e.into(),
+            AppError::Store(e) => e.into(),
+        }
     }
 }
 

@@ -17,19 +17,23 @@ mod jobs;
 mod machines;
 mod measurements;
 mod metrics;
-mod openapi;
 mod plots;
 mod presets;
+mod router;
 mod simulations;
+mod slot;
+mod submit;
 mod transport;
+mod upload;
 mod waveforms;
 mod web;
 
 pub use code::Code;
 pub use config::{Database, LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
-pub use openapi::openapi_json;
+pub use router::openapi_json;
 
+use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
@@ -40,8 +44,9 @@ use tokio::sync::{Semaphore, watch};
 use tracing_subscriber::filter::Targets;
 
 use crate::assessment::PopulationCache;
-use crate::jobs::{JobRunner, JobStore, PgStore, RunnerConfig, SqliteStore, replica_name};
+use crate::jobs::{JobRunner, JobStore, RunnerConfig, replica_name};
 use crate::machines::MachineStore;
+use crate::store::{PgStore, SqliteStore};
 
 /// What every handler shares.
 #[derive(Clone)]
@@ -77,7 +82,7 @@ impl AppState {
 
 /// Builds the router with every route, layer and the API documentation.
 pub fn router(state: AppState) -> Result<Router, String> {
-    openapi::routes(state)
+    router::routes(state)
 }
 
 /// A server started by [`start`].
@@ -229,11 +234,12 @@ pub fn init_logging(format: LogFormat) {
         Targets::new().with_default(tracing::Level::INFO)
     });
     let registry = tracing_subscriber::registry().with(filter);
+    // Colours only for a person at a terminal: a file, a pipe or a log collector gets plain
+    // text (the logs go to stdout).
+    let layer = tracing_subscriber::fmt::layer().with_ansi(std::io::stdout().is_terminal());
     let _ = match format {
-        LogFormat::Text => registry.with(tracing_subscriber::fmt::layer()).try_init(),
-        LogFormat::Json => registry
-            .with(tracing_subscriber::fmt::layer().json())
-            .try_init(),
+        LogFormat::Text => registry.with(layer).try_init(),
+        LogFormat::Json => registry.with(layer.json()).try_init(),
     };
 }
 
@@ -254,7 +260,7 @@ async fn expire_samples_every_hour(store: Arc<dyn MachineStore>, retention: f64)
     loop {
         every.tick().await;
         let store = store.clone();
-        let cut = crate::machines::now() - retention;
+        let cut = crate::store::now() - retention;
         match tokio::task::spawn_blocking(move || store.expire_samples(cut)).await {
             Ok(Ok(0)) => {}
             Ok(Ok(dropped)) => {

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::features::LineReading;
 use super::judge::{AssessmentError, assess};
 use super::population::{Population, PopulationSettings, ReferencePoint};
+use super::record::SensorRecord;
 use super::references::{
     MAX_REFERENCES, Reference, calibrate, speed_offset_reason, verdict_weights,
 };
@@ -53,29 +54,6 @@ pub struct ModelDiagnosis {
     /// together with `sensor` in one verdict, and each alone.
     #[serde(default, rename = "channels")]
     pub other_channels: Vec<SensorRecord>,
-}
-
-/// One sensor's samples of a record with several.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[serde(deny_unknown_fields)]
-pub struct SensorRecord {
-    /// The node's id.
-    pub node: u32,
-    /// x horizontal, y vertical (up).
-    pub direction: crate::simulation::Direction,
-    /// Displacement samples, m.
-    pub samples: Vec<f64>,
-}
-
-impl SensorRecord {
-    /// The sensor as a simulation channel.
-    pub fn channel(&self) -> Channel {
-        Channel {
-            node: self.node,
-            direction: self.direction,
-        }
-    }
 }
 
 impl ModelDiagnosis {

@@ -11,9 +11,9 @@
 //!   record that does not read rub (a rub's lines may grow further than the population's:
 //!   that is no reason to doubt it).
 
+use super::classifier::median;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading};
-use super::judge::{median, row_of};
-use super::population::Population;
+use super::population::{Population, row_of};
 use crate::signal::{combination_label, half_order_label};
 
 /// How far outside the family's range the fundamentals' amplitude may read: a factor of 3.

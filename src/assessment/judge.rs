@@ -18,10 +18,10 @@
 //! - **Severity**: the rubbing rigs nearest the measurement in standardised line space give
 //!   the contact fraction, clearance and peak normal force, median and range.
 
-use super::classifier::{CALIBRATION_RIDGE, Logistic, RIDGE, normal_upper_tail};
+use super::classifier::{CALIBRATION_RIDGE, Logistic, RIDGE, median, normal_upper_tail};
 use super::family::Family;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, line_frequency};
-use super::population::{Population, Response};
+use super::population::{Population, row_of};
 use crate::diagnosis::{
     Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate,
     RubLocation, Verdict, Z_HEALTHY, Z_RUB,
@@ -92,12 +92,6 @@ pub struct Judge {
     healthy_median: Vec<f64>,
     family: Family,
     summary: PopulationSummary,
-}
-
-pub(super) fn median(values: impl Iterator<Item = f64>) -> f64 {
-    let mut v: Vec<f64> = values.collect();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 /// Weighted mean and spread of `values` (weights `weights`).
@@ -171,14 +165,6 @@ fn training_set<'r>(
         }
     }
     (rows, labels, weights)
-}
-
-/// The features of `response` at `sensors`, side by side.
-pub(super) fn row_of(response: &Response, sensors: &[usize]) -> Vec<f64> {
-    sensors
-        .iter()
-        .flat_map(|&s| response.readings[s].log_ratios.iter().copied())
-        .collect()
 }
 
 /// The fold of rig `i`: rigs are dealt round the folds in their order.

@@ -12,12 +12,13 @@ mod features;
 mod fleet;
 mod judge;
 mod population;
+mod record;
 mod references;
 mod sequential;
 
 pub use diagnose::{
     MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, POPULATION_SPEED_STEP, PopulationCache,
-    SensorRecord, diagnose_against_model, diagnose_against_model_cached, judge_with_references,
+    diagnose_against_model, diagnose_against_model_cached, judge_with_references,
 };
 pub use family::{AMPLITUDE_MARGIN, OUT_OF_FAMILY, SHARE_MARGIN};
 pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
@@ -33,6 +34,7 @@ pub use population::{
     DEFAULT_RIGS, DEFAULT_SEED, POPULATION_ATOL_VELOCITY, POPULATION_RTOL, POPULATION_TRANSIENT,
     Population, PopulationSettings, ReferencePoint, Response, Rig, population_solver, with_noise,
 };
+pub use record::SensorRecord;
 pub use references::{
     MAX_RATIO_OFFSET, MAX_REFERENCES, MAX_SPEED_OFFSET, MIN_EFFECTIVE_RIGS, ROUND_RIGS, ROUNDS,
     Reference, calibrate, rig_weights, speed_offset_reason, verdict_weights,

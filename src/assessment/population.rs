@@ -388,3 +388,11 @@ impl Population {
         Ok(())
     }
 }
+
+/// The features of `response` at `sensors`, side by side.
+pub(super) fn row_of(response: &Response, sensors: &[usize]) -> Vec<f64> {
+    sensors
+        .iter()
+        .flat_map(|&s| response.readings[s].log_ratios.iter().copied())
+        .collect()
+}

@@ -48,7 +48,7 @@ pub struct Reference {
     /// The reference's other sensors: the measurement's other channels, in their order, each
     /// `{node, direction, samples}`.
     #[serde(default, rename = "channels")]
-    pub other_channels: Vec<super::diagnose::SensorRecord>,
+    pub other_channels: Vec<super::record::SensorRecord>,
 }
 
 /// Most references one diagnosis takes: each costs a simulation per rig.

@@ -7,81 +7,8 @@
 
 use std::collections::{HashMap, HashSet};
 
+use super::error::ModelError;
 use super::system::{BearingKind, ContactBody, RotorSystem, Support};
-
-/// Why a rotor system or its speeds were rejected. `field` is the JSON path of the offending
-/// value.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ModelError {
-    #[error("{field}: must be a finite number, got {value}")]
-    NotFinite { field: String, value: f64 },
-    #[error("{field}: must be positive, got {value}")]
-    NotPositive { field: String, value: f64 },
-    #[error("{field}: must not be negative, got {value}")]
-    Negative { field: String, value: f64 },
-    #[error("{field}: must lie between {min} and {max}, got {value}")]
-    OutOfRange {
-        field: String,
-        value: f64,
-        min: f64,
-        max: f64,
-    },
-    #[error("{field}: there is no {kind} with id {id}")]
-    UnknownId {
-        field: String,
-        kind: &'static str,
-        id: String,
-    },
-    #[error("{field}: {kind} id {id} is used twice")]
-    DuplicateId {
-        field: String,
-        kind: &'static str,
-        id: String,
-    },
-    #[error("{field}: at least one {kind} is needed")]
-    Empty { field: String, kind: &'static str },
-    #[error("{field}: joins rotor {first} to rotor {second}; a shaft segment stays on one rotor")]
-    SegmentJoinsRotors {
-        field: String,
-        first: String,
-        second: String,
-    },
-    #[error("{field}: joins node {node} to itself")]
-    SegmentJoinsNodeToItself { field: String, node: u32 },
-    #[error(
-        "{field}: both races sit on the same rotor, {rotor}; a bearing joins a rotor to another rotor, a pedestal or ground"
-    )]
-    RacesOnSameRotor { field: String, rotor: String },
-    #[error("{field}: a ball bearing needs at least one ball, got 0")]
-    ZeroBalls { field: String },
-    #[error("speeds_rpm.{rotor}: no speed given for rotor {rotor}")]
-    MissingSpeed { rotor: String },
-    #[error("speeds_rpm.{rotor}: there is no rotor with id {rotor}")]
-    UnknownRotorSpeed { rotor: String },
-}
-
-impl ModelError {
-    /// The JSON path of the value that was rejected.
-    pub fn field(&self) -> String {
-        match self {
-            Self::NotFinite { field, .. }
-            | Self::NotPositive { field, .. }
-            | Self::Negative { field, .. }
-            | Self::OutOfRange { field, .. }
-            | Self::UnknownId { field, .. }
-            | Self::DuplicateId { field, .. }
-            | Self::Empty { field, .. }
-            | Self::SegmentJoinsRotors { field, .. }
-            | Self::SegmentJoinsNodeToItself { field, .. }
-            | Self::RacesOnSameRotor { field, .. }
-            | Self::ZeroBalls { field } => field.clone(),
-            Self::MissingSpeed { rotor } | Self::UnknownRotorSpeed { rotor } => {
-                format!("speeds_rpm.{rotor}")
-            }
-        }
-    }
-}
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;
@@ -90,28 +17,38 @@ pub const GRAVITY: f64 = 9.81;
 /// segments, linear bearings and pedestal supports.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spring {
+    /// One end's body.
     pub a: usize,
+    /// The other end's body; `None` is ground.
     pub b: Option<usize>,
+    /// Stiffness, N/m.
     pub stiffness: f64,
+    /// Damping, N·s/m.
     pub damping: f64,
 }
 
 /// A validated ball bearing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BallBearing {
+    /// The bearing's id in the rotor system.
     pub id: String,
     /// Body of the inner race.
     pub inner: usize,
     /// Body of the outer race; `None` is ground.
     pub outer: Option<usize>,
+    /// Hertzian contact stiffness of a ball, N/m^1.5.
     pub contact_stiffness: f64,
+    /// Radial clearance, m.
     pub radial_clearance: f64,
+    /// Number of balls.
     pub balls: u32,
     /// Rotor carrying the inner race.
     pub inner_rotor: usize,
     /// Rotor carrying the outer race; `None` for a pedestal or ground.
     pub outer_rotor: Option<usize>,
+    /// Inner race radius R_i, m.
     pub inner_race_radius: f64,
+    /// Outer race radius R_o, m.
     pub outer_race_radius: f64,
 }
 
@@ -137,24 +74,34 @@ impl BallBearing {
 /// A validated unbalance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UnbalanceLoad {
+    /// The body it acts on.
     pub body: usize,
+    /// The rotor whose speed turns it.
     pub rotor: usize,
     /// m e, kg·m.
     pub mass_eccentricity: f64,
+    /// Its angle at t = 0, rad.
     pub phase: f64,
 }
 
 /// A validated rub limiter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rub {
+    /// The node's id in the rotor system.
     pub node: u32,
+    /// The node's body.
     pub body: usize,
+    /// The node's rotor.
     pub rotor: usize,
+    /// Radial clearance to the limiter, m.
     pub clearance: f64,
     /// k_c, N/m^1.5.
     pub contact_stiffness: f64,
+    /// Coefficient of restitution, dimensionless.
     pub restitution: f64,
+    /// Coulomb friction coefficient, dimensionless.
     pub friction_coefficient: f64,
+    /// Floor v_min on the impact speed, m/s.
     pub min_impact_speed: f64,
 }
 
@@ -173,10 +120,15 @@ pub struct Model {
     pub mass: Vec<f64>,
     /// Absolute damping of each body (to the inertial frame), N·s/m.
     pub damping: Vec<f64>,
+    /// Shaft segments, linear bearings and pedestal supports.
     pub springs: Vec<Spring>,
+    /// Ball bearings.
     pub ball_bearings: Vec<BallBearing>,
+    /// Unbalances.
     pub unbalances: Vec<UnbalanceLoad>,
+    /// Rub limiters.
     pub rubs: Vec<Rub>,
+    /// Whether gravity acts (in −y).
     pub gravity: bool,
 }
 
