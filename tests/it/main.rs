@@ -9,6 +9,7 @@ mod engine;
 mod jobs;
 mod pg;
 mod plots;
+mod readme;
 mod replicas;
 mod signal;
 mod web;
