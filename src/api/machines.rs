@@ -13,7 +13,7 @@ use super::AppState;
 use super::admission::check_size;
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
-use crate::diagnosis::Verdict;
+use crate::diagnosis::{Reading, Verdict};
 use crate::machines::{
     Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written, rfc3339, sensor_evidence,
 };
@@ -422,6 +422,12 @@ pub struct SensorHealth {
 pub struct MachineHealth {
     pub machine: String,
     pub name: String,
+    /// The machine's combined reading: `rub` when any sensor's evidence reads rub (each
+    /// sensor's test holds its own false-alarm rate), else `marginal` when any reads
+    /// marginal, else `healthy`; none before any sensor has evidence.
+    pub reading: Option<crate::diagnosis::Reading>,
+    /// The sensors whose evidence reads rub.
+    pub rubbing_sensors: Vec<String>,
     pub sensors: Vec<SensorHealth>,
 }
 
@@ -480,9 +486,23 @@ fn machine_health(
                 .collect(),
         });
     }
+    let readings: Vec<Reading> = sensors
+        .iter()
+        .filter_map(|s| s.evidence.as_ref().map(|e| e.reading))
+        .collect();
+    let reading = [Reading::Rub, Reading::Marginal, Reading::Healthy]
+        .into_iter()
+        .find(|r| readings.contains(r));
+    let rubbing_sensors = sensors
+        .iter()
+        .filter(|s| s.evidence.as_ref().is_some_and(|e| e.reading == Reading::Rub))
+        .map(|s| s.sensor.clone())
+        .collect();
     Ok(MachineHealth {
         machine: machine.id.clone(),
         name: machine.spec.name.clone(),
+        reading,
+        rubbing_sensors,
         sensors,
     })
 }

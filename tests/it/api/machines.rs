@@ -241,6 +241,8 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
         .count() as u64;
     assert_eq!(judged, modelled, "{evidence}");
     assert_eq!(evidence["reading"], "rub", "{evidence}");
+    assert_eq!(health["reading"], "rub", "the machine's combined reading");
+    assert_eq!(health["rubbing_sensors"], json!(["7y"]));
     assert!(
         evidence["decided_after"].as_u64().unwrap() <= judged,
         "{evidence}"
