@@ -5,7 +5,9 @@
 //! `cargo run --release --example fixed_point_fleet [RIGS] [POPULATION_RIGS] [SEED] > out.tsv`
 //! (defaults 40, the service's default, 5): one line per record and sensor: LP rpm, rig,
 //! limiter fitted, contact fraction, sensor, standard score, reading. Summarise it with
-//! `python3 scripts/fleet_summary.py out.tsv`.
+//! `python3 scripts/fleet_summary.py out.tsv`. With `OFFSET=0.0025` in the environment the
+//! populations are simulated 0.25% above the records' speeds, as a population on a speed grid
+//! may be.
 use std::sync::atomic::AtomicBool;
 
 use rotordiag::assessment::{
@@ -38,9 +40,10 @@ fn main() {
         let speeds = [lp, lp * kappa];
         let cancel = AtomicBool::new(false);
         let t = std::time::Instant::now();
+        let offset: f64 = std::env::var("OFFSET").map_or(0.0, |v| v.parse().unwrap());
         let population = Population::simulate(
             &system,
-            speeds,
+            speeds.map(|r| r * (1.0 + offset)),
             sensors.clone(),
             PopulationSettings {
                 rigs: pop_rigs,

@@ -495,7 +495,11 @@ fn machine_health(
         .find(|r| readings.contains(r));
     let rubbing_sensors = sensors
         .iter()
-        .filter(|s| s.evidence.as_ref().is_some_and(|e| e.reading == Reading::Rub))
+        .filter(|s| {
+            s.evidence
+                .as_ref()
+                .is_some_and(|e| e.reading == Reading::Rub)
+        })
         .map(|s| s.sensor.clone())
         .collect();
     Ok(MachineHealth {

@@ -374,7 +374,7 @@ pub fn diagnose_against_model(
 
 /// As [`diagnose_against_model`], with the population taken from `cache` when one was
 /// simulated for the same machine, sensor, references and speeds. For that the population's
-/// speeds are the refined ones snapped to a grid of [`POPULATION_SPEED_STEP`] (0.5%): far
+/// speeds are the refined ones snapped to a grid of [`POPULATION_SPEED_STEP`] (0.2%): far
 /// inside a family's spread of natural frequencies, so that the verdict reads the same, while
 /// a stream of measurements at one operating point simulates its population once. The
 /// measurement's lines are still read at its own refined speeds.
@@ -540,8 +540,11 @@ impl Judging<'_> {
     }
 }
 
-/// Ratio between neighbouring speeds of a cached population's grid.
-pub const POPULATION_SPEED_STEP: f64 = 1.005;
+/// Ratio between neighbouring speeds of a cached population's grid: a measurement is at most
+/// 0.1% off its population's speeds. At 0.25% off (the former 0.5% grid's worst) node 7 read
+/// 19% of healthy records `unlike_model`; at 0.1%, none (`examples/fixed_point_fleet` with
+/// `OFFSET`, docs/validation.md).
+pub const POPULATION_SPEED_STEP: f64 = 1.002;
 
 /// `speeds_rpm` on the grid of [`POPULATION_SPEED_STEP`], each to its nearest point.
 pub fn on_speed_grid(speeds_rpm: [f64; 2]) -> [f64; 2] {

@@ -208,7 +208,7 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
     assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS.min(8.0) - 1e-9);
 }
 
-/// A cached population sits on a 0.5% speed grid (`POPULATION_SPEED_STEP`): a measurement
+/// A cached population sits on a 0.2% speed grid (`POPULATION_SPEED_STEP`): a measurement
 /// off the grid reads as against a population at its own speeds, healthy and rubbing alike.
 #[test]
 fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
@@ -216,7 +216,7 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
     use rotordiag::assessment::{
         ModelDiagnosis, PopulationCache, diagnose_against_model, diagnose_against_model_cached,
     };
-    // 2066 rpm: 0.24% above the grid point 2061 rpm, nearly the farthest a speed can be.
+    // 2066 rpm: 0.1% below the grid point 2068 rpm, nearly the farthest a speed can be.
     // The populations are keyed by the speeds the spectrum gives, which for these records
     // are up to 0.2% off the true ones, so the two records may land in neighbouring cells.
     const LP_RPM: f64 = 2066.0;
