@@ -11,6 +11,7 @@
 //!   whole file. Its steps must then be uniform (each within 1% of the mean step), and the
 //!   sample rate is one over the mean step.
 
+use super::recording::{RecordedChannel, Recording};
 use super::{ReadError, ReadOptions, channel_index};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,11 +59,15 @@ impl Delimiter {
     }
 }
 
-/// Reads the chosen column; returns samples, the time column's sample rate, the channel name.
-pub(super) fn read(
-    bytes: &[u8],
-    options: &ReadOptions,
-) -> Result<(Vec<f64>, Option<f64>, String), ReadError> {
+/// The value columns of a file, by name, and the time column's rate.
+struct Table {
+    names: Vec<String>,
+    columns: Vec<Vec<f64>>,
+    sample_rate_hz: Option<f64>,
+}
+
+/// Reads every column of a file.
+fn read_table(bytes: &[u8], options: &ReadOptions) -> Result<Table, ReadError> {
     let text = std::str::from_utf8(bytes).map_err(|e| ReadError::NotText {
         reason: e.to_string(),
     })?;
@@ -145,28 +150,6 @@ pub(super) fn read(
         })
         .collect();
 
-    let chosen = match options.channel.as_deref() {
-        None => 0,
-        Some(name) => match value_names.iter().position(|n| n == name) {
-            Some(k) => k,
-            None => match channel_index(Some(name)) {
-                Some(k) if k < value_names.len() => k,
-                Some(index) => {
-                    return Err(ReadError::ChannelOutOfRange {
-                        index,
-                        channels: value_names.len(),
-                    });
-                }
-                None => {
-                    return Err(ReadError::UnknownChannel {
-                        name: name.to_owned(),
-                        available: value_names,
-                    });
-                }
-            },
-        },
-    };
-    let samples: Vec<f64> = column(first_value + chosen).collect();
     let rate = if has_time {
         Some(time_column_rate(
             &column(0).collect::<Vec<_>>(),
@@ -175,7 +158,65 @@ pub(super) fn read(
     } else {
         None
     };
-    Ok((samples, rate, value_names[chosen].clone()))
+    let columns_read = (first_value..columns)
+        .map(|c| column(c).collect())
+        .collect();
+    Ok(Table {
+        names: value_names,
+        columns: columns_read,
+        sample_rate_hz: rate,
+    })
+}
+
+/// Reads the chosen column; returns samples, the time column's sample rate, the channel name.
+pub(super) fn read(
+    bytes: &[u8],
+    options: &ReadOptions,
+) -> Result<(Vec<f64>, Option<f64>, String), ReadError> {
+    let mut table = read_table(bytes, options)?;
+    let chosen = match options.channel.as_deref() {
+        None => 0,
+        Some(name) => match table.names.iter().position(|n| n == name) {
+            Some(k) => k,
+            None => match channel_index(Some(name)) {
+                Some(k) if k < table.names.len() => k,
+                Some(index) => {
+                    return Err(ReadError::ChannelOutOfRange {
+                        index,
+                        channels: table.names.len(),
+                    });
+                }
+                None => {
+                    return Err(ReadError::UnknownChannel {
+                        name: name.to_owned(),
+                        available: table.names,
+                    });
+                }
+            },
+        },
+    };
+    let samples = std::mem::take(&mut table.columns[chosen]);
+    Ok((
+        samples,
+        table.sample_rate_hz,
+        table.names.swap_remove(chosen),
+    ))
+}
+
+/// Every value column as a channel named by its header (or its index), at the time column's
+/// rate when there is one.
+pub(super) fn read_recording(bytes: &[u8], options: &ReadOptions) -> Result<Recording, ReadError> {
+    let table = read_table(bytes, options)?;
+    let channels = table
+        .names
+        .into_iter()
+        .zip(table.columns)
+        .map(|(name, samples)| RecordedChannel {
+            sample_rate_hz: table.sample_rate_hz,
+            ..RecordedChannel::new(name, samples)
+        })
+        .collect();
+    Ok(Recording { channels })
 }
 
 /// One over the mean step of a time column, after checking that every step is within 1% of

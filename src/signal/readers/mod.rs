@@ -1,17 +1,31 @@
-//! Signal readers: measured vibration signals from CSV, WAV and JSON files.
+//! Signal readers: measured vibration signals from CSV, WAV, JSON, NI TDMS, MATLAB v5 and
+//! UFF 58 files, one channel ([`read_signal`]) or every channel of a recording
+//! ([`read_recording`]).
 //!
 //! - **CSV** ([`csv`]): one column of samples, or a time column and value columns; header
 //!   optional; comma, semicolon, tab or space separated.
 //! - **WAV** ([`wav`]): PCM 16, 24 and 32 bit (and 8) and 32-bit float; the sample rate from the
 //!   header; integer samples scaled to [−1, 1).
 //! - **JSON** ([`json`]): an array of numbers, or `{"samples": [...], "sample_rate_hz": R}`.
+//! - **TDMS** ([`tdms`]): groups of named channels, each with its `wf_increment`,
+//!   `wf_start_time` and `unit_string`.
+//! - **MAT** ([`mat`]): MATLAB level 5 (`scipy.io.savemat`, `save -v7`), variables or a struct's
+//!   fields as channels, a rate variable `fs` beside them.
+//! - **UFF** ([`uff`]): datasets 58 and 58b, one channel each, named by their first ID line.
 //!
 //! The sample rate comes from the file (a time column, a WAV header, a JSON field) or is given;
 //! when both are there they must agree within 1%.
 
+mod bytes;
 mod csv;
 mod json;
+mod mat;
+mod recording;
+mod tdms;
+mod uff;
 mod wav;
+
+pub use recording::{RecordedChannel, Recording};
 
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +40,12 @@ pub enum Format {
     Csv,
     Wav,
     Json,
+    /// NI TDMS (LabVIEW).
+    Tdms,
+    /// MATLAB level 5 MAT-file.
+    Mat,
+    /// Universal file format, dataset 58 (ASCII or binary).
+    Uff,
 }
 
 impl Format {
@@ -36,14 +56,32 @@ impl Format {
             "csv" | "tsv" | "txt" | "dat" => Some(Self::Csv),
             "wav" | "wave" => Some(Self::Wav),
             "json" => Some(Self::Json),
+            "tdms" => Some(Self::Tdms),
+            "mat" => Some(Self::Mat),
+            "uff" | "unv" => Some(Self::Uff),
             _ => None,
         }
     }
 
-    /// The format from the bytes: RIFF is WAV, `[` or `{` first is JSON, the rest CSV.
+    /// The format from the bytes: RIFF is WAV, `TDSm` TDMS, a `MATLAB 5.0 MAT-file` header
+    /// MAT, a first line `-1` followed by `58` UFF, `[` or `{` first is JSON, the rest CSV.
     pub fn sniff(bytes: &[u8]) -> Self {
         if bytes.starts_with(b"RIFF") {
             return Self::Wav;
+        }
+        if bytes.starts_with(b"TDSm") {
+            return Self::Tdms;
+        }
+        if bytes.starts_with(b"MATLAB 5.0 MAT-file") {
+            return Self::Mat;
+        }
+        let mut words = bytes[..bytes.len().min(200)]
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|w| !w.is_empty());
+        let first = words.next();
+        let mut after = words.skip_while(|w| *w == b"-1");
+        if first == Some(b"-1") && matches!(after.next(), Some(b"58" | b"58b")) {
+            return Self::Uff;
         }
         match bytes.iter().find(|b| !b.is_ascii_whitespace()) {
             Some(b'[' | b'{') => Self::Json,
@@ -158,6 +196,25 @@ pub enum ReadError {
     UnsupportedWav { bits: u16, format: &'static str },
     #[error("not a JSON signal: {reason}")]
     Json { reason: String },
+    #[error("{format} file, byte {offset}: {reason}")]
+    Malformed {
+        format: &'static str,
+        offset: usize,
+        reason: String,
+    },
+    #[error("{format} file, channel {channel:?}: {reason}")]
+    BadChannel {
+        format: &'static str,
+        channel: String,
+        reason: String,
+    },
+    #[error(
+        "channel: {name:?} names several channels; give the group too (group/name), one of {available:?}"
+    )]
+    AmbiguousChannel {
+        name: String,
+        available: Vec<String>,
+    },
 }
 
 impl ReadError {
@@ -167,7 +224,9 @@ impl ReadError {
             Self::MissingSampleRate
             | Self::BadSampleRate { .. }
             | Self::SampleRateConflict { .. } => "sample_rate_hz",
-            Self::UnknownChannel { .. } | Self::ChannelOutOfRange { .. } => "channel",
+            Self::UnknownChannel { .. }
+            | Self::ChannelOutOfRange { .. }
+            | Self::AmbiguousChannel { .. } => "channel",
             Self::TooFewSamples { .. } | Self::BadResolution { .. } => "resolution_hz",
             _ => "file",
         }
@@ -184,6 +243,19 @@ pub fn read_signal(
         Format::Csv => csv::read(bytes, options)?,
         Format::Wav => wav::read(bytes, options)?,
         Format::Json => json::read(bytes, options)?,
+        Format::Tdms | Format::Mat | Format::Uff => {
+            let mut recording = read_recording(bytes, format, options)?;
+            let chosen = recording.channel(options.channel.as_deref())?;
+            let name = chosen.qualified_name();
+            let index = recording
+                .channels
+                .iter()
+                .position(|c| c.qualified_name() == name)
+                .expect("the channel is the recording's");
+            let channel = recording.channels.swap_remove(index);
+            check_finite(&channel.samples)?;
+            (channel.samples, channel.sample_rate_hz, name)
+        }
     };
     let signal = Signal {
         sample_rate_hz: sample_rate(options.sample_rate_hz, file_rate)?,
@@ -192,6 +264,41 @@ pub fn read_signal(
     };
     check_length(&signal, options)?;
     Ok(signal)
+}
+
+/// Reads every channel of a file in `format`. WAV channels are named by index, a JSON
+/// signal is one channel `0`. Each channel is capped at `options.max_samples`.
+pub fn read_recording(
+    bytes: &[u8],
+    format: Format,
+    options: &ReadOptions,
+) -> Result<Recording, ReadError> {
+    let recording = match format {
+        Format::Csv => csv::read_recording(bytes, options)?,
+        Format::Tdms => tdms::read(bytes, options)?,
+        Format::Mat => mat::read(bytes, options)?,
+        Format::Uff => uff::read(bytes, options)?,
+        Format::Wav | Format::Json => {
+            let signal = read_signal(bytes, format, options)?;
+            let channel = RecordedChannel {
+                sample_rate_hz: Some(signal.sample_rate_hz),
+                ..RecordedChannel::new(signal.channel, signal.samples)
+            };
+            Recording {
+                channels: vec![channel],
+            }
+        }
+    };
+    if recording
+        .channels
+        .iter()
+        .any(|c| c.samples.len() > options.max_samples)
+    {
+        return Err(ReadError::TooLong {
+            max: options.max_samples,
+        });
+    }
+    Ok(recording)
 }
 
 /// Signal samples given directly (a JSON request body), checked as a file's would be.

@@ -2,5 +2,6 @@
 
 mod labels;
 mod peaks;
+mod recordings;
 mod spectrum;
 mod speeds;
