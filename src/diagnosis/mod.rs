@@ -1,6 +1,7 @@
 //! Rub-impact diagnosis: from a signal (or its spectrum) to shaft speeds, labelled peaks and a
 //! verdict, optionally against a baseline at the same speeds.
 
+pub mod runup;
 mod verdict;
 
 pub use verdict::{
@@ -155,6 +156,10 @@ pub struct SpeedReport {
     pub explained_energy: f64,
     /// For estimated speeds: 1 − runner-up score / winner score; 1 otherwise.
     pub margin: f64,
+    /// Where the speeds came from: `tach` (pulse trains), `given` (nominal or exact), or
+    /// `estimated` (the spectrum alone).
+    #[serde(default)]
+    pub source: crate::signal::tach::SpeedSource,
 }
 
 /// A diagnosis: the speeds, the labelled spectrum and the verdict.
@@ -179,6 +184,10 @@ pub struct DiagnosisReport {
     /// Model basis with several sensors: each sensor's own verdict, in the request's order.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub channel_verdicts: Vec<ChannelVerdict>,
+    /// A run-up (speeds that vary by more than the speed window, or asked for): the verdict
+    /// per window of speed. Then the fields above are those of the whole record.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runup: Option<runup::RunupReport>,
 }
 
 /// One sensor's verdict, beside the verdict of every sensor together.
@@ -394,6 +403,12 @@ pub fn diagnose_spectrum(
             uncertainty_hz: speeds.uncertainty_hz,
             explained_energy,
             margin,
+            source: match origin {
+                SpeedOrigin::Estimated => crate::signal::tach::SpeedSource::Estimated,
+                SpeedOrigin::Given | SpeedOrigin::Refined => {
+                    crate::signal::tach::SpeedSource::Given
+                }
+            },
         },
         resolution_hz: resolution,
         peaks: labelled,
@@ -401,5 +416,6 @@ pub fn diagnose_spectrum(
         line_spectrum: line_power_fraction >= LINE_SPECTRUM_FRACTION,
         verdict,
         channel_verdicts: Vec::new(),
+        runup: None,
     })
 }

@@ -1,5 +1,5 @@
 //! Signal processing: windows, amplitude spectra, their peaks, combination-frequency labels,
-//! shaft speeds, and the readers of measured signals.
+//! shaft speeds, the readers of measured signals, and speeds from tachometer channels.
 
 mod impulses;
 mod labels;
@@ -7,6 +7,7 @@ mod peaks;
 pub mod readers;
 mod spectrum;
 mod speeds;
+pub mod tach;
 
 pub use impulses::{HIGH_BAND_ORDER, Impulsiveness};
 pub use labels::{

@@ -1,0 +1,388 @@
+//! Run-ups and coast-downs: the measured cascade.
+//!
+//! **Windows.** The record is cut into windows of `window_s` (default 2 s), end to end; a
+//! last window shorter than that is dropped.
+//!
+//! **Speeds.** From tach channels ([`crate::signal::tach`]), or tracked from the spectrum
+//! ([`track_speeds`]): in half-overlapping windows the speeds are estimated as for one
+//! stationary record, pairs whose ratio N2/N1 strays more than 3% from the median are dropped
+//! (another pair of the lattice won), and N1 and N2 are each fitted by a polynomial of time
+//! (degree up to 3, least squares, points more than 2% off refitted without), integrated to
+//! each shaft's angle.
+//!
+//! **Order tracking.** Each window is resampled at constant LP shaft angle (cubic
+//! interpolation at the times the LP profile turns through equal angles), as many samples per
+//! revolution as the window's mean speed gives at the record's rate: the resampled window is
+//! the record the machine would have given at its mean speeds, and its lines are sharp however
+//! the speed ramps inside it.
+//!
+//! **Per window.** The resampled window is diagnosed as a stationary record
+//! ([`super::diagnose_spectrum`]) at the window's mean speeds: the tach's; or, tracked, each
+//! shaft's own line in the order-tracked spectrum (the strongest within
+//! [`TRACKED_SPEED_WINDOW`] of the fit), which corrects the fit's error in the mean. Not the
+//! least-squares refit of every labelled line, which a weak LP line leaves to the high orders'
+//! leverage (0.4% off in the simulated run-up). The verdict is the
+//! signal-only rub index ([`super::verdict`], basis `absolute`): a model verdict per window
+//! would simulate a population at every window's speeds. `probability` is that verdict's,
+//! null on the absolute basis.
+//!
+//! **The band.** `rub_speed_range_rpm` spans the N1 of the windows that read rub, from the
+//! lowest speed at their edges to the highest (a window covers the speeds it sweeps, not only
+//! its mean); null when none does.
+
+use serde::{Deserialize, Serialize};
+
+use super::{DiagnosisError, DiagnosisOptions, DiagnosisReport, Reading, SpeedSource};
+use crate::signal::tach::{SpeedProfile, SpeedSource as Source};
+use crate::signal::{Spectrum, Window, estimate_speeds, find_peaks};
+
+/// Default window of a run-up, s.
+/// 2 s, the record the rub index's threshold was calibrated on (0.5 Hz bins): at 1 s and
+/// 0.5 s the healthy preset reads above it between 1500 and 1900 rpm.
+pub const DEFAULT_RUNUP_WINDOW_S: f64 = 2.0;
+/// Refinement window of tracked speeds in an order-tracked window, a fraction of each.
+pub const TRACKED_SPEED_WINDOW: f64 = 0.01;
+/// Fewest windows a run-up is cut into.
+pub const MIN_RUNUP_WINDOWS: usize = 2;
+
+/// One window of a run-up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RunupWindow {
+    /// Start of the window from the record's start, s.
+    pub t_start_s: f64,
+    /// End of the window, s.
+    pub t_end_s: f64,
+    /// Mean LP speed over the window, rpm.
+    pub n1_rpm: f64,
+    /// Mean HP speed over the window, rpm.
+    pub n2_rpm: f64,
+    /// The window's verdict in one word.
+    pub reading: Reading,
+    /// The verdict's probability of rub (model basis); null on the absolute basis.
+    pub probability: Option<f64>,
+}
+
+/// A run-up's verdict per speed band.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RunupReport {
+    /// The windows, in time order.
+    pub windows: Vec<RunupWindow>,
+    /// Lowest and highest N1 of the windows that read rub, rpm; null when none does.
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 2))]
+    pub rub_speed_range_rpm: Option<[f64; 2]>,
+}
+
+/// A run-up analysed: the report, and each window's full diagnosis (its labelled spectrum at
+/// its speeds: the measured cascade).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunupAnalysis {
+    pub report: RunupReport,
+    pub diagnoses: Vec<DiagnosisReport>,
+}
+
+/// Each shaft's angle against time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShaftProfiles {
+    pub lp: SpeedProfile,
+    pub hp: SpeedProfile,
+    /// Where they came from.
+    pub source: Source,
+}
+
+/// Why a run-up could not be analysed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunupError {
+    #[error("runup.window_s: must be a positive, finite time, got {value}")]
+    BadWindow { value: f64 },
+    #[error(
+        "the record's {duration_s:.3} s make fewer than {min} windows of {window_s} s; give a shorter window or a longer record"
+    )]
+    TooShort {
+        duration_s: f64,
+        window_s: f64,
+        min: usize,
+    },
+    #[error(
+        "speeds: only {found} of {windows} windows gave two shaft speeds from the spectrum, too few to track them; give tach channels"
+    )]
+    Untracked { found: usize, windows: usize },
+    #[error("the window from {t_start_s:.3} s to {t_end_s:.3} s: {error}")]
+    Window {
+        t_start_s: f64,
+        t_end_s: f64,
+        error: DiagnosisError,
+    },
+}
+
+/// Window bounds (start and end sample) of `len` samples in windows of `width` every `hop`.
+fn windows(len: usize, width: usize, hop: usize) -> Vec<(usize, usize)> {
+    (0..)
+        .map(|k| k * hop)
+        .take_while(|start| start + width <= len)
+        .map(|start| (start, start + width))
+        .collect()
+}
+
+fn window_samples(window_s: f64, rate: f64, len: usize) -> Result<usize, RunupError> {
+    if !(window_s.is_finite() && window_s > 0.0) {
+        return Err(RunupError::BadWindow { value: window_s });
+    }
+    let width = (window_s * rate).round() as usize;
+    if width < 16 || len / width.max(1) < MIN_RUNUP_WINDOWS {
+        return Err(RunupError::TooShort {
+            duration_s: len as f64 / rate,
+            window_s,
+            min: MIN_RUNUP_WINDOWS,
+        });
+    }
+    Ok(width)
+}
+
+/// Whether `profiles` vary over the record by more than `speed_window` (a fraction of the
+/// mean speed) from window to window: a run-up, not a stationary record.
+pub fn is_runup(
+    profiles: &ShaftProfiles,
+    duration_s: f64,
+    window_s: f64,
+    speed_window: f64,
+) -> bool {
+    let count = (duration_s / window_s).floor().max(1.0) as usize;
+    let speeds: Vec<f64> = (0..count)
+        .map(|k| {
+            profiles
+                .lp
+                .mean_hz(k as f64 * window_s, (k + 1) as f64 * window_s)
+        })
+        .collect();
+    let (low, high) = speeds
+        .iter()
+        .fold((f64::INFINITY, 0.0_f64), |(l, h), &s| (l.min(s), h.max(s)));
+    let mean = speeds.iter().sum::<f64>() / speeds.len() as f64;
+    high - low > speed_window * mean
+}
+
+/// Tracks both shafts' speeds from the spectrum of half-overlapping windows of `window_s`.
+pub fn track_speeds(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    window_s: f64,
+    options: &DiagnosisOptions,
+) -> Result<ShaftProfiles, RunupError> {
+    let width = window_samples(window_s, sample_rate_hz, samples.len())?;
+    let bounds = windows(samples.len(), width, width / 2);
+    let mut points = Vec::new();
+    for &(a, b) in &bounds {
+        let spectrum = Spectrum::new(&samples[a..b], sample_rate_hz, Window::Hann);
+        let peaks = find_peaks(&spectrum, &options.peaks);
+        if let Some(e) = estimate_speeds(&peaks, spectrum.resolution_hz, options.max_order) {
+            let t = 0.5 * (a + b) as f64 / sample_rate_hz;
+            points.push((t, e.speeds.n1_hz, e.speeds.n2_hz));
+        }
+    }
+    let mut ratios: Vec<f64> = points.iter().map(|p| p.2 / p.1).collect();
+    ratios.sort_by(f64::total_cmp);
+    let median_ratio = ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN);
+    points.retain(|p| (p.2 / p.1 / median_ratio - 1.0).abs() <= 0.03);
+    if points.len() < 3 {
+        return Err(RunupError::Untracked {
+            found: points.len(),
+            windows: bounds.len(),
+        });
+    }
+    let duration_s = samples.len() as f64 / sample_rate_hz;
+    let lp = fitted_profile(
+        &points.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(),
+        duration_s,
+    );
+    let hp = fitted_profile(
+        &points.iter().map(|p| (p.0, p.2)).collect::<Vec<_>>(),
+        duration_s,
+    );
+    Ok(ShaftProfiles {
+        lp,
+        hp,
+        source: Source::Estimated,
+    })
+}
+
+/// Least-squares polynomial through (t, speed) points, degree up to 3, refitted without the
+/// points more than 2% off; integrated to a profile with knots every 1 ms over the record.
+fn fitted_profile(points: &[(f64, f64)], duration_s: f64) -> SpeedProfile {
+    let mut kept: Vec<(f64, f64)> = points.to_vec();
+    let mut coefficients = polyfit(&kept, duration_s);
+    for _ in 0..2 {
+        let before = kept.len();
+        kept.retain(|&(t, v)| (polyval(&coefficients, t / duration_s) / v - 1.0).abs() <= 0.02);
+        if kept.len() < 3 || kept.len() == before {
+            break;
+        }
+        coefficients = polyfit(&kept, duration_s);
+    }
+    let steps = ((duration_s * 1000.0).ceil() as usize).max(2);
+    let times: Vec<f64> = (0..=steps)
+        .map(|k| duration_s * k as f64 / steps as f64)
+        .collect();
+    // ∫ Σ c_k (t/T)^k dt = T Σ c_k (t/T)^(k+1) / (k+1).
+    let revolutions = times
+        .iter()
+        .map(|&t| {
+            let u = t / duration_s;
+            duration_s
+                * coefficients
+                    .iter()
+                    .enumerate()
+                    .map(|(k, c)| c * u.powi(k as i32 + 1) / (k + 1) as f64)
+                    .sum::<f64>()
+        })
+        .collect();
+    SpeedProfile::new(times, revolutions)
+}
+
+fn polyval(coefficients: &[f64], u: f64) -> f64 {
+    coefficients.iter().rev().fold(0.0, |acc, c| acc * u + c)
+}
+
+/// Coefficients (constant first) of the least-squares polynomial in u = t / `scale`.
+fn polyfit(points: &[(f64, f64)], scale: f64) -> Vec<f64> {
+    let degree = (points.len() - 1).min(3);
+    let n = degree + 1;
+    let mut a = nalgebra::DMatrix::<f64>::zeros(points.len(), n);
+    let mut b = nalgebra::DVector::<f64>::zeros(points.len());
+    for (row, &(t, v)) in points.iter().enumerate() {
+        for k in 0..n {
+            a[(row, k)] = (t / scale).powi(k as i32);
+        }
+        b[row] = v;
+    }
+    let svd = a.svd(true, true);
+    let x = svd.solve(&b, 1e-12).expect("the SVD was asked for U and V");
+    x.iter().copied().collect()
+}
+
+/// Catmull–Rom interpolation of `samples` at fractional index `u`.
+fn interpolate(samples: &[f64], u: f64) -> f64 {
+    let last = samples.len() as isize - 1;
+    let i = u.floor() as isize;
+    let f = u - i as f64;
+    let at = |k: isize| samples[k.clamp(0, last) as usize];
+    let (p0, p1, p2, p3) = (at(i - 1), at(i), at(i + 1), at(i + 2));
+    p1 + 0.5
+        * f
+        * (p2 - p0 + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0)))
+}
+
+/// The window from `t0` to `t1` resampled at constant LP angle, as many samples per
+/// revolution as the record's rate gives at the window's mean LP speed: a record at that
+/// speed, at the record's rate.
+pub fn order_track(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    lp: &SpeedProfile,
+    t0: f64,
+    t1: f64,
+) -> Vec<f64> {
+    let (r0, r1) = (lp.revolutions_at(t0), lp.revolutions_at(t1));
+    let per_revolution = sample_rate_hz * (t1 - t0) / (r1 - r0);
+    let count = ((r1 - r0) * per_revolution).round() as usize;
+    (0..count)
+        .map(|j| {
+            let t = lp.time_at(r0 + j as f64 / per_revolution);
+            interpolate(samples, t * sample_rate_hz)
+        })
+        .collect()
+}
+
+/// Analyses a run-up in windows of `window_s` at the shafts' `profiles`.
+pub fn analyse_runup(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    profiles: &ShaftProfiles,
+    window_s: f64,
+    options: &DiagnosisOptions,
+) -> Result<RunupAnalysis, RunupError> {
+    let width = window_samples(window_s, sample_rate_hz, samples.len())?;
+    let mut report = RunupReport {
+        windows: Vec::new(),
+        rub_speed_range_rpm: None,
+    };
+    let mut diagnoses = Vec::new();
+    for (a, b) in windows(samples.len(), width, width) {
+        let (t0, t1) = (a as f64 / sample_rate_hz, b as f64 / sample_rate_hz);
+        let diagnosis = window_diagnosis(samples, sample_rate_hz, profiles, t0, t1, options)
+            .map_err(|error| RunupError::Window {
+                t_start_s: t0,
+                t_end_s: t1,
+                error,
+            })?;
+        report.windows.push(RunupWindow {
+            t_start_s: t0,
+            t_end_s: t1,
+            n1_rpm: diagnosis.speeds.n1_hz * 60.0,
+            n2_rpm: diagnosis.speeds.n2_hz * 60.0,
+            reading: diagnosis.verdict.reading,
+            probability: diagnosis.verdict.probability,
+        });
+        diagnoses.push(diagnosis);
+    }
+    report.rub_speed_range_rpm = rub_band(&report.windows, &profiles.lp);
+    Ok(RunupAnalysis { report, diagnoses })
+}
+
+/// One window order-tracked and diagnosed at its mean speeds.
+fn window_diagnosis(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    profiles: &ShaftProfiles,
+    t0: f64,
+    t1: f64,
+    options: &DiagnosisOptions,
+) -> Result<DiagnosisReport, DiagnosisError> {
+    let resampled = order_track(samples, sample_rate_hz, &profiles.lp, t0, t1);
+    let spectrum = Spectrum::new(&resampled, sample_rate_hz, Window::Hann);
+    let (mut n1_hz, mut n2_hz) = (profiles.lp.mean_hz(t0, t1), profiles.hp.mean_hz(t0, t1));
+    if profiles.source == Source::Estimated {
+        let peaks = find_peaks(&spectrum, &options.peaks);
+        n1_hz = fundamental(&peaks, n1_hz);
+        n2_hz = fundamental(&peaks, n2_hz);
+    }
+    let speeds = SpeedSource::Exact { n1_hz, n2_hz };
+    let window_options = DiagnosisOptions {
+        speeds,
+        ..options.clone()
+    };
+    let mut report = super::diagnose_spectrum(&spectrum, None, &window_options)?;
+    report.speeds.source = profiles.source;
+    Ok(report)
+}
+
+/// The strongest line within [`TRACKED_SPEED_WINDOW`] of a tracked speed, Hz (the speed
+/// itself when there is none).
+fn fundamental(peaks: &[crate::signal::Peak], nominal_hz: f64) -> f64 {
+    peaks
+        .iter()
+        .filter(|p| (p.frequency_hz - nominal_hz).abs() <= TRACKED_SPEED_WINDOW * nominal_hz)
+        .max_by(|a, b| a.amplitude.total_cmp(&b.amplitude))
+        .map_or(nominal_hz, |p| p.frequency_hz)
+}
+
+/// The N1 span of the windows that read rub: from the lowest to the highest speed at their
+/// edges (the mean over a twentieth of the window at each edge), rpm.
+fn rub_band(windows: &[RunupWindow], lp: &SpeedProfile) -> Option<[f64; 2]> {
+    windows
+        .iter()
+        .filter(|w| w.reading == Reading::Rub)
+        .flat_map(|w| {
+            let edge = 0.05 * (w.t_end_s - w.t_start_s);
+            [
+                lp.mean_hz(w.t_start_s, w.t_start_s + edge) * 60.0,
+                lp.mean_hz(w.t_end_s - edge, w.t_end_s) * 60.0,
+            ]
+        })
+        .fold(None, |band, n1| match band {
+            None => Some([n1, n1]),
+            Some([low, high]) => Some([low.min(n1), high.max(n1)]),
+        })
+}

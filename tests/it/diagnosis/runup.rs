@@ -1,0 +1,266 @@
+//! A run-up made by the project's own simulation: the preset at node 7 (y), LP from 1400 to
+//! 2787.5 rpm in 112 stationary steps of 0.25 s (12.5 rpm each), HP at 1.58 × LP, the rub limiter
+//! in place only from 2100 to 2450 rpm (elsewhere the rig has none). The steps are joined with
+//! phase continuity: each step's unbalance phases are set so that every shaft's angle runs
+//! on from where the last step left it, and the tach pulse trains (LP once per revolution, HP
+//! twice) are written from those angles. Each step's record is taken less its own mean (the
+//! sag of node 7 changes with speed; its steps at the joins are an artefact of the staircase).
+//!
+//! The truth: the speeds of the steps, and the band of the steps whose simulation touched the
+//! limiter for at least 5% of the time. The analysis must find the band within one window
+//! (2 s, eight steps: 100 rpm of N1) at either end, and each window's mean speeds within 0.2%,
+//! from the tach and, separately, from the spectrum alone.
+
+use std::collections::BTreeMap;
+use std::f64::consts::TAU;
+use std::sync::OnceLock;
+
+use rotordiag::diagnosis::runup::{
+    RunupAnalysis, ShaftProfiles, analyse_runup, is_runup, track_speeds,
+};
+use rotordiag::diagnosis::{DiagnosisOptions, Reading};
+use rotordiag::model::{RotorSystem, preset};
+use rotordiag::signal::tach::{SpeedSource, TachError, TachOptions, pulse_times, read_tach};
+use rotordiag::simulation::{Channel, Direction, Progress, SimulationRequest, simulate};
+
+const RATE_HZ: f64 = 5000.0;
+const STEP_S: f64 = 0.25;
+const STEPS: usize = 112;
+const RATIO: f64 = 1.58;
+const WINDOW_S: f64 = 2.0;
+/// Least contact fraction of a step that counts as rubbing.
+const MIN_CONTACT: f64 = 0.05;
+
+fn lp_rpm(step: usize) -> f64 {
+    1400.0 + 12.5 * step as f64
+}
+
+/// The simulated run-up: node 7 y, the tach channels, each step's contact fraction.
+pub struct Runup {
+    pub vibration: Vec<f64>,
+    pub tach_lp: Vec<f64>,
+    pub tach_hp: Vec<f64>,
+    pub contact: Vec<f64>,
+}
+
+/// A keyphasor's pulse: 5 V, Gaussian in the angle from each mark (width 0.15 rad).
+fn pulse(angle: f64, marks: f64) -> f64 {
+    let from_mark = (angle * marks / TAU).fract() * TAU / marks;
+    let wrapped = from_mark.min(TAU / marks - from_mark);
+    5.0 * (-(wrapped / 0.15).powi(2)).exp()
+}
+
+/// The rig at one step: the limiter only in the band, unbalance phases continuing `angles`
+/// (LP, HP, rad) at the record's start.
+fn step_system(rpm: [f64; 2], angles: [f64; 2], transient_s: f64) -> RotorSystem {
+    let mut system = preset("dual-rotor-rig").unwrap();
+    if !(2100.0..=2450.0).contains(&rpm[0]) {
+        system.rubs.clear();
+    }
+    let rotor_of = |node: u32| {
+        let rotor = &system.nodes.iter().find(|n| n.id == node).unwrap().rotor;
+        usize::from(rotor == "hp")
+    };
+    let shifts: Vec<f64> = system
+        .unbalances
+        .iter()
+        .map(|u| {
+            let k = rotor_of(u.node);
+            angles[k] - rpm[k] / 60.0 * TAU * transient_s
+        })
+        .collect();
+    for (u, shift) in system.unbalances.iter_mut().zip(shifts) {
+        u.phase += shift;
+    }
+    system
+}
+
+fn simulate_runup() -> Runup {
+    let cancel = std::sync::atomic::AtomicBool::new(false);
+    let mut runup = Runup {
+        vibration: Vec::new(),
+        tach_lp: Vec::new(),
+        tach_hp: Vec::new(),
+        contact: Vec::new(),
+    };
+    let mut angles = [0.0_f64; 2];
+    for step in 0..STEPS {
+        let rpm = [lp_rpm(step), RATIO * lp_rpm(step)];
+        let mut request = SimulationRequest::at_speeds(BTreeMap::from([
+            ("lp".to_owned(), rpm[0]),
+            ("hp".to_owned(), rpm[1]),
+        ]));
+        request.transient_time = 1.5;
+        request.record_time = STEP_S;
+        request.sample_rate_hz = RATE_HZ;
+        request.include_waveforms = true;
+        request.channels = vec![Channel {
+            node: 7,
+            direction: Direction::Y,
+        }];
+        let system = step_system(rpm, angles, request.transient_time);
+        let progress = Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        };
+        let result = simulate(&system, &request, progress).unwrap();
+        // Each step less its own mean: node 7's sag changes a little with speed, and its steps
+        // at the joins would otherwise add a broadband spectrum no run-up has.
+        let mut samples = result.channels[0].samples.clone().unwrap();
+        let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+        samples.iter_mut().for_each(|x| *x -= mean);
+        let omega = rpm.map(|r| r / 60.0 * TAU);
+        for n in 0..samples.len() {
+            let t = n as f64 / RATE_HZ;
+            runup.tach_lp.push(pulse(angles[0] + omega[0] * t, 1.0));
+            runup.tach_hp.push(pulse(angles[1] + omega[1] * t, 2.0));
+        }
+        angles = [0, 1].map(|k| angles[k] + omega[k] * samples.len() as f64 / RATE_HZ);
+        runup.vibration.extend(samples);
+        runup
+            .contact
+            .push(result.rub.first().map_or(0.0, |r| r.contact_fraction));
+    }
+    runup
+}
+
+pub fn runup() -> &'static Runup {
+    static RUNUP: OnceLock<Runup> = OnceLock::new();
+    RUNUP.get_or_init(simulate_runup)
+}
+
+/// The steps' mean LP speed from `t0` to `t1`, rpm.
+fn true_lp_rpm(t0: f64, t1: f64) -> f64 {
+    let weighted: f64 = (0..STEPS)
+        .map(|k| {
+            let (a, b) = (k as f64 * STEP_S, (k + 1) as f64 * STEP_S);
+            (b.min(t1) - a.max(t0)).max(0.0) * lp_rpm(k)
+        })
+        .sum();
+    weighted / (t1 - t0)
+}
+
+/// The band of steps that touched the limiter, LP rpm.
+fn true_band(contact: &[f64]) -> [f64; 2] {
+    let rubbing: Vec<f64> = (0..STEPS)
+        .filter(|&k| contact[k] >= MIN_CONTACT)
+        .map(lp_rpm)
+        .collect();
+    [rubbing[0], *rubbing.last().unwrap()]
+}
+
+/// Every window's speeds within 0.2% of the steps' means; the rub band within one window's
+/// span of N1 (100 rpm) of the truth at either end.
+fn check(analysis: &RunupAnalysis, contact: &[f64]) {
+    let report = &analysis.report;
+    assert_eq!(report.windows.len(), 14);
+    let mut worst = 0.0_f64;
+    for w in &report.windows {
+        let truth = true_lp_rpm(w.t_start_s, w.t_end_s);
+        let (e1, e2) = (w.n1_rpm / truth - 1.0, w.n2_rpm / (RATIO * truth) - 1.0);
+        worst = worst.max(e1.abs()).max(e2.abs());
+        assert!(
+            e1.abs() <= 0.002 && e2.abs() <= 0.002,
+            "window {:.2}–{:.2} s: N1 {:.2} rpm ({:+.4}%), N2 {:.2} rpm ({:+.4}%) against {truth:.2} rpm",
+            w.t_start_s,
+            w.t_end_s,
+            w.n1_rpm,
+            100.0 * e1,
+            w.n2_rpm,
+            100.0 * e2
+        );
+    }
+    let truth = true_band(contact);
+    let found = report
+        .rub_speed_range_rpm
+        .expect("the run-up rubs in its middle");
+    let span = 8.0 * 12.5;
+    eprintln!(
+        "run-up: worst speed error {:.4}%, rub band {found:?} rpm found, {truth:?} rpm true",
+        100.0 * worst
+    );
+    let readings: Vec<(f64, Reading)> = report
+        .windows
+        .iter()
+        .map(|w| (w.n1_rpm, w.reading))
+        .collect();
+    assert!(
+        (found[0] - truth[0]).abs() <= span && (found[1] - truth[1]).abs() <= span,
+        "rub band {found:?} rpm found, {truth:?} rpm true; windows {readings:?}"
+    );
+}
+
+#[test]
+fn the_tach_channels_give_each_window_its_speeds_and_the_rub_its_band() {
+    let runup = runup();
+    let lp = read_tach("tach_lp", &runup.tach_lp, RATE_HZ, &TachOptions::default()).unwrap();
+    let hp_options = TachOptions {
+        pulses_per_rev: 2,
+        ..TachOptions::default()
+    };
+    let hp = read_tach("tach_hp", &runup.tach_hp, RATE_HZ, &hp_options).unwrap();
+    assert!(lp.warnings.is_empty() && hp.warnings.is_empty(), "{lp:?}");
+    let profiles = ShaftProfiles {
+        lp: lp.profile,
+        hp: hp.profile,
+        source: SpeedSource::Tach,
+    };
+    let duration = runup.vibration.len() as f64 / RATE_HZ;
+    assert!(is_runup(&profiles, duration, WINDOW_S, 0.02));
+    let options = DiagnosisOptions::default();
+    let analysis = analyse_runup(&runup.vibration, RATE_HZ, &profiles, WINDOW_S, &options).unwrap();
+    assert!(
+        analysis
+            .diagnoses
+            .iter()
+            .all(|d| d.speeds.source == SpeedSource::Tach)
+    );
+    check(&analysis, &runup.contact);
+}
+
+#[test]
+fn the_spectrum_alone_tracks_the_speeds_and_finds_the_band() {
+    let runup = runup();
+    let options = DiagnosisOptions::default();
+    let profiles = track_speeds(&runup.vibration, RATE_HZ, WINDOW_S, &options).unwrap();
+    assert_eq!(profiles.source, SpeedSource::Estimated);
+    let analysis = analyse_runup(&runup.vibration, RATE_HZ, &profiles, WINDOW_S, &options).unwrap();
+    assert!(
+        analysis
+            .diagnoses
+            .iter()
+            .all(|d| d.speeds.source == SpeedSource::Estimated)
+    );
+    check(&analysis, &runup.contact);
+}
+
+#[test]
+fn a_missing_pulse_is_an_error_that_says_where() {
+    let runup = runup();
+    let mut tach = runup.tach_lp.clone();
+    // The pulse after 3 s blanked (5 ms either side of its crossing).
+    let pulses = pulse_times(&tach, RATE_HZ, 0.1);
+    let gone = pulses.iter().position(|&t| t > 3.0).unwrap();
+    let (a, b) = (
+        (pulses[gone] - 0.005) * RATE_HZ,
+        (pulses[gone] + 0.005) * RATE_HZ,
+    );
+    tach[a as usize..b as usize]
+        .iter_mut()
+        .for_each(|x| *x = 0.0);
+    let error = read_tach("tach_lp", &tach, RATE_HZ, &TachOptions::default()).unwrap_err();
+    let TachError::MissingPulses { at_s, ratio, .. } = &error else {
+        panic!("{error}");
+    };
+    assert_eq!(*at_s, pulses[gone - 1], "{error}");
+    assert!((1.8..2.2).contains(ratio), "{error}");
+    assert!(error.to_string().contains("tach_lp"), "{error}");
+
+    // A tenth of a second: two revolutions, too few.
+    let short = &runup.tach_lp[..(0.1 * RATE_HZ) as usize];
+    let error = read_tach("tach_lp", short, RATE_HZ, &TachOptions::default()).unwrap_err();
+    assert!(matches!(error, TachError::TooFewPulses { .. }), "{error}");
+    let flat = vec![1.0; 1000];
+    let error = read_tach("tach_lp", &flat, RATE_HZ, &TachOptions::default()).unwrap_err();
+    assert!(matches!(error, TachError::Flat { .. }), "{error}");
+}
