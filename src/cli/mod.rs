@@ -15,6 +15,7 @@ use crate::assessment::{
     MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, SensorRecord,
     diagnose_against_model,
 };
+use crate::diagnosis::runup::{TachSignals, diagnose_record};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
 use crate::model::{Model, PRESET_NAMES, RotorSystem, preset, preset_json};
 use crate::plot::{
@@ -50,7 +51,8 @@ pub enum Command {
     /// Simulate a rotor system over a range of speeds, in parallel, and print the spectrum
     /// cascade as JSON.
     Cascade(CascadeArgs),
-    /// Diagnose a measured signal (CSV, WAV or JSON) and print the report as JSON.
+    /// Diagnose a measured signal (CSV, WAV, JSON, TDMS, MAT or UFF), a run-up as one, and
+    /// print the report as JSON.
     Diagnose(DiagnoseArgs),
     /// Draw a saved result (the JSON that simulate or cascade printed, or a job's result) as SVG.
     Plot(PlotFileArgs),
@@ -82,7 +84,7 @@ pub enum Command {
 
 #[derive(Debug, Args)]
 pub struct DiagnoseArgs {
-    /// The signal file: CSV, WAV or JSON (by extension, else by content).
+    /// The signal file: CSV, WAV, JSON, TDMS, MAT or UFF (by extension, else by content).
     pub file: PathBuf,
     /// The sample rate, Hz, when the file carries none.
     #[arg(long)]
@@ -108,6 +110,20 @@ pub struct DiagnoseArgs {
     /// from 0.
     #[arg(long)]
     pub channel: Option<String>,
+    /// The LP tachometer channel (pulse train), by name as --channel: the speeds come from it
+    /// and --tach-hp.
+    #[arg(long, requires = "tach_hp", conflicts_with_all = ["node", "channel_at", "baseline", "n1_rpm"])]
+    pub tach_lp: Option<String>,
+    /// The HP tachometer channel.
+    #[arg(long, requires = "tach_lp")]
+    pub tach_hp: Option<String>,
+    /// Pulses per revolution of the tach channels.
+    #[arg(long, default_value_t = 1)]
+    pub tach_ppr: u32,
+    /// Treat the record as a run-up (or coast-down) even if its speeds vary by less than the
+    /// speed window: the verdict per window of speed (`runup` in the report).
+    #[arg(long, conflicts_with_all = ["node", "channel_at", "baseline"])]
+    pub runup: bool,
     /// The finest frequency resolution needed, Hz: shorter signals are refused.
     #[arg(long, default_value_t = 1.0)]
     pub resolution: f64,
@@ -586,6 +602,9 @@ impl DiagnoseArgs {
             bearings,
         )
         .map_err(|e| e.to_string())?;
+        if baseline.is_none() {
+            return self.diagnose_record(&signal, &read, &options);
+        }
         diagnose_keeping_spectrum(
             &signal.samples,
             signal.sample_rate_hz,
@@ -593,6 +612,39 @@ impl DiagnoseArgs {
                 .as_ref()
                 .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
             &options,
+        )
+        .map_err(|e| e.to_string())
+    }
+
+    /// A record without a baseline: with its tach channels, and a run-up when it is one.
+    fn diagnose_record(
+        &self,
+        signal: &Signal,
+        read: &ReadOptions,
+        options: &DiagnosisOptions,
+    ) -> Result<(DiagnosisReport, Spectrum), String> {
+        let channel = |name: &String| {
+            let at = ReadOptions {
+                channel: Some(name.clone()),
+                ..read.clone()
+            };
+            read_signal_file(&self.file, &at)
+        };
+        let tach = match (&self.tach_lp, &self.tach_hp) {
+            (Some(lp), Some(hp)) => Some((channel(lp)?, channel(hp)?)),
+            _ => None,
+        };
+        let signals = tach.as_ref().map(|(lp, hp)| TachSignals {
+            lp: (lp.channel.as_str(), lp.samples.as_slice()),
+            hp: (hp.channel.as_str(), hp.samples.as_slice()),
+            pulses_per_rev: self.tach_ppr,
+        });
+        diagnose_record(
+            &signal.samples,
+            signal.sample_rate_hz,
+            signals.as_ref(),
+            self.runup,
+            options,
         )
         .map_err(|e| e.to_string())
     }

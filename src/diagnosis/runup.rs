@@ -386,3 +386,150 @@ fn rub_band(windows: &[RunupWindow], lp: &SpeedProfile) -> Option<[f64; 2]> {
             Some([low, high]) => Some([low.min(n1), high.max(n1)]),
         })
 }
+
+/// The tach channels of a record: each shaft's pulse train, sampled with the vibration.
+#[derive(Debug, Clone, Copy)]
+pub struct TachSignals<'a> {
+    /// LP tach: its channel name and samples.
+    pub lp: (&'a str, &'a [f64]),
+    /// HP tach.
+    pub hp: (&'a str, &'a [f64]),
+    /// Pulses per revolution of both.
+    pub pulses_per_rev: u32,
+}
+
+/// Why a record could not be diagnosed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordError {
+    #[error("{0}")]
+    Tach(#[from] crate::signal::tach::TachError),
+    #[error("{0}")]
+    Runup(#[from] RunupError),
+    #[error("{0}")]
+    Diagnosis(#[from] DiagnosisError),
+    #[error(
+        "tach channel {channel:?}: {found} samples where the vibration has {expected}; the tach must be sampled with it"
+    )]
+    TachLength {
+        channel: String,
+        found: usize,
+        expected: usize,
+    },
+}
+
+/// Both shafts' profiles from their tach channels.
+fn tach_profiles(
+    tach: &TachSignals<'_>,
+    len: usize,
+    rate: f64,
+) -> Result<ShaftProfiles, RecordError> {
+    let options = crate::signal::tach::TachOptions {
+        pulses_per_rev: tach.pulses_per_rev,
+        ..Default::default()
+    };
+    let read = |(channel, samples): (&str, &[f64])| {
+        if samples.len() != len {
+            return Err(RecordError::TachLength {
+                channel: channel.to_owned(),
+                found: samples.len(),
+                expected: len,
+            });
+        }
+        Ok(crate::signal::tach::read_tach(channel, samples, rate, &options)?.profile)
+    };
+    Ok(ShaftProfiles {
+        lp: read(tach.lp)?,
+        hp: read(tach.hp)?,
+        source: Source::Tach,
+    })
+}
+
+/// Diagnoses a record that may be a run-up: with tach channels the speeds come from them;
+/// the record is a run-up when `runup` asks for it or its speeds (the tach's, or tracked from
+/// the spectrum when no speeds are given) vary by more than the speed window from one
+/// [`DEFAULT_RUNUP_WINDOW_S`] window to the next. A run-up's report is that of its window of
+/// highest severity, with `runup` beside it (and the spectrum is that window's, order-tracked);
+/// otherwise the record is diagnosed whole, at the tach's mean speeds when there is a tach.
+pub fn diagnose_record(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    tach: Option<&TachSignals<'_>>,
+    runup: bool,
+    options: &DiagnosisOptions,
+) -> Result<(DiagnosisReport, Spectrum), RecordError> {
+    let duration = samples.len() as f64 / sample_rate_hz;
+    let window_s = DEFAULT_RUNUP_WINDOW_S;
+    let speed_window = match options.speeds {
+        SpeedSource::Nominal { window, .. } => window,
+        _ => super::DEFAULT_SPEED_WINDOW,
+    };
+    let mut profiles = tach
+        .map(|t| tach_profiles(t, samples.len(), sample_rate_hz))
+        .transpose()?;
+    let long_enough = duration >= MIN_RUNUP_WINDOWS as f64 * window_s;
+    if profiles.is_none() && long_enough && (runup || options.speeds == SpeedSource::Estimate) {
+        profiles = track_speeds(samples, sample_rate_hz, window_s, options).ok();
+    }
+    let varies = profiles
+        .as_ref()
+        .is_some_and(|p| long_enough && is_runup(p, duration, window_s, speed_window));
+    match profiles {
+        Some(profiles) if runup || varies => {
+            let analysis = analyse_runup(samples, sample_rate_hz, &profiles, window_s, options)?;
+            Ok(worst_window(samples, sample_rate_hz, &profiles, analysis))
+        }
+        Some(profiles) if profiles.source == Source::Tach => {
+            let speeds = SpeedSource::Exact {
+                n1_hz: profiles.lp.mean_hz(0.0, duration),
+                n2_hz: profiles.hp.mean_hz(0.0, duration),
+            };
+            let whole = DiagnosisOptions {
+                speeds,
+                ..options.clone()
+            };
+            let (mut report, spectrum) =
+                super::diagnose_keeping_spectrum(samples, sample_rate_hz, None, &whole)?;
+            report.speeds.source = Source::Tach;
+            Ok((report, spectrum))
+        }
+        _ if runup => Err(RunupError::Untracked {
+            found: 0,
+            windows: (duration / window_s) as usize,
+        }
+        .into()),
+        _ => Ok(super::diagnose_keeping_spectrum(
+            samples,
+            sample_rate_hz,
+            None,
+            options,
+        )?),
+    }
+}
+
+/// The run-up's window of highest severity, its order-tracked spectrum, and the run-up.
+fn worst_window(
+    samples: &[f64],
+    sample_rate_hz: f64,
+    profiles: &ShaftProfiles,
+    analysis: RunupAnalysis,
+) -> (DiagnosisReport, Spectrum) {
+    let (k, _) = analysis
+        .diagnoses
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.verdict.severity.total_cmp(&b.1.verdict.severity))
+        .expect("a run-up has windows");
+    let window = &analysis.report.windows[k];
+    let resampled = order_track(
+        samples,
+        sample_rate_hz,
+        &profiles.lp,
+        window.t_start_s,
+        window.t_end_s,
+    );
+    let spectrum = Spectrum::new(&resampled, sample_rate_hz, Window::Hann);
+    let mut report = analysis.diagnoses[k].clone();
+    report.runup = Some(analysis.report);
+    (report, spectrum)
+}

@@ -2,8 +2,8 @@
 //! 2787.5 rpm in 112 stationary steps of 0.25 s (12.5 rpm each), HP at 1.58 × LP, the rub limiter
 //! in place only from 2100 to 2450 rpm (elsewhere the rig has none). The steps are joined with
 //! phase continuity: each step's unbalance phases are set so that every shaft's angle runs
-//! on from where the last step left it, and the tach pulse trains (LP once per revolution, HP
-//! twice) are written from those angles. Each step's record is taken less its own mean (the
+//! on from where the last step left it, and the tach pulse trains (two pulses per revolution
+//! on each shaft) are written from those angles. Each step's record is taken less its own mean (the
 //! sag of node 7 changes with speed; its steps at the joins are an artefact of the staircase).
 //!
 //! The truth: the speeds of the steps, and the band of the steps whose simulation touched the
@@ -112,7 +112,7 @@ fn simulate_runup() -> Runup {
         let omega = rpm.map(|r| r / 60.0 * TAU);
         for n in 0..samples.len() {
             let t = n as f64 / RATE_HZ;
-            runup.tach_lp.push(pulse(angles[0] + omega[0] * t, 1.0));
+            runup.tach_lp.push(pulse(angles[0] + omega[0] * t, 2.0));
             runup.tach_hp.push(pulse(angles[1] + omega[1] * t, 2.0));
         }
         angles = [0, 1].map(|k| angles[k] + omega[k] * samples.len() as f64 / RATE_HZ);
@@ -193,12 +193,12 @@ fn check(analysis: &RunupAnalysis, contact: &[f64]) {
 #[test]
 fn the_tach_channels_give_each_window_its_speeds_and_the_rub_its_band() {
     let runup = runup();
-    let lp = read_tach("tach_lp", &runup.tach_lp, RATE_HZ, &TachOptions::default()).unwrap();
-    let hp_options = TachOptions {
+    let options = TachOptions {
         pulses_per_rev: 2,
         ..TachOptions::default()
     };
-    let hp = read_tach("tach_hp", &runup.tach_hp, RATE_HZ, &hp_options).unwrap();
+    let lp = read_tach("tach_lp", &runup.tach_lp, RATE_HZ, &options).unwrap();
+    let hp = read_tach("tach_hp", &runup.tach_hp, RATE_HZ, &options).unwrap();
     assert!(lp.warnings.is_empty() && hp.warnings.is_empty(), "{lp:?}");
     let profiles = ShaftProfiles {
         lp: lp.profile,
@@ -258,9 +258,88 @@ fn a_missing_pulse_is_an_error_that_says_where() {
 
     // A tenth of a second: two revolutions, too few.
     let short = &runup.tach_lp[..(0.1 * RATE_HZ) as usize];
-    let error = read_tach("tach_lp", short, RATE_HZ, &TachOptions::default()).unwrap_err();
+    let two = TachOptions {
+        pulses_per_rev: 2,
+        ..TachOptions::default()
+    };
+    let error = read_tach("tach_lp", short, RATE_HZ, &two).unwrap_err();
     assert!(matches!(error, TachError::TooFewPulses { .. }), "{error}");
     let flat = vec![1.0; 1000];
     let error = read_tach("tach_lp", &flat, RATE_HZ, &TachOptions::default()).unwrap_err();
     assert!(matches!(error, TachError::Flat { .. }), "{error}");
+}
+
+/// Writes the run-up's channels as a TDMS file with npTDMS (group `rig`, 5 kHz).
+const TDMS_WRITER: &str = r#"
+import sys
+import numpy as np
+from nptdms import TdmsWriter, ChannelObject
+folder = sys.argv[1]
+units = {"vib_7y": "m", "tach_lp": "V", "tach_hp": "V"}
+with TdmsWriter(folder + "/runup.tdms") as w:
+    w.write_segment([ChannelObject("rig", k, np.fromfile(folder + "/" + k + ".f64", dtype="<f8"),
+                                   properties={"wf_increment": 1.0 / 5000.0, "unit_string": u})
+                     for k, u in units.items()])
+"#;
+
+fn run_cli(args: &[&str]) -> serde_json::Value {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_rotordiag"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+/// The band of a printed report within one window (100 rpm) of the truth.
+fn check_printed_band(report: &serde_json::Value, contact: &[f64]) {
+    let truth = true_band(contact);
+    let band = &report["runup"]["rub_speed_range_rpm"];
+    let (low, high) = (band[0].as_f64().unwrap(), band[1].as_f64().unwrap());
+    assert!(
+        (low - truth[0]).abs() <= 100.0 && (high - truth[1]).abs() <= 100.0,
+        "{band} against {truth:?}"
+    );
+    assert_eq!(report["runup"]["windows"].as_array().unwrap().len(), 14);
+}
+
+#[test]
+fn the_command_line_reads_a_tdms_run_up_with_and_without_its_tach() {
+    let runup = runup();
+    let dir = crate::signal::recordings::folder("runup-tdms");
+    for (name, samples) in [
+        ("vib_7y", &runup.vibration),
+        ("tach_lp", &runup.tach_lp),
+        ("tach_hp", &runup.tach_hp),
+    ] {
+        let bytes: Vec<u8> = samples.iter().flat_map(|x| x.to_le_bytes()).collect();
+        std::fs::write(dir.join(format!("{name}.f64")), bytes).unwrap();
+    }
+    if !crate::signal::recordings::python(TDMS_WRITER, &[dir.to_str().unwrap()]) {
+        return;
+    }
+    let file = dir.join("runup.tdms");
+    let file = file.to_str().unwrap();
+    let tach = run_cli(&[
+        "diagnose",
+        file,
+        "--channel",
+        "vib_7y",
+        "--tach-lp",
+        "tach_lp",
+        "--tach-hp",
+        "tach_hp",
+        "--tach-ppr",
+        "2",
+    ]);
+    assert_eq!(tach["speeds"]["source"], "tach");
+    check_printed_band(&tach, &runup.contact);
+    // Without the tach: the speeds vary by more than the speed window, so a run-up unasked.
+    let tracked = run_cli(&["diagnose", file, "--channel", "rig/vib_7y"]);
+    assert_eq!(tracked["speeds"]["source"], "estimated");
+    check_printed_band(&tracked, &runup.contact);
 }

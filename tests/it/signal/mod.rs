@@ -2,6 +2,6 @@
 
 mod labels;
 mod peaks;
-mod recordings;
+pub(crate) mod recordings;
 mod spectrum;
 mod speeds;
