@@ -301,6 +301,41 @@ pub fn read_recording(
     Ok(recording)
 }
 
+/// Reads every channel of the file at `path`, its format from the name or the bytes. A TDMS
+/// file is read a segment at a time; the other formats whole.
+pub fn read_recording_file(
+    path: &std::path::Path,
+    options: &ReadOptions,
+) -> Result<Recording, ReadError> {
+    let not_read = |e: std::io::Error| ReadError::NotText {
+        reason: format!("{}: {e}", path.display()),
+    };
+    let mut file = std::fs::File::open(path).map_err(not_read)?;
+    let mut head = [0; 4];
+    let named = path.to_str().and_then(Format::from_name);
+    let sniffed = std::io::Read::read(&mut file, &mut head).map_err(not_read)?;
+    if named == Some(Format::Tdms) || (named.is_none() && head[..sniffed] == *b"TDSm") {
+        let recording = tdms::read_from(file, options)?;
+        return checked_lengths(recording, options);
+    }
+    let bytes = std::fs::read(path).map_err(not_read)?;
+    let format = named.unwrap_or_else(|| Format::sniff(&bytes));
+    read_recording(&bytes, format, options)
+}
+
+fn checked_lengths(recording: Recording, options: &ReadOptions) -> Result<Recording, ReadError> {
+    if recording
+        .channels
+        .iter()
+        .any(|c| c.samples.len() > options.max_samples)
+    {
+        return Err(ReadError::TooLong {
+            max: options.max_samples,
+        });
+    }
+    Ok(recording)
+}
+
 /// Signal samples given directly (a JSON request body), checked as a file's would be.
 pub fn signal_from_samples(
     samples: Vec<f64>,

@@ -11,8 +11,11 @@
 //! rate, start time and unit.
 //!
 //! The file is walked twice: the metadata first, so that every channel's samples are allocated
-//! once at their final length, then the raw data.
+//! once at their final length, then the raw data. From a file on disk
+//! ([`super::read_recording_file`]) the raw data is read a segment at a time, so the peak
+//! memory is the samples and one segment, not the file beside them.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 use super::bytes::{ByteCursor, Numeric};
@@ -135,13 +138,59 @@ impl Objects {
     }
 }
 
-/// Reads every channel of a TDMS file.
+/// Where a TDMS file's bytes come from: memory, or a file read a segment at a time (so that
+/// a large file is never held whole beside its samples).
+pub(super) trait ByteSource {
+    fn length(&self) -> usize;
+    /// `len` bytes from `at`; fewer only at the end of the source.
+    fn bytes(&self, at: usize, len: usize) -> Result<Cow<'_, [u8]>, ReadError>;
+}
+
+impl ByteSource for &[u8] {
+    fn length(&self) -> usize {
+        self.len()
+    }
+
+    fn bytes(&self, at: usize, len: usize) -> Result<Cow<'_, [u8]>, ReadError> {
+        let end = at.saturating_add(len).min(self.len());
+        Ok(Cow::Borrowed(&self[at.min(end)..end]))
+    }
+}
+
+impl ByteSource for std::fs::File {
+    fn length(&self) -> usize {
+        self.metadata().map_or(0, |m| m.len() as usize)
+    }
+
+    fn bytes(&self, at: usize, len: usize) -> Result<Cow<'_, [u8]>, ReadError> {
+        use std::os::unix::fs::FileExt;
+        let len = len.min(self.length().saturating_sub(at));
+        let mut buffer = vec![0; len];
+        self.read_exact_at(&mut buffer, at as u64)
+            .map_err(|e| ReadError::Malformed {
+                format: "TDMS",
+                offset: at,
+                reason: format!("reading the file: {e}"),
+            })?;
+        Ok(Cow::Owned(buffer))
+    }
+}
+
+/// Reads every channel of a TDMS file in memory.
 pub(super) fn read(bytes: &[u8], options: &ReadOptions) -> Result<Recording, ReadError> {
+    read_from(bytes, options)
+}
+
+/// Reads every channel of a TDMS file from `source`.
+pub(super) fn read_from(
+    source: impl ByteSource,
+    options: &ReadOptions,
+) -> Result<Recording, ReadError> {
     let mut objects = Objects::default();
     let mut segments = Vec::new();
     let mut at = 0;
-    while at < bytes.len() {
-        let (raw, next) = segment(bytes, at, &mut objects)?;
+    while at < source.length() {
+        let (raw, next) = segment(&source, at, &mut objects)?;
         if let Some(raw) = raw {
             count(&raw, &mut objects.list, options)?;
             segments.push(raw);
@@ -152,7 +201,8 @@ pub(super) fn read(bytes: &[u8], options: &ReadOptions) -> Result<Recording, Rea
         object.samples.reserve_exact(object.total);
     }
     for raw in &segments {
-        decode(bytes, raw, &mut objects.list);
+        let data = source.bytes(raw.start, raw.end - raw.start)?;
+        decode(&data, raw, &mut objects.list);
     }
     channels(objects.list)
 }
@@ -160,11 +210,13 @@ pub(super) fn read(bytes: &[u8], options: &ReadOptions) -> Result<Recording, Rea
 /// Reads the lead-in and metadata of the segment at `at`; returns its raw data, if any, and
 /// the offset of the next segment.
 fn segment(
-    bytes: &[u8],
+    source: &impl ByteSource,
     at: usize,
     objects: &mut Objects,
 ) -> Result<(Option<RawData>, usize), ReadError> {
-    let mut lead = ByteCursor::new(&bytes[at..], at, "TDMS");
+    let file_length = source.length();
+    let lead_in = source.bytes(at, LEAD_IN)?;
+    let mut lead = ByteCursor::new(&lead_in, at, "TDMS");
     let tag = lead.take(4, "lead-in tag")?;
     if tag != b"TDSm" {
         return Err(lead.error_at(
@@ -186,16 +238,16 @@ fn segment(
     let raw_offset = lead.u64("lead-in raw data offset")?;
     let body = at + LEAD_IN;
     let end = if next == u64::MAX {
-        bytes.len()
+        file_length
     } else {
         body.checked_add(usize::try_from(next).unwrap_or(usize::MAX))
-            .filter(|&e| e <= bytes.len())
+            .filter(|&e| e <= file_length)
             .ok_or_else(|| {
                 lead.error_at(
                     at + 12,
                     format!(
                         "lead-in: the segment's {next} bytes run past the end of the file ({} bytes after the lead-in; truncated)",
-                        bytes.len() - body
+                        file_length - body
                     ),
                 )
             })?
@@ -214,7 +266,8 @@ fn segment(
         return Err(lead.error_at(at + 4, "DAQmx raw data is not supported"));
     }
     if toc & TOC_META_DATA != 0 {
-        let mut meta = ByteCursor::new(&bytes[body..raw_start], body, "TDMS");
+        let metadata_bytes = source.bytes(body, raw_start - body)?;
+        let mut meta = ByteCursor::new(&metadata_bytes, body, "TDMS");
         meta.big_endian = lead.big_endian;
         metadata(&mut meta, objects, toc & TOC_NEW_OBJ_LIST != 0)?;
     }
@@ -427,8 +480,7 @@ fn push_values(slot: &Slot, block: &[u8], big_endian: bool, samples: &mut Vec<f6
 }
 
 /// Decodes a segment's raw data (the second pass; `count` checked its layout).
-fn decode(bytes: &[u8], raw: &RawData, objects: &mut [Object]) {
-    let data = &bytes[raw.start..raw.end];
+fn decode(data: &[u8], raw: &RawData, objects: &mut [Object]) {
     let chunk: u64 = raw.layout.iter().map(|s| s.bytes).sum();
     if chunk == 0 {
         return;

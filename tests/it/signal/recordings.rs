@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use rotordiag::signal::readers::{
-    Format, ReadError, ReadOptions, Recording, read_recording, read_signal,
+    Format, ReadError, ReadOptions, Recording, read_recording, read_recording_file, read_signal,
 };
 use serde_json::Value;
 
@@ -164,6 +164,9 @@ fn tdms_from_nptdms_reads_back_every_channel_exactly() {
         return;
     };
     let recording = recording(&dir.join("rig.tdms")).unwrap();
+    // Read from disk a segment at a time: the same recording.
+    let from_file = read_recording_file(&dir.join("rig.tdms"), &ReadOptions::default()).unwrap();
+    assert_eq!(from_file, recording);
     // Two segments of the group rig joined, each channel's samples equal to the bit.
     check(&recording, &expected, Some("rig"), 0.0, true);
     let first = recording.channel(Some("rig/acc_7y")).unwrap();
