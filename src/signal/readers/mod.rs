@@ -289,16 +289,7 @@ pub fn read_recording(
             }
         }
     };
-    if recording
-        .channels
-        .iter()
-        .any(|c| c.samples.len() > options.max_samples)
-    {
-        return Err(ReadError::TooLong {
-            max: options.max_samples,
-        });
-    }
-    Ok(recording)
+    checked_lengths(recording, options)
 }
 
 /// Reads every channel of the file at `path`, its format from the name or the bytes. A TDMS
