@@ -343,3 +343,66 @@ fn the_command_line_reads_a_tdms_run_up_with_and_without_its_tach() {
     assert_eq!(tracked["speeds"]["source"], "estimated");
     check_printed_band(&tracked, &runup.contact);
 }
+
+/// LP revolutions of a linear ramp from 1200 to 3000 rpm over 30 s, at `t` s.
+fn ramp_revolutions(t: f64) -> f64 {
+    let (start_hz, rise) = (20.0, 30.0 / 30.0);
+    start_hz * t + 0.5 * rise * t * t
+}
+
+#[test]
+fn a_continuous_ramp_is_tracked_to_its_closed_form_with_and_without_a_tach() {
+    // Lines at N1, N2 = 1.61 N1, N2 − N1 and N1 + N2 with a little deterministic noise: the
+    // speeds in each window must be the closed form's mean within 0.2%.
+    let rate = 4000.0;
+    let mut state = 7_u64;
+    let samples: Vec<f64> = (0..(30.0 * rate) as usize)
+        .map(|n| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let noise = ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.02;
+            let lp = TAU * ramp_revolutions(n as f64 / rate);
+            let hp = 1.61 * lp;
+            0.4 * lp.sin() + hp.sin() + 0.1 * (hp - lp).sin() + 0.05 * (hp + lp).cos() + noise
+        })
+        .collect();
+    let tach = |ratio: f64| -> Vec<f64> {
+        (0..samples.len())
+            .map(|n| pulse(TAU * ratio * ramp_revolutions(n as f64 / rate), 1.0))
+            .collect()
+    };
+    let options = DiagnosisOptions::default();
+    let tracked = track_speeds(&samples, rate, WINDOW_S, &options).unwrap();
+    let tach_profiles = ShaftProfiles {
+        lp: read_tach("lp", &tach(1.0), rate, &TachOptions::default())
+            .unwrap()
+            .profile,
+        hp: read_tach("hp", &tach(1.61), rate, &TachOptions::default())
+            .unwrap()
+            .profile,
+        source: SpeedSource::Tach,
+    };
+    for profiles in [tracked, tach_profiles] {
+        let analysis = analyse_runup(&samples, rate, &profiles, WINDOW_S, &options).unwrap();
+        assert_eq!(analysis.report.windows.len(), 15);
+        for w in &analysis.report.windows {
+            let mean_hz = (ramp_revolutions(w.t_end_s) - ramp_revolutions(w.t_start_s))
+                / (w.t_end_s - w.t_start_s);
+            let (e1, e2) = (
+                w.n1_rpm / (60.0 * mean_hz) - 1.0,
+                w.n2_rpm / (60.0 * 1.61 * mean_hz) - 1.0,
+            );
+            assert!(
+                e1.abs() <= 0.002 && e2.abs() <= 0.002,
+                "{:?}, window at {} s: N1 {:+.4}%, N2 {:+.4}%",
+                profiles.source,
+                w.t_start_s,
+                100.0 * e1,
+                100.0 * e2
+            );
+        }
+        // No rub lines: no band.
+        assert_eq!(analysis.report.rub_speed_range_rpm, None);
+    }
+}
