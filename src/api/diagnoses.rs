@@ -17,6 +17,7 @@ use super::plots::SVG;
 use super::simulations::{checked_wait, resolve_system, submit};
 use super::{AppState, ServiceConfig};
 use crate::assessment::{MAX_REFERENCES, ModelDiagnosis, Reference, SensorRecord};
+use crate::diagnosis::runup::{RecordError, TachSignals, diagnose_record};
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport,
     diagnose_keeping_spectrum,
@@ -55,6 +56,28 @@ pub struct DiagnosisParameters {
     pub references: Vec<Reference>,
     /// The record's other sensors (a model-based diagnosis).
     pub other_channels: Vec<SensorRecord>,
+    /// An upload's tach channels, read from its file: LP, HP, pulses per revolution.
+    pub tach: Option<(Signal, Signal, u32)>,
+    /// An upload's `runup`: the record is a run-up whether its speeds vary or not.
+    pub runup: bool,
+}
+
+/// An upload's `tach` part: the file's tach channels by name.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TachChannels {
+    /// The LP tach channel, named as `channel` is.
+    pub lp: String,
+    /// The HP tach channel.
+    pub hp: String,
+    /// Pulses per revolution of both (default 1).
+    #[serde(default = "one")]
+    #[schema(minimum = 1)]
+    pub pulses_per_rev: u32,
+}
+
+fn one() -> u32 {
+    1
 }
 
 /// A diagnosis request as a JSON body (the form fields of an upload have the same names).
@@ -117,7 +140,8 @@ pub struct DiagnosisJsonRequest {
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)] // Never built: the document is what it is for.
 pub struct DiagnosisUpload {
-    /// The signal: CSV, WAV, or JSON (an array of samples, or `{samples, sample_rate_hz}`).
+    /// The signal: CSV, WAV, JSON (an array of samples, or `{samples, sample_rate_hz}`),
+    /// TDMS, MAT or UFF 58.
     #[schema(value_type = String, format = Binary)]
     file: Vec<u8>,
     /// A healthy signal at the same speeds, in any of the same formats.
@@ -166,6 +190,14 @@ pub struct DiagnosisUpload {
     /// fewer parts than references, and the rest are estimated from their spectra.
     #[schema(nullable = false)]
     reference_rpm: Option<Vec<String>>,
+    /// The file's tach channels as JSON text, `{"lp": "tach_lp", "hp": "tach_hp",
+    /// "pulses_per_rev": 1}`: the speeds come from their pulses (`speeds.source` `tach`).
+    #[schema(value_type = Option<TachChannels>, nullable = false)]
+    tach: Option<String>,
+    /// `true`: the record is a run-up (`runup` in the report) even if its speeds vary by less
+    /// than the speed window.
+    #[schema(nullable = false)]
+    runup: Option<bool>,
 }
 
 impl DiagnosisJsonRequest {
@@ -182,6 +214,7 @@ impl DiagnosisJsonRequest {
             direction: self.direction,
             references: self.references.clone().unwrap_or_default(),
             other_channels: self.channels.clone().unwrap_or_default(),
+            ..DiagnosisParameters::default()
         }
     }
 }
@@ -274,14 +307,30 @@ pub async fn create_diagnosis(
             return Ok(Answer::Job(Box::new(request)));
         }
         let options = diagnosis_options(&parameters, &config)?;
-        let (report, spectrum) = diagnose_keeping_spectrum(
-            &signal.samples,
-            signal.sample_rate_hz,
-            baseline
-                .as_ref()
-                .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
-            &options,
-        )?;
+        let (report, spectrum) = if baseline.is_none() {
+            let tach = parameters.tach.as_ref().map(|(lp, hp, ppr)| TachSignals {
+                lp: (lp.channel.as_str(), lp.samples.as_slice()),
+                hp: (hp.channel.as_str(), hp.samples.as_slice()),
+                pulses_per_rev: *ppr,
+            });
+            diagnose_record(
+                &signal.samples,
+                signal.sample_rate_hz,
+                tach.as_ref(),
+                parameters.runup,
+                &options,
+            )
+            .map_err(record_error)?
+        } else {
+            diagnose_keeping_spectrum(
+                &signal.samples,
+                signal.sample_rate_hz,
+                baseline
+                    .as_ref()
+                    .map(|b| (b.samples.as_slice(), b.sample_rate_hz)),
+                &options,
+            )?
+        };
         Ok(Answer::Now(if svg {
             let drawing = plot_diagnosis(&report, &spectrum, scale)?;
             (
@@ -297,6 +346,19 @@ pub async fn create_diagnosis(
     match answer {
         Answer::Now(response) => Ok(response),
         Answer::Job(request) => submit(&state, *request, wait, slot.as_deref()).await,
+    }
+}
+
+/// A record's failure as a 422: the diagnosis's own mapping, the tach's and the run-up's
+/// fields.
+fn record_error(error: RecordError) -> ApiError {
+    match error {
+        RecordError::Diagnosis(e) => ApiError::from(e),
+        RecordError::Tach(e) => ApiError::unprocessable(e.to_string()).with_field(e.field()),
+        e @ RecordError::TachLength { .. } => {
+            ApiError::unprocessable(e.to_string()).with_field("tach")
+        }
+        e => ApiError::unprocessable(e.to_string()).with_field("runup"),
     }
 }
 
@@ -579,7 +641,9 @@ pub(super) async fn read_parts(
 const REPEATABLE_PARTS: [&str; 2] = ["reference", "reference_rpm"];
 
 /// The parts an upload takes.
-const UPLOAD_PARTS: [&str; 15] = [
+const UPLOAD_PARTS: [&str; 17] = [
+    "tach",
+    "runup",
     "file",
     "baseline",
     "sample_rate_hz",
@@ -603,7 +667,7 @@ fn read_upload(
     cap: usize,
 ) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
     let mut parameters = DiagnosisParameters::default();
-    let (mut channel, mut sample_rate) = (None, None);
+    let (mut channel, mut sample_rate, mut tach) = (None, None, None);
     let mut reference_rpm = Vec::new();
     for UploadPart { name, bytes, .. } in parts.iter().filter(|p| !is_file_part(&p.name)) {
         let text = || String::from_utf8_lossy(bytes).into_owned();
@@ -619,6 +683,10 @@ fn read_upload(
             "system" => parameters.system = Some(system_part(bytes)?),
             "node" => parameters.node = Some(number(name, &text())?),
             "direction" => parameters.direction = Some(direction(&text())?),
+            "tach" => {
+                tach = Some(parse_json::<TachChannels>(bytes).map_err(|e| e.with_field("tach"))?)
+            }
+            "runup" => parameters.runup = number(name, &text())?,
             _ => channel = Some(text()),
         }
     }
@@ -634,6 +702,20 @@ fn read_upload(
     let baseline = find("baseline")
         .map(|part| part.signal(&read, "baseline.", "file"))
         .transpose()?;
+    if let (Some(t), Some(file)) = (tach, find("file")) {
+        let channel = |name: &str, field: &str| {
+            let at = ReadOptions {
+                channel: Some(name.to_owned()),
+                ..read.clone()
+            };
+            file.signal(&at, field, "channel")
+        };
+        parameters.tach = Some((
+            channel(&t.lp, "tach.lp.")?,
+            channel(&t.hp, "tach.hp.")?,
+            t.pulses_per_rev,
+        ));
+    }
     let references = parts.iter().filter(|p| p.name == "reference");
     for (index, part) in references.enumerate() {
         let record = part.signal(&read, &format!("references[{index}]."), "samples")?;

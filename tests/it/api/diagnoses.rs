@@ -450,3 +450,51 @@ async fn a_model_based_diagnosis_refuses_what_it_cannot_judge() {
     }
     server.stop().await;
 }
+
+#[tokio::test]
+async fn an_upload_with_tach_channels_is_diagnosed_as_a_run_up() {
+    let runup = crate::diagnosis::runup::runup();
+    let mut csv = String::from("time,vib_7y,tach_lp,tach_hp\n");
+    for (n, ((x, lp), hp)) in runup
+        .vibration
+        .iter()
+        .zip(&runup.tach_lp)
+        .zip(&runup.tach_hp)
+        .enumerate()
+    {
+        csv.push_str(&format!("{:.6},{x:e},{lp:e},{hp:e}\n", n as f64 / 5000.0));
+    }
+    let mut server = TestServer::start("diagnose-runup", |_| {}).await;
+    let post = |tach: &str| {
+        let form = Form::new()
+            .part(
+                "file",
+                Part::bytes(csv.clone().into_bytes()).file_name("runup.csv"),
+            )
+            .text("channel", "vib_7y")
+            .text("tach", tach.to_owned());
+        server
+            .client
+            .post(server.url("/v1/diagnoses"))
+            .multipart(form)
+            .send()
+    };
+    let response = post(r#"{"lp": "tach_lp", "hp": "tach_hp", "pulses_per_rev": 2}"#)
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 200);
+    let report: Value = response.json().await.unwrap();
+    assert_eq!(report["speeds"]["source"], "tach");
+    assert_eq!(report["runup"]["windows"].as_array().unwrap().len(), 14);
+    let band = &report["runup"]["rub_speed_range_rpm"];
+    let low = band[0].as_f64().unwrap();
+    assert!((low - 2100.0).abs() <= 100.0, "{band}");
+
+    let response = post(r#"{"lp": "keyphasor", "hp": "tach_hp"}"#)
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 422);
+    let problem: Value = response.json().await.unwrap();
+    assert_eq!(problem["field"], "tach.lp.channel", "{problem}");
+    server.stop().await;
+}

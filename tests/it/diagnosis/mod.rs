@@ -6,6 +6,6 @@ mod out_of_family;
 mod paper_tables;
 mod properties;
 mod readers;
-mod runup;
+pub(crate) mod runup;
 mod signals;
 mod verdict_matrix;

@@ -346,7 +346,8 @@ fn the_command_line_reads_a_tdms_run_up_with_and_without_its_tach() {
 
 /// LP revolutions of a linear ramp from 1200 to 3000 rpm over 30 s, at `t` s.
 fn ramp_revolutions(t: f64) -> f64 {
-    let (start_hz, rise) = (20.0, 30.0 / 30.0);
+    // 20 Hz rising 1 Hz/s: 1200 rpm to 3000 rpm.
+    let (start_hz, rise) = (20.0, 1.0);
     start_hz * t + 0.5 * rise * t * t
 }
 
