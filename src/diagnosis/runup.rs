@@ -7,8 +7,9 @@
 //! ([`track_speeds`]): in half-overlapping windows the speeds are estimated as for one
 //! stationary record, pairs whose ratio N2/N1 strays more than 3% from the median are dropped
 //! (another pair of the lattice won), and N1 and N2 are each fitted by a polynomial of time
-//! (degree up to 3, least squares, points more than 2% off refitted without), integrated to
-//! each shaft's angle.
+//! (degree up to 3, least squares, points more than 2% off refitted without; when it misses two
+//! points by more than 1%, the line through their running medians instead),
+//! integrated to each shaft's angle.
 //!
 //! **Order tracking.** Each window is resampled at constant LP shaft angle (cubic
 //! interpolation at the times the LP profile turns through equal angles), as many samples per
@@ -193,23 +194,23 @@ pub fn track_speeds(
         });
     }
     let duration_s = samples.len() as f64 / sample_rate_hz;
-    let lp = fitted_profile(
-        &points.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(),
-        duration_s,
-    );
-    let hp = fitted_profile(
-        &points.iter().map(|p| (p.0, p.2)).collect::<Vec<_>>(),
-        duration_s,
-    );
-    Ok(ShaftProfiles {
-        lp,
-        hp,
-        source: Source::Estimated,
-    })
+    Ok(fitted_profiles(&points, duration_s))
 }
 
-/// Least-squares polynomial through (t, speed) points, degree up to 3, refitted without the
-/// points more than 2% off; integrated to a profile with knots every 1 ms over the record.
+fn fitted_profiles(points: &[(f64, f64, f64)], duration_s: f64) -> ShaftProfiles {
+    let lp: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1)).collect();
+    let hp: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.2)).collect();
+    ShaftProfiles {
+        lp: fitted_profile(&lp, duration_s),
+        hp: fitted_profile(&hp, duration_s),
+        source: Source::Estimated,
+    }
+}
+
+/// A speed profile through (t, speed) points: the least-squares polynomial of degree up to 3
+/// (refitted without the points more than 2% off), or, when it misses two points or more by
+/// more than 1% (a dwell between ramps, a trip), the line through the points' running medians
+/// of five. Integrated to revolutions with knots every 1 ms over the record.
 fn fitted_profile(points: &[(f64, f64)], duration_s: f64) -> SpeedProfile {
     let mut kept: Vec<(f64, f64)> = points.to_vec();
     let mut coefficients = polyfit(&kept, duration_s);
@@ -221,23 +222,55 @@ fn fitted_profile(points: &[(f64, f64)], duration_s: f64) -> SpeedProfile {
         }
         coefficients = polyfit(&kept, duration_s);
     }
+    let cubic = |t: f64| polyval(&coefficients, t / duration_s);
+    let missed = points
+        .iter()
+        .filter(|&&(t, v)| (cubic(t) / v - 1.0).abs() > 0.01)
+        .count();
+    if missed >= 2 {
+        let knots = running_medians(points, 5);
+        integrated(|t| piecewise_linear(&knots, t), duration_s)
+    } else {
+        integrated(cubic, duration_s)
+    }
+}
+
+/// Each point's speed replaced by the median of the `width` points centred on it.
+fn running_medians(points: &[(f64, f64)], width: usize) -> Vec<(f64, f64)> {
+    (0..points.len())
+        .map(|k| {
+            // Centred: narrower near the ends, so that a ramp's medians stay on it.
+            let half = (width / 2).min(k).min(points.len() - 1 - k);
+            let (from, to) = (k - half, k + half + 1);
+            let mut around: Vec<f64> = points[from..to].iter().map(|p| p.1).collect();
+            around.sort_by(f64::total_cmp);
+            (points[k].0, around[around.len() / 2])
+        })
+        .collect()
+}
+
+/// The line through `knots` (times rising, at least two) at `t`, extended beyond the ends.
+fn piecewise_linear(knots: &[(f64, f64)], t: f64) -> f64 {
+    let k = knots
+        .partition_point(|p| p.0 <= t)
+        .clamp(1, knots.len() - 1);
+    let ((t0, v0), (t1, v1)) = (knots[k - 1], knots[k]);
+    v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+}
+
+/// Revolutions of `speed` (Hz) from 0, by the trapezoid rule on knots every 1 ms.
+fn integrated(speed: impl Fn(f64) -> f64, duration_s: f64) -> SpeedProfile {
     let steps = ((duration_s * 1000.0).ceil() as usize).max(2);
     let times: Vec<f64> = (0..=steps)
         .map(|k| duration_s * k as f64 / steps as f64)
         .collect();
-    // ∫ Σ c_k (t/T)^k dt = T Σ c_k (t/T)^(k+1) / (k+1).
-    let revolutions = times
-        .iter()
-        .map(|&t| {
-            let u = t / duration_s;
-            duration_s
-                * coefficients
-                    .iter()
-                    .enumerate()
-                    .map(|(k, c)| c * u.powi(k as i32 + 1) / (k + 1) as f64)
-                    .sum::<f64>()
-        })
-        .collect();
+    let mut revolutions = Vec::with_capacity(times.len());
+    let mut turned = 0.0;
+    revolutions.push(0.0);
+    for pair in times.windows(2) {
+        turned += 0.5 * (speed(pair[0]) + speed(pair[1])) * (pair[1] - pair[0]);
+        revolutions.push(turned);
+    }
     SpeedProfile::new(times, revolutions)
 }
 
@@ -345,8 +378,8 @@ fn window_diagnosis(
     let (mut n1_hz, mut n2_hz) = (profiles.lp.mean_hz(t0, t1), profiles.hp.mean_hz(t0, t1));
     if profiles.source == Source::Estimated {
         let peaks = find_peaks(&spectrum, &options.peaks);
-        n1_hz = fundamental(&peaks, n1_hz);
-        n2_hz = fundamental(&peaks, n2_hz);
+        n1_hz = fundamental(&peaks, n1_hz, TRACKED_SPEED_WINDOW);
+        n2_hz = fundamental(&peaks, n2_hz, TRACKED_SPEED_WINDOW);
     }
     let speeds = SpeedSource::Exact { n1_hz, n2_hz };
     let window_options = DiagnosisOptions {
@@ -358,12 +391,12 @@ fn window_diagnosis(
     Ok(report)
 }
 
-/// The strongest line within [`TRACKED_SPEED_WINDOW`] of a tracked speed, Hz (the speed
-/// itself when there is none).
-fn fundamental(peaks: &[crate::signal::Peak], nominal_hz: f64) -> f64 {
+/// The strongest line within `window` (a fraction) of a tracked speed, Hz (the speed itself
+/// when there is none).
+fn fundamental(peaks: &[crate::signal::Peak], nominal_hz: f64, window: f64) -> f64 {
     peaks
         .iter()
-        .filter(|p| (p.frequency_hz - nominal_hz).abs() <= TRACKED_SPEED_WINDOW * nominal_hz)
+        .filter(|p| (p.frequency_hz - nominal_hz).abs() <= window * nominal_hz)
         .max_by(|a, b| a.amplitude.total_cmp(&b.amplitude))
         .map_or(nominal_hz, |p| p.frequency_hz)
 }

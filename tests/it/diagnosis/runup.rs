@@ -407,3 +407,51 @@ fn a_continuous_ramp_is_tracked_to_its_closed_form_with_and_without_a_tach() {
         assert_eq!(analysis.report.rub_speed_range_rpm, None);
     }
 }
+
+/// LP speed of a ramp, a dwell and a coast-down, Hz: 20 to 25 Hz over 10 s, 25 Hz for 6 s,
+/// down to 21 Hz by 30 s (sweeps of 2.5% and 1.1% a second).
+fn ramp_dwell_coast_hz(t: f64) -> f64 {
+    if t < 10.0 {
+        20.0 + 0.5 * t
+    } else if t < 16.0 {
+        25.0
+    } else {
+        25.0 - 4.0 * (t - 16.0) / 14.0
+    }
+}
+
+#[test]
+fn a_ramp_a_dwell_and_a_coast_down_are_tracked_without_a_tach() {
+    let rate = 4000.0;
+    let count = (30.0 * rate) as usize;
+    // Revolutions by the trapezoid rule at the sample step (exact on each linear piece).
+    let mut revolutions = vec![0.0];
+    for n in 1..count {
+        let (a, b) = ((n - 1) as f64 / rate, n as f64 / rate);
+        let last = revolutions[n - 1];
+        revolutions.push(last + 0.5 * (ramp_dwell_coast_hz(a) + ramp_dwell_coast_hz(b)) / rate);
+    }
+    let samples: Vec<f64> = revolutions
+        .iter()
+        .map(|r| {
+            let (lp, hp) = (TAU * r, TAU * 1.61 * r);
+            0.4 * lp.sin() + hp.sin() + 0.1 * (hp - lp).sin() + 0.05 * (hp + lp).cos()
+        })
+        .collect();
+    let options = DiagnosisOptions::default();
+    let profiles = track_speeds(&samples, rate, WINDOW_S, &options).unwrap();
+    let analysis = analyse_runup(&samples, rate, &profiles, WINDOW_S, &options).unwrap();
+    let at = |t: f64| revolutions[((t * rate) as usize).min(count - 1)];
+    for w in &analysis.report.windows {
+        let mean_hz = (at(w.t_end_s) - at(w.t_start_s)) / (w.t_end_s - w.t_start_s);
+        let e1 = w.n1_rpm / (60.0 * mean_hz) - 1.0;
+        let e2 = w.n2_rpm / (60.0 * 1.61 * mean_hz) - 1.0;
+        assert!(
+            e1.abs() <= 0.002 && e2.abs() <= 0.002,
+            "window at {} s: N1 {:+.4}%, N2 {:+.4}%",
+            w.t_start_s,
+            100.0 * e1,
+            100.0 * e2
+        );
+    }
+}
