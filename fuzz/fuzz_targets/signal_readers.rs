@@ -11,7 +11,15 @@ fuzz_target!(|bytes: &[u8]| {
         max_samples: 100_000,
         ..ReadOptions::default()
     };
-    for format in [Format::Csv, Format::Wav, Format::Json, Format::sniff(bytes)] {
+    for format in [
+        Format::Csv,
+        Format::Wav,
+        Format::Json,
+        Format::Tdms,
+        Format::Mat,
+        Format::Uff,
+        Format::sniff(bytes),
+    ] {
         if let Ok(signal) = read_signal(bytes, format, &options) {
             assert!(signal.samples.iter().all(|x| x.is_finite()));
             let _ = rotordiag::diagnosis::diagnose(

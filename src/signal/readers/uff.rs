@@ -229,7 +229,9 @@ fn dataset(
 }
 
 fn ascii_values(lines: &mut Lines<'_>, values: usize, name: &str) -> Result<Vec<f64>, ReadError> {
-    let mut out = Vec::with_capacity(values);
+    // No more than the bytes left could hold (two a value at least): a header's count alone
+    // does not allocate.
+    let mut out = Vec::with_capacity(values.min((lines.bytes.len() - lines.at) / 2));
     while out.len() < values {
         let (at, line) = lines.next_line().ok_or_else(|| {
             malformed(

@@ -335,3 +335,27 @@ fn a_csv_with_a_header_is_a_recording_of_its_named_columns() {
         [0.5, -0.25, 0.125]
     );
 }
+
+#[test]
+fn no_prefix_or_corrupted_byte_of_a_written_file_panics_a_reader() {
+    let Some((dir, _)) = written("fuzz") else {
+        return;
+    };
+    for (name, format) in [
+        ("rig.tdms", Format::Tdms),
+        ("rig.mat", Format::Mat),
+        ("rig_struct.mat", Format::Mat),
+        ("rig.uff", Format::Uff),
+        ("rig_b.uff", Format::Uff),
+    ] {
+        let good = std::fs::read(dir.join(name)).unwrap();
+        let step = (good.len() / 400).max(1);
+        for cut in (0..good.len()).step_by(step) {
+            // A prefix: refused or read, never a panic.
+            let _ = read_recording(&good[..cut], format, &ReadOptions::default());
+            let mut bad = good.clone();
+            bad[cut] ^= 0xA5;
+            let _ = read_recording(&bad, format, &ReadOptions::default());
+        }
+    }
+}
