@@ -18,7 +18,7 @@ use super::submit::{checked_wait, resolve_system, submit};
 use super::upload::{UploadPart, number, read_parts};
 use super::{AppState, ServiceConfig};
 use crate::app::diagnose::{
-    Diagnosed, MachineDiagnosis, SignalDiagnosis, check_reference_count, diagnose_signal,
+    Diagnosed, MachineDiagnosis, SignalDiagnosis, Tach, check_reference_count, diagnose_signal,
     model_diagnosis,
 };
 use crate::assessment::{Reference, SensorRecord};
@@ -56,6 +56,28 @@ pub struct DiagnosisParameters {
     pub references: Vec<Reference>,
     /// The record's other sensors (a model-based diagnosis).
     pub other_channels: Vec<SensorRecord>,
+    /// An upload's tach channels, read from its file: LP, HP, pulses per revolution.
+    pub tach: Option<(Signal, Signal, u32)>,
+    /// An upload's `runup`: the record is a run-up whether its speeds vary or not.
+    pub runup: bool,
+}
+
+/// An upload's `tach` part: the file's tach channels by name.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TachChannels {
+    /// The LP tach channel, named as `channel` is.
+    pub lp: String,
+    /// The HP tach channel.
+    pub hp: String,
+    /// Pulses per revolution of both (default 1).
+    #[serde(default = "one")]
+    #[schema(minimum = 1)]
+    pub pulses_per_rev: u32,
+}
+
+fn one() -> u32 {
+    1
 }
 
 /// A diagnosis request as a JSON body (the form fields of an upload have the same names).
@@ -118,7 +140,8 @@ pub struct DiagnosisJsonRequest {
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)] // Never built: the document is what it is for.
 pub struct DiagnosisUpload {
-    /// The signal: CSV, WAV, or JSON (an array of samples, or `{samples, sample_rate_hz}`).
+    /// The signal: CSV, WAV, JSON (an array of samples, or `{samples, sample_rate_hz}`),
+    /// TDMS, MAT or UFF 58.
     #[schema(value_type = String, format = Binary)]
     file: Vec<u8>,
     /// A healthy signal at the same speeds, in any of the same formats.
@@ -167,6 +190,14 @@ pub struct DiagnosisUpload {
     /// fewer parts than references, and the rest are estimated from their spectra.
     #[schema(nullable = false)]
     reference_rpm: Option<Vec<String>>,
+    /// The file's tach channels as JSON text, `{"lp": "tach_lp", "hp": "tach_hp",
+    /// "pulses_per_rev": 1}`: the speeds come from their pulses (`speeds.source` `tach`).
+    #[schema(value_type = Option<TachChannels>, nullable = false)]
+    tach: Option<String>,
+    /// `true`: the record is a run-up (`runup` in the report) even if its speeds vary by less
+    /// than the speed window.
+    #[schema(nullable = false)]
+    runup: Option<bool>,
 }
 
 impl DiagnosisJsonRequest {
@@ -183,6 +214,7 @@ impl DiagnosisJsonRequest {
             direction: self.direction,
             references: self.references.clone().unwrap_or_default(),
             other_channels: self.channels.clone().unwrap_or_default(),
+            ..DiagnosisParameters::default()
         }
     }
 }
@@ -443,6 +475,12 @@ fn signal_diagnosis(
         speed_window: parameters.speed_window.unwrap_or(DEFAULT_SPEED_WINDOW),
         max_order: parameters.max_order.unwrap_or(DEFAULT_MAX_ORDER),
         machine,
+        tach: parameters.tach.map(|(lp, hp, pulses_per_rev)| Tach {
+            lp,
+            hp,
+            pulses_per_rev,
+        }),
+        runup: parameters.runup,
     })
 }
 
@@ -487,7 +525,9 @@ async fn upload_parts(multipart: Multipart) -> Result<Vec<UploadPart>, ApiError>
 const REPEATABLE_PARTS: [&str; 2] = ["reference", "reference_rpm"];
 
 /// The parts an upload takes.
-const UPLOAD_PARTS: [&str; 15] = [
+const UPLOAD_PARTS: [&str; 17] = [
+    "tach",
+    "runup",
     "file",
     "baseline",
     "sample_rate_hz",
@@ -511,7 +551,7 @@ fn read_upload(
     cap: usize,
 ) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {
     let mut parameters = DiagnosisParameters::default();
-    let (mut channel, mut sample_rate) = (None, None);
+    let (mut channel, mut sample_rate, mut tach) = (None, None, None);
     let mut reference_rpm = Vec::new();
     for UploadPart { name, bytes, .. } in parts.iter().filter(|p| !is_file_part(&p.name)) {
         let text = || String::from_utf8_lossy(bytes).into_owned();
@@ -527,6 +567,10 @@ fn read_upload(
             "system" => parameters.system = Some(system_part(bytes)?),
             "node" => parameters.node = Some(number(name, &text())?),
             "direction" => parameters.direction = Some(direction(&text())?),
+            "tach" => {
+                tach = Some(parse_json::<TachChannels>(bytes).map_err(|e| e.with_field("tach"))?)
+            }
+            "runup" => parameters.runup = number(name, &text())?,
             _ => channel = Some(text()),
         }
     }
@@ -542,6 +586,20 @@ fn read_upload(
     let baseline = find("baseline")
         .map(|part| part.signal(&read, "baseline.", "file"))
         .transpose()?;
+    if let (Some(t), Some(file)) = (tach, find("file")) {
+        let channel = |name: &str, field: &str| {
+            let at = ReadOptions {
+                channel: Some(name.to_owned()),
+                ..read.clone()
+            };
+            file.signal(&at, field, "channel")
+        };
+        parameters.tach = Some((
+            channel(&t.lp, "tach.lp.")?,
+            channel(&t.hp, "tach.hp.")?,
+            t.pulses_per_rev,
+        ));
+    }
     let references = parts.iter().filter(|p| p.name == "reference");
     for (index, part) in references.enumerate() {
         let record = part.signal(&read, &format!("references[{index}]."), "samples")?;

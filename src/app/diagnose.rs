@@ -6,6 +6,7 @@ use crate::assessment::{
     MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, SensorRecord,
     diagnose_against_model,
 };
+use crate::diagnosis::runup::{TachSignals, diagnose_record};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
 use crate::model::{Model, RotorSystem};
 use crate::signal::readers::Signal;
@@ -29,6 +30,20 @@ pub struct SignalDiagnosis {
     pub max_order: u32,
     /// The machine, when known: its ball bearings' VC lines are labelled.
     pub machine: Option<RotorSystem>,
+    /// The record's tach channels, when it has them (without a baseline): the speeds come
+    /// from their pulses.
+    pub tach: Option<Tach>,
+    /// The record is a run-up whether its speeds vary or not (without a baseline).
+    pub runup: bool,
+}
+
+/// A record's tachometer channels: a pulse train for each shaft.
+#[derive(Debug, Clone)]
+pub struct Tach {
+    pub lp: Signal,
+    pub hp: Signal,
+    /// Pulses per revolution of both.
+    pub pulses_per_rev: u32,
 }
 
 /// A diagnosis's report and the spectrum it read, for drawing.
@@ -50,16 +65,30 @@ pub fn diagnose_signal(request: &SignalDiagnosis) -> Result<Diagnosed, AppError>
         request.max_order,
         bearings,
     )?;
-    let baseline = request
-        .baseline
-        .as_ref()
-        .map(|b| (b.samples.as_slice(), b.sample_rate_hz));
-    let (report, spectrum) = diagnose_keeping_spectrum(
-        &request.signal.samples,
-        request.signal.sample_rate_hz,
-        baseline,
-        &options,
-    )?;
+    let signal = &request.signal;
+    let (report, spectrum) = match &request.baseline {
+        // A record alone: its tach channels read, and a run-up judged window by window.
+        None => {
+            let tach = request.tach.as_ref().map(|t| TachSignals {
+                lp: (t.lp.channel.as_str(), t.lp.samples.as_slice()),
+                hp: (t.hp.channel.as_str(), t.hp.samples.as_slice()),
+                pulses_per_rev: t.pulses_per_rev,
+            });
+            diagnose_record(
+                &signal.samples,
+                signal.sample_rate_hz,
+                tach.as_ref(),
+                request.runup,
+                &options,
+            )?
+        }
+        Some(b) => diagnose_keeping_spectrum(
+            &signal.samples,
+            signal.sample_rate_hz,
+            Some((b.samples.as_slice(), b.sample_rate_hz)),
+            &options,
+        )?,
+    };
     Ok(Diagnosed { report, spectrum })
 }
 

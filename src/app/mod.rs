@@ -18,6 +18,7 @@ pub mod simulate;
 pub mod sweep;
 
 use crate::assessment::AssessmentError;
+use crate::diagnosis::runup::RecordError;
 use crate::diagnosis::{DiagnosisError, Reading};
 use crate::model::ModelError;
 use crate::simulation::{CascadeError, SimulationError};
@@ -76,6 +77,22 @@ impl AppError {
         Self::Refused {
             field: format!("system.{}", error.field()),
             message: format!("system.{error}"),
+        }
+    }
+}
+
+impl From<RecordError> for AppError {
+    /// The diagnosis's own refusal, or the tach's or the run-up's, naming its field.
+    fn from(error: RecordError) -> Self {
+        let field = match &error {
+            RecordError::Diagnosis(e) => return Self::Diagnosis(e.clone()),
+            RecordError::Tach(e) => e.field().to_owned(),
+            RecordError::TachLength { .. } => "tach".to_owned(),
+            _ => "runup".to_owned(),
+        };
+        Self::Refused {
+            field,
+            message: error.to_string(),
         }
     }
 }

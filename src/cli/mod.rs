@@ -12,8 +12,8 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::api::{ServiceConfig, init_logging, openapi_json, start};
 use crate::app::diagnose::{
-    Diagnosed, MachineDiagnosis, SignalDiagnosis, diagnose_against_machine_model, diagnose_signal,
-    model_diagnosis,
+    Diagnosed, MachineDiagnosis, SignalDiagnosis, Tach, diagnose_against_machine_model,
+    diagnose_signal, model_diagnosis,
 };
 use crate::app::simulate::{Simulation, simulate};
 use crate::app::sweep::{Sweep, sweep};
@@ -51,7 +51,8 @@ pub enum Command {
     /// Simulate a rotor system over a range of speeds, in parallel, and print the spectrum
     /// cascade as JSON.
     Cascade(CascadeArgs),
-    /// Diagnose a measured signal (CSV, WAV or JSON) and print the report as JSON.
+    /// Diagnose a measured signal (CSV, WAV, JSON, TDMS, MAT or UFF), a run-up as one, and
+    /// print the report as JSON.
     Diagnose(DiagnoseArgs),
     /// Draw a saved result (the JSON that simulate or cascade printed, or a job's result) as SVG.
     Plot(PlotFileArgs),
@@ -83,7 +84,7 @@ pub enum Command {
 
 #[derive(Debug, Args)]
 pub struct DiagnoseArgs {
-    /// The signal file: CSV, WAV or JSON (by extension, else by content).
+    /// The signal file: CSV, WAV, JSON, TDMS, MAT or UFF (by extension, else by content).
     pub file: PathBuf,
     /// The sample rate, Hz, when the file carries none.
     #[arg(long, allow_negative_numbers = true)]
@@ -109,6 +110,20 @@ pub struct DiagnoseArgs {
     /// from 0.
     #[arg(long)]
     pub channel: Option<String>,
+    /// The LP tachometer channel (pulse train), by name as --channel: the speeds come from it
+    /// and --tach-hp.
+    #[arg(long, requires = "tach_hp", conflicts_with_all = ["node", "channel_at", "baseline", "n1_rpm"])]
+    pub tach_lp: Option<String>,
+    /// The HP tachometer channel.
+    #[arg(long, requires = "tach_lp")]
+    pub tach_hp: Option<String>,
+    /// Pulses per revolution of the tach channels.
+    #[arg(long, default_value_t = 1)]
+    pub tach_ppr: u32,
+    /// Treat the record as a run-up (or coast-down) even if its speeds vary by less than the
+    /// speed window: the verdict per window of speed (`runup` in the report).
+    #[arg(long, conflicts_with_all = ["node", "channel_at", "baseline"])]
+    pub runup: bool,
     /// The finest frequency resolution needed, Hz: shorter signals are refused.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub resolution: f64,
@@ -597,8 +612,29 @@ impl DiagnoseArgs {
             speed_window: self.speed_window,
             max_order: self.max_order,
             machine,
+            tach: self.tach(&read)?,
+            runup: self.runup,
         };
         diagnose_signal(&request).map_err(|e| e.to_string())
+    }
+
+    /// The record's tach channels, read from its file, when --tach-lp and --tach-hp name them.
+    fn tach(&self, read: &ReadOptions) -> Result<Option<Tach>, String> {
+        let channel = |name: &String| {
+            let at = ReadOptions {
+                channel: Some(name.clone()),
+                ..read.clone()
+            };
+            read_signal_file(&self.file, &at)
+        };
+        match (&self.tach_lp, &self.tach_hp) {
+            (Some(lp), Some(hp)) => Ok(Some(Tach {
+                lp: channel(lp)?,
+                hp: channel(hp)?,
+                pulses_per_rev: self.tach_ppr,
+            })),
+            _ => Ok(None),
+        }
     }
 }
 

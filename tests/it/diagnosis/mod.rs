@@ -6,6 +6,7 @@ mod out_of_family;
 mod paper_tables;
 mod properties;
 mod readers;
+pub(crate) mod runup;
 mod sequential;
 mod signals;
 mod verdict_matrix;

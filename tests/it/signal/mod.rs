@@ -2,5 +2,6 @@
 
 mod labels;
 mod peaks;
+pub(crate) mod recordings;
 mod spectrum;
 mod speeds;
