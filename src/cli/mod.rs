@@ -23,7 +23,7 @@ use crate::plot::{
     AmplitudeScale, CascadeStyle, PlotError, PlotKind, PlotOptions, plot_cascade, plot_diagnosis,
     plot_simulation,
 };
-use crate::signal::readers::{Format, ReadOptions, Signal, read_signal};
+use crate::signal::readers::{Format, ReadOptions, Signal, read_recording_file, read_signal};
 use crate::simulation::{
     CascadeRequest, CascadeResult, Channel, Direction, Progress, SimulationRequest,
     SimulationResult, SolverSettings, SpeedSweep, Start,
@@ -82,7 +82,7 @@ pub enum Command {
     },
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct DiagnoseArgs {
     /// The signal file: CSV, WAV, JSON, TDMS, MAT or UFF (by extension, else by content).
     pub file: PathBuf,
@@ -258,7 +258,7 @@ pub struct CascadeArgs {
 }
 
 /// Drawing a result as SVG.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct PlotArgs {
     /// Also draw the result as SVG into this file.
     #[arg(long, value_name = "FILE.svg")]
@@ -583,15 +583,26 @@ impl DiagnoseArgs {
             let signal = read_signal_file(&self.file, &self.at_column(&read, 0))?;
             return self.diagnose_against_model(signal, *first, &read);
         }
-        let signal = read_signal_file(&self.file, &read)?;
         if let Some(node) = self.node {
             let direction = if self.direction == "x" {
                 Direction::X
             } else {
                 Direction::Y
             };
-            return self.diagnose_against_model(signal, Channel { node, direction }, &read);
+            let sensor = Channel { node, direction };
+            if self.channel.is_none()
+                && let Some(columns) = self.sensor_columns(&read, sensor)?
+            {
+                let named = DiagnoseArgs {
+                    channel_at: columns,
+                    ..self.clone()
+                };
+                return named.diagnose();
+            }
+            let signal = read_signal_file(&self.file, &read)?;
+            return self.diagnose_against_model(signal, sensor, &read);
         }
+        let signal = read_signal_file(&self.file, &read)?;
         let baseline = match &self.baseline[..] {
             [] => None,
             [one] if one.speeds_rpm.is_none() => Some(read_signal_file(&one.path, &read)?),
@@ -616,6 +627,35 @@ impl DiagnoseArgs {
             runup: self.runup,
         };
         diagnose_signal(&request).map_err(|e| e.to_string())
+    }
+
+    /// The file's columns as sensors, when it has several and every one is named as a sensor
+    /// (`7x`, `7y`, `5y`): each with its column, `sensor` (--node, --direction) first. None
+    /// when the columns are not all sensor names.
+    fn sensor_columns(
+        &self,
+        read: &ReadOptions,
+        sensor: Channel,
+    ) -> Result<Option<Vec<(Channel, String)>>, String> {
+        let recording = read_recording_file(&self.file, read).map_err(|e| e.to_string())?;
+        let names = recording.names();
+        let sensors: Option<Vec<(Channel, String)>> = names
+            .iter()
+            .map(|name| name.parse::<Channel>().ok().map(|c| (c, name.clone())))
+            .collect();
+        let Some(mut sensors) = sensors.filter(|s| s.len() > 1) else {
+            return Ok(None);
+        };
+        let Some(at) = sensors.iter().position(|(c, _)| *c == sensor) else {
+            return Err(format!(
+                "--node {} --direction {}: the file's columns name the sensors {}, not {sensor}; give --channel to read another column",
+                sensor.node,
+                self.direction,
+                names.join(", ")
+            ));
+        };
+        sensors.swap(0, at);
+        Ok(Some(sensors))
     }
 
     /// The record's tach channels, read from its file, when --tach-lp and --tach-hp name them.

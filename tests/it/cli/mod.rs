@@ -786,3 +786,51 @@ fn diagnose_help_gives_the_verdicts_population_size() {
     let rigs = format!("{} rigs", rotordiag::assessment::DEFAULT_RIGS);
     assert!(help.contains(&rigs), "{help}");
 }
+
+/// A CSV whose columns are headed by sensor names is read as those sensors without flags:
+/// the one at --node first, the others judged with it; a file whose sensors leave out the
+/// one asked for is refused with its columns.
+#[test]
+fn columns_named_as_sensors_are_read_as_those_sensors() {
+    let example = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/docs/examples/rig-node7y.csv"
+    ))
+    .unwrap();
+    // The example's 7y beside a 7x made of it a quarter period later (its samples rotated).
+    let rows: Vec<(&str, &str)> = example
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split_once(','))
+        .collect();
+    let shift = 10;
+    let mut csv = String::from("time_s,7x,7y\n");
+    for (k, (t, y)) in rows.iter().enumerate() {
+        let x = rows[(k + shift) % rows.len()].1;
+        csv.push_str(&format!("{t},{x},{y}\n"));
+    }
+    let path = temp_file("sensors.csv", &csv);
+    let file = path.to_str().unwrap();
+    let common = [
+        "--preset",
+        "dual-rotor-rig",
+        "--n1-rpm",
+        "2000",
+        "--n2-rpm",
+        "3160",
+    ];
+    let output = rotordiag(&[&["diagnose", file, "--node", "7"][..], &common].concat());
+    assert!(output.status.success(), "{}", stderr(&output));
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let channels = &report["verdict"]["population"]["channels"];
+    assert_eq!(channels, &serde_json::json!(["7y", "7x"]), "{report}");
+    assert_eq!(report["channel_verdicts"].as_array().unwrap().len(), 2);
+    let output = rotordiag(&[&["diagnose", file, "--node", "5"][..], &common].concat());
+    assert!(!output.status.success());
+    let message = stderr(&output);
+    assert!(
+        message.contains("7x, 7y") && message.contains("5y"),
+        "{message}"
+    );
+    std::fs::remove_file(path).ok();
+}
