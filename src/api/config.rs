@@ -169,6 +169,10 @@ pub struct ServiceConfig {
     /// Bearer tokens, comma-separated (beside or instead of the file).
     #[arg(long, env = "ROTORDIAG_AUTH_TOKENS", hide_env_values = true)]
     pub auth_tokens: Option<String>,
+    /// A bearer token for `/metrics` alone (a scraper's, which opens nothing under `/v1`). With
+    /// it, or with API tokens, `/metrics` needs a token: this one or any API token.
+    #[arg(long, env = "ROTORDIAG_METRICS_TOKEN", hide_env_values = true)]
+    pub metrics_token: Option<String>,
     /// Origins allowed to call from a browser, comma-separated, `*` for any; none by default.
     #[arg(long, env = "ROTORDIAG_CORS_ORIGINS")]
     pub cors_origins: Option<String>,
@@ -233,6 +237,7 @@ impl ServiceConfig {
             log_format: LogFormat::Text,
             auth_tokens_file: None,
             auth_tokens: None,
+            metrics_token: None,
             cors_origins: None,
             retention_days: 30.0,
             retention_jobs: 10_000,

@@ -2,7 +2,7 @@
 //! drift from the code, the middleware around them, and the document itself.
 
 use axum::extract::{DefaultBodyLimit, Request};
-use axum::http::{HeaderName, StatusCode, header};
+use axum::http::{HeaderName, HeaderValue, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use std::sync::Arc;
@@ -99,6 +99,30 @@ pub fn openapi_json() -> String {
         + "\n"
 }
 
+/// The API page's policy: Swagger UI's own script and styles from this origin (its styles
+/// also inline, as React sets them), its icons as data URLs, the document fetched from here.
+pub const DOCS_CONTENT_SECURITY_POLICY: &str = "default-src 'none'; script-src 'self'; \
+    style-src 'self' 'unsafe-inline'; img-src 'self' data:; font-src 'self' data:; \
+    connect-src 'self'; form-action 'none'; frame-ancestors 'none'; base-uri 'none'";
+
+/// `/docs`, the Swagger UI page of `document`, under its own Content-Security-Policy.
+fn docs(document: serde_json::Value) -> Router {
+    Router::from(SwaggerUi::new("/docs").external_url_unchecked("/openapi.json", document)).layer(
+        middleware::map_response(|mut response: Response| async move {
+            let headers = response.headers_mut();
+            headers.insert(
+                header::CONTENT_SECURITY_POLICY,
+                HeaderValue::from_static(DOCS_CONTENT_SECURITY_POLICY),
+            );
+            headers.insert(
+                header::X_CONTENT_TYPE_OPTIONS,
+                HeaderValue::from_static("nosniff"),
+            );
+            response
+        }),
+    )
+}
+
 /// The request id header.
 const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
@@ -117,7 +141,7 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
     // No body may exceed the upload limit; JSON bodies are held to the JSON limit besides.
     let body_limit = config.upload_body_limit;
     let router = router
-        .merge(SwaggerUi::new("/docs").external_url_unchecked("/openapi.json", document))
+        .merge(docs(document))
         .merge(super::web::routes())
         .fallback(|| async { ApiError::not_found("no such resource") })
         .layer(middleware::from_fn(move |request, next| {

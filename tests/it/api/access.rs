@@ -75,9 +75,100 @@ async fn with_tokens_v1_needs_one_and_the_health_routes_stay_open() {
         .await
         .unwrap();
     assert_eq!(post.status(), StatusCode::UNAUTHORIZED);
-    for open in ["/healthz", "/readyz", "/metrics", "/openapi.json"] {
+    for open in ["/healthz", "/readyz", "/openapi.json", "/docs/"] {
         let response = server.client.get(server.url(open)).send().await.unwrap();
         assert_eq!(response.status(), StatusCode::OK, "{open}");
+    }
+    server.stop().await;
+}
+
+/// With API tokens, `/metrics` (machine and sensor names, rub probabilities) needs one of them,
+/// or the metrics token, which opens nothing under `/v1`.
+#[tokio::test]
+async fn with_tokens_metrics_needs_an_api_or_the_metrics_token() {
+    let mut server = TestServer::start("auth-metrics", |settings| {
+        settings.auth_tokens = Some("alpha".into());
+        settings.metrics_token = Some("scraper".into());
+    })
+    .await;
+    for (path, token, status) in [
+        ("/metrics", None, 401),
+        ("/metrics", Some("wrong"), 401),
+        ("/metrics", Some("alpha"), 200),
+        ("/metrics", Some("scraper"), 200),
+        ("/v1/presets", Some("scraper"), 401),
+        ("/v1/presets", Some("alpha"), 200),
+    ] {
+        let mut request = server.client.get(server.url(path));
+        if let Some(token) = token {
+            request = request.bearer_auth(token);
+        }
+        let response = request.send().await.unwrap();
+        assert_eq!(response.status().as_u16(), status, "{path} {token:?}");
+    }
+    server.stop().await;
+}
+
+/// Without API tokens `/metrics` stays open, unless a metrics token is given; a blank one
+/// refuses the start.
+#[tokio::test]
+async fn the_metrics_token_alone_guards_metrics_and_a_blank_one_refuses_the_start() {
+    let mut open = TestServer::start("metrics-open", |_| {}).await;
+    let response = open.client.get(open.url("/metrics")).send().await.unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    open.stop().await;
+
+    let mut guarded = TestServer::start("metrics-token-only", |settings| {
+        settings.metrics_token = Some("scraper".into());
+    })
+    .await;
+    let bare = guarded.client.get(guarded.url("/metrics")).send().await;
+    assert_eq!(bare.unwrap().status(), StatusCode::UNAUTHORIZED);
+    let scraper = guarded
+        .client
+        .get(guarded.url("/metrics"))
+        .bearer_auth("scraper");
+    assert_eq!(scraper.send().await.unwrap().status(), StatusCode::OK);
+    let v1 = guarded.client.get(guarded.url("/v1/presets")).send().await;
+    assert_eq!(v1.unwrap().status(), StatusCode::OK);
+    guarded.stop().await;
+
+    let folder = super::folder("metrics-token-blank");
+    let mut settings = super::config(&folder);
+    settings.metrics_token = Some("  ".into());
+    let error = rotordiag::api::start(settings).await.err();
+    assert!(
+        error
+            .expect("a blank metrics token started")
+            .contains("--metrics-token")
+    );
+    std::fs::remove_dir_all(folder).ok();
+}
+
+/// The scheme's name is matched without regard to case (RFC 7235); the token is not.
+#[tokio::test]
+async fn the_bearer_scheme_is_matched_without_regard_to_case() {
+    let mut server = TestServer::start("auth-scheme-case", |settings| {
+        settings.auth_tokens = Some("alpha".into());
+    })
+    .await;
+    for (value, status) in [
+        ("Bearer alpha", 200),
+        ("bearer alpha", 200),
+        ("BEARER alpha", 200),
+        ("bEaReR alpha", 200),
+        ("bearer ALPHA", 401),
+        ("Basic alpha", 401),
+        ("bearer", 401),
+    ] {
+        let response = server
+            .client
+            .get(server.url("/v1/presets"))
+            .header("authorization", value)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status().as_u16(), status, "{value:?}");
     }
     server.stop().await;
 }

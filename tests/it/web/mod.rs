@@ -141,6 +141,22 @@ async fn a_short_cascade_is_watched_to_the_end_and_drawn() {
     assert!(titles.contains("Tracked lines against speed"), "{titles}");
 }
 
+/// The API page at `/docs` has a policy of its own: Swagger UI's script from this origin only.
+#[tokio::test]
+async fn the_api_page_has_its_own_content_security_policy() {
+    let server = TestServer::start("docs-security", |_| {}).await;
+    for path in ["/docs/", "/docs/swagger-initializer.js"] {
+        let page = server.client.get(server.url(path)).send().await.unwrap();
+        assert_eq!(page.status().as_u16(), 200, "{path}");
+        let headers = page.headers();
+        let policy = headers["content-security-policy"].to_str().unwrap();
+        assert!(policy.contains("script-src 'self';"), "{policy}");
+        assert!(policy.contains("default-src 'none'"), "{policy}");
+        assert!(policy.contains("frame-ancestors 'none'"), "{policy}");
+        assert_eq!(headers["x-content-type-options"], "nosniff");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_page_is_locked_down_and_shows_api_strings_as_text() {
     let server = TestServer::start("web-security", |_| {}).await;
