@@ -177,8 +177,10 @@ impl From<MachineError> for ApiError {
     }
 }
 
-/// Checks a machine as the service takes it: its own rules, then the size limits.
-fn checked(spec: &MachineSpec, state: &AppState) -> Result<(), ApiError> {
+/// Normalises a machine's names and checks it as the service takes it: its own rules, then
+/// the size limits.
+fn checked(spec: &mut MachineSpec, state: &AppState) -> Result<(), ApiError> {
+    spec.normalise();
     let system = spec.check()?;
     check_size(&state.config, &system)
 }
@@ -197,8 +199,9 @@ pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiErr
 /// Rules beyond the schema, each 422 naming the field: exactly one of `preset` and `system`;
 /// the system is valid and has two rotors and a rub limiter (a model-based verdict needs
 /// them); each sensor's node exists in it; sensor names are unique; `units` is a displacement
-/// (`m`, `mm`, `um`: velocity and acceleration are refused); names and tags are 1 to 100
-/// printable characters, at most 32 tags; a range has 0 < min_rpm ≤ max_rpm. A name already
+/// (`m`, `mm`, `um`: velocity and acceleration are refused); names (the machine's, its
+/// sensors', tag keys and values) are trimmed and normalised to NFC, then 1 to 100 characters
+/// with no control or format character (the 422 names its code point), at most 32 tags; a range has 0 < min_rpm ≤ max_rpm. A name already
 /// taken is 409 `name_taken`. At most `--max-machines` (default 1000) machines, counted in
 /// the same transaction as the insert, so concurrent requests never store more.
 #[utoipa::path(post, path = "/v1/machines", tag = "machines",
@@ -216,8 +219,8 @@ pub async fn create_machine(
     body: JsonBody,
 ) -> Result<Response, ApiError> {
     let machine = off_runtime(move || {
-        let spec: MachineSpec = body.parse()?;
-        checked(&spec, &state)?;
+        let mut spec: MachineSpec = body.parse()?;
+        checked(&mut spec, &state)?;
         let time = now();
         let machine = Machine {
             id: uuid::Uuid::new_v4().to_string(),
@@ -325,7 +328,7 @@ pub async fn patch_machine(
                 condition.check(machine.version)?;
             }
             patch.apply(&mut machine.spec);
-            checked(&machine.spec, &state)?;
+            checked(&mut machine.spec, &state)?;
             machine.updated_at = now();
             // Written only if nothing was written since the read; else read again.
             match state.machines.update_machine(&machine)? {

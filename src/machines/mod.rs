@@ -11,6 +11,7 @@ mod store;
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
+use unicode_normalization::UnicodeNormalization;
 
 use crate::model::{RotorSystem, preset};
 use crate::simulation::{Channel, Direction};
@@ -197,6 +198,7 @@ impl MachineSpec {
         }
         for (key, value) in &self.tags {
             check_name(&format!("tags.{key}"), key)?;
+            check_characters(&format!("tags.{key}"), value)?;
             if value.chars().count() > MAX_NAME_LENGTH {
                 return Err(MachineError::new(
                     format!("tags.{key}"),
@@ -278,15 +280,88 @@ impl MachineSpec {
         Ok(())
     }
 
-    /// The sensor named `name`.
+    /// The sensor named `name` (as normalised: `" 7y"` finds `7y`).
     pub fn sensor(&self, name: &str) -> Option<&Sensor> {
+        let name = normalised_name(name);
         self.sensors.iter().find(|s| s.name == name)
+    }
+
+    /// Its names normalised ([`normalised_name`]): the machine's, its sensors', its tags' keys
+    /// and values.
+    pub fn normalise(&mut self) {
+        self.name = normalised_name(&self.name);
+        for sensor in &mut self.sensors {
+            sensor.name = normalised_name(&sensor.name);
+        }
+        self.tags = std::mem::take(&mut self.tags)
+            .into_iter()
+            .map(|(key, value)| (normalised_name(&key), normalised_name(&value)))
+            .collect();
+    }
+}
+
+/// `name` as the service keeps it: without surrounding white space, in Unicode NFC, so that
+/// names that look the same and differ only in spelling (NFC against NFD) are one name.
+pub fn normalised_name(name: &str) -> String {
+    name.trim().nfc().collect()
+}
+
+/// The format characters (Unicode general category Cf): invisible, they make names that look
+/// the same differ (a zero-width space, a BOM) or read in another order (bidi overrides).
+const FORMAT_CHARACTERS: [(u32, u32); 21] = [
+    (0x00AD, 0x00AD),
+    (0x0600, 0x0605),
+    (0x061C, 0x061C),
+    (0x06DD, 0x06DD),
+    (0x070F, 0x070F),
+    (0x0890, 0x0891),
+    (0x08E2, 0x08E2),
+    (0x180E, 0x180E),
+    (0x200B, 0x200F),
+    (0x202A, 0x202E),
+    (0x2060, 0x2064),
+    (0x2066, 0x206F),
+    (0xFEFF, 0xFEFF),
+    (0xFFF9, 0xFFFB),
+    (0x110BD, 0x110BD),
+    (0x110CD, 0x110CD),
+    (0x13430, 0x1343F),
+    (0x1BCA0, 0x1BCA3),
+    (0x1D173, 0x1D17A),
+    (0xE0001, 0xE0001),
+    (0xE0020, 0xE007F),
+];
+
+/// Whether `c` is a control (Cc) or format (Cf) character.
+fn is_control_or_format(c: char) -> bool {
+    let code = u32::from(c);
+    c.is_control()
+        || FORMAT_CHARACTERS
+            .iter()
+            .any(|&(first, last)| (first..=last).contains(&code))
+}
+
+/// Refuses text holding a control or format character, naming its code point.
+fn check_characters(field: &str, text: &str) -> Result<(), MachineError> {
+    match text.chars().position(is_control_or_format) {
+        None => Ok(()),
+        Some(at) => {
+            let c = text.chars().nth(at).unwrap_or_default();
+            Err(MachineError::new(
+                field,
+                format!(
+                    "holds U+{:04X} at character {at}, a control or format character; names take neither",
+                    u32::from(c)
+                ),
+            ))
+        }
     }
 }
 
 fn check_name(field: &str, name: &str) -> Result<(), MachineError> {
+    check_characters(field, name)?;
     let length = name.chars().count();
-    if name.trim().is_empty() || length > MAX_NAME_LENGTH || name.chars().any(char::is_control) {
+    if name.trim().is_empty() || length > MAX_NAME_LENGTH {
         return Err(MachineError::new(
             field,
             format!("must be 1 to {MAX_NAME_LENGTH} printable characters, not blank, got {length}"),

@@ -778,3 +778,66 @@ async fn a_machine_deleted_while_measurements_arrive_leaves_none_behind() {
     assert_eq!(count(&server, warm["id"].as_str().unwrap()).await, 1);
     println!("{stored} measurements stored before their machine was deleted, {refused} refused");
 }
+
+/// Names are trimmed and normalised to NFC: a name spelled in NFD, or with spaces around it,
+/// is the name already taken; a sensor found by its name as normalised.
+#[tokio::test]
+async fn names_are_trimmed_and_normalised_so_spellings_of_one_name_conflict() {
+    let server = TestServer::start("machine-names-nfc", |_| {}).await;
+    let mut body = machine_body("  Prüfstand\u{00e9}  ");
+    body["sensors"][0]["name"] = json!(" 7y\t");
+    body["tags"] = json!({" site ": " Zürich "});
+    let machine = created(&server, "/v1/machines", &body).await;
+    assert_eq!(machine["name"], "Prüfstand\u{00e9}");
+    assert_eq!(machine["sensors"][0]["name"], "7y");
+    assert_eq!(machine["tags"], json!({"site": "Zürich"}));
+    for spelling in ["Pru\u{0308}fstande\u{0301}", "Prüfstand\u{00e9} "] {
+        let refusal = problem(
+            server
+                .post_json("/v1/machines", &machine_body(spelling))
+                .await,
+            409,
+        )
+        .await;
+        assert_eq!(refusal["code"], "name_taken", "{spelling:?}");
+    }
+    let (status, listed) = server.get("/v1/machines").await;
+    assert_eq!(status, 200);
+    assert_eq!(listed["machines"].as_array().unwrap().len(), 1, "{listed}");
+}
+
+/// Control and format characters are refused in every name, naming the field and the
+/// character's code point.
+#[tokio::test]
+async fn names_with_control_or_format_characters_are_refused_naming_the_code_point() {
+    let server = TestServer::start("machine-names-invisible", |_| {}).await;
+    let cases = [
+        ("rig\u{200B}1", "name", "U+200B"),
+        ("\u{FEFF}rig-1", "name", "U+FEFF"),
+        ("rig-\u{202E}1", "name", "U+202E"),
+        ("rig-\u{2066}1", "name", "U+2066"),
+        ("rig-\u{0007}1", "name", "U+0007"),
+    ];
+    for (name, field, code_point) in cases {
+        let refusal = problem(
+            server.post_json("/v1/machines", &machine_body(name)).await,
+            422,
+        )
+        .await;
+        assert_eq!(refusal["field"], field, "{name:?}");
+        let detail = refusal["detail"].as_str().unwrap();
+        assert!(detail.contains(code_point), "{name:?}: {detail}");
+    }
+    let mut sensor = machine_body("rig-2");
+    sensor["sensors"][0]["name"] = json!("7\u{200D}y");
+    let refusal = problem(server.post_json("/v1/machines", &sensor).await, 422).await;
+    assert_eq!(refusal["field"], "sensors[0].name");
+    assert!(refusal["detail"].as_str().unwrap().contains("U+200D"));
+    let mut tag = machine_body("rig-3");
+    tag["tags"] = json!({"site": "cell\u{202A}B"});
+    let refusal = problem(server.post_json("/v1/machines", &tag).await, 422).await;
+    assert_eq!(refusal["field"], "tags.site");
+    assert!(refusal["detail"].as_str().unwrap().contains("U+202A"));
+    let (_, listed) = server.get("/v1/machines").await;
+    assert_eq!(listed["machines"], json!([]), "nothing stored");
+}
