@@ -65,6 +65,8 @@ pub enum Code {
     ShuttingDown,
     /// 503: the job store cannot take the request now.
     StoreUnavailable,
+    /// 500: a stored row does not decode (a damaged database); a retry cannot help.
+    StoreCorrupt,
     /// 500: the service failed; the failure is logged.
     InternalError,
 }
@@ -102,6 +104,7 @@ impl Code {
             Self::QueueFull => (StatusCode::SERVICE_UNAVAILABLE, "Job queue full"),
             Self::ShuttingDown => (StatusCode::SERVICE_UNAVAILABLE, "Shutting down"),
             Self::StoreUnavailable => (StatusCode::SERVICE_UNAVAILABLE, "Job store unavailable"),
+            Self::StoreCorrupt => (StatusCode::INTERNAL_SERVER_ERROR, "Stored data unreadable"),
             Self::InternalError => (StatusCode::INTERNAL_SERVER_ERROR, "Internal error"),
         }
     }

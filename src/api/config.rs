@@ -75,6 +75,11 @@ pub struct ServiceConfig {
         hide_env_values = true
     )]
     pub database: String,
+    /// Make a new database in the SQLite file `--database` names even when it is empty, or an
+    /// SQLite database without this service's tables; without it such a file is refused (a
+    /// path with no file is always created).
+    #[arg(long, env = "ROTORDIAG_CREATE_DATABASE")]
+    pub create_database: bool,
     /// This replica's name in jobs it runs (default: the host's name); a random suffix keeps
     /// each start's leases its own.
     #[arg(long, env = "ROTORDIAG_REPLICA_NAME")]
@@ -211,6 +216,7 @@ impl ServiceConfig {
         Self {
             listen,
             database: database.as_ref().to_string_lossy().into_owned(),
+            create_database: false,
             replica_name: None,
             lease_seconds: 15.0,
             max_running: None,

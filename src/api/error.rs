@@ -246,8 +246,19 @@ impl From<AppError> for ApiError {
 
 impl From<StoreError> for ApiError {
     fn from(error: StoreError) -> Self {
-        if let StoreError::Conflict(reason) = &error {
-            return Self::new(Code::NameTaken, format!("name: {reason}")).with_field("name");
+        match &error {
+            StoreError::Conflict(reason) => {
+                return Self::new(Code::NameTaken, format!("name: {reason}")).with_field("name");
+            }
+            // Its message names the row (the job, the machine); a retry reads it again.
+            StoreError::Corrupt(_) => {
+                tracing::error!(%error, "a stored row does not decode");
+                return Self::new(
+                    Code::StoreCorrupt,
+                    "a stored row this request needs does not decode; the failure is logged",
+                );
+            }
+            _ => {}
         }
         // The client learns that the store refused (a full disk, say), not its internals.
         tracing::error!(%error, "job store failure");

@@ -114,7 +114,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     // Settings that can refuse the start are checked before any job is resumed.
     auth::Tokens::from_config(&config)?;
     let lease = config.lease()?;
-    let (jobs, machines) = open_store(&config.store()?).await?;
+    let (jobs, machines) = open_store(&config.store()?, config.create_database).await?;
     let runner = JobRunner::new(
         jobs,
         RunnerConfig {
@@ -179,11 +179,12 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
 /// that cannot be opened is the error, with its cause.
 async fn open_store(
     database: &Database,
+    create: bool,
 ) -> Result<(Arc<dyn JobStore>, Arc<dyn MachineStore>), String> {
     let named = database.display();
     let target = database.clone();
     let opened = tokio::task::spawn_blocking(move || match target {
-        Database::Sqlite(path) => SqliteStore::open(&path).map(both_traits),
+        Database::Sqlite(path) => SqliteStore::open_or_create(&path, create).map(both_traits),
         Database::Postgres(url) => PgStore::open(&url).map(both_traits),
     })
     .await

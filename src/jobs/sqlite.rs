@@ -7,10 +7,10 @@ use super::failure::JobFailure;
 use super::store::{
     Attempt, CancelOutcome, JobRecord, JobState, JobStore, Lease, every_state, on_claim,
 };
-use crate::store::{SqliteStore, StoreError, now, waveform_bytes, waveform_samples};
+use crate::store::{SqliteStore, StoreError, corrupt, now, waveform_bytes, waveform_samples};
 
-fn parse_json(text: Option<String>) -> Result<Option<serde_json::Value>, StoreError> {
-    text.map(|t| serde_json::from_str(&t).map_err(|e| StoreError::Corrupt(e.to_string())))
+fn parse_json(id: &str, text: Option<String>) -> Result<Option<serde_json::Value>, StoreError> {
+    text.map(|t| serde_json::from_str(&t).map_err(|e| corrupt(format!("job {id}"), e)))
         .transpose()
 }
 
@@ -46,8 +46,9 @@ fn row_to_job(row: &rusqlite::Row<'_>) -> rusqlite::Result<(JobRecord, String, O
 
 fn complete(parts: (JobRecord, String, Option<String>)) -> Result<JobRecord, StoreError> {
     let (mut job, request, result) = parts;
-    job.request = serde_json::from_str(&request).map_err(|e| StoreError::Corrupt(e.to_string()))?;
-    job.result = parse_json(result)?;
+    job.request =
+        serde_json::from_str(&request).map_err(|e| corrupt(format!("job {}", job.id), e))?;
+    job.result = parse_json(&job.id, result)?;
     Ok(job)
 }
 

@@ -27,9 +27,12 @@ fn name_conflict(error: postgres::Error, name: &str) -> StoreError {
 }
 
 fn row_to_machine(row: &Row) -> Result<Machine, StoreError> {
+    let id: String = row.try_get(0)?;
+    let spec =
+        serde_json::from_value(row.try_get(1)?).map_err(|e| corrupt(format!("machine {id}"), e))?;
     Ok(Machine {
-        id: row.try_get(0)?,
-        spec: serde_json::from_value(row.try_get(1)?).map_err(corrupt)?,
+        id,
+        spec,
         created_at: row.try_get(2)?,
         updated_at: row.try_get(3)?,
         version: version_from(row.try_get(4)?),
@@ -45,9 +48,12 @@ const MEASUREMENT_COLUMNS: &str = "id, machine_id, sensor, taken_at, created_at,
 fn row_to_measurement(row: &Row) -> Result<StoredMeasurement, StoreError> {
     let samples: Option<Vec<u8>> = row.try_get(9)?;
     let reference: Option<serde_json::Value> = row.try_get(11)?;
+    let (id, machine_id): (String, String) = (row.try_get(0)?, row.try_get(1)?);
+    let named = format!("measurement {id} of machine {machine_id}");
+    let corrupt = |e| corrupt(&named, e);
     Ok(StoredMeasurement {
-        id: row.try_get(0)?,
-        machine_id: row.try_get(1)?,
+        id,
+        machine_id,
         sensor: row.try_get(2)?,
         taken_at: row.try_get(3)?,
         created_at: row.try_get(4)?,

@@ -62,7 +62,8 @@ fn missing_or_stale(c: &Connection, id: &str) -> Result<Written, StoreError> {
 }
 
 fn complete_machine((mut machine, spec): (Machine, String)) -> Result<Machine, StoreError> {
-    machine.spec = serde_json::from_str(&spec).map_err(corrupt)?;
+    let row = format!("machine {}", machine.id);
+    machine.spec = serde_json::from_str(&spec).map_err(|e| corrupt(&row, e))?;
     Ok(machine)
 }
 
@@ -108,6 +109,8 @@ struct RawMeasurement {
 
 impl RawMeasurement {
     fn decode(self) -> Result<StoredMeasurement, StoreError> {
+        let row = format!("measurement {} of machine {}", self.id, self.machine_id);
+        let corrupt = |e| corrupt(&row, e);
         let report: DiagnosisReport = serde_json::from_str(&self.report).map_err(corrupt)?;
         let reference: Option<ReferenceMark> = self
             .reference

@@ -29,16 +29,18 @@ pub enum StoreError {
     /// The database cannot serve this build (a newer schema, say).
     #[error("job store: {0}")]
     Incompatible(String),
-    #[error("job store: a stored job is unreadable: {0}")]
+    /// A stored row that does not decode, naming it (`job <id>`, `machine <id>`), or a damaged
+    /// database file.
+    #[error("store: unreadable: {0}")]
     Corrupt(String),
     /// A write that would break a uniqueness rule (a machine's name).
     #[error("{0}")]
     Conflict(String),
 }
 
-/// A stored value that does not decode, as [`StoreError::Corrupt`].
-pub(crate) fn corrupt(error: impl std::fmt::Display) -> StoreError {
-    StoreError::Corrupt(error.to_string())
+/// A stored value of `row` (`job <id>`, say) that does not decode, as [`StoreError::Corrupt`].
+pub(crate) fn corrupt(row: impl std::fmt::Display, error: impl std::fmt::Display) -> StoreError {
+    StoreError::Corrupt(format!("{row}: {error}"))
 }
 
 /// An error and its causes, `: `-separated (the PostgreSQL client keeps the reason a

@@ -151,10 +151,82 @@ fn migrate(connection: &Connection) -> Result<(), StoreError> {
     Ok(())
 }
 
+/// The first bytes of every SQLite database file.
+const SQLITE_HEADER: &[u8; 16] = b"SQLite format 3\0";
+
+/// What is at a database path before it is opened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Found {
+    /// Nothing: a new database is made.
+    Nothing,
+    /// A zero-length file.
+    Empty,
+    /// An SQLite database, this service's or not.
+    Sqlite,
+}
+
+/// What is at `path`; a file that is not SQLite is refused, with or without `create`.
+fn found_at(path: &Path) -> Result<Found, StoreError> {
+    let Ok(metadata) = std::fs::metadata(path) else {
+        return Ok(Found::Nothing);
+    };
+    if metadata.len() == 0 {
+        return Ok(Found::Empty);
+    }
+    let mut header = [0u8; 16];
+    let read = std::fs::File::open(path)
+        .and_then(|mut file| std::io::Read::read_exact(&mut file, &mut header));
+    if read.is_err() || &header != SQLITE_HEADER {
+        return Err(StoreError::Incompatible(format!(
+            "{} is not an SQLite database; give another --database path (this one is left as it is)",
+            path.display()
+        )));
+    }
+    Ok(Found::Sqlite)
+}
+
+/// Whether the database holds this service's tables: a schema version, or the jobs table of
+/// a database made before versions were counted.
+fn is_ours(connection: &Connection) -> Result<bool, StoreError> {
+    let version: i64 = connection.query_row("PRAGMA user_version", [], |r| r.get(0))?;
+    let jobs: i64 = connection.query_row(
+        "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'jobs'",
+        [],
+        |r| r.get(0),
+    )?;
+    Ok(version > 0 || jobs > 0)
+}
+
+/// Refuses a zero-length file, or an SQLite database another program made, unless `create`.
+fn check_found(found: Found, connection: &Connection, path: &Path) -> Result<(), StoreError> {
+    let what = match found {
+        Found::Nothing => return Ok(()),
+        Found::Empty => "is an empty file",
+        Found::Sqlite if is_ours(connection)? => return Ok(()),
+        Found::Sqlite => "is an SQLite database without this service's tables",
+    };
+    Err(StoreError::Incompatible(format!(
+        "{} {what}, not a rotordiag database (a truncated or wrong file?); give --create-database to make a new database in it",
+        path.display()
+    )))
+}
+
 impl SqliteStore {
-    /// Opens (or creates) the database at `path`.
+    /// Opens the database at `path`, or creates it where there is no file. A zero-length file
+    /// or an SQLite database without this service's tables is refused ([`Self::open_or_create`]).
     pub fn open(path: &Path) -> Result<Self, StoreError> {
+        Self::open_or_create(path, false)
+    }
+
+    /// Opens the database at `path`, or creates it: where there is no file; and, with
+    /// `create`, in a zero-length file or an SQLite database without this service's tables. A
+    /// file that is not SQLite is always refused.
+    pub fn open_or_create(path: &Path, create: bool) -> Result<Self, StoreError> {
+        let found = found_at(path)?;
         let connection = Connection::open(path)?;
+        if !create {
+            check_found(found, &connection, path)?;
+        }
         // Pages freed by pruned jobs go back to the file system (set before the first table;
         // a database made without it keeps reusing its free pages instead).
         connection.pragma_update(None, "auto_vacuum", "INCREMENTAL")?;

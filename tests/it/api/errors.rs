@@ -308,3 +308,63 @@ fn every_code_has_a_client_or_server_error_status_and_a_title() {
     assert_eq!(Code::ValidationFailed.name(), "validation_failed");
     assert_eq!(Code::ValidationFailed.status().as_u16(), 422);
 }
+
+/// A stored row that does not decode is a 500 of its own, `store_corrupt`, with no
+/// `Retry-After`: a retry reads the same row.
+#[tokio::test]
+async fn a_corrupt_row_is_a_500_store_corrupt_without_retry_after() {
+    let mut server = TestServer::start("corrupt-row", |_| {}).await;
+    let body = serde_json::json!({
+        "name": "rig-corrupt",
+        "preset": "dual-rotor-rig",
+        "sensors": [{"name": "7y", "node": 7, "direction": "y"}]
+    });
+    let created: Value = server
+        .post_json("/v1/machines", &body)
+        .await
+        .json()
+        .await
+        .unwrap();
+    let id = created["id"].as_str().unwrap().to_owned();
+    rusqlite::Connection::open(server.folder.join("jobs.db"))
+        .unwrap()
+        .execute(
+            "UPDATE machines SET spec = '{not json' WHERE id = ?1",
+            [&id],
+        )
+        .unwrap();
+    let response = server
+        .client
+        .get(server.url(&format!("/v1/machines/{id}")))
+        .send()
+        .await
+        .unwrap();
+    assert!(response.headers().get("retry-after").is_none());
+    let problem = problem(response, 500).await;
+    assert_eq!(problem["code"], "store_corrupt", "{problem}");
+    assert!(
+        !problem["detail"].as_str().unwrap().contains(&id),
+        "{problem}"
+    );
+    server.stop().await;
+}
+
+/// `serve` on a zero-length database file refuses to start, saying how to make a new one;
+/// with `--create-database` it starts.
+#[tokio::test]
+async fn serve_on_an_empty_database_file_needs_create_database() {
+    let folder = super::folder("empty-database");
+    let mut settings = super::config(&folder);
+    let file = folder.join("empty.db");
+    std::fs::write(&file, b"").unwrap();
+    settings.database = file.display().to_string();
+    let error = rotordiag::api::start(settings.clone()).await.err();
+    let error = error.expect("an empty database file started");
+    assert!(error.contains("is an empty file"), "{error}");
+    assert!(error.contains("--create-database"), "{error}");
+    settings.create_database = true;
+    let mut server = TestServer::on(folder, settings).await;
+    let (status, _) = server.get("/v1/machines").await;
+    assert_eq!(status, 200);
+    server.stop().await;
+}

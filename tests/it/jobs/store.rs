@@ -378,3 +378,69 @@ fn the_integrity_migration_versions_machines_and_keys_measurements() {
     drop(store);
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// A row that does not decode is `Corrupt`, naming the job or the machine, for the log.
+#[test]
+fn a_corrupt_row_names_its_job_or_machine() {
+    use rotordiag::machines::MachineStore;
+    use rotordiag::store::StoreError;
+    let dir = std::env::temp_dir().join(format!("rotordiag-corrupt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("jobs.db");
+    let store = SqliteStore::open(&path).unwrap();
+    store.save(&job("garbled", JobState::Queued)).unwrap();
+    let raw = rusqlite::Connection::open(&path).unwrap();
+    raw.execute("UPDATE jobs SET request = '{' WHERE id = 'garbled'", [])
+        .unwrap();
+    raw.execute(
+        "INSERT INTO machines (id, name, spec, created_at, updated_at) VALUES ('m-1', 'rig', '[', 0, 0)",
+        [],
+    )
+    .unwrap();
+    let error = store.get("garbled").expect_err("the job does not decode");
+    assert!(matches!(error, StoreError::Corrupt(_)), "{error:?}");
+    assert!(error.to_string().contains("job garbled"), "{error}");
+    let error = store
+        .machine("m-1")
+        .expect_err("the machine does not decode");
+    assert!(matches!(error, StoreError::Corrupt(_)), "{error:?}");
+    assert!(error.to_string().contains("machine m-1"), "{error}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// A zero-length file, or an SQLite database another program made, is refused unless a new
+/// database is asked for; a file that is not SQLite is refused always; no file is created.
+#[test]
+fn an_empty_or_foreign_database_file_is_refused_unless_asked_to_create() {
+    let dir = std::env::temp_dir().join(format!("rotordiag-foreign-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let empty = dir.join("empty.db");
+    std::fs::write(&empty, b"").unwrap();
+    let foreign = dir.join("foreign.db");
+    rusqlite::Connection::open(&foreign)
+        .unwrap()
+        .execute_batch("CREATE TABLE photos (id INTEGER PRIMARY KEY, path TEXT)")
+        .unwrap();
+    let text = dir.join("notes.txt");
+    std::fs::write(&text, "not a database at all, and longer than a header").unwrap();
+    for (path, reason) in [
+        (&empty, "is an empty file"),
+        (&foreign, "without this service's tables"),
+        (&text, "is not an SQLite database"),
+    ] {
+        let error = SqliteStore::open(path).err().expect("refused");
+        assert!(error.to_string().contains(reason), "{error}");
+    }
+    assert_eq!(
+        std::fs::metadata(&empty).unwrap().len(),
+        0,
+        "left as it was"
+    );
+    assert!(SqliteStore::open_or_create(&empty, true).is_ok());
+    assert!(SqliteStore::open_or_create(&foreign, true).is_ok());
+    assert!(SqliteStore::open_or_create(&text, true).is_err());
+    // Made, the new database opens without the flag; a path with no file is created.
+    assert!(SqliteStore::open(&empty).is_ok());
+    assert!(SqliteStore::open(&dir.join("new.db")).is_ok());
+    std::fs::remove_dir_all(dir).ok();
+}
