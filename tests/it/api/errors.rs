@@ -326,7 +326,13 @@ async fn a_corrupt_row_is_a_500_store_corrupt_without_retry_after() {
         .await
         .unwrap();
     let id = created["id"].as_str().unwrap().to_owned();
-    rusqlite::Connection::open(server.folder.join("jobs.db"))
+    let file = server.folder.join("jobs.db");
+    if !file.exists() {
+        // PostgreSQL (ROTORDIAG_TEST_STORE=postgres) keeps JSON as jsonb: the SQLite run shows it.
+        server.stop().await;
+        return;
+    }
+    rusqlite::Connection::open(file)
         .unwrap()
         .execute(
             "UPDATE machines SET spec = '{not json' WHERE id = ?1",
