@@ -75,6 +75,11 @@ pub struct ServiceConfig {
         hide_env_values = true
     )]
     pub database: String,
+    /// Make a new database in the SQLite file `--database` names even when it is empty, or an
+    /// SQLite database without this service's tables; without it such a file is refused (a
+    /// path with no file is always created).
+    #[arg(long, env = "ROTORDIAG_CREATE_DATABASE")]
+    pub create_database: bool,
     /// This replica's name in jobs it runs (default: the host's name); a random suffix keeps
     /// each start's leases its own.
     #[arg(long, env = "ROTORDIAG_REPLICA_NAME")]
@@ -169,6 +174,10 @@ pub struct ServiceConfig {
     /// Bearer tokens, comma-separated (beside or instead of the file).
     #[arg(long, env = "ROTORDIAG_AUTH_TOKENS", hide_env_values = true)]
     pub auth_tokens: Option<String>,
+    /// A bearer token for `/metrics` alone (a scraper's, which opens nothing under `/v1`). With
+    /// it, or with API tokens, `/metrics` needs a token: this one or any API token.
+    #[arg(long, env = "ROTORDIAG_METRICS_TOKEN", hide_env_values = true)]
+    pub metrics_token: Option<String>,
     /// Origins allowed to call from a browser, comma-separated, `*` for any; none by default.
     #[arg(long, env = "ROTORDIAG_CORS_ORIGINS")]
     pub cors_origins: Option<String>,
@@ -207,6 +216,7 @@ impl ServiceConfig {
         Self {
             listen,
             database: database.as_ref().to_string_lossy().into_owned(),
+            create_database: false,
             replica_name: None,
             lease_seconds: 15.0,
             max_running: None,
@@ -233,6 +243,7 @@ impl ServiceConfig {
             log_format: LogFormat::Text,
             auth_tokens_file: None,
             auth_tokens: None,
+            metrics_token: None,
             cors_origins: None,
             retention_days: 30.0,
             retention_jobs: 10_000,
