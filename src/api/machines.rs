@@ -15,7 +15,8 @@ use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
 use crate::diagnosis::{Reading, Verdict};
 use crate::machines::{
-    Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written, rfc3339, sensor_evidence,
+    EVIDENCE_LOOKBACK, Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written,
+    evidence_of, rfc3339,
 };
 use crate::model::RotorSystem;
 use crate::store::now;
@@ -469,8 +470,16 @@ fn machine_health(
     let mut sensors = Vec::new();
     for sensor in &machine.spec.sensors {
         let latest = state.machines.latest(&machine.id, &sensor.name)?;
-        let points = state.machines.trend(&machine.id, &sensor.name, trend)?;
-        let evidence = sensor_evidence(state.machines.as_ref(), &machine.id, &sensor.name)?;
+        // One query for the trend shown and the evidence's look-back.
+        let mut points =
+            state
+                .machines
+                .trend(&machine.id, &sensor.name, trend.max(EVIDENCE_LOOKBACK))?;
+        let evidence = evidence_of(&points);
+        let shown = points
+            .len()
+            .min(usize::try_from(trend).unwrap_or(usize::MAX));
+        points.drain(..points.len() - shown);
         sensors.push(SensorHealth {
             evidence,
             sensor: sensor.name.clone(),

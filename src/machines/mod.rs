@@ -22,7 +22,7 @@ pub use measurement::{
 };
 pub use store::{
     EVIDENCE_LOOKBACK, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written,
-    sensor_evidence, verdict_figures,
+    evidence_of, sensor_evidence, verdict_figures,
 };
 
 /// Most sensors a machine has.

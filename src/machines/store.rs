@@ -69,12 +69,15 @@ pub fn sensor_evidence(
     machine_id: &str,
     sensor: &str,
 ) -> Result<Option<crate::assessment::SequentialReading>, StoreError> {
-    let looks: Vec<_> = store
-        .trend(machine_id, sensor, EVIDENCE_LOOKBACK)?
-        .iter()
-        .filter_map(MeasurementSummary::look)
-        .collect();
-    Ok(crate::assessment::SequentialTest::shared().judge(&looks))
+    let points = store.trend(machine_id, sensor, EVIDENCE_LOOKBACK)?;
+    Ok(evidence_of(&points))
+}
+
+/// The sequential test over a sensor's trend `points` (oldest first, the latest
+/// [`EVIDENCE_LOOKBACK`] or more).
+pub fn evidence_of(points: &[TrendPoint]) -> Option<crate::assessment::SequentialReading> {
+    let looks: Vec<_> = points.iter().filter_map(MeasurementSummary::look).collect();
+    crate::assessment::SequentialTest::shared().judge(&looks)
 }
 
 /// The standard score and population speeds from the report's figures as the stores read
