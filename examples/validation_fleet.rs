@@ -9,7 +9,8 @@
 //! (same κ), and every verdict is given a second time against the twin calibrated on them.
 //! Four channel sets are judged: 7y, 5y, 7x + 7y, and all four. Prints a table of rates per
 //! set, writes every verdict to OUT (default `target/validation-fleet-SEED.tsv`) and the ROC
-//! curves of 7y and 5y to docs/roc.svg.
+//! curves of 7y and 5y to docs/roc.svg. With `REFERENCES=none` in the environment the rigs
+//! have no references (a third of the simulations): the rows and curves of the family alone.
 
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -54,9 +55,14 @@ fn main() {
         transient_time: 2.0,
         record_time: 2.0,
         sample_rate_hz: 5000.0,
-        references: vec![0.85, 1.15],
+        references: if std::env::var("REFERENCES").is_ok_and(|v| v == "none") {
+            Vec::new()
+        } else {
+            vec![0.85, 1.15]
+        },
         channel_sets: SETS.iter().map(|s| s.to_vec()).collect(),
     };
+    let with_references = !settings.references.is_empty();
     let started = Instant::now();
     let mut tsv = String::from(
         "rig\tlp_rpm\thp_rpm\trub_fitted\tcontact\tchannels\tbasis\treading\tprobability\tscore\trub_threshold\thealthy_threshold\tfalse_alarm_rate\testimate\testimate_low\testimate_high\tnote\n",
@@ -110,11 +116,13 @@ fn main() {
         "{rigs} rigs, seed {seed}, {:.0} s; every verdict in {out}",
         started.elapsed().as_secs_f64()
     );
-    report(&fleet);
+    report(&fleet, with_references);
     let mut curves = Vec::new();
     for k in [0, 1] {
         curves.push(roc(&fleet, k, false));
-        curves.push(roc(&fleet, k, true));
+        if with_references {
+            curves.push(roc(&fleet, k, true));
+        }
     }
     let svg = roc_svg(&curves).expect("draws");
     std::fs::write("docs/roc.svg", svg).expect("writes docs/roc.svg");
@@ -169,7 +177,7 @@ fn severity(rubs: &[&FleetMeasurement], k: usize, refs: bool) -> (f64, f64, usiz
     )
 }
 
-fn report(fleet: &[FleetMeasurement]) {
+fn report(fleet: &[FleetMeasurement], with_references: bool) {
     let healthy_cases: Vec<_> = fleet.iter().filter(|m| healthy(m)).collect();
     let rubs: Vec<_> = fleet
         .iter()
@@ -185,7 +193,10 @@ fn report(fleet: &[FleetMeasurement]) {
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     for k in 0..fleet[0].sensors.len() {
-        for refs in [false, true] {
+        for refs in [false, true]
+            .into_iter()
+            .take(1 + usize::from(with_references))
+        {
             let (within, covered, n) = severity(&rubs, k, refs);
             println!(
                 "| {} | {} | {:.1}% | {:.1}% | {:.1}% | **{:.1}%** | {:.1}% | {within:.0}% | {covered:.0}% (of {n}) |",

@@ -593,6 +593,8 @@ pub struct PopulationCache {
 }
 
 impl PopulationCache {
+    /// A cache of at most `capacity` populations (at least one), the least recently used
+    /// dropped first.
     pub fn new(capacity: usize) -> Self {
         Self {
             capacity: capacity.max(1),

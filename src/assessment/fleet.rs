@@ -23,6 +23,7 @@ use crate::simulation::{
 /// What the fleet draws.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FleetSettings {
+    /// Rigs drawn (each measured healthy and with its rub limiter).
     pub rigs: usize,
     /// Seed of the fleet's rigs and speeds (not the population's).
     pub seed: u64,
@@ -30,10 +31,13 @@ pub struct FleetSettings {
     pub lp_rpm: (f64, f64),
     /// Speed ratio κ = N2/N1 range.
     pub kappa: (f64, f64),
+    /// The sensors each measurement records.
     pub sensors: Vec<Channel>,
     /// The measurement's transient, record and sample rate.
     pub transient_time: f64,
+    /// Length of the record after the transient, s.
     pub record_time: f64,
+    /// Sample rate of the records, Hz.
     pub sample_rate_hz: f64,
     /// Healthy references of each rig, as factors of its measurement's LP speed (same κ);
     /// empty: no references.
@@ -49,29 +53,37 @@ pub struct FleetSettings {
 pub struct SensorVerdicts {
     /// The sensors judged, as `7y`.
     pub channels: Vec<String>,
+    /// The model-based verdict against the declared family.
     pub model: Verdict,
     /// The model's verdict calibrated on the rig's healthy references, when it has any.
     pub conditioned: Option<Verdict>,
+    /// The signal-only index's verdict.
     pub index: Verdict,
 }
 
 /// One measurement of the fleet.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FleetMeasurement {
+    /// The rig's place in the fleet.
     pub rig: usize,
+    /// The rig's true LP and HP speeds, rpm.
     pub speeds_rpm: [f64; 2],
     /// Whether the rig's rub limiter was fitted.
     pub rub_fitted: bool,
     /// Fraction of the record in contact, 0 to 1.
     pub contact_fraction: f64,
+    /// Each channel set's verdicts, in the order of [`FleetSettings::channel_sets`].
     pub sensors: Vec<SensorVerdicts>,
 }
 
 /// A measurement's records: each sensor's samples and their spectrum.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Records {
+    /// Each sensor's displacement samples, m.
     pub samples: Vec<Vec<f64>>,
+    /// Each sensor's Hann amplitude spectrum.
     pub spectra: Vec<Spectrum>,
+    /// Sample rate, Hz.
     pub sample_rate_hz: f64,
 }
 
@@ -139,7 +151,9 @@ pub fn measure(
 
 /// A healthy reference measurement: each sensor's record, and its nominal speeds, rpm.
 pub struct FleetReference {
+    /// Each sensor's healthy record.
     pub records: Records,
+    /// The speeds a rig engineer would give for it, rpm (off the true ones).
     pub nominal_rpm: [f64; 2],
 }
 
@@ -223,7 +237,9 @@ pub fn reference_points(
 
 /// A population calibrated on a rig's references: the twin, and what the fit found.
 pub struct FleetTwin {
+    /// The family with the rounds drawn near the references, importance-weighted.
     pub population: Population,
+    /// What the fit found: each factor's interval.
     pub calibration: Calibration,
     /// The references' line readings, `[r][k]`: reference r at sensor k.
     pub readings: Vec<Vec<LineReading>>,

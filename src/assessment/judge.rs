@@ -45,10 +45,18 @@ const NEIGHBOURS: usize = 7;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum AssessmentError {
+    /// The machine or the measurement does not allow a model-based verdict.
     #[error("{field}: {reason}")]
-    Machine { field: String, reason: String },
+    Machine {
+        /// JSON path of the value refused.
+        field: String,
+        /// Why, with the numbers.
+        reason: String,
+    },
+    /// A rig's simulation failed or was cancelled.
     #[error("{0}")]
     Simulation(#[from] crate::simulation::SimulationError),
+    /// The measurement's own diagnosis (speeds, spectrum) failed.
     #[error("{0}")]
     Diagnosis(#[from] crate::diagnosis::DiagnosisError),
 }

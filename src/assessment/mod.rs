@@ -4,6 +4,7 @@
 //! trains a classifier on their line readings and judges the measurement with it. The flow
 //! stays one-way: `assessment` → `simulation` → `diagnosis` → `signal`; `diagnosis` never
 //! simulates.
+#![warn(missing_docs)]
 
 mod classifier;
 mod diagnose;

@@ -58,6 +58,7 @@ impl Default for PopulationSettings {
 /// One simulation of a rig: each sensor's line reading and what its rub limiter saw.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Response {
+    /// Each sensor's line reading, in the population's sensor order.
     pub readings: Vec<LineReading>,
     /// Fraction of the record in contact, 0 to 1: the limiter in contact longest.
     pub contact_fraction: f64,
@@ -70,7 +71,9 @@ pub struct Response {
 /// One rig of the family, healthy and rubbing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rig {
+    /// The rig without its rub limiter.
     pub healthy: Response,
+    /// The rig with its rub limiter.
     pub rubbing: Response,
     /// Healthy at each of the population's reference points, in their order.
     pub references: Vec<Response>,
@@ -99,11 +102,15 @@ pub struct ReferencePoint {
 /// A population at speeds `speeds_rpm` (LP, HP), recorded at `sensors`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Population {
+    /// LP and HP speed the rigs were simulated at, rpm.
     pub speeds_rpm: [f64; 2],
+    /// The sensors every response is read at.
     pub sensors: Vec<Channel>,
+    /// The rigs, first the Latin hypercube's, then any drawn near references.
     pub rigs: Vec<Rig>,
     /// Where each rig was also simulated healthy, to compare with the machine's references.
     pub references: Vec<ReferencePoint>,
+    /// How the population was drawn and simulated.
     pub settings: PopulationSettings,
 }
 
