@@ -3,13 +3,13 @@
 //! rub clearances drawn), recorded at the sensors with the family's sensor noise.
 
 use std::collections::BTreeMap;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use super::features::LineReading;
 use crate::model::{RigSampler, RotorSystem};
 use crate::simulation::{
-    Channel, Progress, SimulationError, SimulationRequest, SolverSettings, Start, simulate,
+    Channel, Progress, SimulationError, SimulationRequest, SolverSettings, Start, parallel_map,
+    simulate,
 };
 
 /// How a population is drawn and simulated.
@@ -229,46 +229,32 @@ struct WorkItem<'p> {
     point: &'p ReferencePoint,
 }
 
-/// Runs `items` on `threads` workers, reporting the share done; results in the items' order.
+/// Runs `items` on the population's threads ([`parallel_map`]), reporting the share done;
+/// results in the items' order.
 fn run_items(
     items: &[WorkItem<'_>],
     population: &Population,
     seed_offset: usize,
     progress: Progress<'_>,
 ) -> Vec<Result<Response, SimulationError>> {
-    let next = AtomicUsize::new(0);
-    let results = Mutex::new(vec![None; items.len()]);
-    let (finished, done) = std::sync::mpsc::channel::<()>();
-    std::thread::scope(|scope| {
-        for _ in 0..population.settings.threads.max(1) {
-            let finished = finished.clone();
-            let (next, results) = (&next, &results);
-            let cancel = progress.cancel;
-            scope.spawn(move || {
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(item) = items.get(k) else { break };
-                    let mut rig = item.rig.clone();
-                    if !item.rubbing {
-                        rig.rubs.clear();
-                    }
-                    let seed = noise_seed(population.settings.seed, seed_offset + k);
-                    let response = respond(&rig, item.point, population, seed, cancel);
-                    results.lock().expect("no worker panics")[k] = Some(response);
-                    let _ = finished.send(());
-                }
-            });
+    let Progress { report, cancel } = progress;
+    let numbered: Vec<(usize, &WorkItem<'_>)> = items.iter().enumerate().collect();
+    let total = items.len().max(1) as f64;
+    let simulate_item = |&(k, item): &(usize, &WorkItem<'_>)| {
+        let mut rig = item.rig.clone();
+        if !item.rubbing {
+            rig.rubs.clear();
         }
-        drop(finished);
-        for (count, ()) in done.iter().enumerate() {
-            (progress.report)((count + 1) as f64 / items.len().max(1) as f64);
-        }
-    });
-    results
-        .into_inner()
-        .expect("no worker panics")
+        let seed = noise_seed(population.settings.seed, seed_offset + k);
+        respond(&rig, item.point, population, seed, cancel)
+    };
+    let arrived = |done: usize, _: &Result<Response, SimulationError>| {
+        report(done as f64 / total);
+        true
+    };
+    parallel_map(&numbered, population.settings.threads, simulate_item, arrived)
         .into_iter()
-        .map(|r| r.expect("every item ran"))
+        .map(|r| r.expect("every item runs: the map is never stopped"))
         .collect()
 }
 
