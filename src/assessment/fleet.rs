@@ -109,7 +109,8 @@ impl Records {
 
 /// Simulates one measurement of `rig` at `speeds_rpm` as a rig would record it (from rest,
 /// the engine's default tolerances, none of a population's shortcuts): each sensor's noisy
-/// record (the family's noise, seeded by `noise_seed`), and the record's contact fraction.
+/// record (the family's noise, seeded by `noise_seed`), and the record's contact fraction (at
+/// the limiter in contact longest).
 pub fn measure(
     rig: &RotorSystem,
     speeds_rpm: [f64; 2],
@@ -145,7 +146,11 @@ pub fn measure(
         .collect();
     Ok((
         Records::new(samples, settings.sample_rate_hz),
-        result.rub.first().map_or(0.0, |r| r.contact_fraction),
+        result
+            .rub
+            .iter()
+            .map(|r| r.contact_fraction)
+            .fold(0.0, f64::max),
     ))
 }
 
