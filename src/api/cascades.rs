@@ -1,15 +1,17 @@
 //! `POST /v1/cascades`: a spectrum cascade over speed as a job.
 
 use axum::Extension;
-use axum::extract::State;
+use axum::extract::{FromRequest, Multipart, Request, State};
 use axum::response::Response;
 use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::AppState;
 use super::admission::{check_cost, check_limits, check_size};
-use super::error::{ApiError, Problem};
-use super::extract::{ApiQuery, JsonBody, off_runtime};
+use super::error::{ApiError, Code, Problem};
+use super::extract::{ApiQuery, JsonBody, media_type, off_runtime};
+use super::runups::{RUNUP_PARTS, RunupUpload, runup_job};
+use super::upload::read_parts;
 use super::jobs::Job;
 use super::slot::RequestSlot;
 use super::submit::{WaitQuery, checked_wait, resolve_system, submit};
@@ -63,7 +65,7 @@ pub struct CascadeJobRequest {
 }
 
 impl CascadeJobRequest {
-    fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
+    pub(super) fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
         let system = resolve_system(self.preset, self.system)?;
         check_size(&state.config, &system)?;
         let cascade = CascadeRequest {
@@ -103,7 +105,11 @@ impl CascadeJobRequest {
             ))
             .with_field("max_frequency_hz"));
         }
-        let job = JobRequest::Cascade { system, cascade };
+        let job = JobRequest::Cascade {
+            system,
+            cascade,
+            measured: None,
+        };
         check_cost(&state.config, &job)?;
         Ok(job)
     }
@@ -121,8 +127,21 @@ impl CascadeJobRequest {
 /// half the sample rate; speeds × channels × frequency bins × 24 bytes is within
 /// `--max-job-memory`; the estimated wall time over the worker threads is within
 /// `--max-job-seconds`.
+///
+/// A `multipart/form-data` upload is a measured run-up (a `file` part, with `channel`, `tach`
+/// and the other parts of a diagnosis upload as fields): it is cut into windows and order
+/// tracked as `runup` is in a diagnosis, and its cascade is the job's result, in the same
+/// shape (each window a point at its mean speeds, amplitudes in the record's units), drawn
+/// by the same plots. With a machine (`preset` or `system`) and `node`, the model's cascade
+/// is simulated over the windows' speeds, each speed recorded as long as a window, and the
+/// result is the model's cascade with the measured one beside it under `measured`; draw
+/// that with `?source=measured`. Refused as a diagnosis upload is (422 naming the part), and
+/// as a cascade is, over the model's points.
 #[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery),
-    request_body = CascadeJobRequest,
+    request_body(content(
+        (CascadeJobRequest = "application/json"),
+        (RunupUpload = "multipart/form-data")),
+        description = "A sweep to simulate, or a measured run-up's record to analyse (and to simulate the machine over its speeds)"),
     responses(
         (status = 200, description = "The job, ended within the wait", body = Job),
         (status = 202, description = "The job, accepted", body = Job, headers(("Location" = String, description = "The job's URL"))),
@@ -135,10 +154,19 @@ pub async fn submit_cascade(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<WaitQuery>,
     slot: Option<Extension<RequestSlot>>,
-    body: JsonBody,
+    request: Request,
 ) -> Result<Response, ApiError> {
     let wait = checked_wait(&state, query.wait)?;
     let checking = state.clone();
+    if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
+        let multipart = Multipart::from_request(request, &state)
+            .await
+            .map_err(|e| ApiError::new(Code::MalformedMultipart, e.body_text()))?;
+        let parts = read_parts(multipart, &RUNUP_PARTS, &[]).await?;
+        let request = off_runtime(move || runup_job(parts, &checking)).await?;
+        return submit(&state, request, wait, slot.as_deref()).await;
+    }
+    let body = JsonBody::from_request(request, &state).await?;
     let request = off_runtime(move || {
         let body: CascadeJobRequest = body.parse()?;
         body.into_job(&checking)

@@ -42,7 +42,7 @@ pub struct SignalBody {
 
 /// How to diagnose: the fields of a JSON body, or the form fields of an upload.
 #[derive(Debug, Default)]
-pub struct DiagnosisParameters {
+pub(super) struct DiagnosisParameters {
     pub n1_rpm: Option<f64>,
     pub n2_rpm: Option<f64>,
     pub speed_window: Option<f64>,
@@ -307,7 +307,9 @@ pub async fn create_diagnosis(
             return Ok(Answer::Job(Box::new(request)));
         }
         let request = signal_diagnosis(parameters, signal, baseline, &config)?;
-        let Diagnosed { report, spectrum } = diagnose_signal(&request)?;
+        let Diagnosed {
+            report, spectrum, ..
+        } = diagnose_signal(&request)?;
         Ok(Answer::Now(if svg {
             let drawing = plot_diagnosis(&report, &spectrum, scale)?;
             (
@@ -453,7 +455,7 @@ fn read_options(
 
 /// The index diagnosis the parameters ask for: the machine, when named, checked against the
 /// service's size limits.
-fn signal_diagnosis(
+pub(super) fn signal_diagnosis(
     parameters: DiagnosisParameters,
     signal: Signal,
     baseline: Option<Signal>,
@@ -546,7 +548,7 @@ const UPLOAD_PARTS: [&str; 17] = [
 ];
 
 /// The parts of an upload read: the signal, the baseline, the parameters.
-fn read_upload(
+pub(super) fn read_upload(
     parts: Vec<UploadPart>,
     cap: usize,
 ) -> Result<(Signal, Option<Signal>, DiagnosisParameters), ApiError> {

@@ -20,6 +20,7 @@ mod metrics;
 mod plots;
 mod presets;
 mod router;
+mod runups;
 mod simulations;
 mod slot;
 mod submit;

@@ -17,7 +17,7 @@ use crate::plot::{
     plot_simulation,
 };
 use crate::signal::{Spectrum, Window};
-use crate::simulation::{CascadeResult, Channel, MAX_CASCADE_POINTS, SimulationResult};
+use crate::simulation::{Channel, MAX_CASCADE_POINTS, SimulationResult};
 
 /// The media type of the plots.
 pub(super) const SVG: &str = "image/svg+xml";
@@ -41,10 +41,33 @@ pub struct PlotQuery {
     /// 999: a cascade has at most 1000 points.
     #[param(maximum = 999)]
     pub point: Option<usize>,
+    /// A cascade over a measured run-up's speeds: `model` (default), the simulated cascade,
+    /// or `measured`, the run-up's. A measured run-up's cascade alone is `measured` only.
+    #[param(pattern = "^(model|measured)$")]
+    pub source: Option<String>,
+}
+
+/// Which cascade of a job is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Source {
+    Model,
+    Measured,
 }
 
 impl PlotQuery {
-    fn options(self) -> Result<PlotOptions, ApiError> {
+    fn options(self) -> Result<(PlotOptions, Option<Source>), ApiError> {
+        let source = match self.source.as_deref() {
+            None => None,
+            Some("model") => Some(Source::Model),
+            Some("measured") => Some(Source::Measured),
+            Some(other) => {
+                return Err(ApiError::new(
+                    Code::BadQuery,
+                    format!("source: {other:?} is not one of model, measured"),
+                )
+                .with_field("source"));
+            }
+        };
         let mut options = PlotOptions::default();
         if let Some(text) = self.channel {
             match text.parse::<u32>() {
@@ -71,7 +94,7 @@ impl PlotQuery {
             .with_field("point"));
         }
         options.point = self.point;
-        Ok(options)
+        Ok((options, source))
     }
 }
 
@@ -106,7 +129,7 @@ pub async fn get_plot(
         })?
         .parse::<PlotKind>()
         .map_err(|e| ApiError::new(Code::BadPlot, e.to_string()).with_field("file"))?;
-    let options = query.options()?;
+    let (options, source) = query.options()?;
     let record = succeeded_job(&state, &id, "its plots").await?;
     let store = state.runner.store().clone();
     let svg = tokio::task::spawn_blocking(move || -> Result<String, ApiError> {
@@ -125,10 +148,29 @@ pub async fn get_plot(
                 }
                 Ok(plot_simulation(&result, Some(&system), kind, &options)?)
             }
-            JobRequest::Cascade { .. } => {
-                let result: CascadeResult =
-                    serde_json::from_value(result).map_err(ApiError::internal)?;
-                Ok(plot_cascade(&result, kind, &options)?)
+            JobRequest::Cascade { measured, .. } => {
+                let drawn = match (source, measured) {
+                    (Some(Source::Measured), Some(measured)) => *measured,
+                    (Some(Source::Measured), None) => {
+                        return Err(ApiError::new(
+                            Code::PlotUnavailable,
+                            "source: this cascade was simulated over given speeds, with no measured run-up beside it",
+                        )
+                        .with_field("source"));
+                    }
+                    _ => serde_json::from_value(result).map_err(ApiError::internal)?,
+                };
+                Ok(plot_cascade(&drawn, kind, &options)?)
+            }
+            JobRequest::MeasuredCascade { measured } => {
+                if source == Some(Source::Model) {
+                    return Err(ApiError::new(
+                        Code::PlotUnavailable,
+                        "source: this is a measured run-up's cascade alone; give a machine (preset or system) with the upload for the model's beside it",
+                    )
+                    .with_field("source"));
+                }
+                Ok(plot_cascade(&measured, kind, &options)?)
             }
             JobRequest::Diagnosis { diagnosis, .. } => {
                 if kind != PlotKind::Spectrum {

@@ -6,7 +6,7 @@ use crate::assessment::{
     MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, SensorRecord,
     diagnose_against_model,
 };
-use crate::diagnosis::runup::{TachSignals, diagnose_record};
+use crate::diagnosis::runup::{RecordDiagnosis, RunupAnalysis, TachSignals, diagnose_record};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
 use crate::model::{Model, RotorSystem};
 use crate::signal::readers::Signal;
@@ -46,10 +46,12 @@ pub struct Tach {
     pub pulses_per_rev: u32,
 }
 
-/// A diagnosis's report and the spectrum it read, for drawing.
+/// A diagnosis's report and the spectrum it read, for drawing; a run-up's analysis window by
+/// window (its measured cascade).
 pub struct Diagnosed {
     pub report: DiagnosisReport,
     pub spectrum: Spectrum,
+    pub runup: Option<RunupAnalysis>,
 }
 
 /// Diagnoses a signal at once: its spectrum, shaft speeds, labelled peaks and index verdict.
@@ -66,7 +68,7 @@ pub fn diagnose_signal(request: &SignalDiagnosis) -> Result<Diagnosed, AppError>
         bearings,
     )?;
     let signal = &request.signal;
-    let (report, spectrum) = match &request.baseline {
+    let diagnosed = match &request.baseline {
         // A record alone: its tach channels read, and a run-up judged window by window.
         None => {
             let tach = request.tach.as_ref().map(|t| TachSignals {
@@ -74,22 +76,38 @@ pub fn diagnose_signal(request: &SignalDiagnosis) -> Result<Diagnosed, AppError>
                 hp: (t.hp.channel.as_str(), t.hp.samples.as_slice()),
                 pulses_per_rev: t.pulses_per_rev,
             });
-            diagnose_record(
+            let RecordDiagnosis {
+                report,
+                spectrum,
+                runup,
+            } = diagnose_record(
                 &signal.samples,
                 signal.sample_rate_hz,
                 tach.as_ref(),
                 request.runup,
                 &options,
-            )?
+            )?;
+            Diagnosed {
+                report,
+                spectrum,
+                runup,
+            }
         }
-        Some(b) => diagnose_keeping_spectrum(
-            &signal.samples,
-            signal.sample_rate_hz,
-            Some((b.samples.as_slice(), b.sample_rate_hz)),
-            &options,
-        )?,
+        Some(b) => {
+            let (report, spectrum) = diagnose_keeping_spectrum(
+                &signal.samples,
+                signal.sample_rate_hz,
+                Some((b.samples.as_slice(), b.sample_rate_hz)),
+                &options,
+            )?;
+            Diagnosed {
+                report,
+                spectrum,
+                runup: None,
+            }
+        }
     };
-    Ok(Diagnosed { report, spectrum })
+    Ok(diagnosed)
 }
 
 /// A signal to diagnose against its machine's physics.
@@ -154,5 +172,9 @@ pub fn diagnose_against_machine_model(
 ) -> Result<Diagnosed, AppError> {
     let report = diagnose_against_model(system, diagnosis, settings, progress)?;
     let spectrum = Spectrum::new(&diagnosis.samples, diagnosis.sample_rate_hz, Window::Hann);
-    Ok(Diagnosed { report, spectrum })
+    Ok(Diagnosed {
+        report,
+        spectrum,
+        runup: None,
+    })
 }

@@ -6,6 +6,7 @@
 //!   machine's physics (the model-based verdict);
 //! - [`simulate`]: a simulation at fixed speeds;
 //! - [`sweep`]: a spectrum cascade over speed;
+//! - [`runup`]: a measured run-up as a cascade, and the model's cascade over its speeds;
 //! - [`measure`]: a machine's measurements, diagnosed against the machine and its healthy
 //!   references, stored, re-diagnosed, marked as references.
 //!
@@ -14,6 +15,7 @@
 
 pub mod diagnose;
 pub mod measure;
+pub mod runup;
 pub mod simulate;
 pub mod sweep;
 

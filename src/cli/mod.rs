@@ -456,7 +456,9 @@ pub fn run(cli: Cli) -> Result<(), String> {
             print_json(&result)
         }
         Command::Diagnose(args) => {
-            let Diagnosed { report, spectrum } = args.diagnose()?;
+            let Diagnosed {
+                report, spectrum, ..
+            } = args.diagnose()?;
             args.plot
                 .write(PlotKind::Spectrum, |kind, options| match kind {
                     PlotKind::Spectrum => plot_diagnosis(&report, &spectrum, options.scale),

@@ -75,12 +75,15 @@ pub struct RunupReport {
     pub rub_speed_range_rpm: Option<[f64; 2]>,
 }
 
-/// A run-up analysed: the report, and each window's full diagnosis (its labelled spectrum at
-/// its speeds: the measured cascade).
+/// A run-up analysed: the report, and each window's full diagnosis and order-tracked
+/// spectrum (its labelled spectrum at its speeds: the measured cascade).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunupAnalysis {
     pub report: RunupReport,
     pub diagnoses: Vec<DiagnosisReport>,
+    /// Each window's spectrum after order tracking, on one grid (every window has as many
+    /// samples), in the signal's units.
+    pub spectra: Vec<Spectrum>,
 }
 
 /// Each shaft's angle against time.
@@ -341,10 +344,11 @@ pub fn analyse_runup(
         windows: Vec::new(),
         rub_speed_range_rpm: None,
     };
-    let mut diagnoses = Vec::new();
+    let (mut diagnoses, mut spectra) = (Vec::new(), Vec::new());
     for (a, b) in windows(samples.len(), width, width) {
         let (t0, t1) = (a as f64 / sample_rate_hz, b as f64 / sample_rate_hz);
-        let diagnosis = window_diagnosis(samples, sample_rate_hz, profiles, t0, t1, options)
+        let (diagnosis, spectrum) =
+            window_diagnosis(samples, sample_rate_hz, profiles, t0, t1, options)
             .map_err(|error| RunupError::Window {
                 t_start_s: t0,
                 t_end_s: t1,
@@ -359,12 +363,17 @@ pub fn analyse_runup(
             probability: diagnosis.verdict.probability,
         });
         diagnoses.push(diagnosis);
+        spectra.push(spectrum);
     }
     report.rub_speed_range_rpm = rub_band(&report.windows, &profiles.lp);
-    Ok(RunupAnalysis { report, diagnoses })
+    Ok(RunupAnalysis {
+        report,
+        diagnoses,
+        spectra,
+    })
 }
 
-/// One window order-tracked and diagnosed at its mean speeds.
+/// One window order-tracked and diagnosed at its mean speeds, and its order-tracked spectrum.
 fn window_diagnosis(
     samples: &[f64],
     sample_rate_hz: f64,
@@ -372,7 +381,7 @@ fn window_diagnosis(
     t0: f64,
     t1: f64,
     options: &DiagnosisOptions,
-) -> Result<DiagnosisReport, DiagnosisError> {
+) -> Result<(DiagnosisReport, Spectrum), DiagnosisError> {
     let resampled = order_track(samples, sample_rate_hz, &profiles.lp, t0, t1);
     let spectrum = Spectrum::new(&resampled, sample_rate_hz, Window::Hann);
     let (mut n1_hz, mut n2_hz) = (profiles.lp.mean_hz(t0, t1), profiles.hp.mean_hz(t0, t1));
@@ -388,7 +397,7 @@ fn window_diagnosis(
     };
     let mut report = super::diagnose_spectrum(&spectrum, None, &window_options)?;
     report.speeds.source = profiles.source;
-    Ok(report)
+    Ok((report, spectrum))
 }
 
 /// The strongest line within `window` (a fraction) of a tracked speed, Hz (the speed itself
@@ -490,7 +499,7 @@ pub fn diagnose_record(
     tach: Option<&TachSignals<'_>>,
     runup: bool,
     options: &DiagnosisOptions,
-) -> Result<(DiagnosisReport, Spectrum), RecordError> {
+) -> Result<RecordDiagnosis, RecordError> {
     let duration = samples.len() as f64 / sample_rate_hz;
     let window_s = DEFAULT_RUNUP_WINDOW_S;
     let speed_window = match options.speeds {
@@ -510,7 +519,7 @@ pub fn diagnose_record(
     match profiles {
         Some(profiles) if runup || varies => {
             let analysis = analyse_runup(samples, sample_rate_hz, &profiles, window_s, options)?;
-            Ok(worst_window(samples, sample_rate_hz, &profiles, analysis))
+            Ok(worst_window(analysis))
         }
         Some(profiles) if profiles.source == Source::Tach => {
             let speeds = SpeedSource::Exact {
@@ -524,45 +533,53 @@ pub fn diagnose_record(
             let (mut report, spectrum) =
                 super::diagnose_keeping_spectrum(samples, sample_rate_hz, None, &whole)?;
             report.speeds.source = Source::Tach;
-            Ok((report, spectrum))
+            Ok(RecordDiagnosis::whole(report, spectrum))
         }
         _ if runup => Err(RunupError::Untracked {
             found: 0,
             windows: (duration / window_s) as usize,
         }
         .into()),
-        _ => Ok(super::diagnose_keeping_spectrum(
-            samples,
-            sample_rate_hz,
-            None,
-            options,
-        )?),
+        _ => {
+            let (report, spectrum) =
+                super::diagnose_keeping_spectrum(samples, sample_rate_hz, None, options)?;
+            Ok(RecordDiagnosis::whole(report, spectrum))
+        }
+    }
+}
+
+/// A record diagnosed: the report, the spectrum it read (a run-up's: its window of highest
+/// severity, order-tracked) and, for a run-up, its analysis window by window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordDiagnosis {
+    pub report: DiagnosisReport,
+    pub spectrum: Spectrum,
+    pub runup: Option<RunupAnalysis>,
+}
+
+impl RecordDiagnosis {
+    fn whole(report: DiagnosisReport, spectrum: Spectrum) -> Self {
+        Self {
+            report,
+            spectrum,
+            runup: None,
+        }
     }
 }
 
 /// The run-up's window of highest severity, its order-tracked spectrum, and the run-up.
-fn worst_window(
-    samples: &[f64],
-    sample_rate_hz: f64,
-    profiles: &ShaftProfiles,
-    analysis: RunupAnalysis,
-) -> (DiagnosisReport, Spectrum) {
+fn worst_window(analysis: RunupAnalysis) -> RecordDiagnosis {
     let (k, _) = analysis
         .diagnoses
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.verdict.severity.total_cmp(&b.1.verdict.severity))
         .expect("a run-up has windows");
-    let window = &analysis.report.windows[k];
-    let resampled = order_track(
-        samples,
-        sample_rate_hz,
-        &profiles.lp,
-        window.t_start_s,
-        window.t_end_s,
-    );
-    let spectrum = Spectrum::new(&resampled, sample_rate_hz, Window::Hann);
     let mut report = analysis.diagnoses[k].clone();
-    report.runup = Some(analysis.report);
-    (report, spectrum)
+    report.runup = Some(analysis.report.clone());
+    RecordDiagnosis {
+        report,
+        spectrum: analysis.spectra[k].clone(),
+        runup: Some(analysis),
+    }
 }

@@ -59,6 +59,15 @@ pub(crate) struct Computed {
     pub waveforms: Vec<Vec<f64>>,
 }
 
+/// The model's cascade over a measured run-up's speeds, with the run-up's cascade beside it
+/// under `measured`.
+#[derive(Serialize)]
+struct Compared<'m> {
+    #[serde(flatten)]
+    model: crate::simulation::CascadeResult,
+    measured: &'m crate::simulation::CascadeResult,
+}
+
 /// Counts the bytes written to it.
 struct ByteCount(usize);
 
@@ -114,9 +123,18 @@ pub(crate) fn execute(
                 .collect();
             kept_result(&result, max_result_bytes)?
         }
-        JobRequest::Cascade { system, cascade: c } => {
-            kept_result(&cascade(system, c, threads, progress)?, max_result_bytes)?
+        JobRequest::Cascade {
+            system,
+            cascade: c,
+            measured,
+        } => {
+            let model = cascade(system, c, threads, progress)?;
+            match measured {
+                None => kept_result(&model, max_result_bytes)?,
+                Some(measured) => kept_result(&Compared { model, measured }, max_result_bytes)?,
+            }
         }
+        JobRequest::MeasuredCascade { measured } => kept_result(measured, max_result_bytes)?,
         JobRequest::Diagnosis { system, diagnosis } => {
             let settings = PopulationSettings {
                 threads,

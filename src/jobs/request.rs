@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::assessment::{DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings};
 use crate::model::RotorSystem;
-use crate::simulation::{CascadeRequest, SimulationRequest, SolverSettings, cost};
+use crate::simulation::{CascadeRequest, CascadeResult, SimulationRequest, SolverSettings, cost};
 
 /// What a job does, as stored: everything needed to run it again after a restart.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -16,11 +16,16 @@ pub enum JobRequest {
         system: RotorSystem,
         simulation: SimulationRequest,
     },
-    /// A spectrum cascade: one simulation per speed, run in parallel.
+    /// A spectrum cascade: one simulation per speed, run in parallel; with `measured`, over
+    /// a measured run-up's speeds, the run-up's cascade put beside it in the result.
     Cascade {
         system: RotorSystem,
         cascade: CascadeRequest,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        measured: Option<Box<CascadeResult>>,
     },
+    /// A measured run-up's cascade alone, analysed when it was submitted: nothing to simulate.
+    MeasuredCascade { measured: Box<CascadeResult> },
     /// A measured signal diagnosed against its machine's simulated family.
     Diagnosis {
         system: RotorSystem,
@@ -32,7 +37,7 @@ impl JobRequest {
     pub(super) fn kind(&self) -> &'static str {
         match self {
             Self::Simulation { .. } => "simulation",
-            Self::Cascade { .. } => "cascade",
+            Self::Cascade { .. } | Self::MeasuredCascade { .. } => "cascade",
             Self::Diagnosis { .. } => "diagnosis",
         }
     }
@@ -40,8 +45,10 @@ impl JobRequest {
     /// Speeds simulated one after another or side by side: 1, or a cascade's points.
     pub(super) fn points(&self) -> usize {
         match self {
-            Self::Simulation { .. } | Self::Diagnosis { .. } => 1,
-            Self::Cascade { system, cascade } => cascade.points(system).map_or(1, |p| p.len()),
+            Self::Simulation { .. } | Self::Diagnosis { .. } | Self::MeasuredCascade { .. } => 1,
+            Self::Cascade {
+                system, cascade, ..
+            } => cascade.points(system).map_or(1, |p| p.len()),
         }
     }
 
@@ -54,6 +61,7 @@ impl JobRequest {
             Self::Cascade { cascade, .. } => {
                 self.points() as f64 * (cascade.transient_time + cascade.record_time)
             }
+            Self::MeasuredCascade { .. } => 0.0,
             Self::Diagnosis { diagnosis, .. } => {
                 let per_rig = PopulationSettings::default().transient_time
                     + diagnosis.duration().min(MAX_VERDICT_RECORD);
@@ -67,8 +75,11 @@ impl JobRequest {
     pub fn estimated_seconds(&self, threads: usize) -> f64 {
         let (system, solver, parallel) = match self {
             Self::Simulation { system, simulation } => (system, &simulation.solver, 1),
-            Self::Cascade { system, cascade } => (system, &cascade.solver, threads),
+            Self::Cascade {
+                system, cascade, ..
+            } => (system, &cascade.solver, threads),
             Self::Diagnosis { system, .. } => (system, &SolverSettings::default(), threads),
+            Self::MeasuredCascade { .. } => return 0.0,
         };
         cost::wall_seconds(system, solver, self.simulated_seconds(), parallel)
     }

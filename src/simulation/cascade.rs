@@ -546,7 +546,7 @@ fn failed_point(prepared: &PreparedCascade, k: usize, error: &SimulationError) -
 }
 
 /// Every combination line labelled at some point, per channel, with its amplitude at each.
-fn tracks(points: &[CascadePoint]) -> Vec<ComponentTrack> {
+pub(super) fn tracks(points: &[CascadePoint]) -> Vec<ComponentTrack> {
     // Keyed by channel (as first seen), then order, then (m, n).
     let mut found: BTreeMap<(usize, u32, i32, i32), ComponentTrack> = BTreeMap::new();
     let mut channel_order: Vec<(u32, crate::simulation::Direction)> = Vec::new();

@@ -6,6 +6,7 @@
 
 mod cascade;
 pub mod cost;
+mod measured;
 mod parallel;
 mod request;
 mod run;
@@ -15,6 +16,7 @@ pub use cascade::{
     FrequencyGrid, MAX_CASCADE_POINTS, PreparedCascade, SpeedSweep, cascade, prepare_cascade,
     run_cascade,
 };
+pub use measured::measured_cascade;
 pub use parallel::parallel_map;
 pub(crate) use request::defaults;
 pub use request::{

@@ -1,0 +1,161 @@
+//! A measured run-up uploaded to `POST /v1/cascades`: its cascade as a job of kind `cascade`,
+//! alone, or beside the model's cascade simulated over the run-up's speeds.
+
+use serde::Deserialize;
+use utoipa::ToSchema;
+
+use super::AppState;
+use super::cascades::CascadeJobRequest;
+use super::diagnoses::{TachChannels, read_upload, signal_diagnosis};
+use super::error::ApiError;
+use super::upload::{UploadPart, number};
+use crate::app::runup::{MeasuredRunup, measured_cascade, model_sweep};
+use crate::jobs::JobRequest;
+use crate::simulation::{Channel, DEFAULT_MAX_FREQUENCY_HZ, Direction};
+
+/// The parts a measured run-up's upload takes.
+pub(super) const RUNUP_PARTS: [&str; 14] = [
+    "file",
+    "channel",
+    "sample_rate_hz",
+    "tach",
+    "n1_rpm",
+    "n2_rpm",
+    "speed_window",
+    "max_order",
+    "resolution_hz",
+    "max_frequency_hz",
+    "preset",
+    "system",
+    "node",
+    "direction",
+];
+
+/// A measured run-up as an upload: the record as a file and the parameters of a diagnosis
+/// upload as text fields of the same names. Each part at most once.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)] // Never built: the document is what it is for.
+pub struct RunupUpload {
+    /// The record: CSV, WAV, JSON, TDMS, MAT or UFF 58.
+    #[schema(value_type = String, format = Binary)]
+    file: Vec<u8>,
+    /// The channel holding the measured signal (by name, or from 0); default the first.
+    #[schema(nullable = false)]
+    channel: Option<String>,
+    /// Sample rate, Hz, for a file that carries none.
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    sample_rate_hz: Option<f64>,
+    /// The file's tach channels as JSON text, `{"lp": "tach_lp", "hp": "tach_hp",
+    /// "pulses_per_rev": 1}`; without them the speeds are tracked from the spectrum.
+    #[schema(value_type = Option<TachChannels>, nullable = false)]
+    tach: Option<String>,
+    /// As in a diagnosis upload.
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    n1_rpm: Option<f64>,
+    /// As in a diagnosis upload.
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    n2_rpm: Option<f64>,
+    /// As in a diagnosis upload.
+    #[schema(minimum = 0.0, maximum = 0.5, nullable = false)]
+    speed_window: Option<f64>,
+    /// As in a diagnosis upload.
+    #[schema(minimum = 1, maximum = 10, nullable = false)]
+    max_order: Option<u32>,
+    /// As in a diagnosis upload.
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    resolution_hz: Option<f64>,
+    /// Highest frequency kept in the spectra, Hz (default 250; at most the record's Nyquist
+    /// frequency).
+    #[schema(exclusive_minimum = 0.0, nullable = false)]
+    max_frequency_hz: Option<f64>,
+    /// The machine, as a preset: its cascade is simulated over the run-up's speeds, beside
+    /// the measured one (needs `node`).
+    #[schema(nullable = false)]
+    preset: Option<String>,
+    /// The machine, as a rotor system in JSON text; instead of `preset`.
+    #[schema(nullable = false)]
+    system: Option<String>,
+    /// The node the record was measured at: the cascades' channel (default 0 without a
+    /// machine).
+    #[schema(nullable = false)]
+    node: Option<u32>,
+    /// The direction measured at `node`: `x` or `y` (default `y`).
+    #[schema(nullable = false)]
+    direction: Option<Direction>,
+}
+
+/// The job of a measured run-up's upload: the run-up analysed now, its cascade alone
+/// (`MeasuredCascade`), or, with a machine, the model's cascade over the windows' speeds to
+/// simulate with the measured one beside it.
+pub(super) fn runup_job(parts: Vec<UploadPart>, state: &AppState) -> Result<JobRequest, ApiError> {
+    let config = &state.config;
+    let mut max_frequency_hz = DEFAULT_MAX_FREQUENCY_HZ;
+    let mut rest = Vec::with_capacity(parts.len());
+    for part in parts {
+        match part.name.as_str() {
+            "max_frequency_hz" => {
+                max_frequency_hz =
+                    number(&part.name, &String::from_utf8_lossy(&part.bytes))?;
+            }
+            "tach" => {
+                // Checked here too, so that a bad part is refused before the file is read.
+                super::extract::parse_json::<TachChannels>(&part.bytes)
+                    .map_err(|e| e.with_field("tach"))?;
+                rest.push(part);
+            }
+            _ => rest.push(part),
+        }
+    }
+    let (signal, _, parameters) = read_upload(rest, config.max_signal_samples)?;
+    let machine = parameters.preset.is_some() || parameters.system.is_some();
+    let node = match (parameters.node, machine) {
+        (Some(node), _) => node,
+        (None, false) => 0,
+        (None, true) => {
+            return Err(ApiError::unprocessable(
+                "node: the model's cascade is simulated at the measured sensor; give node with preset or system",
+            )
+            .with_field("node"));
+        }
+    };
+    let channel = Channel {
+        node,
+        direction: parameters.direction.unwrap_or(Direction::Y),
+    };
+    let diagnosis = signal_diagnosis(parameters, signal, None, config)?;
+    let system = diagnosis.machine.clone();
+    let measured = measured_cascade(MeasuredRunup {
+        diagnosis,
+        channel,
+        max_frequency_hz,
+    })?;
+    let Some(system) = system else {
+        return Ok(JobRequest::MeasuredCascade {
+            measured: Box::new(measured),
+        });
+    };
+    let sweep = model_sweep(&measured, channel);
+    let model = CascadeJobRequest {
+        preset: None,
+        system: Some(system),
+        speeds: sweep.speeds,
+        transient_time: sweep.transient_time,
+        record_time: sweep.record_time,
+        sample_rate_hz: sweep.sample_rate_hz,
+        max_frequency_hz: sweep.max_frequency_hz,
+        channels: sweep.channels,
+        start: sweep.start,
+        solver: sweep.solver,
+    };
+    match model.into_job(state)? {
+        JobRequest::Cascade {
+            system, cascade, ..
+        } => Ok(JobRequest::Cascade {
+            system,
+            cascade,
+            measured: Some(Box::new(measured)),
+        }),
+        other => Ok(other),
+    }
+}
