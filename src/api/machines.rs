@@ -419,6 +419,14 @@ pub struct SensorHealth {
     /// operating point (references and `unlike_model` readings left out). What the alerting
     /// rules read; none before the first model-based measurement.
     pub evidence: Option<crate::assessment::SequentialReading>,
+    /// The rub's speed band of the sensor's latest run-up measurement (its
+    /// `report.runup.rub_speed_range_rpm`): lowest and highest N1 of the windows that read
+    /// rub, rpm; null when that run-up has none, or the sensor has no run-up.
+    #[schema(min_items = 2, max_items = 2)]
+    pub rub_speed_range_rpm: Option<[f64; 2]>,
+    /// The latest run-up measurement's id, whether or not it found a band.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latest_runup: Option<String>,
 }
 
 /// A machine's health.
@@ -432,6 +440,10 @@ pub struct MachineHealth {
     pub reading: Option<crate::diagnosis::Reading>,
     /// The sensors whose evidence reads rub.
     pub rubbing_sensors: Vec<String>,
+    /// The rub's speed band over the sensors' latest run-ups: from the lowest to the highest
+    /// N1 of their bands, rpm; null when none found one.
+    #[schema(min_items = 2, max_items = 2)]
+    pub rub_speed_range_rpm: Option<[f64; 2]>,
     pub sensors: Vec<SensorHealth>,
 }
 
@@ -470,6 +482,7 @@ fn machine_health(
     let mut sensors = Vec::new();
     for sensor in &machine.spec.sensors {
         let latest = state.machines.latest(&machine.id, &sensor.name)?;
+        let runup = state.machines.latest_runup(&machine.id, &sensor.name)?;
         // One query for the trend shown and the evidence's look-back.
         let mut points =
             state
@@ -481,6 +494,11 @@ fn machine_health(
             .min(usize::try_from(trend).unwrap_or(usize::MAX));
         points.drain(..points.len() - shown);
         sensors.push(SensorHealth {
+            rub_speed_range_rpm: runup
+                .as_ref()
+                .and_then(|m| m.report.runup.as_ref())
+                .and_then(|r| r.rub_speed_range_rpm),
+            latest_runup: runup.map(|m| m.id),
             evidence,
             sensor: sensor.name.clone(),
             latest_taken_at: latest.as_ref().map(|m| rfc3339(m.taken_at)),
@@ -514,9 +532,14 @@ fn machine_health(
         })
         .map(|s| s.sensor.clone())
         .collect();
+    let rub_speed_range_rpm = sensors
+        .iter()
+        .filter_map(|s| s.rub_speed_range_rpm)
+        .reduce(|[low, high], [l, h]| [low.min(l), high.max(h)]);
     Ok(MachineHealth {
         machine: machine.id.clone(),
         name: machine.spec.name.clone(),
+        rub_speed_range_rpm,
         reading,
         rubbing_sensors,
         sensors,

@@ -10,7 +10,10 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::error::{ApiError, Code, Problem};
-use super::extract::{ApiQuery, JsonBody, body_bytes, is_json, located, media_type, off_runtime};
+use super::diagnoses::TachChannels;
+use super::extract::{
+    ApiQuery, JsonBody, body_bytes, is_json, located, media_type, off_runtime, parse_json,
+};
 use super::machines::find_machine;
 use super::plots::SVG;
 use super::upload::{UploadPart, number, read_parts};
@@ -19,6 +22,7 @@ use crate::app::measure::{self, Bench, MarkRequest, NewMeasurement, kept_samples
 use crate::assessment::PopulationSettings;
 use crate::diagnosis::{DiagnosisReport, Reading};
 use crate::machines::{
+    TachRecord,
     Machine, MeasurementInput, MeasurementQuery, ReferenceMark, StoredMeasurement, parse_rfc3339,
     rfc3339,
 };
@@ -59,6 +63,10 @@ pub struct MeasurementRequest {
     /// Mark it as a reference even though its own verdict reads rub, or a probability of rub
     /// above 0.5.
     pub force_reference: Option<bool>,
+    /// `true`: the record is a run-up, judged window by window (`report.runup`, the speeds
+    /// tracked from the spectrum); an upload's `tach` part makes it one too.
+    #[serde(default)]
+    pub runup: Option<bool>,
 }
 
 /// A measurement as the service answers it: what was measured, and its report.
@@ -142,9 +150,18 @@ pub struct MeasurementUpload {
     /// The CSV column or WAV channel holding the signal.
     #[schema(nullable = false)]
     channel: Option<String>,
+    /// The file's tach channels as JSON text, `{"lp": "tach_lp", "hp": "tach_hp",
+    /// "pulses_per_rev": 1}`: the record is a run-up, its speeds from their pulses.
+    #[schema(value_type = Option<TachChannels>, nullable = false)]
+    tach: Option<String>,
+    /// `true`: the record is a run-up (speeds tracked from the spectrum without `tach`).
+    #[schema(nullable = false)]
+    runup: Option<bool>,
 }
 
-const MEASUREMENT_PARTS: [&str; 10] = [
+const MEASUREMENT_PARTS: [&str; 12] = [
+    "tach",
+    "runup",
     "file",
     "sensor",
     "sample_rate_hz",
@@ -186,10 +203,11 @@ fn upload_fields(parts: &[UploadPart]) -> Result<MeasurementRequest, ApiError> {
         reference: None,
         reference_reason: None,
         force_reference: None,
+        runup: None,
     };
     for part in parts
         .iter()
-        .filter(|p| p.name != "file" && p.name != "channel")
+        .filter(|p| !["file", "channel", "tach"].contains(&p.name.as_str()))
     {
         let text = String::from_utf8_lossy(&part.bytes).into_owned();
         let name = part.name.as_str();
@@ -201,6 +219,7 @@ fn upload_fields(parts: &[UploadPart]) -> Result<MeasurementRequest, ApiError> {
             "taken_at" => request.taken_at = Some(text),
             "reference" => request.reference = Some(flag(name, &text)?),
             "reference_reason" => request.reference_reason = Some(text),
+            "runup" => request.runup = Some(flag(name, &text)?),
             _ => request.force_reference = Some(flag(name, &text)?),
         }
     }
@@ -238,6 +257,7 @@ fn arrival(
         resolution_hz: Some(1.0),
         max_samples: cap,
     };
+    let mut tach = None;
     let signal = match parts {
         None => {
             let rate = read.sample_rate_hz.ok_or_else(|| {
@@ -257,6 +277,22 @@ fn arrival(
             let file = parts.iter().find(|p| p.name == "file").ok_or_else(|| {
                 ApiError::unprocessable("file: the upload has no file part").with_field("file")
             })?;
+            if let Some(part) = parts.iter().find(|p| p.name == "tach") {
+                let channels = parse_json::<TachChannels>(&part.bytes)
+                    .map_err(|e| e.with_field("tach"))?;
+                let channel = |name: &str, field: &str| {
+                    let at = ReadOptions {
+                        channel: Some(name.to_owned()),
+                        ..read.clone()
+                    };
+                    file.signal(&at, field, "channel")
+                };
+                tach = Some(TachRecord {
+                    lp: channel(&channels.lp, "tach.lp.")?,
+                    hp: channel(&channels.hp, "tach.hp.")?,
+                    pulses_per_rev: channels.pulses_per_rev,
+                });
+            }
             file.signal(&read, "", "file")?
         }
     };
@@ -290,6 +326,8 @@ fn arrival(
             n1_rpm: request.n1_rpm,
             n2_rpm: request.n2_rpm,
             taken_at,
+            runup: request.runup.unwrap_or(false),
+            tach,
         },
         mark,
     })

@@ -19,6 +19,7 @@ mod measurements;
 mod metrics;
 mod plots;
 mod presets;
+mod recordings;
 mod router;
 mod runups;
 mod simulations;

@@ -23,7 +23,7 @@ use super::extract::JsonLimit;
 use super::slot::bound_concurrency;
 use super::{
     AppState, ServiceConfig, cascades, diagnoses, health, jobs, machines, measurements, metrics,
-    plots, presets, simulations, waveforms,
+    plots, presets, recordings, simulations, waveforms,
 };
 
 #[derive(OpenApi)]
@@ -59,6 +59,7 @@ fn documented() -> OpenApiRouter<AppState> {
         .routes(routes!(plots::get_plot))
         .routes(routes!(waveforms::get_waveform))
         .routes(routes!(diagnoses::create_diagnosis))
+        .routes(routes!(recordings::list_channels))
         .routes(routes!(machines::create_machine, machines::list_machines))
         .routes(routes!(machines::get_fleet_health))
         .routes(routes!(

@@ -162,6 +162,10 @@ impl Bench<'_> {
             n1_rpm: measurement.n1_rpm,
             n2_rpm: measurement.n2_rpm,
             taken_at: measurement.taken_at,
+            // A run-up again, its speeds tracked from the spectrum (the tach channels are not
+            // kept).
+            runup: measurement.report.runup.is_some(),
+            tach: None,
         };
         let (report, used) = self.judge(machine, &input, Some(&measurement.id))?;
         measurement.report = report;

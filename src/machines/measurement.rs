@@ -10,7 +10,10 @@ use crate::assessment::{
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport, diagnose,
 };
-use crate::simulation::Progress;
+use crate::diagnosis::runup::{RecordError, TachSignals, diagnose_record};
+use crate::model::Model;
+use crate::signal::readers::Signal;
+use crate::simulation::{Progress, bearing_geometries};
 
 /// Most references one diagnosis uses (the nearest in speed first).
 pub const MAX_REFERENCES_USED: usize = MAX_REFERENCES;
@@ -38,6 +41,20 @@ pub struct MeasurementInput {
     pub n2_rpm: Option<f64>,
     /// Seconds since the Unix epoch.
     pub taken_at: f64,
+    /// A run-up: judged window by window ([`crate::diagnosis::runup`]), with the speeds from
+    /// `tach` or tracked from the spectrum.
+    pub runup: bool,
+    /// The record's tach channels (then it is a run-up).
+    pub tach: Option<TachRecord>,
+}
+
+/// A run-up measurement's tach channels: each shaft's pulse train, sampled with the
+/// vibration, and the pulses per revolution of both.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TachRecord {
+    pub lp: Signal,
+    pub hp: Signal,
+    pub pulses_per_rev: u32,
 }
 
 /// A measurement as the store keeps it. Times are seconds since the Unix epoch.
@@ -122,6 +139,9 @@ pub fn diagnose_against_machine(
             format!("the machine has no sensor {:?}", input.sensor),
         )
     })?;
+    if input.runup || input.tach.is_some() {
+        return Ok((diagnose_runup(&system, input)?, Vec::new()));
+    }
     let options = DiagnosisOptions::checked(
         input.n1_rpm,
         input.n2_rpm,
@@ -176,4 +196,42 @@ pub fn diagnose_against_machine(
             other => other,
         })?;
     Ok((report, chosen.iter().map(|m| m.id.clone()).collect()))
+}
+
+/// A run-up measurement judged as a diagnosis upload's run-up is: window by window by the
+/// index verdict (a model verdict per window would simulate a population at every window's
+/// speeds), the machine's bearing lines labelled, no references. Its report carries `runup`
+/// with the rub's speed band. The machine's operating range is not asked of a run-up, which
+/// sweeps through speeds on its way to it.
+fn diagnose_runup(
+    system: &crate::model::RotorSystem,
+    input: &MeasurementInput,
+) -> Result<DiagnosisReport, AssessmentError> {
+    let model = Model::new(system).map_err(|e| refused("spec.system", e.to_string()))?;
+    let options = DiagnosisOptions::checked(
+        input.n1_rpm,
+        input.n2_rpm,
+        DEFAULT_SPEED_WINDOW,
+        DEFAULT_MAX_ORDER,
+        bearing_geometries(&model),
+    )?;
+    let tach = input.tach.as_ref().map(|t| TachSignals {
+        lp: (t.lp.channel.as_str(), t.lp.samples.as_slice()),
+        hp: (t.hp.channel.as_str(), t.hp.samples.as_slice()),
+        pulses_per_rev: t.pulses_per_rev,
+    });
+    let record = diagnose_record(
+        &input.samples,
+        input.sample_rate_hz,
+        tach.as_ref(),
+        true,
+        &options,
+    )
+    .map_err(|error| match error {
+        RecordError::Diagnosis(e) => AssessmentError::Diagnosis(e),
+        RecordError::Tach(e) => refused(e.field(), e.to_string()),
+        RecordError::TachLength { .. } => refused("tach", error.to_string()),
+        other => refused("runup", other.to_string()),
+    })?;
+    Ok(record.report)
 }

@@ -17,7 +17,7 @@ use crate::model::{RotorSystem, preset};
 use crate::simulation::{Channel, Direction};
 
 pub use measurement::{
-    MAX_REFERENCES_USED, MeasurementInput, ReferenceMark, StoredMeasurement,
+    MAX_REFERENCES_USED, MeasurementInput, ReferenceMark, StoredMeasurement, TachRecord,
     diagnose_against_machine, pick_references,
 };
 pub use store::{

@@ -389,6 +389,20 @@ impl MachineStore for PgStore {
         Ok(found.into_iter().next())
     }
 
+    fn latest_runup(
+        &self,
+        machine_id: &str,
+        sensor: &str,
+    ) -> Result<Option<StoredMeasurement>, StoreError> {
+        let found = self.measurements_where(
+            "machine_id = $1 AND sensor = $2 AND jsonb_typeof(report -> 'runup') = 'object'
+             ORDER BY taken_at DESC, seq DESC LIMIT 1",
+            &[&machine_id, &sensor],
+            false,
+        )?;
+        Ok(found.into_iter().next())
+    }
+
     fn latest_everywhere(&self) -> Result<Vec<StoredMeasurement>, StoreError> {
         self.measurements_where(
             "seq IN (SELECT DISTINCT ON (machine_id, sensor) seq FROM measurements

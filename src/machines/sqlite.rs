@@ -449,6 +449,23 @@ impl MachineStore for SqliteStore {
         })
     }
 
+    fn latest_runup(
+        &self,
+        machine_id: &str,
+        sensor: &str,
+    ) -> Result<Option<StoredMeasurement>, StoreError> {
+        self.with(|c| {
+            let found = measurements_where(
+                c,
+                "machine_id = ?1 AND sensor = ?2 AND json_type(report, '$.runup') = 'object'
+                 ORDER BY taken_at DESC, seq DESC LIMIT 1",
+                &[&machine_id, &sensor],
+                false,
+            )?;
+            Ok(found.into_iter().next())
+        })
+    }
+
     fn latest_everywhere(&self) -> Result<Vec<StoredMeasurement>, StoreError> {
         self.with(|c| {
             measurements_where(

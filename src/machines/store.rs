@@ -167,6 +167,13 @@ pub trait MachineStore: Send + Sync {
         machine_id: &str,
         sensor: &str,
     ) -> Result<Option<StoredMeasurement>, StoreError>;
+    /// The newest run-up measurement (one whose report has `runup`) of one sensor, without
+    /// its samples.
+    fn latest_runup(
+        &self,
+        machine_id: &str,
+        sensor: &str,
+    ) -> Result<Option<StoredMeasurement>, StoreError>;
     /// The newest measurement of every machine's every sensor, without samples, in one query
     /// (what `/metrics` exports).
     fn latest_everywhere(&self) -> Result<Vec<StoredMeasurement>, StoreError>;

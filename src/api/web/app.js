@@ -146,12 +146,95 @@ drop.addEventListener("drop", (event) => {
   if (event.dataTransfer.files.length) {
     $("signal-file").files = event.dataTransfer.files;
     $("file-name").textContent = event.dataTransfer.files[0].name;
+    offerChannels();
   }
 });
 drop.addEventListener("keydown", (event) => {
   if (event.key === "Enter" || event.key === " ") { event.preventDefault(); $("signal-file").click(); }
 });
-$("signal-file").addEventListener("change", () => { $("file-name").textContent = $("signal-file").files[0]?.name || ""; });
+$("signal-file").addEventListener("change", () => {
+  $("file-name").textContent = $("signal-file").files[0]?.name || "";
+  offerChannels();
+});
+
+// Run-ups: the file's channels offered by name, the measured cascade drawn.
+/** A channel's choice: its name, with its rate and unit when the file gives them. */
+function channelOption(channel) {
+  const details = [channel.sample_rate_hz ? channel.sample_rate_hz + " Hz" : null, channel.unit].filter(Boolean);
+  return el("option", details.length ? `${channel.name} (${details.join(", ")})` : channel.name, { value: channel.name });
+}
+
+async function offerChannels() {
+  const form = $("runup-form");
+  form.hidden = true;
+  $("runup-error").hidden = true;
+  $("runup-plots").replaceChildren();
+  const file = $("signal-file").files[0];
+  if (!file) return;
+  const upload = new FormData();
+  upload.append("file", file, file.name);
+  if ($("sample-rate").value !== "") upload.append("sample_rate_hz", $("sample-rate").value);
+  let list;
+  try {
+    list = await json("/v1/recordings/channels", { method: "POST", body: upload });
+  } catch (_) {
+    return; // The diagnosis says what is wrong with the file, naming its field.
+  }
+  const isTach = (c) => /tach|key|pulse|trig/i.test(c.name);
+  const measured = $("runup-channel");
+  measured.replaceChildren(...list.channels.map(channelOption));
+  const vibration = list.channels.find((c) => !isTach(c));
+  if (vibration) measured.value = vibration.name;
+  const tachs = list.channels.filter(isTach);
+  for (const [id, shaft, fallback] of [["tach-lp", /lp|low|n1/i, 0], ["tach-hp", /hp|high|n2/i, 1]]) {
+    const select = $(id);
+    select.replaceChildren(el("option", "none", { value: "" }), ...list.channels.map(channelOption));
+    const chosen = tachs.find((c) => shaft.test(c.name)) || (tachs.length === 2 ? tachs[fallback] : null);
+    select.value = chosen ? chosen.name : "";
+  }
+  form.hidden = false;
+}
+
+$("runup-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const box = $("runup-error");
+  box.hidden = true;
+  const plots = $("runup-plots");
+  plots.replaceChildren();
+  const status = $("runup-status");
+  try {
+    const file = $("signal-file").files[0];
+    if (!file) throw new ApiError("Choose a signal file first.", "file", 0);
+    const form = new FormData();
+    form.append("file", file, file.name);
+    form.append("channel", $("runup-channel").value);
+    const [lp, hp] = [$("tach-lp").value, $("tach-hp").value];
+    if (lp !== "" || hp !== "") {
+      form.append("tach", JSON.stringify({ lp, hp, pulses_per_rev: Number($("tach-ppr").value || 1) }));
+    }
+    if ($("sample-rate").value !== "") form.append("sample_rate_hz", $("sample-rate").value);
+    if ($("node-choice").value !== "") form.append("node", $("node-choice").value);
+    form.append("direction", $("direction-choice").value);
+    status.textContent = "Cutting the run-up into windows and order tracking them…";
+    status.hidden = false;
+    let job = await json("/v1/cascades?wait=60", { method: "POST", body: form });
+    while (job.state === "queued" || job.state === "running") {
+      await new Promise((resolve) => setTimeout(resolve, 250));
+      job = await json(`/v1/jobs/${encodeURIComponent(job.id)}`);
+    }
+    if (job.state !== "succeeded") throw new ApiError(job.error ? job.error.detail : "The run-up was " + job.state, job.error && job.error.field, 0);
+    const band = job.result.points.filter((p) => p.channels[0]?.verdict?.reading === "rub").map((p) => p.speeds_rpm[job.result.rotors[0]]);
+    status.textContent = band.length
+      ? `${job.result.points.length} windows; rub read in ${band.length}, N1 ${Math.min(...band).toFixed(0)} to ${Math.max(...band).toFixed(0)} rpm`
+      : `${job.result.points.length} windows; none reads rub`;
+    const base = `/v1/jobs/${encodeURIComponent(job.id)}/plots`;
+    (await plotInto(plots, `${base}/cascade.svg`, "Measured cascade: each window's order-tracked spectrum at its speeds")).id = "runup-cascade";
+    (await plotInto(plots, `${base}/tracks.svg`, "Each combination line against LP speed")).id = "runup-tracks";
+  } catch (error) {
+    status.hidden = true;
+    showError(box, error);
+  }
+});
 
 function diagnosisForm() {
   const form = new FormData();

@@ -453,17 +453,7 @@ async fn a_model_based_diagnosis_refuses_what_it_cannot_judge() {
 
 #[tokio::test]
 async fn an_upload_with_tach_channels_is_diagnosed_as_a_run_up() {
-    let runup = crate::diagnosis::runup::runup();
-    let mut csv = String::from("time,vib_7y,tach_lp,tach_hp\n");
-    for (n, ((x, lp), hp)) in runup
-        .vibration
-        .iter()
-        .zip(&runup.tach_lp)
-        .zip(&runup.tach_hp)
-        .enumerate()
-    {
-        csv.push_str(&format!("{:.6},{x:e},{lp:e},{hp:e}\n", n as f64 / 5000.0));
-    }
+    let csv = crate::diagnosis::runup::runup_csv();
     let mut server = TestServer::start("diagnose-runup", |_| {}).await;
     let post = |tach: &str| {
         let form = Form::new()

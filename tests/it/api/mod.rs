@@ -5,6 +5,7 @@ mod bounds;
 mod cascades;
 mod contract;
 mod diagnoses;
+mod runups;
 mod errors;
 mod faults;
 mod hostile;

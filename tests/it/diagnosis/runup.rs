@@ -129,6 +129,22 @@ pub fn runup() -> &'static Runup {
     RUNUP.get_or_init(simulate_runup)
 }
 
+/// The simulated run-up as a CSV with a time column: `vib_7y`, `tach_lp`, `tach_hp`.
+pub fn runup_csv() -> String {
+    let runup = runup();
+    let mut csv = String::from("time,vib_7y,tach_lp,tach_hp\n");
+    for (n, ((x, lp), hp)) in runup
+        .vibration
+        .iter()
+        .zip(&runup.tach_lp)
+        .zip(&runup.tach_hp)
+        .enumerate()
+    {
+        csv.push_str(&format!("{:.6},{x:e},{lp:e},{hp:e}\n", n as f64 / RATE_HZ));
+    }
+    csv
+}
+
 /// The steps' mean LP speed from `t0` to `t1`, rpm.
 fn true_lp_rpm(t0: f64, t1: f64) -> f64 {
     let weighted: f64 = (0..STEPS)
@@ -307,10 +323,12 @@ fn check_printed_band(report: &serde_json::Value, contact: &[f64]) {
     assert_eq!(report["runup"]["windows"].as_array().unwrap().len(), 14);
 }
 
-#[test]
-fn the_command_line_reads_a_tdms_run_up_with_and_without_its_tach() {
+/// The simulated run-up written by npTDMS as `runup.tdms` in a fresh folder named `name`
+/// (group `rig`: `vib_7y` in m, `tach_lp` and `tach_hp` in V, 5 kHz); none, saying so, where
+/// Python's npTDMS is missing.
+pub fn runup_tdms(name: &str) -> Option<std::path::PathBuf> {
     let runup = runup();
-    let dir = crate::signal::recordings::folder("runup-tdms");
+    let dir = crate::signal::recordings::folder(name);
     for (name, samples) in [
         ("vib_7y", &runup.vibration),
         ("tach_lp", &runup.tach_lp),
@@ -320,9 +338,17 @@ fn the_command_line_reads_a_tdms_run_up_with_and_without_its_tach() {
         std::fs::write(dir.join(format!("{name}.f64")), bytes).unwrap();
     }
     if !crate::signal::recordings::python(TDMS_WRITER, &[dir.to_str().unwrap()]) {
-        return;
+        return None;
     }
-    let file = dir.join("runup.tdms");
+    Some(dir.join("runup.tdms"))
+}
+
+#[test]
+fn the_command_line_reads_a_tdms_run_up_with_and_without_its_tach() {
+    let runup = runup();
+    let Some(file) = runup_tdms("runup-tdms") else {
+        return;
+    };
     let file = file.to_str().unwrap();
     let tach = run_cli(&[
         "diagnose",

@@ -675,3 +675,36 @@ fn the_machine_limit_holds_under_concurrent_creates() {
         }
     });
 }
+
+/// A sensor's latest run-up is the newest measurement whose report has `runup`, whatever came
+/// after it; none before the first.
+#[test]
+fn the_latest_run_up_is_found_among_a_sensors_measurements() {
+    use rotordiag::diagnosis::runup::RunupReport;
+    each_store("latest_runup", |store, name| {
+        assert!(store.create_machine(&machine("m", "rig"), 10).unwrap());
+        assert!(store.add_measurement(&measurement("m", "plain")).unwrap());
+        assert!(store.latest_runup("m", "7y").unwrap().is_none(), "{name}");
+        for (k, band) in [Some([2100.0, 2450.0]), None].into_iter().enumerate() {
+            let mut runup = measurement("m", &format!("runup{k}"));
+            runup.taken_at = 2.0 + k as f64;
+            runup.report.runup = Some(RunupReport {
+                windows: Vec::new(),
+                rub_speed_range_rpm: band,
+            });
+            assert!(store.add_measurement(&runup).unwrap());
+        }
+        let mut later = measurement("m", "later");
+        later.taken_at = 10.0;
+        assert!(store.add_measurement(&later).unwrap());
+        let found = store.latest_runup("m", "7y").unwrap().expect("a run-up");
+        assert_eq!(found.id, "runup1", "{name}");
+        assert!(found.samples.is_none(), "{name}");
+        assert_eq!(
+            found.report.runup.unwrap().rub_speed_range_rpm,
+            None,
+            "{name}"
+        );
+        assert!(store.latest_runup("m", "5y").unwrap().is_none(), "{name}");
+    });
+}

@@ -141,6 +141,58 @@ async fn a_short_cascade_is_watched_to_the_end_and_drawn() {
     assert!(titles.contains("Tracked lines against speed"), "{titles}");
 }
 
+/// A run-up written by npTDMS is dropped on the page: its channels are offered by name with
+/// their rates and units, the tach channels picked out, and the measured cascade and the
+/// line tracks drawn.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_dropped_tdms_run_up_offers_its_channels_and_draws_the_measured_cascade() {
+    let Some(file) = crate::diagnosis::runup::runup_tdms("web-runup") else {
+        return;
+    };
+    let Some(browser) = Browser::start(1400, 1600).await else {
+        return;
+    };
+    let server = TestServer::start("web-runup", |_| {}).await;
+    browser.goto(&server.url("/")).await;
+    // The file is chosen through the input, taken out of it, and dropped on the drop zone.
+    browser
+        .type_into("#signal-file", file.to_str().unwrap())
+        .await;
+    browser
+        .script("const input = document.getElementById('signal-file'); const file = input.files[0]; input.value = ''; const transfer = new DataTransfer(); transfer.items.add(file); document.getElementById('drop').dispatchEvent(new DragEvent('drop', {dataTransfer: transfer, bubbles: true, cancelable: true})); return true")
+        .await;
+    let offered = browser
+        .wait_for("const f = document.getElementById('runup-form'); return !f.hidden && [...document.querySelectorAll('#runup-channel option')].map(o => o.textContent).join('|')")
+        .await;
+    let offered = offered.as_str().unwrap();
+    for channel in ["rig/vib_7y (5000 Hz, m)", "rig/tach_lp (5000 Hz, V)", "rig/tach_hp (5000 Hz, V)"] {
+        assert!(offered.split('|').any(|o| o == channel), "{channel} not offered: {offered}");
+    }
+    let picked = browser
+        .script("return ['runup-channel', 'tach-lp', 'tach-hp'].map(id => document.getElementById(id).value).join('|')")
+        .await;
+    assert_eq!(picked, "rig/vib_7y|rig/tach_lp|rig/tach_hp");
+    browser
+        .script("document.getElementById('tach-ppr').value = '2'; return true")
+        .await;
+    browser.click("#runup-form button[type=submit]").await;
+    let titles = browser
+        .wait_for("const t = [...document.querySelectorAll('#runup-plots svg text')].map(t => t.textContent.trim()).join('|'); return t.includes('Tracked lines') && t")
+        .await;
+    let titles = titles.as_str().unwrap();
+    assert!(titles.contains("Spectrum cascade, node 7 y"), "{titles}");
+    assert!(titles.split('|').any(|t| t == "N1"), "{titles}");
+    let status = browser
+        .script("return document.getElementById('runup-status').textContent")
+        .await;
+    let status = status.as_str().unwrap();
+    assert!(status.starts_with("14 windows; rub read in"), "{status}");
+    let error = browser
+        .script("return document.getElementById('runup-error').hidden")
+        .await;
+    assert_eq!(error, true);
+}
+
 /// The API page at `/docs` has a policy of its own: Swagger UI's script from this origin only.
 #[tokio::test]
 async fn the_api_page_has_its_own_content_security_policy() {
