@@ -98,12 +98,6 @@ pub(super) fn runup_job(parts: Vec<UploadPart>, state: &AppState) -> Result<JobR
                 max_frequency_hz =
                     number(&part.name, &String::from_utf8_lossy(&part.bytes))?;
             }
-            "tach" => {
-                // Checked here too, so that a bad part is refused before the file is read.
-                super::extract::parse_json::<TachChannels>(&part.bytes)
-                    .map_err(|e| e.with_field("tach"))?;
-                rest.push(part);
-            }
             _ => rest.push(part),
         }
     }
