@@ -10,11 +10,11 @@ use super::AppState;
 use super::admission::{check_cost, check_limits, check_size};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, media_type, off_runtime};
-use super::runups::{RUNUP_PARTS, RunupUpload, runup_job};
-use super::upload::read_parts;
 use super::jobs::Job;
+use super::runups::{MeasuredRunupJob, RUNUP_PARTS, RunupUpload, read_runup};
 use super::slot::RequestSlot;
 use super::submit::{WaitQuery, checked_wait, resolve_system, submit};
+use super::upload::read_parts;
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
 use crate::simulation::{
@@ -65,7 +65,7 @@ pub struct CascadeJobRequest {
 }
 
 impl CascadeJobRequest {
-    pub(super) fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
+    fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
         let system = resolve_system(self.preset, self.system)?;
         check_size(&state.config, &system)?;
         let cascade = CascadeRequest {
@@ -173,4 +173,39 @@ pub async fn submit_cascade(
     })
     .await?;
     submit(&state, request, wait, slot.as_deref()).await
+}
+
+/// The job of a measured run-up's upload: its cascade alone (`MeasuredCascade`), or the
+/// model's cascade over the windows' speeds, checked as any cascade is, with it beside.
+fn runup_job(
+    parts: Vec<super::upload::UploadPart>,
+    state: &AppState,
+) -> Result<JobRequest, ApiError> {
+    let MeasuredRunupJob { measured, model } = read_runup(parts, &state.config)?;
+    let measured = Box::new(measured);
+    let Some((system, sweep)) = model else {
+        return Ok(JobRequest::MeasuredCascade { measured });
+    };
+    let request = CascadeJobRequest {
+        preset: None,
+        system: Some(system),
+        speeds: sweep.speeds,
+        transient_time: sweep.transient_time,
+        record_time: sweep.record_time,
+        sample_rate_hz: sweep.sample_rate_hz,
+        max_frequency_hz: sweep.max_frequency_hz,
+        channels: sweep.channels,
+        start: sweep.start,
+        solver: sweep.solver,
+    };
+    match request.into_job(state)? {
+        JobRequest::Cascade {
+            system, cascade, ..
+        } => Ok(JobRequest::Cascade {
+            system,
+            cascade,
+            measured: Some(measured),
+        }),
+        other => Ok(other),
+    }
 }

@@ -589,18 +589,8 @@ pub(super) fn read_upload(
         .map(|part| part.signal(&read, "baseline.", "file"))
         .transpose()?;
     if let (Some(t), Some(file)) = (tach, find("file")) {
-        let channel = |name: &str, field: &str| {
-            let at = ReadOptions {
-                channel: Some(name.to_owned()),
-                ..read.clone()
-            };
-            file.signal(&at, field, "channel")
-        };
-        parameters.tach = Some((
-            channel(&t.lp, "tach.lp.")?,
-            channel(&t.hp, "tach.hp.")?,
-            t.pulses_per_rev,
-        ));
+        let (lp, hp) = file.tach_channels(&read, &t.lp, &t.hp)?;
+        parameters.tach = Some((lp, hp, t.pulses_per_rev));
     }
     let references = parts.iter().filter(|p| p.name == "reference");
     for (index, part) in references.enumerate() {

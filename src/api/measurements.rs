@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
-use super::error::{ApiError, Code, Problem};
 use super::diagnoses::TachChannels;
+use super::error::{ApiError, Code, Problem};
 use super::extract::{
     ApiQuery, JsonBody, body_bytes, is_json, located, media_type, off_runtime, parse_json,
 };
@@ -22,9 +22,8 @@ use crate::app::measure::{self, Bench, MarkRequest, NewMeasurement, kept_samples
 use crate::assessment::PopulationSettings;
 use crate::diagnosis::{DiagnosisReport, Reading};
 use crate::machines::{
-    TachRecord,
-    Machine, MeasurementInput, MeasurementQuery, ReferenceMark, StoredMeasurement, parse_rfc3339,
-    rfc3339,
+    Machine, MeasurementInput, MeasurementQuery, ReferenceMark, StoredMeasurement, TachRecord,
+    parse_rfc3339, rfc3339,
 };
 use crate::plot::{AmplitudeScale, plot_diagnosis};
 use crate::signal::readers::{ReadOptions, signal_from_samples};
@@ -278,18 +277,12 @@ fn arrival(
                 ApiError::unprocessable("file: the upload has no file part").with_field("file")
             })?;
             if let Some(part) = parts.iter().find(|p| p.name == "tach") {
-                let channels = parse_json::<TachChannels>(&part.bytes)
-                    .map_err(|e| e.with_field("tach"))?;
-                let channel = |name: &str, field: &str| {
-                    let at = ReadOptions {
-                        channel: Some(name.to_owned()),
-                        ..read.clone()
-                    };
-                    file.signal(&at, field, "channel")
-                };
+                let channels =
+                    parse_json::<TachChannels>(&part.bytes).map_err(|e| e.with_field("tach"))?;
+                let (lp, hp) = file.tach_channels(&read, &channels.lp, &channels.hp)?;
                 tach = Some(TachRecord {
-                    lp: channel(&channels.lp, "tach.lp.")?,
-                    hp: channel(&channels.hp, "tach.hp.")?,
+                    lp,
+                    hp,
                     pulses_per_rev: channels.pulses_per_rev,
                 });
             }

@@ -1,17 +1,18 @@
-//! A measured run-up uploaded to `POST /v1/cascades`: its cascade as a job of kind `cascade`,
-//! alone, or beside the model's cascade simulated over the run-up's speeds.
+//! A measured run-up uploaded to `POST /v1/cascades`, read and analysed: its cascade, and
+//! with a machine the model's cascade over the run-up's speeds (`cascades.rs` makes the job).
 
 use serde::Deserialize;
 use utoipa::ToSchema;
 
-use super::AppState;
-use super::cascades::CascadeJobRequest;
+use super::ServiceConfig;
 use super::diagnoses::{TachChannels, read_upload, signal_diagnosis};
 use super::error::ApiError;
 use super::upload::{UploadPart, number};
 use crate::app::runup::{MeasuredRunup, measured_cascade, model_sweep};
-use crate::jobs::JobRequest;
-use crate::simulation::{Channel, DEFAULT_MAX_FREQUENCY_HZ, Direction};
+use crate::model::RotorSystem;
+use crate::simulation::{
+    CascadeRequest, CascadeResult, Channel, DEFAULT_MAX_FREQUENCY_HZ, Direction,
+};
 
 /// The parts a measured run-up's upload takes.
 pub(super) const RUNUP_PARTS: [&str; 14] = [
@@ -85,18 +86,24 @@ pub struct RunupUpload {
     direction: Option<Direction>,
 }
 
-/// The job of a measured run-up's upload: the run-up analysed now, its cascade alone
-/// (`MeasuredCascade`), or, with a machine, the model's cascade over the windows' speeds to
-/// simulate with the measured one beside it.
-pub(super) fn runup_job(parts: Vec<UploadPart>, state: &AppState) -> Result<JobRequest, ApiError> {
-    let config = &state.config;
+/// A measured run-up's upload read: its cascade, analysed now, and with a machine the
+/// model's cascade to simulate over the windows' speeds.
+pub(super) struct MeasuredRunupJob {
+    pub measured: CascadeResult,
+    pub model: Option<(RotorSystem, CascadeRequest)>,
+}
+
+/// Reads a measured run-up's upload and analyses it (a machine's node is its channel).
+pub(super) fn read_runup(
+    parts: Vec<UploadPart>,
+    config: &ServiceConfig,
+) -> Result<MeasuredRunupJob, ApiError> {
     let mut max_frequency_hz = DEFAULT_MAX_FREQUENCY_HZ;
     let mut rest = Vec::with_capacity(parts.len());
     for part in parts {
         match part.name.as_str() {
             "max_frequency_hz" => {
-                max_frequency_hz =
-                    number(&part.name, &String::from_utf8_lossy(&part.bytes))?;
+                max_frequency_hz = number(&part.name, &String::from_utf8_lossy(&part.bytes))?;
             }
             _ => rest.push(part),
         }
@@ -124,32 +131,6 @@ pub(super) fn runup_job(parts: Vec<UploadPart>, state: &AppState) -> Result<JobR
         channel,
         max_frequency_hz,
     })?;
-    let Some(system) = system else {
-        return Ok(JobRequest::MeasuredCascade {
-            measured: Box::new(measured),
-        });
-    };
-    let sweep = model_sweep(&measured, channel);
-    let model = CascadeJobRequest {
-        preset: None,
-        system: Some(system),
-        speeds: sweep.speeds,
-        transient_time: sweep.transient_time,
-        record_time: sweep.record_time,
-        sample_rate_hz: sweep.sample_rate_hz,
-        max_frequency_hz: sweep.max_frequency_hz,
-        channels: sweep.channels,
-        start: sweep.start,
-        solver: sweep.solver,
-    };
-    match model.into_job(state)? {
-        JobRequest::Cascade {
-            system, cascade, ..
-        } => Ok(JobRequest::Cascade {
-            system,
-            cascade,
-            measured: Some(Box::new(measured)),
-        }),
-        other => Ok(other),
-    }
+    let model = system.map(|system| (system, model_sweep(&measured, channel)));
+    Ok(MeasuredRunupJob { measured, model })
 }

@@ -35,6 +35,26 @@ impl UploadPart {
     }
 }
 
+impl UploadPart {
+    /// The file's LP and HP tach channels, named `lp` and `hp`, read as `read` reads the
+    /// signal; an error's field is under `tach.lp.` or `tach.hp.`.
+    pub(super) fn tach_channels(
+        &self,
+        read: &ReadOptions,
+        lp: &str,
+        hp: &str,
+    ) -> Result<(Signal, Signal), ApiError> {
+        let channel = |name: &str, field: &str| {
+            let at = ReadOptions {
+                channel: Some(name.to_owned()),
+                ..read.clone()
+            };
+            self.signal(&at, field, "channel")
+        };
+        Ok((channel(lp, "tach.lp.")?, channel(hp, "tach.hp.")?))
+    }
+}
+
 /// The parts of an upload as they arrive: each one of `allowed`, each at most once unless
 /// `repeatable`.
 pub(super) async fn read_parts(

@@ -82,7 +82,13 @@ fn rotor_pair(system: &RotorSystem) -> Result<[String; 2], AppError> {
 pub fn model_sweep(measured: &CascadeResult, channel: Channel) -> CascadeRequest {
     let grid = measured.frequencies;
     CascadeRequest {
-        speeds: SpeedSweep::Points(measured.points.iter().map(|p| p.speeds_rpm.clone()).collect()),
+        speeds: SpeedSweep::Points(
+            measured
+                .points
+                .iter()
+                .map(|p| p.speeds_rpm.clone())
+                .collect(),
+        ),
         transient_time: defaults::transient_time(),
         record_time: 1.0 / grid.resolution_hz,
         sample_rate_hz: DEFAULT_SAMPLE_RATE_HZ.max(4.0 * grid.max_frequency_hz),

@@ -348,12 +348,13 @@ pub fn analyse_runup(
     for (a, b) in windows(samples.len(), width, width) {
         let (t0, t1) = (a as f64 / sample_rate_hz, b as f64 / sample_rate_hz);
         let (diagnosis, spectrum) =
-            window_diagnosis(samples, sample_rate_hz, profiles, t0, t1, options)
-            .map_err(|error| RunupError::Window {
-                t_start_s: t0,
-                t_end_s: t1,
-                error,
-            })?;
+            window_diagnosis(samples, sample_rate_hz, profiles, t0, t1, options).map_err(
+                |error| RunupError::Window {
+                    t_start_s: t0,
+                    t_end_s: t1,
+                    error,
+                },
+            )?;
         report.windows.push(RunupWindow {
             t_start_s: t0,
             t_end_s: t1,

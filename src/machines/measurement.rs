@@ -7,10 +7,10 @@ use crate::assessment::{
     AssessmentError, MAX_REFERENCES, ModelDiagnosis, PopulationCache, PopulationSettings,
     Reference, diagnose_against_model_cached, speed_offset_reason,
 };
+use crate::diagnosis::runup::{RecordError, TachSignals, diagnose_record};
 use crate::diagnosis::{
     DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisOptions, DiagnosisReport, diagnose,
 };
-use crate::diagnosis::runup::{RecordError, TachSignals, diagnose_record};
 use crate::model::Model;
 use crate::signal::readers::Signal;
 use crate::simulation::{Progress, bearing_geometries};

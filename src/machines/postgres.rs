@@ -120,6 +120,21 @@ impl PgStore {
         rows.iter().map(row_to_measurement).collect()
     }
 
+    /// The newest measurement of a sensor that meets `also` (SQL, `AND …`, or empty), without
+    /// its samples.
+    fn newest(
+        &self,
+        machine_id: &str,
+        sensor: &str,
+        also: &str,
+    ) -> Result<Option<StoredMeasurement>, StoreError> {
+        let condition = format!(
+            "machine_id = $1 AND sensor = $2 {also} ORDER BY taken_at DESC, seq DESC LIMIT 1"
+        );
+        let found = self.measurements_where(&condition, &[&machine_id, &sensor], false)?;
+        Ok(found.into_iter().next())
+    }
+
     fn summaries(
         &self,
         query: &str,
@@ -381,12 +396,7 @@ impl MachineStore for PgStore {
         machine_id: &str,
         sensor: &str,
     ) -> Result<Option<StoredMeasurement>, StoreError> {
-        let found = self.measurements_where(
-            "machine_id = $1 AND sensor = $2 ORDER BY taken_at DESC, seq DESC LIMIT 1",
-            &[&machine_id, &sensor],
-            false,
-        )?;
-        Ok(found.into_iter().next())
+        self.newest(machine_id, sensor, "")
     }
 
     fn latest_runup(
@@ -394,13 +404,11 @@ impl MachineStore for PgStore {
         machine_id: &str,
         sensor: &str,
     ) -> Result<Option<StoredMeasurement>, StoreError> {
-        let found = self.measurements_where(
-            "machine_id = $1 AND sensor = $2 AND jsonb_typeof(report -> 'runup') = 'object'
-             ORDER BY taken_at DESC, seq DESC LIMIT 1",
-            &[&machine_id, &sensor],
-            false,
-        )?;
-        Ok(found.into_iter().next())
+        self.newest(
+            machine_id,
+            sensor,
+            "AND jsonb_typeof(report -> 'runup') = 'object'",
+        )
     }
 
     fn latest_everywhere(&self) -> Result<Vec<StoredMeasurement>, StoreError> {

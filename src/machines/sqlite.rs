@@ -188,6 +188,20 @@ fn measurements_where(
         .collect()
 }
 
+/// The newest measurement of a sensor that meets `also` (SQL, `AND …`, or empty), without
+/// its samples.
+fn newest(
+    c: &Connection,
+    machine_id: &str,
+    sensor: &str,
+    also: &str,
+) -> Result<Option<StoredMeasurement>, StoreError> {
+    let condition =
+        format!("machine_id = ?1 AND sensor = ?2 {also} ORDER BY taken_at DESC, seq DESC LIMIT 1");
+    let found = measurements_where(c, &condition, &[&machine_id, &sensor], false)?;
+    Ok(found.into_iter().next())
+}
+
 impl MachineStore for SqliteStore {
     fn create_machine(&self, machine: &Machine, max_machines: u64) -> Result<bool, StoreError> {
         let spec = serde_json::to_string(&machine.spec).expect("a machine serialises");
@@ -438,15 +452,7 @@ impl MachineStore for SqliteStore {
         machine_id: &str,
         sensor: &str,
     ) -> Result<Option<StoredMeasurement>, StoreError> {
-        self.with(|c| {
-            let found = measurements_where(
-                c,
-                "machine_id = ?1 AND sensor = ?2 ORDER BY taken_at DESC, seq DESC LIMIT 1",
-                &[&machine_id, &sensor],
-                false,
-            )?;
-            Ok(found.into_iter().next())
-        })
+        self.with(|c| newest(c, machine_id, sensor, ""))
     }
 
     fn latest_runup(
@@ -455,14 +461,12 @@ impl MachineStore for SqliteStore {
         sensor: &str,
     ) -> Result<Option<StoredMeasurement>, StoreError> {
         self.with(|c| {
-            let found = measurements_where(
+            newest(
                 c,
-                "machine_id = ?1 AND sensor = ?2 AND json_type(report, '$.runup') = 'object'
-                 ORDER BY taken_at DESC, seq DESC LIMIT 1",
-                &[&machine_id, &sensor],
-                false,
-            )?;
-            Ok(found.into_iter().next())
+                machine_id,
+                sensor,
+                "AND json_type(report, '$.runup') = 'object'",
+            )
         })
     }
 

@@ -22,10 +22,7 @@ pub fn measured_cascade(
     channel: Channel,
     max_frequency_hz: f64,
 ) -> CascadeResult {
-    let resolution_hz = analysis
-        .spectra
-        .first()
-        .map_or(1.0, |s| s.resolution_hz);
+    let resolution_hz = analysis.spectra.first().map_or(1.0, |s| s.resolution_hz);
     let available = analysis
         .spectra
         .iter()

@@ -5,11 +5,11 @@ mod bounds;
 mod cascades;
 mod contract;
 mod diagnoses;
-mod runups;
 mod errors;
 mod faults;
 mod hostile;
 pub(crate) mod machines;
+mod runups;
 mod schema;
 mod simulations;
 

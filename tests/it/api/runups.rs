@@ -69,7 +69,8 @@ fn check_measured(cascade: &Value, max_hz: f64) {
     assert!(lp.windows(2).all(|w| w[1] > w[0]), "{lp:?}");
     assert!((lp[0] - 1443.75).abs() < 3.0, "{lp:?}");
     for p in points {
-        let ratio = p["speeds_rpm"]["hp"].as_f64().unwrap() / p["speeds_rpm"]["lp"].as_f64().unwrap();
+        let ratio =
+            p["speeds_rpm"]["hp"].as_f64().unwrap() / p["speeds_rpm"]["lp"].as_f64().unwrap();
         assert!((ratio - 1.58).abs() < 0.003, "{ratio}");
         let channel = &p["channels"][0];
         assert_eq!(channel["node"], 7);
@@ -86,7 +87,11 @@ fn check_measured(cascade: &Value, max_hz: f64) {
         .find(|t| t["label"] == "N1")
         .expect("an N1 track");
     assert!(
-        n1["amplitudes"].as_array().unwrap().iter().all(Value::is_f64),
+        n1["amplitudes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(Value::is_f64),
         "{n1}"
     );
     let rubbing = points
@@ -110,12 +115,23 @@ async fn a_measured_run_up_is_a_cascade_job_drawn_as_a_simulated_one_is() {
     let id = job["id"].as_str().unwrap();
     let cascade = svg(&server, &format!("/v1/jobs/{id}/plots/cascade.svg")).await;
     assert!(has(&cascade, "Spectrum cascade, node 7 y"), "{cascade:?}");
-    assert!(has(&cascade, "N2-N1") || has(&cascade, "2N1"), "{cascade:?}");
-    svg(&server, &format!("/v1/jobs/{id}/plots/cascade.svg?style=heatmap")).await;
+    assert!(
+        has(&cascade, "N2-N1") || has(&cascade, "2N1"),
+        "{cascade:?}"
+    );
+    svg(
+        &server,
+        &format!("/v1/jobs/{id}/plots/cascade.svg?style=heatmap"),
+    )
+    .await;
     let tracks = svg(&server, &format!("/v1/jobs/{id}/plots/tracks.svg")).await;
     assert!(has(&tracks, "Tracked lines against speed"), "{tracks:?}");
     assert!(tracks.iter().any(|t| t == "N1"), "{tracks:?}");
-    svg(&server, &format!("/v1/jobs/{id}/plots/spectrum.svg?point=6")).await;
+    svg(
+        &server,
+        &format!("/v1/jobs/{id}/plots/spectrum.svg?point=6"),
+    )
+    .await;
     let missing = server
         .client
         .get(server.url(&format!("/v1/jobs/{id}/plots/cascade.svg?source=model")))
@@ -136,7 +152,11 @@ async fn a_measured_run_up_beside_the_models_cascade_over_the_same_speeds() {
     let job: Value = response.json().await.unwrap();
     let id = job["id"].as_str().unwrap().to_owned();
     let job = server
-        .wait_for_job(&id, std::time::Duration::from_secs(600), super::is_state("succeeded"))
+        .wait_for_job(
+            &id,
+            std::time::Duration::from_secs(600),
+            super::is_state("succeeded"),
+        )
         .await;
     let result = &job["result"];
     check_measured(&result["measured"], 250.0);
@@ -150,9 +170,17 @@ async fn a_measured_run_up_beside_the_models_cascade_over_the_same_speeds() {
     assert_eq!(result["frequencies"], result["measured"]["frequencies"]);
     assert!(result["threads"].as_u64().unwrap() >= 1);
     let model_svg = svg(&server, &format!("/v1/jobs/{id}/plots/cascade.svg")).await;
-    let measured_svg = svg(&server, &format!("/v1/jobs/{id}/plots/cascade.svg?source=measured")).await;
+    let measured_svg = svg(
+        &server,
+        &format!("/v1/jobs/{id}/plots/cascade.svg?source=measured"),
+    )
+    .await;
     assert_ne!(model_svg, measured_svg);
-    svg(&server, &format!("/v1/jobs/{id}/plots/tracks.svg?source=measured")).await;
+    svg(
+        &server,
+        &format!("/v1/jobs/{id}/plots/tracks.svg?source=measured"),
+    )
+    .await;
     let bad = server
         .client
         .get(server.url(&format!("/v1/jobs/{id}/plots/tracks.svg?source=both")))
@@ -171,14 +199,21 @@ async fn a_run_up_upload_is_refused_naming_its_part() {
         (vec![("max_frequency_hz", "lots")], 422, "max_frequency_hz"),
         (vec![("max_frequency_hz", "-5")], 422, "max_frequency_hz"),
         (vec![("reference_rpm", "2000:3160")], 400, "reference_rpm"),
-        (vec![("preset", "no-such-rig"), ("node", "7")], 422, "preset"),
+        (
+            vec![("preset", "no-such-rig"), ("node", "7")],
+            422,
+            "preset",
+        ),
     ] {
         let response = post(&server, "/v1/cascades", upload(&extra)).await;
         let body = problem(response, status).await;
         assert_eq!(body["field"], field, "{extra:?}: {body}");
     }
     let form = Form::new()
-        .part("file", Part::bytes(runup_csv().into_bytes()).file_name("runup.csv"))
+        .part(
+            "file",
+            Part::bytes(runup_csv().into_bytes()).file_name("runup.csv"),
+        )
         .text("channel", "vib_7y")
         .text("tach", r#"{"lp": "keyphasor", "hp": "tach_hp"}"#);
     let body = problem(post(&server, "/v1/cascades", form).await, 422).await;
@@ -203,7 +238,10 @@ async fn a_machines_run_up_measurement_gives_its_health_the_rubs_speed_band() {
     let (status, health) = server.get(&format!("/v1/machines/{id}/health")).await;
     assert_eq!(status, 200, "{health}");
     assert!(health["rub_speed_range_rpm"].is_null(), "{health}");
-    assert!(health["sensors"][0]["rub_speed_range_rpm"].is_null(), "{health}");
+    assert!(
+        health["sensors"][0]["rub_speed_range_rpm"].is_null(),
+        "{health}"
+    );
 
     let form = upload(&[("sensor", "7y")]);
     let response = post(&server, &format!("/v1/machines/{id}/measurements"), form).await;
@@ -236,15 +274,25 @@ async fn a_machines_run_up_measurement_gives_its_health_the_rubs_speed_band() {
     assert_eq!(status, 200, "{again}");
     assert_eq!(again["report"]["speeds"]["source"], "estimated");
     let band = &again["report"]["runup"]["rub_speed_range_rpm"];
-    assert!((band[0].as_f64().unwrap() - 2100.0).abs() <= 100.0, "{band}");
+    assert!(
+        (band[0].as_f64().unwrap() - 2100.0).abs() <= 100.0,
+        "{band}"
+    );
 
     // A tach channel the file lacks is refused, naming it; nothing is stored.
     let form = Form::new()
-        .part("file", Part::bytes(runup_csv().into_bytes()).file_name("runup.csv"))
+        .part(
+            "file",
+            Part::bytes(runup_csv().into_bytes()).file_name("runup.csv"),
+        )
         .text("channel", "vib_7y")
         .text("sensor", "7y")
         .text("tach", r#"{"lp": "keyphasor", "hp": "tach_hp"}"#);
-    let body = problem(post(&server, &format!("/v1/machines/{id}/measurements"), form).await, 422).await;
+    let body = problem(
+        post(&server, &format!("/v1/machines/{id}/measurements"), form).await,
+        422,
+    )
+    .await;
     assert_eq!(body["field"], "tach.lp.channel", "{body}");
     let (_, page) = server.get(&format!("/v1/machines/{id}/measurements")).await;
     assert_eq!(page["measurements"].as_array().unwrap().len(), 1, "{page}");

@@ -165,8 +165,15 @@ async fn a_dropped_tdms_run_up_offers_its_channels_and_draws_the_measured_cascad
         .wait_for("const f = document.getElementById('runup-form'); return !f.hidden && [...document.querySelectorAll('#runup-channel option')].map(o => o.textContent).join('|')")
         .await;
     let offered = offered.as_str().unwrap();
-    for channel in ["rig/vib_7y (5000 Hz, m)", "rig/tach_lp (5000 Hz, V)", "rig/tach_hp (5000 Hz, V)"] {
-        assert!(offered.split('|').any(|o| o == channel), "{channel} not offered: {offered}");
+    for channel in [
+        "rig/vib_7y (5000 Hz, m)",
+        "rig/tach_lp (5000 Hz, V)",
+        "rig/tach_hp (5000 Hz, V)",
+    ] {
+        assert!(
+            offered.split('|').any(|o| o == channel),
+            "{channel} not offered: {offered}"
+        );
     }
     let picked = browser
         .script("return ['runup-channel', 'tach-lp', 'tach-hp'].map(id => document.getElementById(id).value).join('|')")
