@@ -33,10 +33,9 @@ pub(super) const RUNUP_PARTS: [&str; 14] = [
 ];
 
 /// A measured run-up as an upload: the record as a file and the parameters of a diagnosis
-/// upload as text fields of the same names. Each part at most once. (Its fields repeat
-/// [`super::diagnoses::DiagnosisUpload`]'s on purpose: the document lists the parts each
-/// route takes, and this one takes no baseline, references or `runup`, and a
-/// `max_frequency_hz`.)
+/// upload as text fields of the same names. Each part at most once.
+// Its fields repeat `DiagnosisUpload`'s on purpose: the document lists the parts each route
+// takes, and this one takes no baseline, references or `runup`, and a `max_frequency_hz`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)] // Never built: the document is what it is for.
