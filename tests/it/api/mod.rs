@@ -9,6 +9,7 @@ mod errors;
 mod faults;
 mod hostile;
 pub(crate) mod machines;
+mod runups;
 mod schema;
 mod simulations;
 
