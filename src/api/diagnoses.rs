@@ -15,7 +15,7 @@ use super::jobs::Job;
 use super::plots::SVG;
 use super::slot::RequestSlot;
 use super::submit::{checked_wait, resolve_system, submit};
-use super::upload::{UploadPart, number, read_parts};
+use super::upload::{SENSOR_PARTS, UploadPart, is_sensor_part, number, read_parts};
 use super::{AppState, ServiceConfig};
 use crate::app::diagnose::{
     Diagnosed, MachineDiagnosis, SignalDiagnosis, Tach, check_reference_count, diagnose_signal,
@@ -235,8 +235,8 @@ impl DiagnosisJsonRequest {
 /// (default 256 MiB): one that does not fit is answered 503 with Retry-After.
 ///
 /// With `node` and a machine (`preset` or `system`) the verdict is judged against the
-/// machine's physics: 64 rigs drawn from its declared uncertainty, each simulated healthy and
-/// rubbing at the measured speeds (seconds on two cores). That runs as a job: 202 with its
+/// machine's physics: the default population (128 rigs) drawn from its declared uncertainty,
+/// each simulated healthy and rubbing at the measured speeds (seconds on two cores). That runs as a job: 202 with its
 /// `Location`, or 200 with the ended job within `?wait=`; its progress is the population's.
 /// Further rules, each 422 naming the field: exactly one of `preset` and `system`; the system
 /// is valid, has two rotors and a rub limiter, and `node` exists in it; the record lasts at
@@ -246,7 +246,9 @@ impl DiagnosisJsonRequest {
 /// that read like them there weigh more. Each reference's N1 is within ±30% of the
 /// measurement's and its speed ratio within ±10% (`references[i].n1_rpm`), and it lasts 4 of
 /// its beat periods (`references[i].samples`). A `baseline` is one reference at the
-/// measurement's speeds.
+/// measurement's speeds. The record's other sensors come as `channels` (JSON) or as upload
+/// parts named by sensor (`7x`, `5y`: a node id, then x or y), each a file of one channel at
+/// the file's rate and length (`channels[k].…`, the file being `channels[0]`).
 #[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
@@ -526,8 +528,9 @@ async fn upload_parts(multipart: Multipart) -> Result<Vec<UploadPart>, ApiError>
 /// The parts an upload may repeat.
 const REPEATABLE_PARTS: [&str; 2] = ["reference", "reference_rpm"];
 
-/// The parts an upload takes.
-const UPLOAD_PARTS: [&str; 17] = [
+/// The parts an upload takes; a part named as a sensor (`7x`) is a further channel.
+const UPLOAD_PARTS: [&str; 18] = [
+    SENSOR_PARTS,
     "tach",
     "runup",
     "file",
@@ -555,7 +558,8 @@ pub(super) fn read_upload(
     let mut parameters = DiagnosisParameters::default();
     let (mut channel, mut sample_rate, mut tach) = (None, None, None);
     let mut reference_rpm = Vec::new();
-    for UploadPart { name, bytes, .. } in parts.iter().filter(|p| !is_file_part(&p.name)) {
+    let is_data = |name: &str| is_file_part(name) || is_sensor_part(name);
+    for UploadPart { name, bytes, .. } in parts.iter().filter(|p| !is_data(&p.name)) {
         let text = || String::from_utf8_lossy(bytes).into_owned();
         match name.as_str() {
             "reference_rpm" => reference_rpm.push(speed_pair(reference_rpm.len(), &text())?),
@@ -592,6 +596,7 @@ pub(super) fn read_upload(
         let (lp, hp) = file.tach_channels(&read, &t.lp, &t.hp)?;
         parameters.tach = Some((lp, hp, t.pulses_per_rev));
     }
+    parameters.other_channels = sensor_channels(&parts, &read, &signal)?;
     let references = parts.iter().filter(|p| p.name == "reference");
     for (index, part) in references.enumerate() {
         let record = part.signal(&read, &format!("references[{index}]."), "samples")?;
@@ -605,6 +610,36 @@ pub(super) fn read_upload(
         });
     }
     Ok((signal, baseline, parameters))
+}
+
+/// The parts named as sensors (`7x`), in their order: each a further channel of the record,
+/// at the file's sample rate; its errors are under `channels[k].` (the file is `channels[0]`).
+fn sensor_channels(
+    parts: &[UploadPart],
+    read: &ReadOptions,
+    file: &Signal,
+) -> Result<Vec<SensorRecord>, ApiError> {
+    let sensors = parts.iter().filter(|p| is_sensor_part(&p.name));
+    sensors
+        .enumerate()
+        .map(|(k, part)| {
+            let prefix = format!("channels[{}].", k + 1);
+            let signal = part.signal(read, &prefix, "samples")?;
+            if signal.sample_rate_hz != file.sample_rate_hz {
+                return Err(ApiError::unprocessable(format!(
+                    "{prefix}sample_rate_hz: the part {:?} is at {} Hz, the file at {} Hz; every channel of a record has the file's rate",
+                    part.name, signal.sample_rate_hz, file.sample_rate_hz
+                ))
+                .with_field(format!("{prefix}sample_rate_hz")));
+            }
+            let sensor: Channel = part.name.parse().expect("a sensor name");
+            Ok(SensorRecord {
+                node: sensor.node,
+                direction: sensor.direction,
+                samples: signal.samples,
+            })
+        })
+        .collect()
 }
 
 fn is_file_part(name: &str) -> bool {

@@ -55,8 +55,17 @@ impl UploadPart {
     }
 }
 
-/// The parts of an upload as they arrive: each one of `allowed`, each at most once unless
-/// `repeatable`.
+/// In a route's `allowed` parts: any part named as a sensor (`7x`, `5y`) is taken, each a
+/// further channel of the record.
+pub(super) const SENSOR_PARTS: &str = "{sensor}";
+
+/// Whether an upload's part is named as a sensor, `7x` (a node id, then x or y).
+pub(super) fn is_sensor_part(name: &str) -> bool {
+    name.len() >= 2 && name.parse::<crate::simulation::Channel>().is_ok()
+}
+
+/// The parts of an upload as they arrive: each one of `allowed` (named as a sensor where it
+/// holds [`SENSOR_PARTS`]), each at most once unless `repeatable`.
 pub(super) async fn read_parts(
     mut multipart: Multipart,
     allowed: &[&str],
@@ -79,7 +88,8 @@ pub(super) async fn read_parts(
             )
             .with_field(name));
         }
-        if !allowed.contains(&name.as_str()) {
+        let sensor = allowed.contains(&SENSOR_PARTS) && is_sensor_part(&name);
+        if !allowed.contains(&name.as_str()) && !sensor {
             return Err(ApiError::new(
                 Code::UnknownPart,
                 format!(

@@ -252,10 +252,15 @@ fn run_items(
         report(done as f64 / total);
         true
     };
-    parallel_map(&numbered, population.settings.threads, simulate_item, arrived)
-        .into_iter()
-        .map(|r| r.expect("every item runs: the map is never stopped"))
-        .collect()
+    parallel_map(
+        &numbered,
+        population.settings.threads,
+        simulate_item,
+        arrived,
+    )
+    .into_iter()
+    .map(|r| r.expect("every item runs: the map is never stopped"))
+    .collect()
 }
 
 impl Population {

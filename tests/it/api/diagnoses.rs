@@ -488,3 +488,54 @@ async fn an_upload_with_tach_channels_is_diagnosed_as_a_run_up() {
     assert_eq!(problem["field"], "tach.lp.channel", "{problem}");
     server.stop().await;
 }
+
+/// Upload parts named by sensor (`7x`) are the record's further channels: checked as the
+/// JSON body's `channels` are, each error under `channels[k]`.
+#[tokio::test]
+async fn upload_parts_named_by_sensor_are_further_channels() {
+    let mut server = TestServer::start("diagnose-sensor-parts", |_| {}).await;
+    let signal: Vec<f64> = (0..4000).map(|n| (n as f64 * 0.2).sin() * 1e-6).collect();
+    let csv = |samples: &[f64]| -> String { samples.iter().map(|x| format!("{x}\n")).collect() };
+    for (part, samples, status, field, words) in [
+        (
+            "12x",
+            &signal[..],
+            422,
+            "channels[1].node",
+            "no node with id 12",
+        ),
+        (
+            "7x",
+            &signal[..3000],
+            422,
+            "channels[1].samples",
+            "3000 samples",
+        ),
+        ("7z", &signal[..], 400, "7z", "not a part this upload takes"),
+    ] {
+        let form = Form::new()
+            .part("file", Part::text(csv(&signal)).file_name("7y.csv"))
+            .part(part, Part::text(csv(samples)).file_name("other.csv"))
+            .text("sample_rate_hz", "1000")
+            .text("n1_rpm", "2400")
+            .text("n2_rpm", "3720")
+            .text("node", "7")
+            .text("preset", "dual-rotor-rig");
+        let response = server
+            .client
+            .post(server.url("/v1/diagnoses"))
+            .multipart(form)
+            .send()
+            .await
+            .unwrap();
+        let code = response.status().as_u16();
+        let problem: Value = response.json().await.unwrap();
+        assert_eq!(code, status, "{part}: {problem}");
+        assert_eq!(problem["field"], field, "{problem}");
+        assert!(
+            problem["detail"].as_str().unwrap().contains(words),
+            "{problem}"
+        );
+    }
+    server.stop().await;
+}
