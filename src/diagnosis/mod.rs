@@ -188,6 +188,85 @@ pub struct DiagnosisReport {
     /// per window of speed. Then the fields above are those of the whole record.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub runup: Option<runup::RunupReport>,
+    /// What makes the report doubtful although it could be made: measured speeds (given or
+    /// estimated) that explain almost none of the peaks' energy, or given ones that look
+    /// swapped. Always present; empty when there is nothing to warn of. A client should not
+    /// act on a verdict that carries a warning without checking the inputs it names. (Speeds
+    /// whose lines lie above the spectrum's top are refused, not warned of.)
+    #[serde(default)]
+    pub warnings: Vec<ReportWarning>,
+}
+
+/// A doubt about a report's inputs: its code, the request field, and what was found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ReportWarning {
+    pub code: WarningCode,
+    /// The request field the warning is about (`n1_rpm`).
+    pub field: String,
+    /// What was found, with its numbers, and what to check.
+    pub message: String,
+}
+
+/// What a warning is about. Stable: a client may match on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum WarningCode {
+    /// The speeds' combination grid carries less than [`MIN_EXPLAINED_ENERGY`] of the peaks'
+    /// energy: the speeds are likely wrong (a unit, a factor of ten, another operating point),
+    /// and the labels and the verdict with them.
+    SpeedsExplainLittle,
+    /// Given N1 (LP) above N2 (HP): in a dual-rotor engine the HP rotor turns faster, and N1
+    /// is the LP rotor's speed (the system's first rotor). Swapped speeds swap every label.
+    SpeedsSwapped,
+}
+
+/// Below this share of the peaks' energy on their combination grid, speeds get a
+/// [`WarningCode::SpeedsExplainLittle`] warning. Right speeds explain 0.95 to 1 of a rig
+/// record's energy; ten times or a tenth of them, under 0.04.
+pub const MIN_EXPLAINED_ENERGY: f64 = 0.25;
+
+/// The warnings of measured speeds (nominal or estimated; exact ones are a simulation's own).
+fn speed_warnings(
+    source: &SpeedSource,
+    speeds: &ShaftSpeeds,
+    explained: f64,
+) -> Vec<ReportWarning> {
+    let mut warnings = Vec::new();
+    if matches!(source, SpeedSource::Exact { .. }) {
+        return warnings;
+    }
+    if explained < MIN_EXPLAINED_ENERGY {
+        let given = match source {
+            SpeedSource::Estimate => "estimated",
+            _ => "given",
+        };
+        warnings.push(ReportWarning {
+            code: WarningCode::SpeedsExplainLittle,
+            field: "n1_rpm".to_owned(),
+            message: format!(
+                "the {given} speeds N1 = {:.1} rpm and N2 = {:.1} rpm explain {:.1}% of the peaks' energy (under {:.0}%): they are likely not the record's; check n1_rpm and n2_rpm (their unit is rpm) before trusting the labels and the verdict",
+                speeds.n1_hz * 60.0,
+                speeds.n2_hz * 60.0,
+                100.0 * explained,
+                100.0 * MIN_EXPLAINED_ENERGY
+            ),
+        });
+    }
+    if matches!(source, SpeedSource::Nominal { .. }) && speeds.n1_hz.abs() > speeds.n2_hz.abs() {
+        warnings.push(ReportWarning {
+            code: WarningCode::SpeedsSwapped,
+            field: "n1_rpm".to_owned(),
+            message: format!(
+                "N1 = {:.1} rpm is above N2 = {:.1} rpm: N1 is the LP rotor's speed, and the LP rotor is the slower; if the speeds are swapped, every label is",
+                speeds.n1_hz * 60.0,
+                speeds.n2_hz * 60.0
+            ),
+        });
+    }
+    warnings
 }
 
 /// One sensor's verdict, beside the verdict of every sensor together.
@@ -417,5 +496,6 @@ pub fn diagnose_spectrum(
         verdict,
         channel_verdicts: Vec::new(),
         runup: None,
+        warnings: speed_warnings(&options.speeds, &speeds, explained_energy),
     })
 }

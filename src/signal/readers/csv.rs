@@ -6,10 +6,17 @@
 //!   would be taken for the delimiter).
 //! - Blank lines and lines starting with `#` are skipped.
 //! - The first row is a header when any of its cells is not a number.
-//! - The first column is time, in seconds, when its header starts with `t` (`t`, `time`,
-//!   `time_s`), or, with no header and two or more columns, when it rises strictly over the
-//!   whole file. Its steps must then be uniform (each within 1% of the mean step), and the
-//!   sample rate is one over the mean step.
+//! - With two or more columns, the first is time, in seconds, when its values say so, whatever
+//!   its header (`time`, `Zeit`, `seconds`, `x` or none): when they never fall and end above
+//!   where they start. Its steps must then be uniform, each within
+//!   [`TIME_STEP_TOLERANCE`] (1%) of the mean step, and the sample rate is one over the mean
+//!   step; a rising column with an uneven step is refused, naming the column and the row.
+//!   A first column that counts samples (integers rising by exactly 1) is a sample index: it
+//!   is not read as a signal, and the rate must be given. A first column headed as time
+//!   ([`names_time`]: `t`, `time…`, `zeit…`, `sec…`, `s`) that falls somewhere is refused,
+//!   naming the row; any other first column is a value column.
+//! - A file with several value columns is read at the one asked for (by header or by index):
+//!   without one it is refused with the list of its columns, never guessed.
 
 use super::recording::{RecordedChannel, Recording};
 use super::{ReadError, ReadOptions, channel_index};
@@ -136,12 +143,15 @@ fn read_table(bytes: &[u8], options: &ReadOptions) -> Result<Table, ReadError> {
     }
     let column = |c: usize| table.iter().skip(c).step_by(columns).copied();
 
-    let has_time = columns >= 2
-        && match &header {
-            Some(names) => names[0].to_ascii_lowercase().starts_with('t'),
-            None => column(0).zip(column(0).skip(1)).all(|(a, b)| b > a),
-        };
-    let first_value = usize::from(has_time);
+    let first = match columns {
+        1 => FirstColumn::Values,
+        _ => first_column(
+            header.as_ref().map(|h| h[0].as_str()),
+            &column(0).collect::<Vec<_>>(),
+            &row_numbers,
+        )?,
+    };
+    let first_value = usize::from(first != FirstColumn::Values);
     let value_names: Vec<String> = (first_value..columns)
         .map(|c| {
             header
@@ -150,13 +160,9 @@ fn read_table(bytes: &[u8], options: &ReadOptions) -> Result<Table, ReadError> {
         })
         .collect();
 
-    let rate = if has_time {
-        Some(time_column_rate(
-            &column(0).collect::<Vec<_>>(),
-            &row_numbers,
-        )?)
-    } else {
-        None
+    let rate = match first {
+        FirstColumn::Time { sample_rate_hz } => Some(sample_rate_hz),
+        FirstColumn::SampleIndex | FirstColumn::Values => None,
     };
     let columns_read = (first_value..columns)
         .map(|c| column(c).collect())
@@ -175,6 +181,11 @@ pub(super) fn read(
 ) -> Result<(Vec<f64>, Option<f64>, String), ReadError> {
     let mut table = read_table(bytes, options)?;
     let chosen = match options.channel.as_deref() {
+        None if table.names.len() > 1 => {
+            return Err(ReadError::ChannelNeeded {
+                available: table.names,
+            });
+        }
         None => 0,
         Some(name) => match table.names.iter().position(|n| n == name) {
             Some(k) => k,
@@ -219,22 +230,70 @@ pub(super) fn read_recording(bytes: &[u8], options: &ReadOptions) -> Result<Reco
     Ok(Recording { channels })
 }
 
-/// One over the mean step of a time column, after checking that every step is within 1% of
-/// the mean.
-fn time_column_rate(times: &[f64], rows: &[usize]) -> Result<f64, ReadError> {
-    if times.len() < 2 {
-        return Err(ReadError::MissingSampleRate);
+/// The most a time column's step may differ from its mean step, as a fraction of the mean.
+const TIME_STEP_TOLERANCE: f64 = 0.01;
+
+/// What a file's first column holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum FirstColumn {
+    /// Time, s, at this rate.
+    Time { sample_rate_hz: f64 },
+    /// Sample numbers (0, 1, 2, …): no rate of their own.
+    SampleIndex,
+    /// A signal like the others.
+    Values,
+}
+
+/// Whether a header names time: `t`, `s`, or one starting `time`, `zeit`, `sec` or `t_`,
+/// `t [`, `t(` (a unit after it), in any case.
+fn names_time(header: &str) -> bool {
+    let header = header.trim().to_lowercase();
+    ["time", "zeit", "sec", "t_", "t [", "t[", "t (", "t("]
+        .iter()
+        .any(|p| header.starts_with(p))
+        || header == "t"
+        || header == "s"
+}
+
+/// The first column read by its values (see the module's doc); `header` is its header cell.
+fn first_column(
+    header: Option<&str>,
+    values: &[f64],
+    rows: &[usize],
+) -> Result<FirstColumn, ReadError> {
+    let name = header.map_or_else(|| "1".to_owned(), str::to_owned);
+    let falls = values.windows(2).position(|pair| pair[1] < pair[0]);
+    let rises = values.len() >= 2 && values[values.len() - 1] > values[0];
+    match falls {
+        None if rises => {}
+        Some(k) if header.is_some_and(names_time) => {
+            return Err(ReadError::TimeNotRising {
+                column: name,
+                row: rows[k + 1],
+                from: values[k],
+                to: values[k + 1],
+            });
+        }
+        _ => return Ok(FirstColumn::Values),
     }
-    let mean_step = (times[times.len() - 1] - times[0]) / (times.len() - 1) as f64;
-    for (k, pair) in times.windows(2).enumerate() {
+    let counts_samples = values.windows(2).all(|pair| pair[1] - pair[0] == 1.0)
+        && values.iter().all(|v| v.fract() == 0.0);
+    if counts_samples && !header.is_some_and(names_time) {
+        return Ok(FirstColumn::SampleIndex);
+    }
+    let mean_step = (values[values.len() - 1] - values[0]) / (values.len() - 1) as f64;
+    for (k, pair) in values.windows(2).enumerate() {
         let step = pair[1] - pair[0];
-        if mean_step <= 0.0 || (step - mean_step).abs() > 0.01 * mean_step {
+        if (step - mean_step).abs() > TIME_STEP_TOLERANCE * mean_step {
             return Err(ReadError::NonUniformTime {
+                column: name,
                 row: rows[k + 1],
                 step,
                 mean_step,
             });
         }
     }
-    Ok(1.0 / mean_step)
+    Ok(FirstColumn::Time {
+        sample_rate_hz: 1.0 / mean_step,
+    })
 }

@@ -96,7 +96,8 @@ pub struct ReadOptions {
     /// The sample rate, Hz, when the file does not carry one (or to check the one it carries).
     pub sample_rate_hz: Option<f64>,
     /// The channel: a column name (CSV header), or an index counting value columns (CSV) or
-    /// channels (WAV) from 0. Default: the first.
+    /// channels (WAV) from 0. Needed when the file has several; a file of one channel is
+    /// read at it.
     pub channel: Option<String>,
     /// The finest frequency resolution asked for, Hz: the signal must be at least
     /// sample rate / resolution samples long.
@@ -154,13 +155,28 @@ pub enum ReadError {
     #[error("sample {index}: {value} is not a finite number")]
     NotFiniteSample { index: usize, value: f64 },
     #[error(
-        "row {row}: the time column steps by {step} s where its mean step is {mean_step} s; the samples must be uniform"
+        "row {row}: the time column steps by {step} s where its mean step is {mean_step} s; the samples must be uniform, each step within 1% of the mean (column {column:?}, read as time because it rises through the file)"
     )]
     NonUniformTime {
+        /// The column's header, or its number from 1 without one.
+        column: String,
         row: usize,
         step: f64,
         mean_step: f64,
     },
+    #[error(
+        "row {row}: the time column {column:?} falls from {from} s to {to} s; time must rise through the file"
+    )]
+    TimeNotRising {
+        column: String,
+        row: usize,
+        from: f64,
+        to: f64,
+    },
+    #[error(
+        "channel: the file has {} channels, {available:?}; say which one to read (by name, or by index from 0)", available.len()
+    )]
+    ChannelNeeded { available: Vec<String> },
     #[error(
         "{samples} samples at {sample_rate_hz} Hz resolve {resolution_hz} Hz at best; {needed} are needed for the {asked_hz} Hz asked"
     )]
@@ -225,6 +241,7 @@ impl ReadError {
             | Self::BadSampleRate { .. }
             | Self::SampleRateConflict { .. } => "sample_rate_hz",
             Self::UnknownChannel { .. }
+            | Self::ChannelNeeded { .. }
             | Self::ChannelOutOfRange { .. }
             | Self::AmbiguousChannel { .. } => "channel",
             Self::TooFewSamples { .. } | Self::BadResolution { .. } => "resolution_hz",

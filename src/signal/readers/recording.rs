@@ -59,10 +59,17 @@ impl Recording {
     }
 
     /// The channel asked for: by qualified name (`group/name`), by name when only one channel
-    /// has it, or by index from 0. `None` is the first.
+    /// has it, or by index from 0. `None` is the only channel; with several it is refused,
+    /// listing them.
     pub fn channel(&self, asked: Option<&str>) -> Result<&RecordedChannel, ReadError> {
         let Some(asked) = asked else {
-            return self.channels.first().ok_or(ReadError::Empty);
+            return match &self.channels[..] {
+                [] => Err(ReadError::Empty),
+                [only] => Ok(only),
+                _ => Err(ReadError::ChannelNeeded {
+                    available: self.names(),
+                }),
+            };
         };
         if let Some(c) = self.channels.iter().find(|c| c.qualified_name() == asked) {
             return Ok(c);

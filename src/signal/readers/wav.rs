@@ -21,6 +21,11 @@ pub(super) fn read(
     let spec = reader.spec();
     let channels = usize::from(spec.channels);
     let chosen = match options.channel.as_deref() {
+        None if channels > 1 => {
+            return Err(ReadError::ChannelNeeded {
+                available: (0..channels).map(|c| c.to_string()).collect(),
+            });
+        }
         None => 0,
         Some(name) => channel_index(Some(name)).ok_or_else(|| ReadError::UnknownChannel {
             name: name.to_owned(),

@@ -9,4 +9,5 @@ mod readers;
 pub(crate) mod runup;
 mod sequential;
 mod signals;
+mod speed_warnings;
 mod verdict_matrix;

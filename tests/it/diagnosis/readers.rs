@@ -47,7 +47,23 @@ fn csv_time_column_gives_the_rate_and_channels_are_chosen_by_name_or_index() {
     for n in 0..100 {
         text += &format!("{:.6},{},{}\n", n as f64 / 2000.0, n, -(n as f64));
     }
-    let first = csv_read(&text, &options()).unwrap();
+    // Two value columns: which one is not guessed.
+    let unchosen = csv_read(&text, &options()).unwrap_err();
+    assert_eq!(
+        unchosen,
+        ReadError::ChannelNeeded {
+            available: vec!["probe x".into(), "probe_y".into()]
+        }
+    );
+    assert_eq!(unchosen.field(), "channel");
+    let first = csv_read(
+        &text,
+        &ReadOptions {
+            channel: Some("probe x".into()),
+            ..options()
+        },
+    )
+    .unwrap();
     assert!((first.sample_rate_hz - 2000.0).abs() < 1e-6);
     assert_eq!(first.channel, "probe x");
     assert_eq!(first.samples[3], 3.0);
@@ -70,9 +86,13 @@ fn csv_time_column_gives_the_rate_and_channels_are_chosen_by_name_or_index() {
     .unwrap();
     assert_eq!(by_index.samples, by_name.samples);
     // A given rate that agrees is fine; one that does not is an error.
-    assert!(csv_read(&text, &with_rate(2000.0)).is_ok());
+    let at = |rate: f64| ReadOptions {
+        channel: Some("probe_y".into()),
+        ..with_rate(rate)
+    };
+    assert!(csv_read(&text, &at(2000.0)).is_ok());
     assert_eq!(
-        csv_read(&text, &with_rate(1000.0)).unwrap_err(),
+        csv_read(&text, &at(1000.0)).unwrap_err(),
         ReadError::SampleRateConflict {
             given: 1000.0,
             file: first.sample_rate_hz
@@ -122,6 +142,118 @@ fn csv_two_columns_without_header_first_rising_is_time() {
     let signal = csv_read(&text, &options()).unwrap();
     assert!((signal.sample_rate_hz - 100.0).abs() < 1e-9);
     assert_eq!(signal.samples[4], 1.0);
+}
+
+/// A time column at 2 kHz and one value column, headed `header` (none when `None`), with the
+/// first `extra` rows' time steps as they are and row `uneven` (a data row, from 0) late.
+fn timed_csv(header: Option<&str>, uneven: Option<usize>) -> String {
+    let mut text = header.map_or_else(String::new, |h| format!("{h},probe\n"));
+    for n in 0..200 {
+        let late = if Some(n) == uneven { 0.3 } else { 0.0 };
+        let t = (n as f64 + late) / 2000.0;
+        text += &format!("{t:.7},{}\n", (n as f64 * 0.9).sin());
+    }
+    text
+}
+
+#[test]
+fn a_csv_time_column_is_found_by_its_values_whatever_its_header() {
+    for header in [
+        Some("Zeit"),
+        Some("seconds"),
+        Some("x"),
+        Some("time [s]"),
+        None,
+    ] {
+        let text = timed_csv(header, None);
+        let signal = csv_read(&text, &options()).unwrap_or_else(|e| panic!("{header:?}: {e}"));
+        assert!(
+            (signal.sample_rate_hz - 2000.0).abs() < 1e-6,
+            "{header:?}: {}",
+            signal.sample_rate_hz
+        );
+        // The time column is not the signal: the value column is, and it is the only one.
+        assert_eq!(signal.samples.len(), 200, "{header:?}");
+        assert!(
+            (signal.samples[3] - 2.7f64.sin()).abs() < 1e-12,
+            "{header:?}"
+        );
+        assert_eq!(
+            signal.channel,
+            if header.is_some() { "probe" } else { "0" },
+            "{header:?}"
+        );
+        // A rate given beside it is checked against it.
+        assert!(matches!(
+            csv_read(&text, &with_rate(1000.0)),
+            Err(ReadError::SampleRateConflict { .. })
+        ));
+    }
+}
+
+#[test]
+fn a_rising_but_uneven_time_column_is_refused_naming_the_column_and_the_row() {
+    for (header, column) in [(Some("Zeit"), "Zeit"), (Some("x"), "x"), (None, "1")] {
+        // Data row 57 (0-based) is 0.3 of a step late: line 58 without a header, 59 with.
+        let error = csv_read(&timed_csv(header, Some(57)), &with_rate(2000.0)).unwrap_err();
+        let row = if header.is_some() { 59 } else { 58 };
+        match &error {
+            ReadError::NonUniformTime {
+                column: named,
+                row: at,
+                ..
+            } => {
+                assert_eq!(named, column, "{error}");
+                assert_eq!(*at, row, "{error}");
+            }
+            other => panic!("{header:?}: {other:?}"),
+        }
+        let message = error.to_string();
+        assert!(
+            message.contains(&format!("row {row}")) && message.contains(&format!("{column:?}")),
+            "{message}"
+        );
+    }
+}
+
+#[test]
+fn a_column_headed_as_time_that_falls_is_refused_and_other_columns_are_values() {
+    // Headed time, but it falls at data row 10 (line 12): refused, not read as a signal.
+    let mut text = String::from("time,probe\n");
+    for n in 0..100 {
+        let t = if n == 10 { 0.0 } else { n as f64 / 1000.0 };
+        text += &format!("{t},{}\n", (n as f64).sin());
+    }
+    let error = csv_read(&text, &options()).unwrap_err();
+    assert!(
+        matches!(&error, ReadError::TimeNotRising { column, row: 12, .. } if column == "time"),
+        "{error:?}"
+    );
+    // `tacho` starts with t but is a signal like the others: two value columns, none chosen.
+    let mut text = String::from("tacho,probe\n");
+    for n in 0..100 {
+        text += &format!("{},{}\n", (n % 7) as f64, (n as f64).sin());
+    }
+    assert_eq!(
+        csv_read(&text, &with_rate(1000.0)),
+        Err(ReadError::ChannelNeeded {
+            available: vec!["tacho".into(), "probe".into()]
+        })
+    );
+    // A sample counter (0, 1, 2, …) is no time column and no signal: the rate must be given.
+    let mut text = String::from("sample,probe\n");
+    for n in 0..100 {
+        text += &format!("{n},{}\n", (n as f64).sin());
+    }
+    assert_eq!(
+        csv_read(&text, &options()),
+        Err(ReadError::MissingSampleRate)
+    );
+    let signal = csv_read(&text, &with_rate(1000.0)).unwrap();
+    assert_eq!(
+        (signal.channel.as_str(), signal.samples.len()),
+        ("probe", 100)
+    );
 }
 
 fn wav_bytes(
@@ -175,7 +307,21 @@ fn wav_pcm_and_float_channels_with_the_header_rate() {
             "{bits} bit: {}",
             right.samples[10]
         );
-        let left = read_signal(&bytes, Format::Wav, &options()).unwrap();
+        assert_eq!(
+            read_signal(&bytes, Format::Wav, &options()),
+            Err(ReadError::ChannelNeeded {
+                available: vec!["0".into(), "1".into()]
+            })
+        );
+        let left = read_signal(
+            &bytes,
+            Format::Wav,
+            &ReadOptions {
+                channel: Some("0".into()),
+                ..options()
+            },
+        )
+        .unwrap();
         assert!(
             (left.samples[50] - 0.25).abs() < 1e-4,
             "{bits} bit: {}",
