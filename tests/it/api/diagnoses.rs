@@ -169,6 +169,45 @@ async fn a_multipart_csv_is_diagnosed() {
     server.stop().await;
 }
 
+/// An upload of several value columns names the one to read: without `channel` it is
+/// refused (422, field `channel`) with the list of columns, never guessed; its time column
+/// is found by its values, whatever its header.
+#[tokio::test]
+async fn a_multipart_csv_of_several_columns_needs_its_channel() {
+    let mut server = TestServer::start("diagnose-csv-columns", |_| {}).await;
+    let csv: String = std::iter::once("Zeit,probe_a,probe_b\n".to_owned())
+        .chain(
+            rig_signal()
+                .iter()
+                .enumerate()
+                .map(|(n, x)| format!("{:.4},{x:e},{x:e}\n", n as f64 / RATE)),
+        )
+        .collect();
+    let post = |channel: Option<&str>| {
+        let mut form = Form::new().part(
+            "file",
+            Part::bytes(csv.clone().into_bytes()).file_name("run.csv"),
+        );
+        if let Some(channel) = channel {
+            form = form.text("channel", channel.to_owned());
+        }
+        server
+            .client
+            .post(server.url("/v1/diagnoses"))
+            .multipart(form)
+            .send()
+    };
+    let refused = post(None).await.unwrap();
+    let problem = super::errors::problem(refused, 422).await;
+    assert_eq!(problem["field"], "channel");
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.contains("[\"probe_a\", \"probe_b\"]"), "{detail}");
+    let chosen = post(Some("probe_b")).await.unwrap();
+    assert_eq!(chosen.status(), 200);
+    check_report(&chosen.json().await.unwrap());
+    server.stop().await;
+}
+
 #[tokio::test]
 async fn a_multipart_wav_is_diagnosed() {
     let mut server = TestServer::start("diagnose-wav", |_| {}).await;

@@ -289,6 +289,79 @@ fn diagnose_prints_speeds_labelled_peaks_and_a_verdict() {
     assert_eq!(same["verdict"]["indicator"], 0.0);
 }
 
+/// Table 2's record with its time column headed `header` and a second value column, or
+/// without a header at all.
+fn table_2_csv_headed(header: Option<&str>, second_column: bool) -> String {
+    let mut rows = table_2_csv()
+        .lines()
+        .skip(1)
+        .map(str::to_owned)
+        .collect::<Vec<_>>();
+    if second_column {
+        for (n, row) in rows.iter_mut().enumerate() {
+            *row += &format!(",{:.6}", (n as f64 * 0.1).sin());
+        }
+    }
+    let head = header.map(|h| {
+        let extra = if second_column { ",probe_b" } else { "" };
+        format!("{h},displacement{extra}\n")
+    });
+    head.unwrap_or_default() + &rows.join("\n") + "\n"
+}
+
+#[test]
+fn diagnose_finds_the_time_column_by_its_values_and_asks_for_a_channel() {
+    for header in [Some("Zeit"), Some("seconds"), Some("x"), None] {
+        let path = temp_file(
+            &format!("{header:?}.csv"),
+            &table_2_csv_headed(header, false),
+        );
+        let output = rotordiag(&["diagnose", path.to_str().unwrap(), "--max-order", "3"]);
+        std::fs::remove_file(&path).ok();
+        assert!(output.status.success(), "{header:?}: {}", stderr(&output));
+        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        // Table 2's speeds: 33.89 and 51.89 Hz, so the rate is the time column's 1 kHz and
+        // the column diagnosed is the displacement, not the time.
+        let n1 = report["speeds"]["n1_hz"].as_f64().unwrap();
+        assert!((n1 - 33.89).abs() < 0.1, "{header:?}: N1 {n1} Hz");
+        let labels: Vec<&str> = report["peaks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["label"].as_str().unwrap())
+            .collect();
+        assert!(labels.contains(&"N2-N1"), "{header:?}: {labels:?}");
+    }
+    // Two value columns and no --channel: refused, listing them; given one, read.
+    let path = temp_file("two.csv", &table_2_csv_headed(Some("Zeit"), true));
+    let refused = rotordiag(&["diagnose", path.to_str().unwrap()]);
+    let chosen = rotordiag(&[
+        "diagnose",
+        path.to_str().unwrap(),
+        "--channel",
+        "displacement",
+    ]);
+    // Time that is monotonic but uneven: refused, naming the column and the row.
+    let uneven = table_2_csv_headed(Some("Zeit"), false).replacen("\n0.010,", "\n0.0106,", 1);
+    let uneven_path = temp_file("uneven.csv", &uneven);
+    let uneven_out = rotordiag(&["diagnose", uneven_path.to_str().unwrap()]);
+    std::fs::remove_file(&path).ok();
+    std::fs::remove_file(&uneven_path).ok();
+    assert!(!refused.status.success());
+    let message = stderr(&refused);
+    assert!(
+        message.contains("channel:") && message.contains("[\"displacement\", \"probe_b\"]"),
+        "{message}"
+    );
+    assert!(chosen.status.success(), "{}", stderr(&chosen));
+    assert!(!uneven_out.status.success());
+    let message = stderr(&uneven_out);
+    assert!(
+        message.contains("row 12") && message.contains("\"Zeit\""),
+        "{message}"
+    );
+}
+
 #[test]
 fn diagnose_refuses_bad_files_on_stderr() {
     let short = temp_file("short.csv", "1\n2\n3\n");
