@@ -5,7 +5,8 @@
 //!   …), so that the document served is the contract of this very server (the checked-in
 //!   `openapi/openapi.json` carries the defaults);
 //! - the preset names, as an enum;
-//! - that a job names exactly one of `preset` and `system`;
+//! - that a job, and a machine, names exactly one of `preset` and `system`;
+//! - the lowest sample rate a record of the longest time allowed takes (16 samples in it);
 //! - a named component for every variant of a `oneOf`, so that client generators can name
 //!   them (`SpeedSweepRange`, `SupportNode`, …), and a bearing as a `oneOf` of its kinds
 //!   (`BearingBall`, `BearingLinear`) rather than an `allOf` of itself and its kind.
@@ -28,7 +29,7 @@ pub fn document(mut api: Value, config: &ServiceConfig) -> Value {
     name_variants(schemas);
     name_presets(schemas);
     apply_limits(schemas, config);
-    for job in ["SimulationJobRequest", "CascadeJobRequest"] {
+    for job in ["SimulationJobRequest", "CascadeJobRequest", "MachineSpec"] {
         preset_or_system(schemas, job);
     }
     distribute_union(schemas, "Bearing", "BearingKind");
@@ -49,6 +50,7 @@ fn name_presets(schemas: &mut Map<String, Value>) {
         "SimulationJobRequest",
         "CascadeJobRequest",
         "DiagnosisJsonRequest",
+        "MachineSpec",
     ] {
         let field = &mut schemas[name]["properties"]["preset"];
         let description = field["description"].clone();
@@ -199,6 +201,9 @@ fn apply_limits(schemas: &mut Map<String, Value>, config: &ServiceConfig) {
         let field = |name: &str| format!("{job}/properties/{name}");
         limits.push((field("transient_time"), "maximum", simulated.clone()));
         limits.push((field("record_time"), "maximum", simulated.clone()));
+        // A record holds at least 16 samples in at most the longest record allowed.
+        let lowest_rate = crate::simulation::MIN_SAMPLES_PER_CHANNEL / config.max_simulated_seconds;
+        limits.push((field("sample_rate_hz"), "minimum", json!(lowest_rate)));
         limits.push((field("channels"), "maxItems", json!(config.max_channels)));
     }
     for (pointer, key, value) in limits {

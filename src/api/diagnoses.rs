@@ -169,8 +169,8 @@ pub struct DiagnosisUpload {
     /// As in a JSON body.
     #[schema(nullable = false)]
     preset: Option<String>,
-    /// As in a JSON body: the rotor system as JSON text.
-    #[schema(nullable = false)]
+    /// As in a JSON body: the rotor system, a JSON part (its text is read as JSON).
+    #[schema(value_type = Option<crate::model::RotorSystem>, nullable = false)]
     system: Option<String>,
     /// As in a JSON body.
     #[schema(nullable = false)]

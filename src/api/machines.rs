@@ -162,12 +162,13 @@ pub struct MachineList {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MachinePatch {
-    #[schema(min_length = 1, max_length = 100)]
+    #[schema(schema_with = crate::machines::schema::patch_name)]
     pub name: Option<String>,
     pub preset: Option<String>,
     pub system: Option<RotorSystem>,
     #[schema(min_items = 1, max_items = 32)]
     pub sensors: Option<Vec<Sensor>>,
+    #[schema(schema_with = crate::machines::schema::patch_tags)]
     pub tags: Option<BTreeMap<String, String>>,
     pub operating_range: Option<OperatingRange>,
 }

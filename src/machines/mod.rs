@@ -37,7 +37,7 @@ pub const MAX_NAME_LENGTH: usize = 100;
 #[serde(deny_unknown_fields)]
 pub struct Sensor {
     /// Its name on the machine, unique there (`7y`, `lp-fan-vertical`).
-    #[cfg_attr(feature = "openapi", schema(min_length = 1, max_length = 100))]
+    #[cfg_attr(feature = "openapi", schema(schema_with = schema::sensor_name))]
     pub name: String,
     /// The model node it measures.
     pub node: u32,
@@ -135,7 +135,7 @@ impl OperatingRange {
 #[serde(deny_unknown_fields)]
 pub struct MachineSpec {
     /// A human name, unique among the machines (`rig-3`, `engine 1207 test cell B`).
-    #[cfg_attr(feature = "openapi", schema(min_length = 1, max_length = 100))]
+    #[cfg_attr(feature = "openapi", schema(schema_with = schema::machine_name))]
     pub name: String,
     /// The rotor system as a preset name (`dual-rotor-rig`), with the preset's uncertainty.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -148,6 +148,7 @@ pub struct MachineSpec {
     pub sensors: Vec<Sensor>,
     /// Free-form tags: site, fleet, serial number.
     #[serde(default)]
+    #[cfg_attr(feature = "openapi", schema(schema_with = schema::tags))]
     pub tags: BTreeMap<String, String>,
     /// Where it runs; none, and any speeds are taken.
     #[serde(default)]
@@ -331,6 +332,107 @@ const FORMAT_CHARACTERS: [(u32, u32); 21] = [
     (0xE0001, 0xE0001),
     (0xE0020, 0xE007F),
 ];
+
+/// The schemas of names and tags as [`MachineSpec::check`] takes them, for the document:
+/// what the service refuses, stated (1 to [`MAX_NAME_LENGTH`] characters, not blank, no
+/// control or format character; at most [`MAX_TAGS`] tags).
+#[cfg(feature = "openapi")]
+pub mod schema {
+    use utoipa::openapi::schema::{Object, ObjectBuilder, SchemaType, Type};
+
+    use super::{FORMAT_CHARACTERS, MAX_NAME_LENGTH, MAX_TAGS};
+
+    /// A regular-expression class of the characters a name may hold: none of the control
+    /// (Cc) or format (Cf) characters. Astral ones are written as themselves.
+    fn allowed() -> String {
+        let mut class = String::from("^\\x00-\\x1f\\x7f-\\x9f");
+        for (first, last) in FORMAT_CHARACTERS {
+            for code in [first, last] {
+                match char::from_u32(code) {
+                    Some(c) if code > 0xFFFF => class.push(c),
+                    _ => class += &format!("\\u{code:04x}"),
+                }
+                if first == last {
+                    break;
+                }
+                if code == first {
+                    class.push('-');
+                }
+            }
+        }
+        class
+    }
+
+    /// Text that may be empty, without control or format characters (a tag's value).
+    fn text(nullable: bool, min_length: usize, pattern: String) -> ObjectBuilder {
+        let kind = if nullable {
+            SchemaType::from_iter([Type::String, Type::Null])
+        } else {
+            SchemaType::Type(Type::String)
+        };
+        ObjectBuilder::new()
+            .schema_type(kind)
+            .min_length((min_length > 0).then_some(min_length))
+            .max_length(Some(MAX_NAME_LENGTH))
+            .pattern(Some(pattern))
+    }
+
+    /// A name: 1 to 100 characters, at least one not white space, none a control or format
+    /// character (it is trimmed and put in NFC before it is checked).
+    fn name_builder(nullable: bool) -> ObjectBuilder {
+        let class = allowed();
+        text(nullable, 1, format!("^[{class}]*[{class}\\s][{class}]*$"))
+    }
+
+    /// A machine's name.
+    pub fn machine_name() -> Object {
+        name_builder(false).description(Some(MACHINE_NAME)).build()
+    }
+
+    /// A sensor's name.
+    pub fn sensor_name() -> Object {
+        name_builder(false)
+            .description(Some(
+                "Its name on the machine, unique there (`7y`, `lp-fan-vertical`).",
+            ))
+            .build()
+    }
+
+    /// A machine's name in a patch: absent or null leaves it as it is.
+    pub fn patch_name() -> Object {
+        name_builder(true).description(Some(MACHINE_NAME)).build()
+    }
+
+    const MACHINE_NAME: &str =
+        "A human name, unique among the machines (`rig-3`, `engine 1207 test cell B`).";
+
+    fn tags_builder(nullable: bool) -> ObjectBuilder {
+        let kind = if nullable {
+            SchemaType::from_iter([Type::Object, Type::Null])
+        } else {
+            SchemaType::Type(Type::Object)
+        };
+        let value = text(false, 0, format!("^[{}]*$", allowed())).build();
+        ObjectBuilder::new()
+            .schema_type(kind)
+            .description(Some(
+                "Free-form tags: site, fleet, serial number. Keys are names (1 to 100 characters, not blank, no control or format character), values at most 100 characters of the same kind; at most 32 tags.",
+            ))
+            .additional_properties(Some(utoipa::openapi::schema::Schema::Object(value)))
+            .property_names(Some(name_builder(false).build()))
+            .max_properties(Some(MAX_TAGS))
+    }
+
+    /// A machine's tags.
+    pub fn tags() -> Object {
+        tags_builder(false).build()
+    }
+
+    /// Tags in a patch: absent or null leaves them as they are.
+    pub fn patch_tags() -> Object {
+        tags_builder(true).build()
+    }
+}
 
 /// Whether `c` is a control (Cc) or format (Cf) character.
 fn is_control_or_format(c: char) -> bool {

@@ -18,9 +18,11 @@ pub struct RotorSystem {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
     /// The rotors. The first is the LP rotor, whose speed is N1; the second, if any, is the HP
-    /// rotor, whose speed is N2.
+    /// rotor, whose speed is N2. At least one.
+    #[cfg_attr(feature = "openapi", schema(min_items = 1))]
     pub rotors: Vec<Rotor>,
-    /// Lumped-mass nodes, two degrees of freedom (x, y) each.
+    /// Lumped-mass nodes, two degrees of freedom (x, y) each. At least one.
+    #[cfg_attr(feature = "openapi", schema(min_items = 1))]
     pub nodes: Vec<Node>,
     /// Linear shaft segments joining two nodes of the same rotor.
     #[serde(default)]
@@ -75,8 +77,10 @@ pub struct Node {
     /// Id of the rotor this node belongs to.
     pub rotor: String,
     /// Mass, kg; must be positive.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub mass: f64,
     /// Absolute viscous damping to the inertial frame, N·s/m.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub damping: f64,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -92,6 +96,7 @@ pub struct ShaftSegment {
     #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 2))]
     pub nodes: [u32; 2],
     /// Lateral stiffness, N/m, the same in x and y.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub stiffness: f64,
 }
 
@@ -103,10 +108,13 @@ pub struct Pedestal {
     /// The pedestal's id (the paper calls its two `w` and `b`).
     pub id: String,
     /// Mass, kg; must be positive.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub mass: f64,
     /// Stiffness to ground, N/m.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub stiffness: f64,
     /// Damping to ground, N·s/m.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub damping: f64,
 }
 
@@ -118,6 +126,7 @@ pub struct Unbalance {
     /// The node carrying the unbalance; its mass is the m in m e ω².
     pub node: u32,
     /// Mass eccentricity e, m.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub eccentricity: f64,
     /// Phase φ at t = 0, rad.
     #[serde(default)]
@@ -162,22 +171,28 @@ pub enum BearingKind {
     /// Deep-groove ball bearing: Hertzian ball contacts with radial clearance (docs/model.md §2.1).
     Ball {
         /// Hertzian contact stiffness C_b, N/m^1.5.
+        #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
         contact_stiffness: f64,
         /// Radial clearance γ0, m.
+        #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
         radial_clearance: f64,
         /// Number of balls N_b; at least one.
         #[cfg_attr(feature = "openapi", schema(minimum = 1))]
         balls: u32,
         /// Inner race radius R_i, m.
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         inner_race_radius: f64,
         /// Outer race radius R_o, m.
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         outer_race_radius: f64,
     },
     /// Linear spring and damper between the races.
     Linear {
         /// Stiffness, N/m.
+        #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
         stiffness: f64,
         /// Damping, N·s/m.
+        #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
         damping: f64,
     },
 }
@@ -188,10 +203,13 @@ pub enum BearingKind {
 #[serde(deny_unknown_fields)]
 pub struct ContactBody {
     /// Young's modulus E, Pa.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub elastic_modulus: f64,
     /// Poisson's ratio ν, between −1 and 0.5.
+    #[cfg_attr(feature = "openapi", schema(minimum = -1.0, maximum = 0.5))]
     pub poisson_ratio: f64,
     /// Radius of curvature R, m.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub radius: f64,
 }
 
@@ -203,17 +221,21 @@ pub struct RubLimiter {
     /// The node that rubs.
     pub node: u32,
     /// Radial clearance δ between the disk and the limiter, m.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub clearance: f64,
     /// The rotating disk: E1, ν1, R1.
     pub disk: ContactBody,
     /// The fixed limiter: E2, ν2, R2.
     pub limiter: ContactBody,
     /// Coefficient of restitution c_e, between 0 and 1.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1.0))]
     pub restitution: f64,
     /// Coulomb friction coefficient f.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub friction_coefficient: f64,
     /// Floor v_min on the impact speed ṙ⁻, m/s (default 1e-4).
     #[serde(default = "default_min_impact_speed")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
     pub min_impact_speed: f64,
 }
 
