@@ -5,7 +5,8 @@
 //!   …), so that the document served is the contract of this very server (the checked-in
 //!   `openapi/openapi.json` carries the defaults);
 //! - the preset names, as an enum;
-//! - that a job, and a machine, names exactly one of `preset` and `system`;
+//! - that a job, and a machine, names exactly one of `preset` and `system`, and that a
+//!   machine's system has two rotors and a rub limiter;
 //! - the lowest sample rate a record of the longest time allowed takes (16 samples in it);
 //! - a named component for every variant of a `oneOf`, so that client generators can name
 //!   them (`SpeedSweepRange`, `SupportNode`, …), and a bearing as a `oneOf` of its kinds
@@ -32,6 +33,7 @@ pub fn document(mut api: Value, config: &ServiceConfig) -> Value {
     for job in ["SimulationJobRequest", "CascadeJobRequest", "MachineSpec"] {
         preset_or_system(schemas, job);
     }
+    machine_system(schemas);
     distribute_union(schemas, "Bearing", "BearingKind");
     // On the named kind, which exists once the union is distributed.
     let balls = json!(config.max_balls_per_bearing);
@@ -105,6 +107,39 @@ fn preset_or_system(schemas: &mut Map<String, Value>, job: &str) {
             ],
         }),
     );
+}
+
+/// A machine's system is judged by the model: two rotors (N1 and N2) and a rub limiter.
+fn machine_system(schemas: &mut Map<String, Value>) {
+    let judged = json!({"properties": {
+        "rotors": {"minItems": 2},
+        "rubs": {"minItems": 1},
+    }});
+    for pointer in [
+        "MachineSpecSystem/properties/system",
+        "MachinePatch/properties/system",
+    ] {
+        let (name, rest) = pointer.split_once('/').expect("a schema and its field");
+        let field = schemas[name]
+            .pointer_mut(&format!("/{rest}"))
+            .expect("the machine has a system");
+        let mut given = field.clone();
+        let description = given
+            .as_object_mut()
+            .and_then(|g| g.remove("description"))
+            .unwrap_or(Value::Null);
+        *field = match given["oneOf"].as_array() {
+            // Nullable (a patch): the system, or null.
+            Some(kinds) => {
+                let system = kinds.iter().find(|k| k["type"] != "null").cloned();
+                json!({"oneOf": [{"allOf": [system, judged]}, {"type": "null"}]})
+            }
+            None => json!({"allOf": [given, judged]}),
+        };
+        if !description.is_null() {
+            field["description"] = description;
+        }
+    }
 }
 
 /// A struct that flattens an enum (`Bearing` with its `BearingKind`, an `allOf` of the enum
