@@ -10,6 +10,7 @@ mod faults;
 mod hostile;
 pub(crate) mod machines;
 mod schema;
+mod schema_rules;
 mod simulations;
 
 use std::path::PathBuf;
