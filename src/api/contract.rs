@@ -5,7 +5,9 @@
 //!   …), so that the document served is the contract of this very server (the checked-in
 //!   `openapi/openapi.json` carries the defaults);
 //! - the preset names, as an enum;
-//! - that a job names exactly one of `preset` and `system`;
+//! - that a job, and a machine, names exactly one of `preset` and `system`, and that a
+//!   machine's system has two rotors and a rub limiter;
+//! - the lowest sample rate a record of the longest time allowed takes (16 samples in it);
 //! - a named component for every variant of a `oneOf`, so that client generators can name
 //!   them (`SpeedSweepRange`, `SupportNode`, …), and a bearing as a `oneOf` of its kinds
 //!   (`BearingBall`, `BearingLinear`) rather than an `allOf` of itself and its kind.
@@ -28,9 +30,10 @@ pub fn document(mut api: Value, config: &ServiceConfig) -> Value {
     name_variants(schemas);
     name_presets(schemas);
     apply_limits(schemas, config);
-    for job in ["SimulationJobRequest", "CascadeJobRequest"] {
+    for job in ["SimulationJobRequest", "CascadeJobRequest", "MachineSpec"] {
         preset_or_system(schemas, job);
     }
+    machine_system(schemas);
     distribute_union(schemas, "Bearing", "BearingKind");
     // On the named kind, which exists once the union is distributed.
     let balls = json!(config.max_balls_per_bearing);
@@ -49,6 +52,7 @@ fn name_presets(schemas: &mut Map<String, Value>) {
         "SimulationJobRequest",
         "CascadeJobRequest",
         "DiagnosisJsonRequest",
+        "MachineSpec",
     ] {
         let field = &mut schemas[name]["properties"]["preset"];
         let description = field["description"].clone();
@@ -103,6 +107,39 @@ fn preset_or_system(schemas: &mut Map<String, Value>, job: &str) {
             ],
         }),
     );
+}
+
+/// A machine's system is judged by the model: two rotors (N1 and N2) and a rub limiter.
+fn machine_system(schemas: &mut Map<String, Value>) {
+    let judged = json!({"properties": {
+        "rotors": {"minItems": 2},
+        "rubs": {"minItems": 1},
+    }});
+    for pointer in [
+        "MachineSpecSystem/properties/system",
+        "MachinePatch/properties/system",
+    ] {
+        let (name, rest) = pointer.split_once('/').expect("a schema and its field");
+        let field = schemas[name]
+            .pointer_mut(&format!("/{rest}"))
+            .expect("the machine has a system");
+        let mut given = field.clone();
+        let description = given
+            .as_object_mut()
+            .and_then(|g| g.remove("description"))
+            .unwrap_or(Value::Null);
+        *field = match given["oneOf"].as_array() {
+            // Nullable (a patch): the system, or null.
+            Some(kinds) => {
+                let system = kinds.iter().find(|k| k["type"] != "null").cloned();
+                json!({"oneOf": [{"allOf": [system, judged]}, {"type": "null"}]})
+            }
+            None => json!({"allOf": [given, judged]}),
+        };
+        if !description.is_null() {
+            field["description"] = description;
+        }
+    }
 }
 
 /// A struct that flattens an enum (`Bearing` with its `BearingKind`, an `allOf` of the enum
@@ -199,6 +236,9 @@ fn apply_limits(schemas: &mut Map<String, Value>, config: &ServiceConfig) {
         let field = |name: &str| format!("{job}/properties/{name}");
         limits.push((field("transient_time"), "maximum", simulated.clone()));
         limits.push((field("record_time"), "maximum", simulated.clone()));
+        // A record holds at least 16 samples in at most the longest record allowed.
+        let lowest_rate = crate::simulation::MIN_SAMPLES_PER_CHANNEL / config.max_simulated_seconds;
+        limits.push((field("sample_rate_hz"), "minimum", json!(lowest_rate)));
         limits.push((field("channels"), "maxItems", json!(config.max_channels)));
     }
     for (pointer, key, value) in limits {

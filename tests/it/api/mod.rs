@@ -11,6 +11,7 @@ mod hostile;
 pub(crate) mod machines;
 mod runups;
 mod schema;
+mod schema_rules;
 mod simulations;
 
 use std::path::PathBuf;
