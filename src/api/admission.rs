@@ -7,7 +7,7 @@ use super::{AppState, ServiceConfig};
 use crate::jobs::JobRequest;
 use crate::model::{BearingKind, RotorSystem};
 use crate::simulation::SimulationRequest;
-use crate::simulation::cost::degrees_of_freedom;
+use crate::simulation::cost::{StepBound, degrees_of_freedom};
 use crate::solver::Method;
 
 /// Checks a rotor system's size against the service's limits. It counts only, in O(n), so it
@@ -44,24 +44,55 @@ pub(super) fn check_size(config: &ServiceConfig, system: &RotorSystem) -> Result
     Ok(())
 }
 
-/// Refuses a job whose estimated wall time is over the service's limit per job.
+/// Refuses a job whose estimated wall time is over the service's limit per job, naming what
+/// bounds its steps: the fixed step, the tolerance, or the system's stiffest mode (then with
+/// its frequency, its body and the stable step it allows).
 pub(super) fn check_cost(config: &ServiceConfig, request: &JobRequest) -> Result<(), ApiError> {
-    let seconds = request.estimated_seconds(config.max_running());
+    let estimate = request.estimate(config.max_running());
+    let seconds = estimate.wall_seconds;
     if seconds <= config.max_job_seconds {
         return Ok(());
     }
+    let stiff = estimate.bound == StepBound::Stiffness;
     let field = match request {
+        _ if stiff => "system",
         JobRequest::Simulation { simulation, .. } if simulation.solver.method == Method::Rk4 => {
             "solver.fixed_step"
         }
         JobRequest::Diagnosis { .. } => "system",
         _ => "record_time",
     };
+    let why = match estimate.stiffest.filter(|_| stiff) {
+        Some(mode) => format!(
+            "its stiffest mode, on {} (ω ≥ {:.3e} rad/s, from the stiffness of its springs, bearings and contacts over its mass), bounds an explicit step to {:.3e} s, {:.3e} right-hand-side evaluations per simulated second of {:.2e} s each",
+            body_name(request.system(), mode.body),
+            mode.omega,
+            mode.stable_step,
+            estimate.evaluations_per_second,
+            estimate.evaluation_seconds,
+        ),
+        None => format!(
+            "simulated time × {:.3e} right-hand-side evaluations per simulated second × {:.2e} s each, from the degrees of freedom and balls",
+            estimate.evaluations_per_second, estimate.evaluation_seconds,
+        ),
+    };
     Err(ApiError::unprocessable(format!(
-        "{field}: the job would take about {seconds:.0} s (simulated time × steps × degrees of freedom and balls); this service runs a job for at most {} s (--max-job-seconds)",
+        "{field}: the job would take about {seconds:.0} s ({} simulated s; {why}); this service runs a job for at most {} s (--max-job-seconds)",
+        request.simulated_seconds(),
         config.max_job_seconds
     ))
     .with_field(field))
+}
+
+/// A body of `system` as the request names it: `node 3`, `pedestal w`.
+fn body_name(system: &RotorSystem, body: usize) -> String {
+    match system.nodes.get(body) {
+        Some(node) => format!("node {}", node.id),
+        None => system
+            .pedestals
+            .get(body - system.nodes.len())
+            .map_or_else(|| format!("body {body}"), |p| format!("pedestal {}", p.id)),
+    }
 }
 
 /// Checks one simulation against the service's limits; `parallel` simulations of it may run

@@ -99,7 +99,9 @@ impl SimulationJobRequest {
 /// at most `--max-nodes` nodes (default 200), 2 × (nodes + pedestals) ≤
 /// `--max-degrees-of-freedom` (default 500) and `--max-balls-per-bearing` balls per bearing
 /// (default 64); the job's estimated wall time (simulated time × right-hand-side evaluations
-/// per second × the cost of one, from its degrees of freedom and balls) is within
+/// per second × the cost of one, from its degrees of freedom and balls; the evaluations at
+/// least what the stiffest mode's explicit stability limit, 2.8 / ω, allows, or the 422 names
+/// `system` with ω and the step) is within
 /// `--max-job-seconds` (default 600), which also stops a job that runs longer. A static
 /// equilibrium start is solved in the job: one that is not found fails the job (`start`).
 #[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery),

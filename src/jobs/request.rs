@@ -45,6 +45,15 @@ impl JobRequest {
         }
     }
 
+    /// The rotor system the job simulates.
+    pub fn system(&self) -> &RotorSystem {
+        match self {
+            Self::Simulation { system, .. }
+            | Self::Cascade { system, .. }
+            | Self::Diagnosis { system, .. } => system,
+        }
+    }
+
     /// Seconds of machine time the job simulates.
     pub fn simulated_seconds(&self) -> f64 {
         match self {
@@ -65,11 +74,17 @@ impl JobRequest {
     /// The estimated wall time of the job on `threads` threads, s (the cost model of
     /// [`crate::simulation::cost`]).
     pub fn estimated_seconds(&self, threads: usize) -> f64 {
+        self.estimate(threads).wall_seconds
+    }
+
+    /// The estimated cost of the job on `threads` threads, with what bounds its steps (the
+    /// cost model of [`crate::simulation::cost`]).
+    pub fn estimate(&self, threads: usize) -> cost::Estimate {
         let (system, solver, parallel) = match self {
             Self::Simulation { system, simulation } => (system, &simulation.solver, 1),
             Self::Cascade { system, cascade } => (system, &cascade.solver, threads),
             Self::Diagnosis { system, .. } => (system, &SolverSettings::default(), threads),
         };
-        cost::wall_seconds(system, solver, self.simulated_seconds(), parallel)
+        cost::estimate(system, solver, self.simulated_seconds(), parallel)
     }
 }

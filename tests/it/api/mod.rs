@@ -11,6 +11,7 @@ mod hostile;
 pub(crate) mod machines;
 mod schema;
 mod simulations;
+mod stiffness;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
