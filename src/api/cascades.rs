@@ -12,7 +12,7 @@ use super::error::{ApiError, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
 use super::jobs::Job;
 use super::slot::RequestSlot;
-use super::submit::{WaitQuery, checked_wait, resolve_system, submit};
+use super::submit::{Intake, WaitQuery, checked_wait, resolve_system, submit};
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
 use crate::simulation::{
@@ -135,6 +135,7 @@ pub async fn submit_cascade(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<WaitQuery>,
     slot: Option<Extension<RequestSlot>>,
+    intake: Intake,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
     let wait = checked_wait(&state, query.wait)?;
@@ -144,5 +145,5 @@ pub async fn submit_cascade(
         body.into_job(&checking)
     })
     .await?;
-    submit(&state, request, wait, slot.as_deref()).await
+    submit(&state, request, wait, slot.as_deref(), intake).await
 }

@@ -141,6 +141,11 @@ pub struct ServiceConfig {
     /// Requests to /v1/* handled at once; more are answered 503 with Retry-After.
     #[arg(long, env = "ROTORDIAG_MAX_CONCURRENT_REQUESTS", default_value_t = 64)]
     pub max_concurrent_requests: usize,
+    /// Of those, the most one client holds at once (a client is its bearer token, or without
+    /// one its address); more are answered 503 with Retry-After (default: half of
+    /// --max-concurrent-requests).
+    #[arg(long, env = "ROTORDIAG_MAX_REQUESTS_PER_CLIENT")]
+    pub max_requests_per_client: Option<usize>,
     /// Largest number of samples of an uploaded signal.
     #[arg(
         long,
@@ -148,6 +153,10 @@ pub struct ServiceConfig {
         default_value_t = 4_000_000
     )]
     pub max_signal_samples: usize,
+    /// Time a request body may send nothing, s, from the first read and between chunks; a
+    /// body that stalls longer is answered 408 and its connection closed.
+    #[arg(long, env = "ROTORDIAG_BODY_READ_TIMEOUT", default_value_t = 10.0)]
+    pub body_read_timeout: f64,
     /// Time after which a request is answered 408, s.
     #[arg(long, env = "ROTORDIAG_REQUEST_TIMEOUT", default_value_t = 60.0)]
     pub request_timeout: f64,
@@ -234,6 +243,8 @@ impl ServiceConfig {
             max_job_seconds: 600.0,
             max_cascade_points: 200,
             max_concurrent_requests: 64,
+            max_requests_per_client: None,
+            body_read_timeout: 10.0,
             max_signal_samples: 4_000_000,
             request_timeout: 60.0,
             header_read_timeout: 10.0,
@@ -331,5 +342,24 @@ impl ServiceConfig {
 
     pub fn request_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.request_timeout.max(0.001))
+    }
+
+    /// `--body-read-timeout` as a duration (at least a millisecond).
+    pub fn body_read_timeout(&self) -> Duration {
+        let seconds = self.body_read_timeout;
+        let seconds = if seconds.is_finite() && seconds > 0.0 {
+            seconds.clamp(0.001, 86_400.0)
+        } else {
+            10.0
+        };
+        Duration::from_secs_f64(seconds)
+    }
+
+    /// One client's share of the request places: `--max-requests-per-client`, or half of
+    /// `--max-concurrent-requests` (at least one).
+    pub fn max_requests_per_client(&self) -> usize {
+        self.max_requests_per_client
+            .unwrap_or(self.max_concurrent_requests / 2)
+            .max(1)
     }
 }

@@ -10,11 +10,11 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
-use super::extract::{ApiQuery, body_bytes, is_json, media_type, off_runtime, parse_json};
+use super::extract::{ApiQuery, is_json, json_bytes, media_type, off_runtime, parse_json};
 use super::jobs::Job;
 use super::plots::SVG;
 use super::slot::RequestSlot;
-use super::submit::{checked_wait, resolve_system, submit};
+use super::submit::{Intake, checked_wait, resolve_system, submit};
 use super::upload::{UploadPart, number, read_parts};
 use super::{AppState, ServiceConfig};
 use crate::app::diagnose::{
@@ -265,6 +265,7 @@ pub async fn create_diagnosis(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<DiagnosisPlotQuery>,
     slot: Option<Extension<RequestSlot>>,
+    intake: Intake,
     request: Request,
 ) -> Result<Response, ApiError> {
     // Checked whether or not this diagnosis becomes a job, as the document says.
@@ -273,11 +274,7 @@ pub async fn create_diagnosis(
     let svg = prefers_svg(request.headers());
     let config = state.config.clone();
     let body = if is_json(request.headers()) {
-        let bytes = body_bytes(request, &state).await?;
-        if bytes.len() > config.json_body_limit {
-            return Err(ApiError::payload_too_large(config.json_body_limit));
-        }
-        DiagnosisBody::Json(bytes)
+        DiagnosisBody::Json(json_bytes(request, config.json_body_limit).await?)
     } else if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
         let multipart = Multipart::from_request(request, &state)
             .await
@@ -322,7 +319,7 @@ pub async fn create_diagnosis(
     .await?;
     match answer {
         Answer::Now(response) => Ok(response),
-        Answer::Job(request) => submit(&state, *request, wait, slot.as_deref()).await,
+        Answer::Job(request) => submit(&state, *request, wait, slot.as_deref(), intake).await,
     }
 }
 

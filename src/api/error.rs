@@ -234,6 +234,7 @@ impl From<AppError> for ApiError {
             AppError::Refused { field, message } => Self::unprocessable(message).with_field(field),
             AppError::NotFound(message) => Self::not_found(message),
             AppError::SamplesExpired => Self::new(Code::SamplesExpired, error.to_string()),
+            AppError::Abandoned => Self::new(Code::Timeout, error.to_string()),
             AppError::TooLikeRub { .. } => Self::unprocessable(error.to_string()),
             AppError::Diagnosis(e) => e.into(),
             AppError::Assessment(e) => e.into(),

@@ -3,6 +3,7 @@
 
 use axum::Json;
 use axum::body::Bytes;
+use axum::extract::multipart::MultipartError;
 use axum::extract::{FromRequest, FromRequestParts, Query, Request};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
@@ -10,6 +11,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+use super::bodies::BodyCut;
 use super::error::{ApiError, Code};
 
 /// A JSON body's bytes, its media type and size checked; [`JsonBody::parse`] parses them
@@ -48,12 +50,15 @@ pub fn media_type(headers: &HeaderMap) -> Option<String> {
     Some(value.split(';').next()?.trim().to_ascii_lowercase())
 }
 
-/// The body's bytes, a body over the route's limit answered as 413.
+/// The body's bytes, a body over the route's limit answered as 413 (and one cut off by the
+/// body bounds as the cut says: 408 stalled, 503 over the budget).
 pub async fn body_bytes<S: Send + Sync>(request: Request, state: &S) -> Result<Bytes, ApiError> {
     Bytes::from_request(request, state)
         .await
         .map_err(|rejection| {
-            if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            if let Some(cut) = BodyCut::in_chain(&rejection) {
+                cut.answer()
+            } else if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
                 ApiError::new(
                     Code::PayloadTooLarge,
                     "the request body is larger than this route's limit",
@@ -62,6 +67,47 @@ pub async fn body_bytes<S: Send + Sync>(request: Request, state: &S) -> Result<B
                 ApiError::new(Code::UnreadableBody, rejection.body_text())
             }
         })
+}
+
+/// A JSON body's bytes, read no further than `limit`: a body that declares more is answered
+/// 413 before it is read, and one that sends more is cut off at the limit.
+pub async fn json_bytes(request: Request, limit: usize) -> Result<Bytes, ApiError> {
+    let declared = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|length| length > limit as u64) {
+        return Err(ApiError::payload_too_large(limit));
+    }
+    axum::body::to_bytes(request.into_body(), limit)
+        .await
+        .map_err(|error| {
+            let source: &(dyn std::error::Error + 'static) = &error;
+            if let Some(cut) = BodyCut::in_chain(source) {
+                return cut.answer();
+            }
+            let mut next = Some(source);
+            while let Some(error) = next {
+                if error.is::<http_body_util::LengthLimitError>() {
+                    return ApiError::payload_too_large(limit);
+                }
+                next = error.source();
+            }
+            ApiError::new(Code::UnreadableBody, error.to_string())
+        })
+}
+
+/// An upload's multipart failure as its answer: the body bounds' cut, 413, or 400.
+pub fn multipart_error(error: MultipartError) -> ApiError {
+    if let Some(cut) = BodyCut::in_chain(&error) {
+        return cut.answer();
+    }
+    if error.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        ApiError::new(Code::PayloadTooLarge, error.body_text())
+    } else {
+        ApiError::new(Code::MalformedMultipart, error.body_text())
+    }
 }
 
 /// Parses JSON: a syntax error is 400 with its line and column; a well-formed body that does
@@ -96,12 +142,10 @@ impl<S: Send + Sync> FromRequest<S> for JsonBody {
                 "the body must be application/json",
             ));
         }
-        let limit = request.extensions().get::<JsonLimit>().map(|l| l.0);
-        let bytes = body_bytes(request, state).await?;
-        if let Some(limit) = limit.filter(|&l| bytes.len() > l) {
-            return Err(ApiError::payload_too_large(limit));
+        match request.extensions().get::<JsonLimit>().map(|l| l.0) {
+            Some(limit) => Ok(JsonBody(json_bytes(request, limit).await?)),
+            None => Ok(JsonBody(body_bytes(request, state).await?)),
         }
-        Ok(JsonBody(bytes))
     }
 }
 

@@ -93,7 +93,8 @@ pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse,
     })
     .await
     .map_err(ApiError::internal)??;
-    let text = super::metrics::render(&counts, &state.runner, &figures);
+    let mut text = super::metrics::render(&counts, &state.runner, &figures);
+    super::metrics::render_diagnoses(&mut text, state.diagnoses.counts());
     Ok((
         StatusCode::OK,
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],

@@ -1,16 +1,18 @@
 //! `/v1/machines/{id}/measurements`: measurements of a machine, each diagnosed against its
 //! model and its healthy references and kept with its report.
 
-use axum::Json;
 use axum::extract::{FromRequest, Multipart, Path, Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
+use super::deadline::Commitment;
 use super::error::{ApiError, Code, Problem};
-use super::extract::{ApiQuery, JsonBody, body_bytes, is_json, located, media_type, off_runtime};
+use super::extract::{ApiQuery, JsonBody, is_json, json_bytes, located, media_type, off_runtime};
+use super::idempotency::{self, Fingerprint, ResourceId};
 use super::machines::find_machine;
 use super::plots::SVG;
 use super::upload::{UploadPart, number, read_parts};
@@ -161,6 +163,22 @@ const MEASUREMENT_PARTS: [&str; 10] = [
 enum MeasurementBody {
     Json(JsonBody),
     Upload(Vec<UploadPart>),
+}
+
+impl MeasurementBody {
+    /// Its fingerprint for an Idempotency-Key: the JSON's bytes, or the upload's parts.
+    fn fingerprint(&self, scope: &str) -> Fingerprint {
+        let mut fingerprint = Fingerprint::new(scope);
+        match self {
+            Self::Json(json) => fingerprint.add("json", &json.0),
+            Self::Upload(parts) => {
+                for part in parts {
+                    fingerprint.add(&part.name, &part.bytes);
+                }
+            }
+        }
+        fingerprint
+    }
 }
 
 fn flag(name: &str, text: &str) -> Result<bool, ApiError> {
@@ -353,12 +371,12 @@ pub async fn create_measurement(
     Path(id): Path<String>,
     request: Request,
 ) -> Result<Response, ApiError> {
+    let key = idempotency::key_of(request.headers())?;
+    let commitment = committing(&request);
     let body = if is_json(request.headers()) {
-        let bytes = body_bytes(request, &state).await?;
-        if bytes.len() > state.config.json_body_limit {
-            return Err(ApiError::payload_too_large(state.config.json_body_limit));
-        }
-        MeasurementBody::Json(JsonBody(bytes))
+        MeasurementBody::Json(JsonBody(
+            json_bytes(request, state.config.json_body_limit).await?,
+        ))
     } else if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
         let multipart = Multipart::from_request(request, &state)
             .await
@@ -369,24 +387,73 @@ pub async fn create_measurement(
             "send the measurement as application/json or multipart/form-data",
         ));
     };
-    // Diagnoses simulate: as many at once as jobs run.
-    let _permit = state
-        .diagnoses
-        .clone()
-        .acquire_owned()
-        .await
-        .map_err(ApiError::internal)?;
-    let view = off_runtime(move || {
-        let machine = find_machine(&state, &id)?;
+    let scope = format!("POST /v1/machines/{id}/measurements");
+    let fingerprint = body.fingerprint(&scope);
+    let resource = idempotency::resource_id(&state, scope, key, fingerprint).await?;
+    if let Some(answer) = replay(&state, &id, &resource).await? {
+        return Ok(answer);
+    }
+    // Diagnoses simulate: as many at once as jobs run. The permit moves into the work, which
+    // holds it until it ends, whatever happens to the request meanwhile.
+    let permit = state.diagnoses.acquire().await?;
+    let working = state.clone();
+    let (machine_id, measurement_id) = (id.clone(), resource.id.clone());
+    let stored = off_runtime(move || {
+        let state = working;
+        let _running = state.diagnoses.running(&permit);
+        let machine = find_machine(&state, &machine_id)?;
         let arrival = arrival(body, &machine, state.config.max_signal_samples)?;
         let stored = bench(&state)
-            .measure(&machine, arrival)
+            .measure(&machine, arrival, measurement_id, &|| commitment.commit())
             .map_err(|e| reference_refusal(e, "force_reference"))?;
         Ok(MeasurementView::from(stored))
     })
-    .await?;
+    .await;
+    let view = match stored {
+        Ok(view) => view,
+        // Two requests raced with one key: the other stored it.
+        Err(error) => match replay(&state, &id, &resource).await? {
+            Some(answer) => return Ok(answer),
+            None => return Err(error),
+        },
+    };
+    created(view)
+}
+
+/// A stored measurement answered as its creation was: 201 with its `Location`.
+fn created(view: MeasurementView) -> Result<Response, ApiError> {
     let location = format!("/v1/machines/{}/measurements/{}", view.machine, view.id);
     located(StatusCode::CREATED, &location, view)
+}
+
+/// The earlier answer of a request with the same Idempotency-Key, when its measurement was
+/// stored.
+async fn replay(
+    state: &AppState,
+    machine: &str,
+    resource: &ResourceId,
+) -> Result<Option<Response>, ApiError> {
+    if !resource.keyed {
+        return Ok(None);
+    }
+    let (store, machine, mid) = (
+        state.machines.clone(),
+        machine.to_owned(),
+        resource.id.clone(),
+    );
+    let found = off_runtime(move || Ok(store.measurement(&machine, &mid)?)).await?;
+    found
+        .map(|m| created(MeasurementView::from(m)).map(idempotency::replayed))
+        .transpose()
+}
+
+/// The request's commitment to its write (one outside the timeout middleware always commits).
+pub(super) fn committing(request: &Request) -> Commitment {
+    request
+        .extensions()
+        .get::<Commitment>()
+        .cloned()
+        .unwrap_or_else(Commitment::unbounded)
 }
 
 /// `?since=&until=&limit=` of a measurement list.
@@ -536,16 +603,15 @@ pub async fn get_measurement(
 pub async fn rediagnose_measurement(
     State(state): State<AppState>,
     Path((id, mid)): Path<(String, String)>,
+    commitment: Option<Extension<Commitment>>,
 ) -> Result<Json<MeasurementView>, ApiError> {
-    let _permit = state
-        .diagnoses
-        .clone()
-        .acquire_owned()
-        .await
-        .map_err(ApiError::internal)?;
+    let commitment = commitment.map_or_else(Commitment::unbounded, |c| c.0);
+    let permit = state.diagnoses.acquire().await?;
     let view = off_runtime(move || {
+        let _running = state.diagnoses.running(&permit);
         let (machine, measurement) = find_measurement(&state, &id, &mid)?;
-        let measurement = bench(&state).rediagnose(&machine, measurement)?;
+        let measurement =
+            bench(&state).rediagnose(&machine, measurement, &|| commitment.commit())?;
         Ok(MeasurementView::from(measurement))
     })
     .await?;

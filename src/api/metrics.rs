@@ -100,6 +100,20 @@ pub fn render(
     text
 }
 
+/// Measurement diagnoses under way on this replica, and the most at once since its start
+/// (never more than the jobs that run at once, `--max-running`).
+pub fn render_diagnoses(text: &mut String, (running, peak): (usize, usize)) {
+    let _ = writeln!(
+        text,
+        "# HELP {DIAGNOSES} Measurement diagnoses under way on this replica.\n# TYPE {DIAGNOSES} gauge\n{DIAGNOSES} {running}\n# HELP {DIAGNOSES_PEAK} The most measurement diagnoses under way at once since the start.\n# TYPE {DIAGNOSES_PEAK} gauge\n{DIAGNOSES_PEAK} {peak}"
+    );
+}
+
+/// Measurement diagnoses under way.
+pub const DIAGNOSES: &str = "rotordiag_measurement_diagnoses_running";
+/// The most at once since the start.
+pub const DIAGNOSES_PEAK: &str = "rotordiag_measurement_diagnoses_running_peak";
+
 /// The latest rub probability of each machine's sensor.
 pub const MACHINE_RUB_PROBABILITY: &str = "rotordiag_machine_rub_probability";
 /// The latest estimated contact fraction.

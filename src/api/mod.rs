@@ -5,14 +5,17 @@
 
 mod admission;
 mod auth;
+mod bodies;
 mod cascades;
 mod code;
 mod config;
 mod contract;
+mod deadline;
 mod diagnoses;
 mod error;
 mod extract;
 mod health;
+mod idempotency;
 mod jobs;
 mod machines;
 mod measurements;
@@ -32,6 +35,7 @@ pub use code::Code;
 pub use config::{Database, LogFormat, ServiceConfig};
 pub use error::{ApiError, PROBLEM_JSON, Problem};
 pub use router::openapi_json;
+pub use slot::DiagnosisPermits;
 
 use std::io::IsTerminal;
 use std::net::SocketAddr;
@@ -40,13 +44,13 @@ use std::time::Duration;
 
 use axum::Router;
 use tokio::net::TcpListener;
-use tokio::sync::{Semaphore, watch};
+use tokio::sync::watch;
 use tracing_subscriber::filter::Targets;
 
 use crate::assessment::PopulationCache;
 use crate::jobs::{JobRunner, JobStore, RunnerConfig, replica_name};
 use crate::machines::MachineStore;
-use crate::store::{PgStore, SqliteStore};
+use crate::store::{KEY_LIFETIME_SECONDS, KeyStore, PgStore, SqliteStore};
 
 /// What every handler shares.
 #[derive(Clone)]
@@ -57,8 +61,12 @@ pub struct AppState {
     pub machines: Arc<dyn MachineStore>,
     /// The populations machines' measurements were judged against lately.
     pub populations: Arc<PopulationCache>,
-    /// Permits for measurement diagnoses, as many as jobs run at once.
-    pub diagnoses: Arc<Semaphore>,
+    /// Permits for measurement diagnoses, as many as jobs run at once. The diagnosis itself
+    /// holds its permit (it moves into the blocking task), so a request that times out or
+    /// whose client goes does not free it while the diagnosis runs.
+    pub diagnoses: Arc<DiagnosisPermits>,
+    /// Idempotency keys, in the same store.
+    pub keys: Arc<dyn KeyStore>,
 }
 
 /// Populations kept for machines' measurements (each a few hundred kB).
@@ -68,10 +76,12 @@ impl AppState {
     pub fn new(
         runner: Arc<JobRunner>,
         machines: Arc<dyn MachineStore>,
+        keys: Arc<dyn KeyStore>,
         config: ServiceConfig,
     ) -> Self {
         Self {
-            diagnoses: Arc::new(Semaphore::new(config.max_running().max(1))),
+            keys,
+            diagnoses: Arc::new(DiagnosisPermits::new(config.max_running())),
             runner,
             config: Arc::new(config),
             machines,
@@ -114,7 +124,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     // Settings that can refuse the start are checked before any job is resumed.
     auth::Tokens::from_config(&config)?;
     let lease = config.lease()?;
-    let (jobs, machines) = open_store(&config.store()?, config.create_database).await?;
+    let (jobs, machines, keys) = open_store(&config.store()?, config.create_database).await?;
     let runner = JobRunner::new(
         jobs,
         RunnerConfig {
@@ -129,7 +139,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
         },
         replica_name(config.replica_name.as_deref()),
     );
-    let pruning = tokio::spawn(prune_every_minute(runner.clone()));
+    let pruning = tokio::spawn(prune_every_minute(runner.clone(), keys.clone()));
     runner.start().await.map_err(|e| e.to_string())?;
     let listener = TcpListener::bind(config.listen)
         .await
@@ -143,7 +153,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
     };
     let raw_retention = config.raw_retention_days.max(0.0) * 86_400.0;
     let replica = runner.replica().to_owned();
-    let state = AppState::new(runner.clone(), machines.clone(), config);
+    let state = AppState::new(runner.clone(), machines.clone(), keys, config);
     let expiry = tokio::spawn(expire_samples_every_hour(machines, raw_retention));
     let app = router(state)?;
     let (stop, mut stopped) = watch::channel(false);
@@ -177,10 +187,7 @@ pub async fn start(config: ServiceConfig) -> Result<RunningServer, String> {
 
 /// The stores `database` names: one object behind both traits. Never a fallback: a database
 /// that cannot be opened is the error, with its cause.
-async fn open_store(
-    database: &Database,
-    create: bool,
-) -> Result<(Arc<dyn JobStore>, Arc<dyn MachineStore>), String> {
+async fn open_store(database: &Database, create: bool) -> Result<Stores, String> {
     let named = database.display();
     let target = database.clone();
     let opened = tokio::task::spawn_blocking(move || match target {
@@ -192,12 +199,13 @@ async fn open_store(
     opened.map_err(|e| format!("--database {named}: {e}"))
 }
 
-/// One store as both its jobs and its machines.
-fn both_traits<S: JobStore + MachineStore + 'static>(
-    store: S,
-) -> (Arc<dyn JobStore>, Arc<dyn MachineStore>) {
+/// One store as its jobs, its machines and its idempotency keys.
+type Stores = (Arc<dyn JobStore>, Arc<dyn MachineStore>, Arc<dyn KeyStore>);
+
+/// One store behind each of its traits.
+fn both_traits<S: JobStore + MachineStore + KeyStore + 'static>(store: S) -> Stores {
     let store = Arc::new(store);
-    (store.clone(), store)
+    (store.clone(), store.clone(), store)
 }
 
 /// SIGINT or SIGTERM.
@@ -244,13 +252,23 @@ pub fn init_logging(format: LogFormat) {
     };
 }
 
-/// Removes the ended jobs past the retention, at the start and every minute after.
-async fn prune_every_minute(runner: Arc<JobRunner>) {
+/// Removes the ended jobs past the retention and the idempotency keys past their lifetime, at
+/// the start and every minute after.
+async fn prune_every_minute(runner: Arc<JobRunner>, keys: Arc<dyn KeyStore>) {
     let mut every = tokio::time::interval(Duration::from_secs(60));
     loop {
         every.tick().await;
         if let Err(error) = runner.prune().await {
             tracing::warn!(%error, "pruning ended jobs failed; the next minute tries again");
+        }
+        let keys = keys.clone();
+        let before = crate::store::now() - KEY_LIFETIME_SECONDS;
+        match tokio::task::spawn_blocking(move || keys.prune_keys(before)).await {
+            Ok(Ok(_)) => {}
+            Ok(Err(error)) => {
+                tracing::warn!(%error, "pruning idempotency keys failed; the next minute tries again")
+            }
+            Err(error) => tracing::warn!(%error, "pruning idempotency keys panicked"),
         }
     }
 }

@@ -5,12 +5,9 @@ use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::{HeaderName, HeaderValue, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use std::sync::Arc;
 
 use axum::{Extension, Router};
-use tokio::sync::Semaphore;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
@@ -18,9 +15,11 @@ use utoipa_axum::routes;
 use utoipa_swagger_ui::SwaggerUi;
 
 use super::auth::{Tokens, cors, require_token};
+use super::bodies::{BodyBudget, bound_bodies};
+use super::deadline::bound_time;
 use super::error::{ApiError, Code, PROBLEM_JSON};
 use super::extract::JsonLimit;
-use super::slot::bound_concurrency;
+use super::slot::{Places, bound_concurrency};
 use super::{
     AppState, ServiceConfig, cascades, diagnoses, health, jobs, machines, measurements, metrics,
     plots, presets, simulations, waveforms,
@@ -133,13 +132,21 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
         0 => tracing::info!("auth off: /v1/* takes requests without a token"),
         count => tracing::info!(tokens = count, "auth on: /v1/* needs a bearer token"),
     }
-    let in_flight = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
-    let bodies = BodyBudget::new(config.body_bytes_in_flight, config.upload_body_limit);
+    let in_flight = Places::new(
+        config.max_concurrent_requests,
+        config.max_requests_per_client(),
+    );
+    let bodies = BodyBudget::new(
+        config.body_bytes_in_flight,
+        config.upload_body_limit,
+        config.body_read_timeout(),
+    );
     let cors = cors(&config)?;
     let (router, api) = documented().with_state(state).split_for_parts();
     let document = openapi_document(&api, &config);
     // No body may exceed the upload limit; JSON bodies are held to the JSON limit besides.
     let body_limit = config.upload_body_limit;
+    let timeout = config.request_timeout();
     let router = router
         .merge(docs(document))
         .merge(super::web::routes())
@@ -152,10 +159,9 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
         }))
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(Extension(JsonLimit(config.json_body_limit)))
-        .layer(TimeoutLayer::with_status_code(
-            StatusCode::REQUEST_TIMEOUT,
-            config.request_timeout(),
-        ))
+        .layer(middleware::from_fn(move |request, next| {
+            bound_time(timeout, request, next)
+        }))
         // Outside the timeout, so that its 408 gets a problem body and is counted.
         .layer(middleware::from_fn(problem_for_bare_errors))
         .layer(middleware::from_fn(metrics::track))
@@ -173,7 +179,7 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
         )
         .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
         .layer(middleware::from_fn(move |request, next| {
-            bound_bodies(bodies.clone(), body_limit, request, next)
+            bound_bodies(bodies.clone(), request, next)
         }))
         .layer(middleware::from_fn(move |request, next| {
             refuse_oversized_early(body_limit, request, next)
@@ -220,49 +226,6 @@ async fn refuse_oversized_early(limit: usize, request: Request, next: Next) -> R
         )
         .into_response(),
         _ => next.run(request).await,
-    }
-}
-
-/// The bytes of request bodies in flight, counted in KiB.
-#[derive(Clone)]
-struct BodyBudget(Arc<Semaphore>);
-
-impl BodyBudget {
-    /// A budget of `bytes`, at least one body of `largest` bytes.
-    fn new(bytes: usize, largest: usize) -> Self {
-        Self(Arc::new(Semaphore::new(kib(bytes.max(largest)) as usize)))
-    }
-}
-
-fn kib(bytes: usize) -> u32 {
-    u32::try_from(bytes.div_ceil(1024)).unwrap_or(u32::MAX)
-}
-
-/// Holds a request's body against the budget while it is received and handled, counted at
-/// its declared length or, without one, at the largest body any route takes; one that does
-/// not fit is answered 503, so that concurrent uploads cannot add up past the budget.
-async fn bound_bodies(
-    budget: BodyBudget,
-    largest: usize,
-    request: Request,
-    next: Next,
-) -> Response {
-    let bytes = match declared_length(&request) {
-        Some(length) => usize::try_from(length).unwrap_or(usize::MAX).min(largest),
-        None if request.headers().contains_key(header::TRANSFER_ENCODING) => largest,
-        None => 0,
-    };
-    if bytes == 0 {
-        return next.run(request).await;
-    }
-    match budget.0.try_acquire_many_owned(kib(bytes)) {
-        Ok(_held) => next.run(request).await,
-        Err(_) => ApiError::unavailable(
-            Code::TooManyRequests,
-            format!("the service is receiving as many request bodies as it holds at once (--body-bytes-in-flight); this one declares {bytes} bytes"),
-            1,
-        )
-        .into_response(),
     }
 }
 

@@ -8,11 +8,17 @@ use axum::response::Response;
 use serde::Deserialize;
 use utoipa::IntoParams;
 
+use axum::extract::FromRequestParts;
+use axum::http::request::Parts;
+
 use super::AppState;
+use super::deadline::Commitment;
 use super::error::{ApiError, Code};
 use super::extract::located;
+use super::idempotency::{self, Fingerprint, replayed, resource_id};
 use super::jobs::Job;
 use super::slot::RequestSlot;
+use crate::app::AppError;
 use crate::jobs::JobRequest;
 use crate::model::{RotorSystem, preset};
 
@@ -57,7 +63,41 @@ pub(super) fn checked_wait(state: &AppState, wait: Option<f64>) -> Result<Option
     }
 }
 
+/// What a job submission brings beside its body: its Idempotency-Key and its commitment to
+/// the write (the request timeout's).
+pub(super) struct Intake {
+    key: Option<String>,
+    commitment: Commitment,
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for Intake {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
+        Ok(Self {
+            key: idempotency::key_of(&parts.headers)?,
+            commitment: parts
+                .extensions
+                .get::<Commitment>()
+                .cloned()
+                .unwrap_or_else(Commitment::unbounded),
+        })
+    }
+}
+
+/// The route a job kind is submitted to, as idempotency keys are scoped.
+fn route(request: &JobRequest) -> &'static str {
+    match request {
+        JobRequest::Simulation { .. } => "POST /v1/simulations",
+        JobRequest::Cascade { .. } => "POST /v1/cascades",
+        JobRequest::Diagnosis { .. } => "POST /v1/diagnoses",
+    }
+}
+
 /// Submits a job and answers 202 with it, or 200 once it has ended within `wait` seconds.
+/// With an Idempotency-Key, a request sent again with the same body is answered with the job
+/// the first one queued (`Idempotent-Replayed: true`); a request abandoned at its deadline
+/// before the job was queued queues nothing.
 ///
 /// The request gives up its place under the concurrency bound before it waits.
 pub(super) async fn submit(
@@ -65,31 +105,78 @@ pub(super) async fn submit(
     request: JobRequest,
     wait: Option<f64>,
     slot: Option<&RequestSlot>,
+    intake: Intake,
 ) -> Result<Response, ApiError> {
-    let record = state.runner.submit(request).await?;
+    let scope = route(&request);
+    let mut fingerprint = Fingerprint::new(scope);
+    fingerprint.add(
+        "request",
+        &serde_json::to_vec(&request).map_err(ApiError::internal)?,
+    );
+    let resource = resource_id(state, scope.to_owned(), intake.key, fingerprint).await?;
+    if resource.keyed
+        && let Some(view) = state.runner.get(&resource.id).await?
+    {
+        return answer(state, Job::from(view), wait, slot, &intake.commitment)
+            .await
+            .map(replayed);
+    }
+    if !intake.commitment.commit() {
+        return Err(AppError::Abandoned.into());
+    }
+    let record = match state.runner.submit_as(resource.id.clone(), request).await {
+        Ok(record) => record,
+        // Two requests raced with one key: the other queued it.
+        Err(error) => match state.runner.get(&resource.id).await? {
+            Some(view) if resource.keyed => {
+                return answer(state, Job::from(view), wait, slot, &intake.commitment)
+                    .await
+                    .map(replayed);
+            }
+            _ => return Err(error.into()),
+        },
+    };
+    answer(
+        state,
+        Job::from_record(record, 0.0),
+        wait,
+        slot,
+        &intake.commitment,
+    )
+    .await
+}
+
+/// Answers a queued job: 202 with it, or 200 once it has ended within `wait` seconds (and
+/// before the request's deadline).
+async fn answer(
+    state: &AppState,
+    queued: Job,
+    wait: Option<f64>,
+    slot: Option<&RequestSlot>,
+    commitment: &Commitment,
+) -> Result<Response, ApiError> {
     if let (Some(slot), Some(_)) = (slot, wait) {
         slot.release();
     }
-    let mut status = StatusCode::ACCEPTED;
-    let job = match wait {
-        Some(seconds)
-            if state
-                .runner
-                .wait(&record.id, Duration::from_secs_f64(seconds))
-                .await =>
-        {
-            let view = state.runner.get(&record.id).await?;
-            match view {
-                Some(view) if view.record.state.is_final() => {
-                    status = StatusCode::OK;
-                    Job::from(view)
-                }
-                Some(view) => Job::from(view),
-                None => Job::from_record(record, 0.0),
-            }
-        }
-        _ => Job::from_record(record, 0.0),
+    let mut status = if queued.state.is_final() {
+        StatusCode::OK
+    } else {
+        StatusCode::ACCEPTED
     };
+    let mut job = queued;
+    if let Some(seconds) = wait.filter(|_| status == StatusCode::ACCEPTED) {
+        // A committed request is answered with its job even past its deadline: it waits no
+        // longer than the deadline leaves.
+        let seconds = Duration::from_secs_f64(seconds).min(commitment.remaining());
+        if state.runner.wait(&job.id, seconds).await
+            && let Some(view) = state.runner.get(&job.id).await?
+        {
+            if view.record.state.is_final() {
+                status = StatusCode::OK;
+            }
+            job = Job::from(view);
+        }
+    }
     let location = job.href.clone();
     located(status, &location, job)
 }

@@ -25,6 +25,10 @@ use tower::ServiceExt;
 
 use super::error::{ApiError, Code};
 
+/// The address a request's connection comes from, set on each request.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct PeerAddress(pub std::net::SocketAddr);
+
 /// How connections are bounded.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct ConnectionLimits {
@@ -82,7 +86,7 @@ pub(super) async fn serve(
     loop {
         let stream = tokio::select! {
             accepted = listener.accept() => match accepted {
-                Ok((stream, _)) => stream,
+                Ok(accepted) => accepted,
                 Err(error) => {
                     // Out of descriptors, say: wait a little rather than spin.
                     tracing::warn!(%error, "accepting a connection failed");
@@ -92,9 +96,10 @@ pub(super) async fn serve(
             },
             () = &mut shutdown => break,
         };
+        let (stream, peer) = stream;
         let _ = stream.set_nodelay(true);
         match connections.clone().try_acquire_owned() {
-            Ok(permit) => serve_connection(stream, &app, limits, &graceful, permit),
+            Ok(permit) => serve_connection(stream, peer, &app, limits, &graceful, permit),
             Err(_) => match overflow.clone().try_acquire_owned() {
                 Ok(permit) => refuse_connection(stream, limits, permit),
                 Err(_) => drop(stream),
@@ -121,6 +126,7 @@ fn http1_builder(limits: ConnectionLimits) -> http1::Builder {
 /// Serves one connection with the router; the permit goes when the connection does.
 fn serve_connection(
     stream: TcpStream,
+    peer: std::net::SocketAddr,
     app: &Router,
     limits: ConnectionLimits,
     graceful: &GracefulShutdown,
@@ -128,7 +134,11 @@ fn serve_connection(
 ) {
     let service = app
         .clone()
-        .map_request(|request: axum::http::Request<Incoming>| request.map(Body::new));
+        .map_request(move |request: axum::http::Request<Incoming>| {
+            let mut request = request.map(Body::new);
+            request.extensions_mut().insert(PeerAddress(peer));
+            request
+        });
     let connection = http1_builder(limits)
         .serve_connection(TokioIo::new(stream), TowerToHyperService::new(service));
     let connection = graceful.watch(connection);

@@ -42,13 +42,7 @@ pub(super) async fn read_parts(
     allowed: &[&str],
     repeatable: &[&str],
 ) -> Result<Vec<UploadPart>, ApiError> {
-    let malformed = |e: axum::extract::multipart::MultipartError| {
-        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::new(Code::PayloadTooLarge, e.body_text())
-        } else {
-            ApiError::new(Code::MalformedMultipart, e.body_text())
-        }
-    };
+    let malformed = super::extract::multipart_error;
     let mut parts: Vec<UploadPart> = Vec::new();
     while let Some(field) = multipart.next_field().await.map_err(malformed)? {
         let name = field.name().unwrap_or_default().to_owned();

@@ -113,19 +113,22 @@ impl Bench<'_> {
         )?)
     }
 
-    /// Diagnoses and stores a new measurement of `machine`, marked as a reference if asked
-    /// and its report allows. Nothing is stored when it is refused, or when the machine was
-    /// deleted meanwhile.
+    /// Diagnoses and stores a new measurement of `machine` as `id`, marked as a reference if
+    /// asked and its report allows. Nothing is stored when it is refused, when the machine was
+    /// deleted meanwhile, or when `commit` says no right before the write (the request that
+    /// asked was abandoned: [`AppError::Abandoned`]).
     pub fn measure(
         &self,
         machine: &Machine,
         arrival: NewMeasurement,
+        id: String,
+        commit: &dyn Fn() -> bool,
     ) -> Result<StoredMeasurement, AppError> {
         let NewMeasurement { input, mark } = arrival;
         let (report, references_used) = self.judge(machine, &input, None)?;
         let reference = mark.map(|m| mark_for(&report, m)).transpose()?;
         let stored = StoredMeasurement {
-            id: uuid::Uuid::new_v4().to_string(),
+            id,
             machine_id: machine.id.clone(),
             sensor: input.sensor,
             taken_at: input.taken_at,
@@ -139,6 +142,9 @@ impl Bench<'_> {
             reference,
             references_used,
         };
+        if !commit() {
+            return Err(AppError::Abandoned);
+        }
         if !self.store.add_measurement(&stored)? {
             return Err(AppError::NotFound(format!(
                 "the machine {:?} was deleted while the measurement was diagnosed; nothing was stored",
@@ -149,11 +155,13 @@ impl Bench<'_> {
     }
 
     /// Diagnoses a stored measurement again, with the machine and its references as they
-    /// are now (never itself), and stores its new report. A reference keeps its mark.
+    /// are now (never itself), and stores its new report if `commit` says yes right before
+    /// the write. A reference keeps its mark.
     pub fn rediagnose(
         &self,
         machine: &Machine,
         mut measurement: StoredMeasurement,
+        commit: &dyn Fn() -> bool,
     ) -> Result<StoredMeasurement, AppError> {
         let input = MeasurementInput {
             sensor: measurement.sensor.clone(),
@@ -166,6 +174,9 @@ impl Bench<'_> {
         let (report, used) = self.judge(machine, &input, Some(&measurement.id))?;
         measurement.report = report;
         measurement.references_used = used;
+        if !commit() {
+            return Err(AppError::Abandoned);
+        }
         if !self.store.update_report(&measurement)? {
             return Err(measurement_gone(&measurement.id));
         }

@@ -50,6 +50,12 @@ pub enum AppError {
         reading: Reading,
         probability: Option<f64>,
     },
+    /// The request that asked for a write was abandoned (its deadline passed, or its client
+    /// went) before the write: nothing was stored.
+    #[error(
+        "the request was abandoned before its write (a timeout, or its client went); nothing was stored"
+    )]
+    Abandoned,
     #[error(transparent)]
     Diagnosis(#[from] DiagnosisError),
     #[error(transparent)]

@@ -189,12 +189,23 @@ impl JobRunner {
     /// Accepts a job: saves it as queued, unless the store already holds
     /// [`RunnerConfig::queue_capacity`] queued jobs, and wakes the dispatcher.
     pub async fn submit(self: &Arc<Self>, request: JobRequest) -> Result<JobRecord, RunnerError> {
+        self.submit_as(uuid::Uuid::new_v4().to_string(), request)
+            .await
+    }
+
+    /// Queues `request` as the job `id` (chosen by the caller, as an idempotency key names
+    /// it); a second job with the same id is refused by the store.
+    pub async fn submit_as(
+        self: &Arc<Self>,
+        id: String,
+        request: JobRequest,
+    ) -> Result<JobRecord, RunnerError> {
         if self.is_shutting_down() {
             return Err(RunnerError::ShuttingDown);
         }
         let capacity = self.config.queue_capacity;
         let record = JobRecord::queued(
-            uuid::Uuid::new_v4().to_string(),
+            id,
             request.kind(),
             serde_json::to_value(&request).expect("job requests serialise"),
             now(),

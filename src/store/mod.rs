@@ -8,8 +8,11 @@
 //! What the backends share is here too: [`StoreError`] (the databases' errors as messages),
 //! the clock stored times are read on ([`now`]), waveforms as bytes.
 
+mod keys;
 mod postgres;
 mod sqlite;
+
+pub use keys::{KEY_LIFETIME_SECONDS, KeyClaim, KeyStore};
 
 pub use postgres::{PG_SCHEMA_VERSION, PgStore};
 pub use sqlite::{MACHINE_SCHEMA, SCHEMA_VERSION, SqliteStore};

@@ -100,11 +100,13 @@ ALTER TABLE machines ADD COLUMN version bigint NOT NULL DEFAULT 1;
 ";
 
 /// The migrations in order; `rotordiag_schema.version` is how many the database has had.
-const MIGRATIONS: [&str; 4] = [
+/// Version 5 is the idempotency keys ([`super::keys`]).
+const MIGRATIONS: [&str; 5] = [
     JOBS_SCHEMA,
     MACHINE_SCHEMA,
     LZ4_SCHEMA,
     MACHINE_VERSION_SCHEMA,
+    super::keys::KEYS_SCHEMA,
 ];
 
 /// The schema version this build writes.

@@ -122,12 +122,14 @@ CREATE INDEX measurements_by_time ON measurements (machine_id, taken_at);
 CREATE INDEX measurements_by_sensor ON measurements (machine_id, sensor, taken_at);
 ";
 
-/// The migrations in order: the database's `user_version` is how many it has had.
-const MIGRATIONS: [&str; 4] = [
+/// The migrations in order: the database's `user_version` is how many it has had. Version 5
+/// is the idempotency keys ([`super::keys`]).
+const MIGRATIONS: [&str; 5] = [
     JOBS_SCHEMA,
     MACHINE_SCHEMA,
     QUEUE_SCHEMA,
     MACHINE_INTEGRITY_SCHEMA,
+    super::keys::KEYS_SCHEMA,
 ];
 
 /// The schema version this build writes.

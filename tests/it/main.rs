@@ -12,4 +12,5 @@ mod plots;
 mod readme;
 mod replicas;
 mod signal;
+mod store;
 mod web;

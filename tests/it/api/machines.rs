@@ -57,7 +57,7 @@ pub fn record(rig: &RotorSystem, lp_rpm: f64, noise_seed: u64) -> (Vec<f64>, f64
 }
 
 /// The machine of these tests: the preset, its node 7 vertical probe, a speed range.
-fn machine_body(name: &str) -> Value {
+pub(crate) fn machine_body(name: &str) -> Value {
     json!({
         "name": name,
         "preset": "dual-rotor-rig",
@@ -68,7 +68,7 @@ fn machine_body(name: &str) -> Value {
 }
 
 /// A measurement body of `samples` at LP speed `lp_rpm`.
-fn measurement(samples: &[f64], lp_rpm: f64, taken_at: &str) -> Value {
+pub(crate) fn measurement(samples: &[f64], lp_rpm: f64, taken_at: &str) -> Value {
     json!({
         "sensor": "7y",
         "samples": samples,
@@ -92,7 +92,7 @@ async fn created(server: &TestServer, path: &str, body: &Value) -> Value {
     body
 }
 
-async fn count(server: &TestServer, machine: &str) -> usize {
+pub(crate) async fn count(server: &TestServer, machine: &str) -> usize {
     let (status, page) = server
         .get(&format!("/v1/machines/{machine}/measurements?limit=1000"))
         .await;
@@ -101,7 +101,7 @@ async fn count(server: &TestServer, machine: &str) -> usize {
 }
 
 /// The value of a series in the exposition text.
-fn gauge(text: &str, series: &str) -> Option<f64> {
+pub(crate) fn gauge(text: &str, series: &str) -> Option<f64> {
     text.lines()
         .find_map(|line| line.strip_prefix(series))
         .and_then(|rest| rest.trim().parse().ok())

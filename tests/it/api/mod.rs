@@ -9,6 +9,7 @@ mod errors;
 mod faults;
 mod hostile;
 pub(crate) mod machines;
+mod requests;
 mod schema;
 mod simulations;
 mod stiffness;
