@@ -175,6 +175,8 @@ async fn many_concurrent_large_uploads_stay_within_the_body_limit_and_the_bound(
     let mut server = TestServer::start("uploads", |c| {
         c.upload_body_limit = 2 << 20;
         c.max_concurrent_requests = 4;
+        // One client here: its share is every place.
+        c.max_requests_per_client = Some(4);
     })
     .await;
     // About 1 MB of CSV: 60 000 samples at 1 kHz of two shaft lines.

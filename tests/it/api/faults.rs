@@ -149,7 +149,9 @@ async fn an_unusable_database_path_is_a_clear_start_up_error() {
 
 #[tokio::test]
 async fn a_simulation_that_cannot_be_integrated_fails_with_the_solvers_reason() {
-    let mut server = TestServer::start("diverge", |_| {}).await;
+    // Its estimate knows the stiffness and would refuse it (api::stiffness): a limit far
+    // above it lets it run, to fail.
+    let mut server = TestServer::start("diverge", |c| c.max_job_seconds = 1e12).await;
     let (_, mut system) = server.get("/v1/presets/dual-rotor-rig").await;
     system["shaft_segments"][0]["stiffness"] = json!(1e30);
     let body = json!({"system": system, "speeds_rpm": {"lp": 2000, "hp": 3160}, "transient_time": 0.5, "record_time": 0.5});

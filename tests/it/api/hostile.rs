@@ -388,12 +388,21 @@ async fn request_bodies_in_flight_share_one_budget() {
     })
     .await;
     let address = server.base.trim_start_matches("http://").to_owned();
-    let mut held = std::net::TcpStream::connect(&address).unwrap();
-    let head = format!(
-        "POST /v1/diagnoses HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{{\"samples\": [",
-        1 << 20
-    );
-    held.write_all(head.as_bytes()).unwrap();
+    // Bodies count by the bytes that arrived: this one sends most of its megabyte (off the
+    // runtime, which must read it meanwhile), then stops.
+    let held = tokio::task::spawn_blocking(move || {
+        let mut held = std::net::TcpStream::connect(&address).unwrap();
+        let head = format!(
+            "POST /v1/diagnoses HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{{\"samples\": [",
+            1 << 20
+        );
+        held.write_all(head.as_bytes()).unwrap();
+        held.write_all("0.0,".repeat((1 << 18) - 64).as_bytes())
+            .unwrap();
+        held
+    })
+    .await
+    .unwrap();
     let samples: Vec<f64> = (0..40_000).map(|k| (k as f64 * 0.1).sin()).collect();
     let body = serde_json::json!({"samples": samples, "sample_rate_hz": 1000.0});
     let mut refused = None;
