@@ -121,7 +121,7 @@ impl CascadeJobRequest {
 /// half the sample rate; speeds × channels × frequency bins × 24 bytes is within
 /// `--max-job-memory`; the estimated wall time over the worker threads is within
 /// `--max-job-seconds`.
-#[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
     request_body = CascadeJobRequest,
     responses(
         (status = 200, description = "The job, ended within the wait", body = Job),

@@ -247,7 +247,7 @@ impl DiagnosisJsonRequest {
 /// measurement's and its speed ratio within ±10% (`references[i].n1_rpm`), and it lasts 4 of
 /// its beat periods (`references[i].samples`). A `baseline` is one reference at the
 /// measurement's speeds.
-#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery),
+#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
         (DiagnosisUpload = "multipart/form-data")),

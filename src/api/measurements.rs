@@ -354,7 +354,7 @@ fn reference_refusal(error: AppError, force_field: &str) -> ApiError {
 /// measurement is not stored. The first measurement near a new operating point simulates
 /// the machine's population there (seconds); the next ones reuse it.
 #[utoipa::path(post, path = "/v1/machines/{id}/measurements", tag = "machines",
-    params(("id" = String, Path, description = "The machine's id")),
+    params(("id" = String, Path, description = "The machine's id"), ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
     request_body(content(
         (MeasurementRequest = "application/json"),
         (MeasurementUpload = "multipart/form-data")),

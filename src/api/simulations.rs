@@ -104,7 +104,7 @@ impl SimulationJobRequest {
 /// `system` with ω and the step) is within
 /// `--max-job-seconds` (default 600), which also stops a job that runs longer. A static
 /// equilibrium start is solved in the job: one that is not found fails the job (`start`).
-#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
     request_body = SimulationJobRequest,
     responses(
         (status = 200, description = "The job, ended within the wait", body = Job),
