@@ -135,6 +135,7 @@ pub(super) fn routes(state: AppState) -> Result<Router, String> {
     let in_flight = Places::new(
         config.max_concurrent_requests,
         config.max_requests_per_client(),
+        tokens.count() > 0,
     );
     let bodies = BodyBudget::new(
         config.body_bytes_in_flight,

@@ -38,8 +38,10 @@ impl RequestSlot {
     }
 }
 
-/// Who a request comes from, for its share of the places: its bearer token where it sends
-/// one (hashed: the table keeps no token), else the address it connects from.
+/// Who a request comes from, for its share of the places: with auth on, its bearer token
+/// (hashed: the table keeps no token; a token that is not one of the service's is refused
+/// at once by the auth layer), else the address it connects from. With auth off a token
+/// says nothing (anyone can send a new one), so the address decides.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 enum Client {
     Token(u64),
@@ -47,8 +49,12 @@ enum Client {
 }
 
 impl Client {
-    fn of(request: &Request) -> Option<Self> {
-        if let Some(token) = request.headers().get(header::AUTHORIZATION) {
+    fn of(request: &Request, tokens: bool) -> Option<Self> {
+        if let Some(token) = request
+            .headers()
+            .get(header::AUTHORIZATION)
+            .filter(|_| tokens)
+        {
             let mut hasher = std::collections::hash_map::DefaultHasher::new();
             token.as_bytes().hash(&mut hasher);
             return Some(Self::Token(hasher.finish()));
@@ -64,6 +70,8 @@ pub(super) struct Places {
     permits: Arc<Semaphore>,
     per_client: usize,
     held: Mutex<HashMap<Client, usize>>,
+    /// Whether auth is on (then a client is its token).
+    tokens: bool,
 }
 
 /// One client's count of one place, given back when the place goes.
@@ -85,12 +93,13 @@ impl Drop for Share {
 }
 
 impl Places {
-    pub(super) fn new(total: usize, per_client: usize) -> Arc<Self> {
+    pub(super) fn new(total: usize, per_client: usize, tokens: bool) -> Arc<Self> {
         let total = total.max(1);
         Arc::new(Self {
             permits: Arc::new(Semaphore::new(total)),
             per_client: per_client.clamp(1, total),
             held: Mutex::new(HashMap::new()),
+            tokens,
         })
     }
 
@@ -122,7 +131,7 @@ pub(super) async fn bound_concurrency(
     if !request.uri().path().starts_with("/v1/") {
         return next.run(request).await;
     }
-    let share = match places.share(Client::of(&request)) {
+    let share = match places.share(Client::of(&request, places.tokens)) {
         Ok(share) => share,
         Err(held) => {
             return ApiError::unavailable(

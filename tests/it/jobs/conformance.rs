@@ -373,7 +373,7 @@ fn postgres_migrations_reach_this_version_with_lz4_results() {
         .query_one("SELECT version FROM rotordiag_schema", &[])
         .unwrap()
         .get(0);
-    assert_eq!(version, 4);
+    assert_eq!(version, rotordiag::store::PG_SCHEMA_VERSION);
     let rows: i64 = client
         .query_one("SELECT COUNT(*) FROM rotordiag_schema", &[])
         .unwrap()
