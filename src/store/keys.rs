@@ -39,19 +39,6 @@ pub trait KeyStore: Send + Sync {
     fn prune_keys(&self, before: f64) -> Result<u64, StoreError>;
 }
 
-/// The table both backends keep (the same SQL for both).
-pub(super) const KEYS_SCHEMA: &str = "
-CREATE TABLE idempotency_keys (
-    scope text NOT NULL,
-    client_key text NOT NULL,
-    fingerprint text NOT NULL,
-    resource text NOT NULL,
-    created_at double precision NOT NULL,
-    PRIMARY KEY (scope, client_key)
-);
-CREATE INDEX idempotency_keys_by_time ON idempotency_keys (created_at);
-";
-
 fn claimed(fingerprint: &str, kept: (String, String)) -> KeyClaim {
     let (kept_fingerprint, resource) = kept;
     if kept_fingerprint == fingerprint {

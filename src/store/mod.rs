@@ -17,6 +17,19 @@ pub use keys::{KEY_LIFETIME_SECONDS, KeyClaim, KeyStore};
 pub use postgres::{PG_SCHEMA_VERSION, PgStore};
 pub use sqlite::{MACHINE_SCHEMA, SCHEMA_VERSION, SqliteStore};
 
+/// The idempotency keys' table ([`KeyStore`]), the same SQL on both backends (schema version 5).
+const KEYS_SCHEMA: &str = "
+CREATE TABLE idempotency_keys (
+    scope text NOT NULL,
+    client_key text NOT NULL,
+    fingerprint text NOT NULL,
+    resource text NOT NULL,
+    created_at double precision NOT NULL,
+    PRIMARY KEY (scope, client_key)
+);
+CREATE INDEX idempotency_keys_by_time ON idempotency_keys (created_at);
+";
+
 /// Why the store failed. The databases' own errors are turned into their messages here, at
 /// the boundary: nothing above the store sees rusqlite's or the PostgreSQL client's types.
 #[derive(Debug, thiserror::Error)]

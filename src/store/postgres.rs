@@ -100,13 +100,13 @@ ALTER TABLE machines ADD COLUMN version bigint NOT NULL DEFAULT 1;
 ";
 
 /// The migrations in order; `rotordiag_schema.version` is how many the database has had.
-/// Version 5 is the idempotency keys ([`super::keys`]).
+/// Version 5 is the idempotency keys ([`super::KeyStore`]).
 const MIGRATIONS: [&str; 5] = [
     JOBS_SCHEMA,
     MACHINE_SCHEMA,
     LZ4_SCHEMA,
     MACHINE_VERSION_SCHEMA,
-    super::keys::KEYS_SCHEMA,
+    super::KEYS_SCHEMA,
 ];
 
 /// The schema version this build writes.
