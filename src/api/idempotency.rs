@@ -8,9 +8,13 @@
 //! The id is chosen before the work, so a retry with the same key and body finds the resource
 //! by its id (and is answered with it), or, when the first request stored nothing, does the
 //! work again under the same id. Two requests racing with one key cannot both store: the
-//! resource's id is unique. The same key with another body is 422 naming the header.
+//! resource's id is unique, and on one replica a second request with a key whose first is
+//! still under way is 409. The same key with another body is 422 naming the header.
 
-use axum::http::{HeaderMap, HeaderName, HeaderValue};
+use std::collections::HashSet;
+use std::sync::Mutex;
+
+use axum::http::{HeaderMap, HeaderName, HeaderValue, StatusCode};
 use axum::response::Response;
 use sha2::{Digest, Sha256};
 
@@ -74,10 +78,36 @@ impl Fingerprint {
 }
 
 /// The id the request's resource gets, and whether a key named it (then it may exist already).
-#[derive(Debug, Clone)]
+/// A keyed id is held while its request runs: a second request with the key meanwhile is 409.
+#[derive(Debug)]
 pub(super) struct ResourceId {
     pub id: String,
     pub keyed: bool,
+    _held: Option<Held>,
+}
+
+/// The ids of keyed requests under way on this replica. The store's writes make a second
+/// resource with one id impossible; this keeps two requests from doing the work (or, for a
+/// job, its store's upsert from writing the job over) at once.
+static UNDER_WAY: std::sync::LazyLock<Mutex<HashSet<String>>> =
+    std::sync::LazyLock::new(|| Mutex::new(HashSet::new()));
+
+/// A keyed id under way, given back when its request ends.
+#[derive(Debug)]
+struct Held(String);
+
+impl Held {
+    fn take(id: &str) -> Option<Self> {
+        let mut under_way = UNDER_WAY.lock().unwrap_or_else(|e| e.into_inner());
+        under_way.insert(id.to_owned()).then(|| Self(id.to_owned()))
+    }
+}
+
+impl Drop for Held {
+    fn drop(&mut self) {
+        let mut under_way = UNDER_WAY.lock().unwrap_or_else(|e| e.into_inner());
+        under_way.remove(&self.0);
+    }
 }
 
 /// The id of the resource a request in `scope` makes: a new one without a key; with a key,
@@ -94,6 +124,7 @@ pub(super) async fn resource_id(
         return Ok(ResourceId {
             id: fresh,
             keyed: false,
+            _held: None,
         });
     };
     let keys = state.keys.clone();
@@ -101,7 +132,18 @@ pub(super) async fn resource_id(
     let claim =
         off_runtime(move || Ok(keys.claim_key(&scope, &key, &fingerprint, &fresh, now())?)).await?;
     match claim {
-        KeyClaim::Resource(id) => Ok(ResourceId { id, keyed: true }),
+        KeyClaim::Resource(id) => match Held::take(&id) {
+            Some(held) => Ok(ResourceId {
+                id,
+                keyed: true,
+                _held: Some(held),
+            }),
+            None => Err(ApiError::refused(
+                StatusCode::CONFLICT,
+                "Idempotency-Key: a request with this key is still under way; send it again once that one is answered",
+            )
+            .with_field("Idempotency-Key")),
+        },
         _ => Err(ApiError::unprocessable(format!(
             "Idempotency-Key: this key was sent with another request to this route within the last {} hours; a retry must repeat its request exactly, and a new request needs a new key",
             KEY_LIFETIME_SECONDS / 3600.0

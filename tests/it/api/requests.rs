@@ -260,3 +260,38 @@ async fn one_client_cannot_take_every_place() {
     assert_eq!(refused, 2, "the client's share of 4 places is 2");
     server.stop().await;
 }
+
+#[tokio::test]
+async fn concurrent_posts_with_one_idempotency_key_make_one_job() {
+    let mut server = TestServer::start("idempotent-race", |_| {}).await;
+    let body = simulation(1.5);
+    let posts: Vec<_> = (0..8)
+        .map(|_| {
+            let request = server
+                .client
+                .post(server.url("/v1/simulations"))
+                .header("idempotency-key", "race-1")
+                .json(&body);
+            tokio::spawn(async move {
+                let response = request.send().await.unwrap();
+                let status = response.status().as_u16();
+                (status, response.json::<Value>().await.unwrap())
+            })
+        })
+        .collect();
+    let mut ids = std::collections::HashSet::new();
+    for post in posts {
+        let (status, answer) = post.await.unwrap();
+        match status {
+            200 | 202 => {
+                ids.insert(answer["id"].as_str().unwrap().to_owned());
+            }
+            409 => assert_eq!(answer["field"], "Idempotency-Key", "{answer}"),
+            other => panic!("{other}: {answer}"),
+        }
+    }
+    assert_eq!(ids.len(), 1, "{ids:?}");
+    let (_, jobs) = server.get("/v1/jobs").await;
+    assert_eq!(jobs["total"], 1, "{jobs}");
+    server.stop().await;
+}
