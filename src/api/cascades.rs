@@ -13,7 +13,7 @@ use super::extract::{ApiQuery, JsonBody, media_type, off_runtime};
 use super::jobs::Job;
 use super::runups::{MeasuredRunupJob, RUNUP_PARTS, RunupUpload, read_runup};
 use super::slot::RequestSlot;
-use super::submit::{WaitQuery, checked_wait, resolve_system, submit};
+use super::submit::{Intake, WaitQuery, checked_wait, resolve_system, submit};
 use super::upload::read_parts;
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
@@ -137,7 +137,7 @@ impl CascadeJobRequest {
 /// result is the model's cascade with the measured one beside it under `measured`; draw
 /// that with `?source=measured`. Refused as a diagnosis upload is (422 naming the part), and
 /// as a cascade is, over the model's points.
-#[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
     request_body(content(
         (CascadeJobRequest = "application/json"),
         (RunupUpload = "multipart/form-data")),
@@ -154,6 +154,7 @@ pub async fn submit_cascade(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<WaitQuery>,
     slot: Option<Extension<RequestSlot>>,
+    intake: Intake,
     request: Request,
 ) -> Result<Response, ApiError> {
     let wait = checked_wait(&state, query.wait)?;
@@ -164,7 +165,7 @@ pub async fn submit_cascade(
             .map_err(|e| ApiError::new(Code::MalformedMultipart, e.body_text()))?;
         let parts = read_parts(multipart, &RUNUP_PARTS, &[]).await?;
         let request = off_runtime(move || runup_job(parts, &checking)).await?;
-        return submit(&state, request, wait, slot.as_deref()).await;
+        return submit(&state, request, wait, slot.as_deref(), intake).await;
     }
     let body = JsonBody::from_request(request, &state).await?;
     let request = off_runtime(move || {
@@ -172,7 +173,7 @@ pub async fn submit_cascade(
         body.into_job(&checking)
     })
     .await?;
-    submit(&state, request, wait, slot.as_deref()).await
+    submit(&state, request, wait, slot.as_deref(), intake).await
 }
 
 /// The job of a measured run-up's upload: its cascade alone (`MeasuredCascade`), or the

@@ -10,11 +10,11 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
-use super::extract::{ApiQuery, body_bytes, is_json, media_type, off_runtime, parse_json};
+use super::extract::{ApiQuery, is_json, json_bytes, media_type, off_runtime, parse_json};
 use super::jobs::Job;
 use super::plots::SVG;
 use super::slot::RequestSlot;
-use super::submit::{checked_wait, resolve_system, submit};
+use super::submit::{Intake, checked_wait, resolve_system, submit};
 use super::upload::{SENSOR_PARTS, UploadPart, is_sensor_part, number, read_parts};
 use super::{AppState, ServiceConfig};
 use crate::app::diagnose::{
@@ -249,7 +249,7 @@ impl DiagnosisJsonRequest {
 /// measurement's speeds. The record's other sensors come as `channels` (JSON) or as upload
 /// parts named by sensor (`7x`, `5y`: a node id, then x or y), each a file of one channel at
 /// the file's rate and length (`channels[k].…`, the file being `channels[0]`).
-#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery),
+#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
         (DiagnosisUpload = "multipart/form-data")),
@@ -267,6 +267,7 @@ pub async fn create_diagnosis(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<DiagnosisPlotQuery>,
     slot: Option<Extension<RequestSlot>>,
+    intake: Intake,
     request: Request,
 ) -> Result<Response, ApiError> {
     // Checked whether or not this diagnosis becomes a job, as the document says.
@@ -275,11 +276,7 @@ pub async fn create_diagnosis(
     let svg = prefers_svg(request.headers());
     let config = state.config.clone();
     let body = if is_json(request.headers()) {
-        let bytes = body_bytes(request, &state).await?;
-        if bytes.len() > config.json_body_limit {
-            return Err(ApiError::payload_too_large(config.json_body_limit));
-        }
-        DiagnosisBody::Json(bytes)
+        DiagnosisBody::Json(json_bytes(request, config.json_body_limit).await?)
     } else if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
         let multipart = Multipart::from_request(request, &state)
             .await
@@ -326,7 +323,7 @@ pub async fn create_diagnosis(
     .await?;
     match answer {
         Answer::Now(response) => Ok(response),
-        Answer::Job(request) => submit(&state, *request, wait, slot.as_deref()).await,
+        Answer::Job(request) => submit(&state, *request, wait, slot.as_deref(), intake).await,
     }
 }
 

@@ -14,7 +14,7 @@ use super::error::{ApiError, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
 use super::jobs::Job;
 use super::slot::RequestSlot;
-use super::submit::{WaitQuery, checked_wait, resolve_system, submit};
+use super::submit::{Intake, WaitQuery, checked_wait, resolve_system, submit};
 use crate::jobs::JobRequest;
 use crate::model::RotorSystem;
 use crate::simulation::{Channel, SimulationRequest, SolverSettings, Start, prepare};
@@ -99,10 +99,12 @@ impl SimulationJobRequest {
 /// at most `--max-nodes` nodes (default 200), 2 × (nodes + pedestals) ≤
 /// `--max-degrees-of-freedom` (default 500) and `--max-balls-per-bearing` balls per bearing
 /// (default 64); the job's estimated wall time (simulated time × right-hand-side evaluations
-/// per second × the cost of one, from its degrees of freedom and balls) is within
+/// per second × the cost of one, from its degrees of freedom and balls; the evaluations at
+/// least what the stiffest mode's explicit stability limit, 2.8 / ω, allows, or the 422 names
+/// `system` with ω and the step) is within
 /// `--max-job-seconds` (default 600), which also stops a job that runs longer. A static
 /// equilibrium start is solved in the job: one that is not found fails the job (`start`).
-#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery),
+#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
     request_body = SimulationJobRequest,
     responses(
         (status = 200, description = "The job, ended within the wait", body = Job),
@@ -116,6 +118,7 @@ pub async fn submit_simulation(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<WaitQuery>,
     slot: Option<Extension<RequestSlot>>,
+    intake: Intake,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
     let wait = checked_wait(&state, query.wait)?;
@@ -125,5 +128,5 @@ pub async fn submit_simulation(
         body.into_job(&checking)
     })
     .await?;
-    submit(&state, request, wait, slot.as_deref()).await
+    submit(&state, request, wait, slot.as_deref(), intake).await
 }

@@ -52,6 +52,16 @@ impl JobRequest {
         }
     }
 
+    /// The rotor system the job simulates; none for a measured run-up alone.
+    pub fn system(&self) -> Option<&RotorSystem> {
+        match self {
+            Self::Simulation { system, .. }
+            | Self::Cascade { system, .. }
+            | Self::Diagnosis { system, .. } => Some(system),
+            Self::MeasuredCascade { .. } => None,
+        }
+    }
+
     /// Seconds of machine time the job simulates.
     pub fn simulated_seconds(&self) -> f64 {
         match self {
@@ -73,14 +83,29 @@ impl JobRequest {
     /// The estimated wall time of the job on `threads` threads, s (the cost model of
     /// [`crate::simulation::cost`]).
     pub fn estimated_seconds(&self, threads: usize) -> f64 {
+        self.estimate(threads).wall_seconds
+    }
+
+    /// The estimated cost of the job on `threads` threads, with what bounds its steps (the
+    /// cost model of [`crate::simulation::cost`]).
+    pub fn estimate(&self, threads: usize) -> cost::Estimate {
         let (system, solver, parallel) = match self {
             Self::Simulation { system, simulation } => (system, &simulation.solver, 1),
             Self::Cascade {
                 system, cascade, ..
             } => (system, &cascade.solver, threads),
             Self::Diagnosis { system, .. } => (system, &SolverSettings::default(), threads),
-            Self::MeasuredCascade { .. } => return 0.0,
+            // Analysed when it arrived: nothing left to simulate.
+            Self::MeasuredCascade { .. } => {
+                return cost::Estimate {
+                    wall_seconds: 0.0,
+                    evaluations_per_second: 0.0,
+                    evaluation_seconds: 0.0,
+                    bound: cost::StepBound::Tolerance,
+                    stiffest: None,
+                };
+            }
         };
-        cost::wall_seconds(system, solver, self.simulated_seconds(), parallel)
+        cost::estimate(system, solver, self.simulated_seconds(), parallel)
     }
 }

@@ -9,10 +9,12 @@ mod errors;
 mod faults;
 mod hostile;
 pub(crate) mod machines;
+mod requests;
 mod runups;
 mod schema;
 mod schema_rules;
 mod simulations;
+mod stiffness;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
