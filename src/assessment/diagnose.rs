@@ -14,7 +14,9 @@ use super::record::SensorRecord;
 use super::references::{
     MAX_REFERENCES, Reference, calibrate, speed_offset_reason, verdict_weights,
 };
-use crate::diagnosis::{ChannelVerdict, DiagnosisOptions, DiagnosisReport, diagnose};
+use crate::diagnosis::{
+    ChannelVerdict, DiagnosisOptions, DiagnosisReport, Reading, Verdict, WarningCode, diagnose,
+};
 use crate::model::{Model, RotorSystem};
 use crate::signal::BearingGeometry;
 use crate::simulation::{Channel, Progress, bearing_geometries};
@@ -462,7 +464,30 @@ fn diagnose_with(
     )?;
     report.verdict = verdict;
     report.channel_verdicts = channel_verdicts;
+    if let Some(swapped) = report
+        .warnings
+        .iter()
+        .find(|w| w.code == WarningCode::SpeedsSwapped)
+    {
+        let note = format!(
+            "The speeds read unlike the machine's family: {} The population was simulated at the speeds given, so its lines fall where the record's do, and it cannot tell.",
+            swapped.message
+        );
+        let verdicts = std::iter::once(&mut report.verdict)
+            .chain(report.channel_verdicts.iter_mut().map(|c| &mut c.verdict));
+        for verdict in verdicts {
+            read_unlike_model(verdict, &note);
+        }
+    }
     Ok(report)
+}
+
+/// `verdict` read as `unlike_model`, neither rub nor healthy, with `note` saying why.
+fn read_unlike_model(verdict: &mut Verdict, note: &str) {
+    verdict.reading = Reading::UnlikeModel;
+    verdict.rub_impact = false;
+    verdict.marginal = false;
+    verdict.note = Some(note.to_owned());
 }
 
 /// The verdict on `measured` (one reading per population sensor, judged together) against

@@ -121,8 +121,9 @@ fn speeds_above_the_spectrum_are_refused_naming_the_field() {
 }
 
 /// Against the machine's family: at ten times the speeds the model verdict's own check reads
-/// the record `unlike_model`; at swapped speeds it does not, and the warning is the signal.
-/// Both reports carry the plain diagnosis's warning. Speeds above the spectrum are refused
+/// the record `unlike_model`; at swapped speeds the family cannot tell (its rigs are simulated
+/// at the swapped speeds too), and the warning makes the verdict `unlike_model`. Both reports
+/// carry the plain diagnosis's warning. Speeds above the spectrum are refused
 /// before any rig is simulated.
 #[test]
 fn wrong_speeds_against_the_machine_read_unlike_model_with_the_warning() {
@@ -173,15 +174,13 @@ fn wrong_speeds_against_the_machine_read_unlike_model_with_the_warning() {
     assert_eq!(codes(&tenfold), [WarningCode::SpeedsExplainLittle]);
 
     // Swapped: the family is simulated at the swapped speeds, whose lines lie at the same
-    // frequencies, and the record does not read unlike it (today it reads healthy). The
-    // warning is what tells the client: the report must carry it.
+    // frequencies, so its own checks cannot tell; the warning reads the verdict unlike_model.
     let swapped = judge([SPEEDS_RPM[1], SPEEDS_RPM[0]]).unwrap();
-    assert_eq!(
-        codes(&swapped),
-        [WarningCode::SpeedsSwapped],
-        "reads {:?}",
-        swapped.verdict.reading
-    );
+    assert_eq!(codes(&swapped), [WarningCode::SpeedsSwapped]);
+    assert_eq!(swapped.verdict.reading, Reading::UnlikeModel);
+    assert!(!swapped.verdict.rub_impact && !swapped.verdict.marginal);
+    let note = swapped.verdict.note.as_deref().unwrap_or_default();
+    assert!(note.contains("N1") && note.contains("swapped"), "{note}");
 
     let error = judge([100_000.0, 160_000.0]).unwrap_err();
     let message = error.to_string();
