@@ -2,8 +2,8 @@
 
 use std::collections::BTreeMap;
 
-use axum::Json;
 use axum::extract::{Path, State};
+use axum::{Extension, Json};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
@@ -11,8 +11,10 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
 use super::admission::check_size;
+use super::deadline::Commitment;
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
+use crate::app::AppError;
 use crate::diagnosis::{Reading, Verdict};
 use crate::machines::{
     EVIDENCE_LOOKBACK, Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written,
@@ -218,8 +220,10 @@ pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiErr
         (status = 422, description = "An invalid machine, or too many machines", body = Problem, content_type = "application/problem+json")))]
 pub async fn create_machine(
     State(state): State<AppState>,
+    commitment: Option<Extension<Commitment>>,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
+    let commitment = committed_by(commitment);
     let machine = off_runtime(move || {
         let mut spec: MachineSpec = body.parse()?;
         checked(&mut spec, &state)?;
@@ -232,6 +236,7 @@ pub async fn create_machine(
             version: 1,
         };
         let limit = u64::try_from(state.config.max_machines).unwrap_or(u64::MAX);
+        commit(&commitment)?;
         if !state.machines.create_machine(&machine, limit)? {
             return Err(ApiError::unprocessable(format!(
                 "name: the service keeps at most {} machines (--max-machines); delete one first",
@@ -243,6 +248,21 @@ pub async fn create_machine(
     })
     .await?;
     Ok(machine_response(StatusCode::CREATED, machine, true))
+}
+
+/// A request's commitment to write (none outside the timeout middleware: always commits).
+fn committed_by(commitment: Option<Extension<Commitment>>) -> Commitment {
+    commitment.map_or_else(Commitment::unbounded, |c| c.0)
+}
+
+/// Commits the request to its write: refused (nothing written) once it was abandoned at its
+/// deadline or by its client.
+fn commit(commitment: &Commitment) -> Result<(), ApiError> {
+    if commitment.commit() {
+        Ok(())
+    } else {
+        Err(AppError::Abandoned.into())
+    }
 }
 
 /// Every machine, by name.
@@ -319,9 +339,11 @@ pub async fn patch_machine(
     State(state): State<AppState>,
     Path(id): Path<String>,
     headers: HeaderMap,
+    commitment: Option<Extension<Commitment>>,
     body: JsonBody,
 ) -> Result<Response, ApiError> {
     let condition = IfMatch::of(&headers);
+    let commitment = committed_by(commitment);
     let machine = off_runtime(move || {
         let patch: MachinePatch = body.parse()?;
         for _ in 0..WRITE_ATTEMPTS {
@@ -332,6 +354,7 @@ pub async fn patch_machine(
             patch.apply(&mut machine.spec);
             checked(&mut machine.spec, &state)?;
             machine.updated_at = now();
+            commit(&commitment)?;
             // Written only if nothing was written since the read; else read again.
             match state.machines.update_machine(&machine)? {
                 Written::Done => {
@@ -365,8 +388,10 @@ pub async fn delete_machine(
     State(state): State<AppState>,
     Path(id): Path<String>,
     headers: HeaderMap,
+    commitment: Option<Extension<Commitment>>,
 ) -> Result<StatusCode, ApiError> {
     let condition = IfMatch::of(&headers);
+    let commitment = committed_by(commitment);
     off_runtime(move || {
         for _ in 0..WRITE_ATTEMPTS {
             let version = match &condition {
@@ -377,6 +402,7 @@ pub async fn delete_machine(
                     Some(machine.version)
                 }
             };
+            commit(&commitment)?;
             match state.machines.delete_machine(&id, version)? {
                 Written::Done => return Ok(StatusCode::NO_CONTENT),
                 Written::Missing => return Err(no_machine(&id)),
