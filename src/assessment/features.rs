@@ -49,10 +49,10 @@ pub struct LineReading {
     /// over the fundamental; then log10 of the high band's kurtosis over 3 (0 for Gaussian
     /// noise) and log10 of its beat modulation (floored at 1e-3).
     pub log_ratios: Vec<f64>,
-    /// The share of the spectrum's power (1 Hz to the top of the spectrum) within
-    /// [`SEARCH_BINS`] of N1 and N2, 0 to 1: near 1 when the speeds explain the record, near
-    /// 0 when they are wrong or the speed was not constant. Not a feature: what says whether
-    /// the measurement belongs to the family at all.
+    /// The share of the spectrum's power (1 Hz to the top of the spectrum) within 2 bins
+    /// (`SEARCH_BINS`) of N1 and N2, 0 to 1: near 1 when the speeds explain the record, near 0
+    /// when they are wrong or the speed was not constant. Not a feature: what says whether the
+    /// measurement belongs to the family at all.
     pub fundamental_share: f64,
 }
 
@@ -108,7 +108,8 @@ fn broadband_floor(spectrum: &Spectrum, top_hz: f64) -> f64 {
     band[band.len() / 2]
 }
 
-/// The largest amplitude within [`SEARCH_BINS`] of `frequency_hz` (0 outside the spectrum).
+/// The largest amplitude within 2 bins (`SEARCH_BINS`) of `frequency_hz` (0 outside the
+/// spectrum).
 pub fn amplitude_near(spectrum: &Spectrum, frequency_hz: f64) -> f64 {
     if frequency_hz.is_nan() || frequency_hz <= 0.0 {
         return 0.0;

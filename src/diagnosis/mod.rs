@@ -1,6 +1,8 @@
 //! Rub-impact diagnosis: from a signal (or its spectrum) to shaft speeds, labelled peaks and a
 //! verdict, optionally against a baseline at the same speeds.
 
+#![warn(missing_docs)]
+
 pub mod runup;
 mod verdict;
 
@@ -21,9 +23,21 @@ use crate::signal::{
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SpeedSource {
     /// Known exactly (a simulation): used as they are.
-    Exact { n1_hz: f64, n2_hz: f64 },
+    Exact {
+        /// The LP shaft's speed N1, Hz.
+        n1_hz: f64,
+        /// The HP shaft's speed N2, Hz.
+        n2_hz: f64,
+    },
     /// Nominal (a rig's set points): refined within `window`, a fraction of each speed.
-    Nominal { n1_hz: f64, n2_hz: f64, window: f64 },
+    Nominal {
+        /// The LP shaft's nominal speed N1, Hz.
+        n1_hz: f64,
+        /// The HP shaft's nominal speed N2, Hz.
+        n2_hz: f64,
+        /// Half-width of the search around each speed, as a fraction of it (0.02 is ±2%).
+        window: f64,
+    },
     /// Unknown: estimated from the spectrum.
     Estimate,
 }
@@ -62,11 +76,13 @@ pub const DEFAULT_MAX_ORDER: u32 = 4;
 /// How a diagnosis is made.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiagnosisOptions {
+    /// Where the shaft speeds come from.
     pub speeds: SpeedSource,
     /// Highest |m| and |n| of a combination line (default 4).
     pub max_order: u32,
     /// Ball bearings whose VC lines are labelled, when their geometry is known.
     pub bearings: Vec<BearingGeometry>,
+    /// How peaks are picked from the spectrum.
     pub peaks: PeakOptions,
 }
 
@@ -201,6 +217,7 @@ pub struct DiagnosisReport {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ReportWarning {
+    /// What kind of doubt it is.
     pub code: WarningCode,
     /// The request field the warning is about (`n1_rpm`).
     pub field: String,
@@ -275,6 +292,7 @@ fn speed_warnings(
 pub struct ChannelVerdict {
     /// The sensor as node and direction (`7x`).
     pub channel: String,
+    /// The verdict on that sensor's spectrum alone.
     pub verdict: Verdict,
 }
 
@@ -285,38 +303,82 @@ pub const LINE_SPECTRUM_FRACTION: f64 = 0.9;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum DiagnosisError {
+    /// Too few peaks above the noise floor to estimate the shaft speeds.
     #[error(
         "the spectrum has {peaks} peak(s) above its noise floor, too few to estimate two shaft speeds; give n1_rpm and n2_rpm"
     )]
-    TooFewPeaks { peaks: usize },
+    TooFewPeaks {
+        /// Peaks found above the noise floor.
+        peaks: usize,
+    },
+    /// A speed that is not finite, or zero.
     #[error("{field}: must be a finite, nonzero speed, got {value}")]
-    BadSpeed { field: &'static str, value: f64 },
+    BadSpeed {
+        /// The request field (`n1_rpm`).
+        field: &'static str,
+        /// The speed given, in the field's unit.
+        value: f64,
+    },
+    /// A nominal speed that is not positive and finite (a measured spectrum has no sign).
     #[error(
         "{field}: must be a positive, finite speed, got {value} (a measured spectrum cannot tell the direction of rotation: give the speed's magnitude)"
     )]
-    NotPositiveSpeed { field: &'static str, value: f64 },
+    NotPositiveSpeed {
+        /// The request field (`n1_rpm`).
+        field: &'static str,
+        /// The speed given, rpm.
+        value: f64,
+    },
+    /// A refinement window outside 0 to its maximum.
     #[error("speed_window: must be between 0 and {max}, got {value}")]
-    BadSpeedWindow { value: f64, max: f64 },
+    BadSpeedWindow {
+        /// The window given, a fraction of each speed.
+        value: f64,
+        /// The largest window allowed, a fraction of each speed.
+        max: f64,
+    },
+    /// A highest combination order outside 1 to its maximum.
     #[error("max_order: must be between 1 and {max}, got {value}")]
-    BadMaxOrder { value: u32, max: u32 },
+    BadMaxOrder {
+        /// The order given.
+        value: u32,
+        /// The highest order allowed.
+        max: u32,
+    },
+    /// One shaft's speed given without the other's.
     #[error("{field}: give it with {with}, or give neither")]
     LoneSpeed {
+        /// The request field given (`n1_rpm`).
         field: &'static str,
+        /// The request field missing (`n2_rpm`).
         with: &'static str,
     },
+    /// A speed whose line lies above the record's Nyquist frequency.
     #[error(
         "{field}: its line at {hz:.3} Hz (with the refinement window, up to {reach_hz:.3} Hz) lies above the record's Nyquist frequency {nyquist_hz:.3} Hz; sample faster, or check the speed's unit (rpm)"
     )]
     AboveNyquist {
+        /// The request field (`n1_rpm`).
         field: &'static str,
+        /// The speed's line, Hz.
         hz: f64,
+        /// The top of its refinement window, Hz.
         reach_hz: f64,
+        /// The record's Nyquist frequency, Hz.
         nyquist_hz: f64,
     },
+    /// The two shaft speeds are too close for their combination lines to be told apart.
     #[error(
         "n2_rpm: N1 = {n1_hz:.3} Hz and N2 = {n2_hz:.3} Hz are too close to tell apart (within {gap_hz:.3} Hz: the refinement windows and the resolution): every combination m·N1 + n·N2 would have several labels"
     )]
-    SpeedsTooClose { n1_hz: f64, n2_hz: f64, gap_hz: f64 },
+    SpeedsTooClose {
+        /// The LP shaft's speed N1, Hz.
+        n1_hz: f64,
+        /// The HP shaft's speed N2, Hz.
+        n2_hz: f64,
+        /// The least separation needed (refinement windows and resolution), Hz.
+        gap_hz: f64,
+    },
 }
 
 impl DiagnosisError {

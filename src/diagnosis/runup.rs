@@ -79,7 +79,9 @@ pub struct RunupReport {
 /// spectrum (its labelled spectrum at its speeds: the measured cascade).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunupAnalysis {
+    /// The run-up's report: each window's speeds and verdict, and the run-up's own.
     pub report: RunupReport,
+    /// Each window's full diagnosis, in time order.
     pub diagnoses: Vec<DiagnosisReport>,
     /// Each window's spectrum after order tracking, on one grid (every window has as many
     /// samples), in the signal's units.
@@ -89,7 +91,9 @@ pub struct RunupAnalysis {
 /// Each shaft's angle against time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ShaftProfiles {
+    /// The LP shaft's (N1) angle against time.
     pub lp: SpeedProfile,
+    /// The HP shaft's (N2) angle against time.
     pub hp: SpeedProfile,
     /// Where they came from.
     pub source: Source,
@@ -99,24 +103,42 @@ pub struct ShaftProfiles {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum RunupError {
+    /// A window length that is not positive and finite.
     #[error("runup.window_s: must be a positive, finite time, got {value}")]
-    BadWindow { value: f64 },
+    BadWindow {
+        /// The window given, s.
+        value: f64,
+    },
+    /// A record too short for the fewest windows a run-up needs.
     #[error(
         "the record's {duration_s:.3} s make fewer than {min} windows of {window_s} s; give a shorter window or a longer record"
     )]
     TooShort {
+        /// The record's length, s.
         duration_s: f64,
+        /// The window's length, s.
         window_s: f64,
+        /// The fewest windows a run-up needs.
         min: usize,
     },
+    /// Too few windows gave shaft speeds from their spectra to track the speeds.
     #[error(
         "speeds: only {found} of {windows} windows gave two shaft speeds from the spectrum, too few to track them; give tach channels"
     )]
-    Untracked { found: usize, windows: usize },
+    Untracked {
+        /// Windows that gave two shaft speeds (at a ratio near the median's).
+        found: usize,
+        /// Windows in the record.
+        windows: usize,
+    },
+    /// One window's diagnosis failed.
     #[error("the window from {t_start_s:.3} s to {t_end_s:.3} s: {error}")]
     Window {
+        /// The window's start, s.
         t_start_s: f64,
+        /// The window's end, s.
         t_end_s: f64,
+        /// Why its diagnosis failed.
         error: DiagnosisError,
     },
 }
@@ -445,18 +467,25 @@ pub struct TachSignals<'a> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum RecordError {
+    /// A tach channel gave no speed.
     #[error("{0}")]
     Tach(#[from] crate::signal::tach::TachError),
+    /// The run-up could not be analysed.
     #[error("{0}")]
     Runup(#[from] RunupError),
+    /// The record's spectrum could not be diagnosed.
     #[error("{0}")]
     Diagnosis(#[from] DiagnosisError),
+    /// A tach channel with another number of samples than the vibration.
     #[error(
         "tach channel {channel:?}: {found} samples where the vibration has {expected}; the tach must be sampled with it"
     )]
     TachLength {
+        /// The tach channel's name.
         channel: String,
+        /// Samples in the tach channel.
         found: usize,
+        /// Samples in the vibration channel.
         expected: usize,
     },
 }
@@ -553,8 +582,11 @@ pub fn diagnose_record(
 /// severity, order-tracked) and, for a run-up, its analysis window by window.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordDiagnosis {
+    /// The diagnosis report (a run-up's: its window of highest severity).
     pub report: DiagnosisReport,
+    /// The spectrum the report read, in the signal's units.
     pub spectrum: Spectrum,
+    /// A run-up's analysis, window by window; `None` for a steady record.
     pub runup: Option<RunupAnalysis>,
 }
 

@@ -46,8 +46,9 @@ pub struct BearingGeometry {
     pub bearing: String,
     /// Number of balls N_b.
     pub balls: u32,
-    /// Inner and outer race radii R_i, R_o, m.
+    /// Inner race radius R_i, m.
     pub inner_race_radius: f64,
+    /// Outer race radius R_o, m.
     pub outer_race_radius: f64,
     /// Which shaft carries the inner race: 1 (LP, N1) or 2 (HP, N2).
     pub inner_shaft: u8,

@@ -1,6 +1,8 @@
 //! Signal processing: windows, amplitude spectra, their peaks, combination-frequency labels,
 //! shaft speeds, the readers of measured signals, and speeds from tachometer channels.
 
+#![warn(missing_docs)]
+
 mod impulses;
 mod labels;
 mod peaks;

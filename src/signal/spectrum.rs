@@ -86,7 +86,9 @@ impl Window {
 /// A single-sided amplitude spectrum: bin k is at k · `resolution_hz`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spectrum {
+    /// The spacing of the bins, Hz.
     pub resolution_hz: f64,
+    /// The window applied to the samples before the transform.
     pub window: Window,
     /// Amplitudes in the signal's units, from 0 Hz to the Nyquist frequency.
     pub amplitudes: Vec<f64>,

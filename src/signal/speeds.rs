@@ -26,6 +26,7 @@ const CANDIDATES: usize = 8;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SpeedEstimate {
+    /// The shaft speeds found.
     pub speeds: ShaftSpeeds,
     /// Fraction of the peaks' energy on the speeds' combination grid, 0 to 1.
     pub explained_energy: f64,

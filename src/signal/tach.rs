@@ -67,37 +67,64 @@ impl Default for TachOptions {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum TachError {
+    /// Pulses per revolution of 0.
     #[error("tach.pulses_per_rev: must be at least 1, got {value}")]
-    BadPulsesPerRev { value: u32 },
+    BadPulsesPerRev {
+        /// The pulses per revolution given.
+        value: u32,
+    },
+    /// A tach channel that never changes: no pulses to count.
     #[error("tach channel {channel:?}: the signal is flat ({value}); no pulses")]
-    Flat { channel: String, value: f64 },
+    Flat {
+        /// The tach channel's name.
+        channel: String,
+        /// Its one value, in the channel's units.
+        value: f64,
+    },
+    /// Too few pulses for the fewest revolutions a speed needs.
     #[error(
         "tach channel {channel:?}: {pulses} pulses at {pulses_per_rev} per revolution, fewer than {min} revolutions"
     )]
     TooFewPulses {
+        /// The tach channel's name.
         channel: String,
+        /// Pulses found.
         pulses: usize,
+        /// Pulses per revolution.
         pulses_per_rev: u32,
+        /// The fewest revolutions a speed needs.
         min: usize,
     },
+    /// An interval far longer than its neighbours': pulses are missing.
     #[error(
         "tach channel {channel:?}: a gap of {gap_s:.6} s after the pulse at {at_s:.6} s, {ratio:.2} times its neighbours' median interval {median_s:.6} s: pulses are missing"
     )]
     MissingPulses {
+        /// The tach channel's name.
         channel: String,
+        /// The pulse before the gap, s.
         at_s: f64,
+        /// The gap, s.
         gap_s: f64,
+        /// The neighbouring intervals' median, s.
         median_s: f64,
+        /// The gap over the median.
         ratio: f64,
     },
+    /// An interval far shorter than its neighbours': a pulse too many.
     #[error(
         "tach channel {channel:?}: an interval of {gap_s:.6} s after the pulse at {at_s:.6} s, {ratio:.2} times its neighbours' median {median_s:.6} s: a spurious pulse (noise, or the wrong pulses per revolution)"
     )]
     SpuriousPulse {
+        /// The tach channel's name.
         channel: String,
+        /// The pulse before the interval, s.
         at_s: f64,
+        /// The interval, s.
         gap_s: f64,
+        /// The neighbouring intervals' median, s.
         median_s: f64,
+        /// The interval over the median.
         ratio: f64,
     },
 }
@@ -179,6 +206,7 @@ impl SpeedProfile {
 /// A tach channel's speed profile and what was odd about its pulses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TachReading {
+    /// The shaft's angle against time, from the pulses.
     pub profile: SpeedProfile,
     /// Irregular intervals that were not errors, in words with their numbers.
     pub warnings: Vec<String>,

@@ -2,16 +2,16 @@
 //! UFF 58 files, one channel ([`read_signal`]) or every channel of a recording
 //! ([`read_recording`]).
 //!
-//! - **CSV** ([`csv`]): one column of samples, or a time column and value columns; header
+//! - **CSV** (`csv`): one column of samples, or a time column and value columns; header
 //!   optional; comma, semicolon, tab or space separated.
-//! - **WAV** ([`wav`]): PCM 16, 24 and 32 bit (and 8) and 32-bit float; the sample rate from the
+//! - **WAV** (`wav`): PCM 16, 24 and 32 bit (and 8) and 32-bit float; the sample rate from the
 //!   header; integer samples scaled to [−1, 1).
-//! - **JSON** ([`json`]): an array of numbers, or `{"samples": [...], "sample_rate_hz": R}`.
-//! - **TDMS** ([`tdms`]): groups of named channels, each with its `wf_increment`,
+//! - **JSON** (`json`): an array of numbers, or `{"samples": [...], "sample_rate_hz": R}`.
+//! - **TDMS** (`tdms`): groups of named channels, each with its `wf_increment`,
 //!   `wf_start_time` and `unit_string`.
-//! - **MAT** ([`mat`]): MATLAB level 5 (`scipy.io.savemat`, `save -v7`), variables or a struct's
+//! - **MAT** (`mat`): MATLAB level 5 (`scipy.io.savemat`, `save -v7`), variables or a struct's
 //!   fields as channels, a rate variable `fs` beside them.
-//! - **UFF** ([`uff`]): datasets 58 and 58b, one channel each, named by their first ID line.
+//! - **UFF** (`uff`): datasets 58 and 58b, one channel each, named by their first ID line.
 //!
 //! The sample rate comes from the file (a time column, a WAV header, a JSON field) or is given;
 //! when both are there they must agree within 1%.
@@ -37,8 +37,11 @@ pub const DEFAULT_MAX_SAMPLES: usize = 20_000_000;
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "lowercase")]
 pub enum Format {
+    /// Comma- or whitespace-separated text: one column per channel, optionally a time column.
     Csv,
+    /// RIFF WAVE audio (PCM 8, 16, 24, 32 bit or 32-bit float).
     Wav,
+    /// A JSON signal: its samples and sample rate.
     Json,
     /// NI TDMS (LabVIEW).
     Tdms,
@@ -120,7 +123,9 @@ impl Default for ReadOptions {
 /// A signal read from a file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Signal {
+    /// The samples, in the sensor's units.
     pub samples: Vec<f64>,
+    /// The sample rate, Hz.
     pub sample_rate_hz: f64,
     /// The channel read: its column name, or its index.
     pub channel: String,
@@ -130,105 +135,200 @@ pub struct Signal {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ReadError {
+    /// The file holds no samples.
     #[error("the file holds no samples")]
     Empty,
+    /// A text format's file is not UTF-8 text, or could not be read.
     #[error("the file is not text: {reason}")]
-    NotText { reason: String },
+    NotText {
+        /// Why, in words.
+        reason: String,
+    },
+    /// A cell that is not a number.
     #[error("row {row}, column {column}: {text:?} is not a number")]
     NonNumeric {
+        /// The cell's row, from 1.
         row: usize,
+        /// The cell's column, from 1.
         column: usize,
+        /// The cell's text.
         text: String,
     },
+    /// A row with another number of cells than the first.
     #[error("row {row}: {found} cells where the first row has {expected}")]
     RaggedRow {
+        /// The row, from 1.
         row: usize,
+        /// Cells in the first row.
         expected: usize,
+        /// Cells in this row.
         found: usize,
     },
+    /// A cell that reads as a number but is not finite (NaN, inf).
     #[error("row {row}, column {column}: {value} is not a finite number")]
     NotFiniteCell {
+        /// The cell's row, from 1.
         row: usize,
+        /// The cell's column, from 1.
         column: usize,
+        /// The value read.
         value: f64,
     },
+    /// A sample that is not finite (NaN, inf), in a format without rows.
     #[error("sample {index}: {value} is not a finite number")]
-    NotFiniteSample { index: usize, value: f64 },
+    NotFiniteSample {
+        /// The sample's index, from 0.
+        index: usize,
+        /// The value read.
+        value: f64,
+    },
+    /// A time column whose steps are not uniform.
     #[error(
         "row {row}: the time column steps by {step} s where its mean step is {mean_step} s; the samples must be uniform, each step within 1% of the mean (column {column:?}, read as time because it rises through the file)"
     )]
     NonUniformTime {
         /// The column's header, or its number from 1 without one.
         column: String,
+        /// The row where the step is off, from 1.
         row: usize,
+        /// The step there, s.
         step: f64,
+        /// The column's mean step, s.
         mean_step: f64,
     },
+    /// A time column that falls.
     #[error(
         "row {row}: the time column {column:?} falls from {from} s to {to} s; time must rise through the file"
     )]
     TimeNotRising {
+        /// The column's header, or its number from 1 without one.
         column: String,
+        /// The row where it falls, from 1.
         row: usize,
+        /// The time in the row before, s.
         from: f64,
+        /// The time in this row, s.
         to: f64,
     },
+    /// A file of several channels, and none named.
     #[error(
         "channel: the file has {} channels, {available:?}; say which one to read (by name, or by index from 0)", available.len()
     )]
-    ChannelNeeded { available: Vec<String> },
+    ChannelNeeded {
+        /// The file's channels, by name.
+        available: Vec<String>,
+    },
+    /// Too few samples for the frequency resolution asked.
     #[error(
         "{samples} samples at {sample_rate_hz} Hz resolve {resolution_hz} Hz at best; {needed} are needed for the {asked_hz} Hz asked"
     )]
     TooFewSamples {
+        /// Samples in the signal.
         samples: usize,
+        /// Samples needed for the resolution asked.
         needed: usize,
+        /// The sample rate, Hz.
         sample_rate_hz: f64,
+        /// The best resolution the samples give, Hz.
         resolution_hz: f64,
+        /// The resolution asked, Hz.
         asked_hz: f64,
     },
+    /// A resolution that is not positive and finite.
     #[error("resolution_hz: must be a positive, finite number, got {value}")]
-    BadResolution { value: f64 },
+    BadResolution {
+        /// The resolution given, Hz.
+        value: f64,
+    },
+    /// No sample rate, in the file or the request.
     #[error("sample_rate_hz: the file carries no sample rate; give one")]
     MissingSampleRate,
+    /// A sample rate that is not positive and finite.
     #[error("sample_rate_hz: must be a positive, finite number, got {value}")]
-    BadSampleRate { value: f64 },
+    BadSampleRate {
+        /// The sample rate given or read, Hz.
+        value: f64,
+    },
+    /// A sample rate given that differs from the file's.
     #[error("sample_rate_hz: given as {given} Hz, but the file says {file} Hz")]
-    SampleRateConflict { given: f64, file: f64 },
+    SampleRateConflict {
+        /// The sample rate given in the request, Hz.
+        given: f64,
+        /// The sample rate the file carries, Hz.
+        file: f64,
+    },
+    /// More samples than the configured cap.
     #[error("the signal has more than {max} samples (the configured cap)")]
-    TooLong { max: usize },
+    TooLong {
+        /// The cap, samples.
+        max: usize,
+    },
+    /// A channel name the file does not have.
     #[error("channel: no column named {name:?}; the columns are {available:?}")]
     UnknownChannel {
+        /// The name asked.
         name: String,
+        /// The file's channels, by name.
         available: Vec<String>,
     },
+    /// A channel index past the file's channels.
     #[error("channel: index {index} is out of range; there are {channels} channels")]
-    ChannelOutOfRange { index: usize, channels: usize },
+    ChannelOutOfRange {
+        /// The index asked, from 0.
+        index: usize,
+        /// Channels in the file.
+        channels: usize,
+    },
+    /// A file that does not parse as WAV.
     #[error("not a readable WAV file: {reason}")]
-    Wav { reason: String },
+    Wav {
+        /// Why, in words.
+        reason: String,
+    },
+    /// A WAV sample encoding that is not read.
     #[error(
         "WAV with {bits}-bit {format} samples is not supported (PCM 8, 16, 24, 32 bit or 32-bit float)"
     )]
-    UnsupportedWav { bits: u16, format: &'static str },
+    UnsupportedWav {
+        /// Bits per sample.
+        bits: u16,
+        /// The sample kind: `integer` or `float`.
+        format: &'static str,
+    },
+    /// A file that does not parse as a JSON signal.
     #[error("not a JSON signal: {reason}")]
-    Json { reason: String },
+    Json {
+        /// Why, in words.
+        reason: String,
+    },
+    /// A binary file's structure broken at a byte.
     #[error("{format} file, byte {offset}: {reason}")]
     Malformed {
+        /// The file's format (`TDMS`).
         format: &'static str,
+        /// The byte where it breaks, from 0.
         offset: usize,
+        /// What is wrong there.
         reason: String,
     },
+    /// A channel of a file that cannot be read as a signal.
     #[error("{format} file, channel {channel:?}: {reason}")]
     BadChannel {
+        /// The file's format (`TDMS`).
         format: &'static str,
+        /// The channel's name.
         channel: String,
+        /// What is wrong with it.
         reason: String,
     },
+    /// A channel name that several groups share.
     #[error(
         "channel: {name:?} names several channels; give the group too (group/name), one of {available:?}"
     )]
     AmbiguousChannel {
+        /// The name asked.
         name: String,
+        /// The channels it could be, as group/name.
         available: Vec<String>,
     },
 }

@@ -11,6 +11,7 @@ pub struct RecordedChannel {
     pub name: String,
     /// The group it belongs to (a TDMS group, a MAT struct), if any.
     pub group: Option<String>,
+    /// The samples, in the sensor's units.
     pub samples: Vec<f64>,
     /// Hz, when the file gives it (TDMS `wf_increment`, a MAT `fs`, a UFF abscissa
     /// increment, a CSV time column).
@@ -46,6 +47,7 @@ impl RecordedChannel {
 /// The channels of one file, in the file's order.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Recording {
+    /// The file's channels.
     pub channels: Vec<RecordedChannel>,
 }
 
