@@ -377,6 +377,34 @@ async fn waveforms_are_served_from_their_own_resource_not_the_jobs_json() {
     server.stop().await;
 }
 
+/// Opens a connection that sends most of a declared megabyte of JSON to `/v1/diagnoses`,
+/// then stalls (written off the runtime, which must read it meanwhile).
+async fn stalled_megabyte(address: &str) -> std::net::TcpStream {
+    let address = address.to_owned();
+    tokio::task::spawn_blocking(move || {
+        let mut held = std::net::TcpStream::connect(&address).unwrap();
+        let head = format!(
+            "POST /v1/diagnoses HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{{\"samples\": [",
+            1 << 20
+        );
+        held.write_all(head.as_bytes()).unwrap();
+        held.write_all("0.0,".repeat((1 << 18) - 64).as_bytes())
+            .unwrap();
+        held.set_nonblocking(true).unwrap();
+        held
+    })
+    .await
+    .unwrap()
+}
+
+/// Whether the service has answered `held` (a non-blocking connection).
+fn answered(held: &std::net::TcpStream) -> bool {
+    match held.peek(&mut [0; 1]) {
+        Ok(_) => true,
+        Err(e) => e.kind() != std::io::ErrorKind::WouldBlock,
+    }
+}
+
 /// Sixteen concurrent uploads near the limit used 1.2 GB, and 64 used 4 GB. Now the bodies in
 /// flight share a budget: one that does not fit is answered 503, and small requests go on.
 #[tokio::test]
@@ -388,39 +416,44 @@ async fn request_bodies_in_flight_share_one_budget() {
     })
     .await;
     let address = server.base.trim_start_matches("http://").to_owned();
-    // Bodies count by the bytes that arrived: this one sends most of its megabyte (off the
-    // runtime, which must read it meanwhile), then stops.
-    let held = tokio::task::spawn_blocking(move || {
-        let mut held = std::net::TcpStream::connect(&address).unwrap();
-        let head = format!(
-            "POST /v1/diagnoses HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{{\"samples\": [",
-            1 << 20
-        );
-        held.write_all(head.as_bytes()).unwrap();
-        held.write_all("0.0,".repeat((1 << 18) - 64).as_bytes())
-            .unwrap();
-        held
-    })
-    .await
-    .unwrap();
-    let samples: Vec<f64> = (0..40_000).map(|k| (k as f64 * 0.1).sin()).collect();
-    let body = serde_json::json!({"samples": samples, "sample_rate_hz": 1000.0});
-    let mut refused = None;
-    for _ in 0..200 {
-        let response = server.post_json("/v1/diagnoses", &body).await;
-        if response.status() == 503 {
-            refused = Some(response.json::<serde_json::Value>().await.unwrap());
+    // Bodies count by the bytes that arrived. The held body's write ends once its bytes are
+    // in the loopback buffers, before the service has read (and counted) them all: wait until
+    // a one-KiB body is refused, so the held one holds the whole budget. A probe taken
+    // meanwhile may leave the held body's last KiB no room; that body is then refused 503
+    // (its connection answered), and a new one is sent.
+    let tiny = serde_json::json!({"samples": [0.0], "sample_rate_hz": 1000.0});
+    let mut held = stalled_megabyte(&address).await;
+    let mut holds = false;
+    for _ in 0..400 {
+        if answered(&held) {
+            held = stalled_megabyte(&address).await;
+        }
+        if server.post_json("/v1/diagnoses", &tiny).await.status() == 503 {
+            holds = true;
             break;
         }
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    let refused = refused.expect("a second body was taken beside one holding the whole budget");
+    assert!(holds, "the held body never held the whole budget");
+    let samples: Vec<f64> = (0..40_000).map(|k| (k as f64 * 0.1).sin()).collect();
+    let body = serde_json::json!({"samples": samples, "sample_rate_hz": 1000.0});
+    let response = server.post_json("/v1/diagnoses", &body).await;
+    assert_eq!(
+        response.status(),
+        503,
+        "a second body was taken beside one holding the whole budget"
+    );
+    let refused: serde_json::Value = response.json().await.unwrap();
     assert!(
         refused["detail"]
             .as_str()
             .unwrap()
             .contains("--body-bytes-in-flight"),
         "{refused}"
+    );
+    assert!(
+        !answered(&held),
+        "the held body was answered while it should hold the budget"
     );
     assert_eq!(server.get("/v1/presets").await.0, 200);
     drop(held);
