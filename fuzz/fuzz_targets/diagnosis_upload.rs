@@ -40,7 +40,7 @@ static APP: LazyLock<axum::Router> = LazyLock::new(|| {
         "fuzz".to_owned(),
     );
     let _guard = RUNTIME.enter();
-    router(AppState::new(runner, store, config)).expect("a router")
+    router(AppState::new(runner, store.clone(), store, config)).expect("a router")
 });
 
 fuzz_target!(|body: &[u8]| {
