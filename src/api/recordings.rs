@@ -40,6 +40,7 @@ pub struct ChannelList {
 
 /// An upload of a recording: its file, and a sample rate for one that carries none.
 #[derive(Debug, serde::Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 #[allow(dead_code)] // Never built: the document is what it is for.
 pub struct RecordingUpload {
     /// The recording: CSV, WAV, JSON, TDMS, MAT or UFF 58.
