@@ -25,7 +25,7 @@ from rotordiag_client.models import (
     Direction,
     JobState,
     MachinePatch,
-    MachineSpec,
+    MachineSpecPreset,
     MeasurementRequest,
     MeasurementUpload,
     PresetName,
@@ -103,7 +103,7 @@ upload = DiagnosisUpload(file=File(payload=io.BytesIO(csv), file_name="signal.cs
 expect("create_diagnosis (upload)", create_diagnosis.sync_detailed(client=client, body=upload), 200)
 
 # A machine's life: created, changed, measured (JSON and upload), marked, health, deleted.
-machine_spec = MachineSpec.from_dict({
+machine_spec = MachineSpecPreset.from_dict({
     "name": "client-rig", "preset": "dual-rotor-rig",
     "sensors": [{"name": "7y", "node": 7, "direction": "y", "sample_rate_hz": 2000.0}],
     "tags": {"site": "lab"}})
