@@ -15,7 +15,7 @@ use super::jobs::Job;
 use super::plots::SVG;
 use super::slot::RequestSlot;
 use super::submit::{Intake, checked_wait, resolve_system, submit};
-use super::upload::{SENSOR_PARTS, UploadPart, is_sensor_part, number, read_parts};
+use super::upload::{SENSOR_PARTS, UploadPart, number, read_parts, sensor_part};
 use super::{AppState, ServiceConfig};
 use crate::app::diagnose::{
     Diagnosed, MachineDiagnosis, SignalDiagnosis, Tach, check_reference_count, diagnose_signal,
@@ -555,7 +555,7 @@ pub(super) fn read_upload(
     let mut parameters = DiagnosisParameters::default();
     let (mut channel, mut sample_rate, mut tach) = (None, None, None);
     let mut reference_rpm = Vec::new();
-    let is_data = |name: &str| is_file_part(name) || is_sensor_part(name);
+    let is_data = |name: &str| is_file_part(name) || sensor_part(name).is_some();
     for UploadPart { name, bytes, .. } in parts.iter().filter(|p| !is_data(&p.name)) {
         let text = || String::from_utf8_lossy(bytes).into_owned();
         match name.as_str() {
@@ -616,10 +616,12 @@ fn sensor_channels(
     read: &ReadOptions,
     file: &Signal,
 ) -> Result<Vec<SensorRecord>, ApiError> {
-    let sensors = parts.iter().filter(|p| is_sensor_part(&p.name));
+    let sensors = parts
+        .iter()
+        .filter_map(|p| Some((p, sensor_part(&p.name)?)));
     sensors
         .enumerate()
-        .map(|(k, part)| {
+        .map(|(k, (part, sensor))| {
             let prefix = format!("channels[{}].", k + 1);
             let signal = part.signal(read, &prefix, "samples")?;
             if signal.sample_rate_hz != file.sample_rate_hz {
@@ -629,7 +631,6 @@ fn sensor_channels(
                 ))
                 .with_field(format!("{prefix}sample_rate_hz")));
             }
-            let sensor: Channel = part.name.parse().expect("a sensor name");
             Ok(SensorRecord {
                 node: sensor.node,
                 direction: sensor.direction,

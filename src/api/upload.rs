@@ -59,9 +59,9 @@ impl UploadPart {
 /// further channel of the record.
 pub(super) const SENSOR_PARTS: &str = "{sensor}";
 
-/// Whether an upload's part is named as a sensor, `7x` (a node id, then x or y).
-pub(super) fn is_sensor_part(name: &str) -> bool {
-    name.len() >= 2 && name.parse::<crate::simulation::Channel>().is_ok()
+/// The sensor an upload's part is named as, `7x` (a node id, then x or y), if it is one.
+pub(super) fn sensor_part(name: &str) -> Option<crate::simulation::Channel> {
+    name.parse().ok()
 }
 
 /// The parts of an upload as they arrive: each one of `allowed` (named as a sensor where it
@@ -82,7 +82,7 @@ pub(super) async fn read_parts(
             )
             .with_field(name));
         }
-        let sensor = allowed.contains(&SENSOR_PARTS) && is_sensor_part(&name);
+        let sensor = allowed.contains(&SENSOR_PARTS) && sensor_part(&name).is_some();
         if !allowed.contains(&name.as_str()) && !sensor {
             return Err(ApiError::new(
                 Code::UnknownPart,
