@@ -11,7 +11,7 @@
 use std::sync::atomic::AtomicBool;
 
 use rotordiag::assessment::{
-    FleetSettings, Judge, Population, PopulationSettings, RigWeights, measure,
+    FleetSettings, Judge, Population, PopulationSettings, RigWeights, measure, population_record,
 };
 use rotordiag::diagnosis::{DiagnosisOptions, Reading, SpeedSource, diagnose_spectrum};
 use rotordiag::model::{RigSampler, preset};
@@ -47,6 +47,7 @@ fn main() {
             sensors.clone(),
             PopulationSettings {
                 rigs: pop_rigs,
+                record_time: population_record(speeds[0] / 60.0, speeds[1] / 60.0, 2.0).record_time,
                 ..PopulationSettings::default()
             },
             Progress {
@@ -56,6 +57,7 @@ fn main() {
         )
         .unwrap();
         eprintln!("population {:.1}s", t.elapsed().as_secs_f64());
+        let seconds = population.settings.record_time;
         let fleet = FleetSettings {
             rigs,
             seed,
@@ -92,7 +94,7 @@ fn main() {
                     let index = diagnose_spectrum(&records.spectra[s], None, &options)
                         .unwrap()
                         .verdict;
-                    let v = judges[s].verdict(&[&records.reading(s, hz)], hz, &index);
+                    let v = judges[s].verdict(&[&records.reading_last(s, hz, seconds)], hz, &index);
                     let z = v
                         .population
                         .as_ref()

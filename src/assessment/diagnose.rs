@@ -29,6 +29,55 @@ pub const MAX_VERDICT_RECORD: f64 = 4.0;
 pub const MIN_BEAT_PERIODS: f64 = 4.0;
 /// Highest sample rate a population is simulated at, Hz.
 pub const MAX_POPULATION_RATE_HZ: f64 = 20_000.0;
+/// Hann bins between two lines at which they read as two peaks: the main lobe's half-width.
+pub const LINE_SEPARATION_BINS: f64 = 2.0;
+
+/// How long a population's records are, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordChoice {
+    /// Record length after the transient, s.
+    pub record_time: f64,
+    /// What set it, as a sentence for the report.
+    pub basis: String,
+}
+
+/// The record a population simulates to judge a measurement of `duration` s at speeds
+/// `n1_hz`, `n2_hz`: the measurement's own, up to [`MAX_VERDICT_RECORD`], so that the rigs are
+/// read at the measurement's resolution (its noise floor per bin, which lines it tells apart).
+/// Reading a 2 s record on its last 1–1.3 s, the least that puts its closest feature lines
+/// [`LINE_SEPARATION_BINS`] apart, cost a tenth of the rubs found (docs/performance.md, "The
+/// record's length"). The basis says how far apart the closest lines stand at this length.
+pub fn population_record(n1_hz: f64, n2_hz: f64, duration: f64) -> RecordChoice {
+    let record_time = duration.min(MAX_VERDICT_RECORD);
+    let beat = (n2_hz - n1_hz).abs();
+    let resolution = 1.0 / record_time;
+    let which = if duration <= MAX_VERDICT_RECORD {
+        format!("the measurement's whole {duration:.3} s")
+    } else {
+        format!(
+            "the last {MAX_VERDICT_RECORD} s of the measurement's {duration:.3} s, the longest a population simulates"
+        )
+    };
+    let lines = match super::features::closest_feature_lines(n1_hz, n2_hz) {
+        Some((apart, [a, b])) => format!(
+            "; its closest feature lines, {a} and {b}, stand {apart:.3} Hz apart, {:.2} bins{}",
+            apart / resolution,
+            if apart / resolution < LINE_SEPARATION_BINS {
+                ", too close to read as two peaks"
+            } else {
+                ""
+            }
+        ),
+        None => String::new(),
+    };
+    RecordChoice {
+        record_time,
+        basis: format!(
+            "{which}: its resolution, {resolution:.3} Hz, holds {:.1} periods of the beat N2 − N1 = {beat:.3} Hz{lines}",
+            beat * record_time
+        ),
+    }
+}
 
 /// A measurement to diagnose against its machine.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -157,6 +206,33 @@ impl ModelDiagnosis {
         self.samples.len() as f64 / self.sample_rate_hz
     }
 
+    /// Seconds of machine time its verdict simulates with `rigs` rigs, as estimated before
+    /// the speeds are refined: each rig healthy and rubbing at the measurement and healthy at
+    /// each reference, after the transient, over the record [`population_record`] chooses at
+    /// the nominal speeds (the longest, without them); with references, the calibration's
+    /// round of [`super::references::ROUND_RIGS`] as many rigs again.
+    pub fn simulated_seconds(&self, rigs: usize, transient_time: f64) -> f64 {
+        let record = |n1: Option<f64>, n2: Option<f64>, duration: f64| match (n1, n2) {
+            (Some(n1), Some(n2)) => population_record(n1 / 60.0, n2 / 60.0, duration).record_time,
+            _ => duration.min(MAX_VERDICT_RECORD),
+        };
+        let measured = 2.0 * (transient_time + record(self.n1_rpm, self.n2_rpm, self.duration()));
+        let references: f64 = self
+            .references
+            .iter()
+            .map(|r| {
+                let duration = r.samples.len() as f64 / r.sample_rate_hz;
+                transient_time + record(r.n1_rpm, r.n2_rpm, duration)
+            })
+            .sum();
+        let rounds = if self.references.is_empty() {
+            1.0
+        } else {
+            1.0 + super::references::ROUNDS as f64 * super::references::ROUND_RIGS
+        };
+        rounds * rigs as f64 * (measured + references)
+    }
+
     /// Checks what can be checked before any work: the machine (two rotors, a rub limiter,
     /// the sensor's node) and, with nominal speeds, the length against the beat N2 − N1.
     pub fn check(&self, system: &RotorSystem) -> Result<Model, AssessmentError> {
@@ -270,11 +346,10 @@ fn names(sensors: &[Channel]) -> String {
         .join(", ")
 }
 
-/// The last [`MAX_VERDICT_RECORD`] seconds of a record, and their length, s.
-fn verdict_record(samples: &[f64], rate: f64) -> (&[f64], f64) {
-    let record_time = (samples.len() as f64 / rate).min(MAX_VERDICT_RECORD);
+/// The last `record_time` seconds of a record.
+fn verdict_record(samples: &[f64], rate: f64, record_time: f64) -> &[f64] {
     let tail = ((record_time * rate).round() as usize).min(samples.len());
-    (&samples[samples.len() - tail..], record_time)
+    &samples[samples.len() - tail..]
 }
 
 /// A diagnosis error about reference `index`, its field under `references[index]`.
@@ -337,7 +412,7 @@ impl ModelDiagnosis {
                 ),
             });
         }
-        let (_, record_time) = verdict_record(&reference.samples, rate);
+        let record = population_record(speeds_hz[0], speeds_hz[1], duration);
         let readings = std::iter::once(reference.samples.as_slice())
             .chain(
                 reference
@@ -346,14 +421,14 @@ impl ModelDiagnosis {
                     .map(|c| c.samples.as_slice()),
             )
             .map(|samples| {
-                let tail = verdict_record(samples, rate).0;
+                let tail = verdict_record(samples, rate, record.record_time);
                 LineReading::of_record(tail, rate, speeds_hz[0], speeds_hz[1])
             })
             .collect();
         Ok(ReadReference {
             point: ReferencePoint {
                 speeds_rpm: [speeds_hz[0] * 60.0, speeds_hz[1] * 60.0],
-                record_time,
+                record_time: record.record_time,
                 sample_rate_hz: rate.min(MAX_POPULATION_RATE_HZ),
             },
             readings,
@@ -407,12 +482,14 @@ fn diagnose_with(
     let references = (0..measurement.references.len())
         .map(|i| measurement.read_reference(i, &bearings, measured_hz))
         .collect::<Result<Vec<_>, _>>()?;
-    let (_, record_time) = verdict_record(&measurement.samples, rate);
+    let duration = measurement.samples.len() as f64 / rate;
+    let record = population_record(measured_hz[0], measured_hz[1], duration);
+    let record_time = record.record_time;
     let measured: Vec<LineReading> = measurement
         .channel_samples()
         .into_iter()
         .map(|samples| {
-            let tail = verdict_record(samples, rate).0;
+            let tail = verdict_record(samples, rate, record_time);
             LineReading::of_record(tail, rate, measured_hz[0], measured_hz[1])
         })
         .collect();
@@ -464,6 +541,11 @@ fn diagnose_with(
     )?;
     report.verdict = verdict;
     report.channel_verdicts = channel_verdicts;
+    let verdicts = std::iter::once(&mut report.verdict)
+        .chain(report.channel_verdicts.iter_mut().map(|c| &mut c.verdict));
+    for summary in verdicts.filter_map(|v| v.population.as_mut()) {
+        summary.record_basis.clone_from(&record.basis);
+    }
     if let Some(swapped) = report
         .warnings
         .iter()

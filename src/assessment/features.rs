@@ -2,7 +2,7 @@
 //! m·N1 + n·N2 (and half orders m·N1/2 + n·N2/2) relative to the fundamentals, and the
 //! broadband floor between the lines, all as log10 ratios.
 
-use crate::signal::{Impulsiveness, Spectrum, Window};
+use crate::signal::{Impulsiveness, Spectrum, Window, combination_label, half_order_label};
 
 /// The half-order lines read, (m, n) for m·N1/2 + n·N2/2 with m + n odd or m, n odd: the
 /// sub-harmonics a heavy rub makes.
@@ -126,6 +126,41 @@ pub fn amplitude_near(spectrum: &Spectrum, frequency_hz: f64) -> f64 {
 /// Frequency of m·N1 + n·N2, Hz.
 pub fn line_frequency((m, n): (i32, i32), n1_hz: f64, n2_hz: f64) -> f64 {
     f64::from(m) * n1_hz + f64::from(n) * n2_hz
+}
+
+/// Every line the features read, with its label: the fundamentals, [`FEATURE_LINES`] and the
+/// half orders, at speeds `n1_hz`, `n2_hz`; frequencies in Hz, as |m·N1 + n·N2|.
+fn read_lines(n1_hz: f64, n2_hz: f64) -> Vec<(f64, String)> {
+    let whole = [(1, 0), (0, 1)]
+        .iter()
+        .chain(FEATURE_LINES.iter())
+        .map(|&(m, n)| {
+            let frequency = line_frequency((m, n), n1_hz, n2_hz).abs();
+            (frequency, combination_label(m, n))
+        });
+    let halves = HALF_ORDER_LINES.iter().map(|&(m, n)| {
+        let frequency = 0.5 * line_frequency((m, n), n1_hz, n2_hz).abs();
+        (frequency, half_order_label(m, n))
+    });
+    whole.chain(halves).collect()
+}
+
+/// The two feature lines that stand closest together at speeds `n1_hz`, `n2_hz` (lines that
+/// coincide, at commensurate speeds, count as one): their distance, Hz, and their labels.
+pub fn closest_feature_lines(n1_hz: f64, n2_hz: f64) -> Option<(f64, [String; 2])> {
+    let lines = read_lines(n1_hz, n2_hz);
+    let scale = n1_hz.abs().max(n2_hz.abs());
+    let mut closest: Option<(f64, [String; 2])> = None;
+    for (i, (a, label_a)) in lines.iter().enumerate() {
+        for (b, label_b) in &lines[i + 1..] {
+            let apart = (a - b).abs();
+            let coincide = apart <= 1e-9 * scale;
+            if !coincide && closest.as_ref().is_none_or(|(d, _)| apart < *d) {
+                closest = Some((apart, [label_a.clone(), label_b.clone()]));
+            }
+        }
+    }
+    closest
 }
 
 /// Least beat modulation told apart from none.

@@ -4,7 +4,7 @@
 
 use std::sync::atomic::AtomicBool;
 
-use super::diagnose::{Judging, on_speed_grid};
+use super::diagnose::{Judging, on_speed_grid, population_record};
 use super::features::LineReading;
 use super::population::{
     Population, PopulationSettings, ReferencePoint, recording_request, with_noise,
@@ -101,9 +101,21 @@ impl Records {
         }
     }
 
-    /// Sensor `k`'s line reading at speeds `[n1_hz, n2_hz]`.
-    pub fn reading(&self, k: usize, [n1_hz, n2_hz]: [f64; 2]) -> LineReading {
-        LineReading::of_record(&self.samples[k], self.sample_rate_hz, n1_hz, n2_hz)
+    /// Sensor `k`'s line reading at speeds `[n1_hz, n2_hz]`, over the whole record.
+    pub fn reading(&self, k: usize, speeds_hz: [f64; 2]) -> LineReading {
+        self.reading_last(k, speeds_hz, f64::INFINITY)
+    }
+
+    /// Sensor `k`'s line reading at speeds `[n1_hz, n2_hz]` on the record's last `seconds`:
+    /// where a population simulated a shorter record than the measurement
+    /// ([`population_record`]), the service reads the measurement so.
+    pub fn reading_last(&self, k: usize, [n1_hz, n2_hz]: [f64; 2], seconds: f64) -> LineReading {
+        let samples = &self.samples[k];
+        let tail = (seconds * self.sample_rate_hz)
+            .round()
+            .min(samples.len() as f64) as usize;
+        let last = &samples[samples.len() - tail..];
+        LineReading::of_record(last, self.sample_rate_hz, n1_hz, n2_hz)
     }
 }
 
@@ -210,7 +222,8 @@ pub fn fleet_population(
         snapped,
         settings.sensors.clone(),
         PopulationSettings {
-            record_time: settings.record_time,
+            record_time: population_record(speeds_hz[0], speeds_hz[1], settings.record_time)
+                .record_time,
             sample_rate_hz: settings.sample_rate_hz,
             ..population.clone()
         },
@@ -233,7 +246,7 @@ pub fn reference_points(
             let (_, hz) = refined(&reference.records.spectra[..1], reference.nominal_rpm)?;
             Ok(ReferencePoint {
                 speeds_rpm: hz.map(|f| f * 60.0),
-                record_time: settings.record_time,
+                record_time: population_record(hz[0], hz[1], settings.record_time).record_time,
                 sample_rate_hz: settings.sample_rate_hz,
             })
         })
@@ -263,7 +276,7 @@ pub fn fleet_twin(
         .map(|(r, p)| {
             let hz = p.speeds_rpm.map(|rpm| rpm / 60.0);
             (0..r.records.samples.len())
-                .map(|k| r.records.reading(k, hz))
+                .map(|k| r.records.reading_last(k, hz, p.record_time))
                 .collect()
         })
         .collect();
@@ -297,8 +310,9 @@ pub fn diagnose_measurement(
     twin: Option<&FleetTwin>,
 ) -> Result<Vec<SensorVerdicts>, SimulationError> {
     let (reports, speeds_hz) = refined(&records.spectra, nominal_rpm)?;
+    let seconds = population.settings.record_time;
     let measured: Vec<LineReading> = (0..records.samples.len())
-        .map(|k| records.reading(k, speeds_hz))
+        .map(|k| records.reading_last(k, speeds_hz, seconds))
         .collect();
     let mut verdicts = Vec::new();
     for set in &settings.channel_sets {

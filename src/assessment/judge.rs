@@ -254,6 +254,8 @@ impl Judge {
                 rub_threshold: f64::INFINITY,
                 healthy_threshold: f64::INFINITY,
                 calibration: None,
+                record_time: population.settings.record_time,
+                record_basis: String::new(),
             },
         };
         if rubbing.len() >= MIN_RUBBING {

@@ -18,11 +18,13 @@ mod references;
 mod sequential;
 
 pub use diagnose::{
-    MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, POPULATION_SPEED_STEP, PopulationCache,
-    diagnose_against_model, diagnose_against_model_cached, judge_with_references,
+    LINE_SEPARATION_BINS, MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis, POPULATION_SPEED_STEP, PopulationCache, RecordChoice, diagnose_against_model,
+    diagnose_against_model_cached, judge_with_references, population_record,
 };
 pub use family::{AMPLITUDE_MARGIN, OUT_OF_FAMILY, SHARE_MARGIN};
-pub use features::{FEATURE_LINES, LineReading, amplitude_near, line_frequency};
+pub use features::{
+    FEATURE_LINES, LineReading, amplitude_near, closest_feature_lines, line_frequency,
+};
 pub use fleet::{
     FleetMeasurement, FleetReference, FleetSettings, FleetTwin, Records, SensorVerdicts,
     diagnose_measurement, fleet_population, fleet_twin, measure, reference_points, run_fleet,

@@ -8,8 +8,8 @@ use std::sync::atomic::AtomicBool;
 use super::features::LineReading;
 use crate::model::{RigSampler, RotorSystem};
 use crate::simulation::{
-    Channel, Progress, SimulationError, SimulationRequest, SolverSettings, Start, parallel_map,
-    simulate,
+    Channel, Progress, RubResult, SimulationError, SimulationRequest, SolverSettings, Start,
+    parallel_map, simulate,
 };
 
 /// How a population is drawn and simulated.
@@ -174,16 +174,52 @@ fn noise_seed(seed: u64, item: usize) -> u64 {
     seed ^ 0x9e37_79b9_7f4a_7c15_u64.wrapping_mul(item as u64 + 1)
 }
 
-/// Simulates `rig` at `point` after the population's transient: each sensor's reading with
-/// noise.
-fn respond(
+/// A rig's simulated record at one point: each sensor's samples, and its limiters' results.
+struct Recorded {
+    samples: Vec<Vec<f64>>,
+    rub: Vec<RubResult>,
+}
+
+impl Recorded {
+    /// Whether any limiter was touched, the transient included: if not, the run was the rig's
+    /// run without its limiters, step for step.
+    fn touched(&self) -> bool {
+        self.rub.iter().any(|r| r.first_contact_time.is_some())
+    }
+
+    /// The record read at `point` with the family's sensor noise drawn from `noise_seed`.
+    fn response(&self, rig: &RotorSystem, point: &ReferencePoint, noise_seed: u64) -> Response {
+        let mut sampler = RigSampler::new(noise_seed);
+        let [n1, n2] = point.speeds_rpm.map(|rpm| rpm / 60.0);
+        let noise = rig.uncertainty().noise;
+        let readings = self
+            .samples
+            .iter()
+            .map(|samples| {
+                let samples = with_noise(samples.clone(), noise, &mut sampler);
+                LineReading::of_record(&samples, point.sample_rate_hz, n1, n2)
+            })
+            .collect();
+        let rub = self
+            .rub
+            .iter()
+            .max_by(|a, b| a.contact_fraction.total_cmp(&b.contact_fraction));
+        Response {
+            readings,
+            contact_fraction: rub.map_or(0.0, |r| r.contact_fraction),
+            max_normal_force: rub.map_or(0.0, |r| r.max_normal_force),
+            touching_node: rub.filter(|r| r.contact_fraction > 0.0).map(|r| r.node),
+        }
+    }
+}
+
+/// Simulates `rig` at `point` after the population's transient.
+fn record_at(
     rig: &RotorSystem,
     point: &ReferencePoint,
     population: &Population,
-    noise_seed: u64,
     cancel: &AtomicBool,
-) -> Result<Response, SimulationError> {
-    let [lp, hp] = point.speeds_rpm;
+) -> Result<Recorded, SimulationError> {
     let request = recording_request(
         rig,
         point.speeds_rpm,
@@ -199,68 +235,94 @@ fn respond(
             cancel,
         },
     )?;
-    let mut sampler = RigSampler::new(noise_seed);
-    let (n1, n2) = (lp / 60.0, hp / 60.0);
-    let noise = rig.uncertainty().noise;
-    let readings = result
+    let samples = result
         .channels
         .into_iter()
-        .map(|c| {
-            let samples = with_noise(c.samples.unwrap_or_default(), noise, &mut sampler);
-            LineReading::of_record(&samples, point.sample_rate_hz, n1, n2)
-        })
+        .map(|c| c.samples.unwrap_or_default())
         .collect();
-    let rub = result
-        .rub
-        .iter()
-        .max_by(|a, b| a.contact_fraction.total_cmp(&b.contact_fraction));
-    Ok(Response {
-        readings,
-        contact_fraction: rub.map_or(0.0, |r| r.contact_fraction),
-        max_normal_force: rub.map_or(0.0, |r| r.max_normal_force),
-        touching_node: rub.filter(|r| r.contact_fraction > 0.0).map(|r| r.node),
+    Ok(Recorded {
+        samples,
+        rub: result.rub,
     })
 }
 
-/// What one worker simulates: a rig healthy or rubbing at one of the population's points.
-struct WorkItem<'p> {
-    rig: &'p RotorSystem,
-    rubbing: bool,
-    point: &'p ReferencePoint,
+/// `rig` without its rub limiters.
+fn without_limiters(rig: &RotorSystem) -> RotorSystem {
+    RotorSystem {
+        rubs: Vec::new(),
+        ..rig.clone()
+    }
+}
+
+/// What one worker simulates for one rig: at the measured point rubbing, then healthy (the
+/// rubbing run's own record when its limiters were never touched, with fresh noise); or
+/// healthy at one reference point.
+enum WorkItem<'p> {
+    Measured {
+        rig: &'p RotorSystem,
+        point: &'p ReferencePoint,
+    },
+    Reference {
+        rig: &'p RotorSystem,
+        point: &'p ReferencePoint,
+    },
+}
+
+/// Simulates `item`: its responses, each with its own noise. `first` numbers the first
+/// response's noise seed, the next ones count on (healthy, then rubbing).
+fn simulate_item(
+    item: &WorkItem<'_>,
+    population: &Population,
+    first: u64,
+    cancel: &AtomicBool,
+) -> Result<Vec<Response>, SimulationError> {
+    let seed = |slot: usize| noise_seed(population.settings.seed, first as usize + slot);
+    match *item {
+        WorkItem::Measured { rig, point } => {
+            let rubbing = record_at(rig, point, population, cancel)?;
+            let healthy_rig = without_limiters(rig);
+            let healthy = if rubbing.touched() {
+                record_at(&healthy_rig, point, population, cancel)?
+            } else {
+                Recorded {
+                    samples: rubbing.samples.clone(),
+                    rub: Vec::new(),
+                }
+            };
+            Ok(vec![
+                healthy.response(&healthy_rig, point, seed(0)),
+                rubbing.response(rig, point, seed(1)),
+            ])
+        }
+        WorkItem::Reference { rig, point } => {
+            let healthy_rig = without_limiters(rig);
+            let healthy = record_at(&healthy_rig, point, population, cancel)?;
+            Ok(vec![healthy.response(&healthy_rig, point, seed(0))])
+        }
+    }
 }
 
 /// Runs `items` on the population's threads ([`parallel_map`]), reporting the share done;
-/// results in the items' order.
+/// results in the items' order. Item `k`'s first noise seed is `seeds[k]`.
 fn run_items(
     items: &[WorkItem<'_>],
+    seeds: &[u64],
     population: &Population,
-    seed_offset: usize,
     progress: Progress<'_>,
-) -> Vec<Result<Response, SimulationError>> {
+) -> Vec<Result<Vec<Response>, SimulationError>> {
     let Progress { report, cancel } = progress;
-    let numbered: Vec<(usize, &WorkItem<'_>)> = items.iter().enumerate().collect();
+    let numbered: Vec<(&WorkItem<'_>, u64)> = items.iter().zip(seeds.iter().copied()).collect();
     let total = items.len().max(1) as f64;
-    let simulate_item = |&(k, item): &(usize, &WorkItem<'_>)| {
-        let mut rig = item.rig.clone();
-        if !item.rubbing {
-            rig.rubs.clear();
-        }
-        let seed = noise_seed(population.settings.seed, seed_offset + k);
-        respond(&rig, item.point, population, seed, cancel)
-    };
-    let arrived = |done: usize, _: &Result<Response, SimulationError>| {
+    let work =
+        |&(item, first): &(&WorkItem<'_>, u64)| simulate_item(item, population, first, cancel);
+    let arrived = |done: usize, _: &Result<Vec<Response>, SimulationError>| {
         report(done as f64 / total);
         true
     };
-    parallel_map(
-        &numbered,
-        population.settings.threads,
-        simulate_item,
-        arrived,
-    )
-    .into_iter()
-    .map(|r| r.expect("every item runs: the map is never stopped"))
-    .collect()
+    parallel_map(&numbered, population.settings.threads, work, arrived)
+        .into_iter()
+        .map(|r| r.expect("every item runs: the map is never stopped"))
+        .collect()
 }
 
 impl Population {
@@ -350,29 +412,37 @@ impl Population {
             .map(|(units, _)| uncertainty.rig_at(system, units))
             .collect();
         let measured = self.measured_point();
-        // Rig k's items: healthy, rubbing, then healthy at each reference point.
+        // Rig k's items: at the measured point (its healthy and rubbing responses), then
+        // healthy at each reference point. Its responses' noise seeds count on from
+        // `per × k`, healthy first, as they always have.
         let per = 2 + self.references.len();
-        let items: Vec<WorkItem<'_>> = rigs
-            .iter()
-            .flat_map(|rig| (0..per).map(move |slot| (rig, slot)))
-            .map(|(rig, slot)| WorkItem {
-                rig,
-                rubbing: slot == 1,
-                point: if slot < 2 {
-                    &measured
-                } else {
-                    &self.references[slot - 2]
-                },
-            })
-            .collect();
         let offset = self.rigs.len() * per;
-        let mut responses = run_items(&items, self, offset, progress).into_iter();
+        let mut items = Vec::new();
+        let mut seeds = Vec::new();
+        for (k, rig) in rigs.iter().enumerate() {
+            let first = offset + k * per;
+            items.push(WorkItem::Measured {
+                rig,
+                point: &measured,
+            });
+            seeds.push(first as u64);
+            for (r, point) in self.references.iter().enumerate() {
+                items.push(WorkItem::Reference { rig, point });
+                seeds.push((first + 2 + r) as u64);
+            }
+        }
+        let mut responses = run_items(&items, &seeds, self, progress).into_iter();
         let mut added = Vec::new();
         for (rig, (units, prior_weight)) in rigs.iter().zip(draws) {
-            let mut next = || responses.next().expect("every item ran");
-            let healthy = next()?;
-            let rubbing = next()?;
-            let references = (2..per).map(|_| next()).collect::<Result<_, _>>()?;
+            let mut pair = responses.next().expect("every item ran")?.into_iter();
+            let healthy = pair.next().expect("a measured item answers healthy");
+            let rubbing = pair.next().expect("and rubbing");
+            let references = (0..self.references.len())
+                .map(|_| {
+                    let answer = responses.next().expect("every item ran")?;
+                    Ok(answer.into_iter().next().expect("a reference item answers"))
+                })
+                .collect::<Result<_, SimulationError>>()?;
             added.push(Rig {
                 healthy,
                 rubbing,

@@ -151,6 +151,13 @@ pub struct PopulationSummary {
     /// The machine's twin: the family's uncertain factors fitted to its healthy references.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<Calibration>,
+    /// Length of each rig's simulated record, s, after its transient: the measurement is read
+    /// on its last stretch of that length too.
+    #[serde(default)]
+    pub record_time: f64,
+    /// Why the record is that long: what it has to resolve, or the measurement's own length.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub record_basis: String,
 }
 
 /// The standard normal's upper 1% point: a model verdict reads rub this many healthy-score

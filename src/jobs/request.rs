@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::assessment::{DEFAULT_RIGS, MAX_VERDICT_RECORD, ModelDiagnosis, PopulationSettings};
+use crate::assessment::{DEFAULT_RIGS, ModelDiagnosis, PopulationSettings};
 use crate::model::RotorSystem;
 use crate::simulation::{CascadeRequest, CascadeResult, SimulationRequest, SolverSettings, cost};
 
@@ -72,11 +72,8 @@ impl JobRequest {
                 self.points() as f64 * (cascade.transient_time + cascade.record_time)
             }
             Self::MeasuredCascade { .. } => 0.0,
-            Self::Diagnosis { diagnosis, .. } => {
-                let per_rig = PopulationSettings::default().transient_time
-                    + diagnosis.duration().min(MAX_VERDICT_RECORD);
-                2.0 * DEFAULT_RIGS as f64 * per_rig
-            }
+            Self::Diagnosis { diagnosis, .. } => diagnosis
+                .simulated_seconds(DEFAULT_RIGS, PopulationSettings::default().transient_time),
         }
     }
 

@@ -194,6 +194,9 @@ pub struct RubStatistics {
     pub contact_time: f64,
     /// Largest normal force at an accepted step's end, N.
     pub max_normal_force: f64,
+    /// When the first contact began, s, counted from the start of the run (the transient
+    /// included); none while the node has never touched the limiter.
+    pub first_contact: Option<f64>,
 }
 
 /// The model at fixed rotor speeds: an [`OdeSystem`] of dimension 4 × bodies.
@@ -570,6 +573,7 @@ impl OdeSystem for RotorDynamics<'_> {
                         let radial_speed = (x * vx + y * vy) / r_end.max(f64::MIN_POSITIVE);
                         let rub = &mut self.rubs[k];
                         rub.impact_speed = Some(radial_speed.max(rub.min_impact_speed));
+                        rub.stats.first_contact.get_or_insert(step.time(theta_end));
                         if counting {
                             rub.stats.impacts += 1;
                         }

@@ -373,6 +373,10 @@ pub struct RubResult {
     pub contact_fraction: f64,
     /// Largest normal force, N.
     pub max_normal_force: f64,
+    /// When the node first touched the limiter, s from the start of the run (the transient
+    /// included); null when it never did, so that the run was the same as without the limiter.
+    #[serde(default)]
+    pub first_contact_time: Option<f64>,
 }
 
 /// The result of a simulation.

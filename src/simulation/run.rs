@@ -224,6 +224,7 @@ pub(super) fn run_at(
             impacts: stats.impacts,
             contact_fraction: stats.contact_time / request.record_time,
             max_normal_force: stats.max_normal_force,
+            first_contact_time: stats.first_contact,
         })
         .collect();
     let result = SimulationResult {

@@ -6,6 +6,7 @@ mod model_verdict;
 mod out_of_family;
 mod paper_tables;
 mod properties;
+mod record_length;
 mod readers;
 pub(crate) mod runup;
 mod sequential;

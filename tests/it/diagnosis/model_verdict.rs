@@ -267,6 +267,12 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
             report.unwrap().verdict
         };
         let (exact, snapped) = (run(false), run(true));
+        let summary = exact.population.as_ref().expect("a model verdict");
+        assert!(
+            summary.record_basis.starts_with("the measurement's whole")
+                && summary.record_time > 0.0,
+            "{summary:?}"
+        );
         let cells = cache.len();
         run(true);
         assert_eq!(

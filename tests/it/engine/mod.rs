@@ -10,6 +10,7 @@ mod equilibrium;
 mod rub_signature;
 mod solver;
 mod trig;
+mod untouched;
 mod validation;
 
 use std::collections::BTreeMap;
