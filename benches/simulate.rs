@@ -4,7 +4,8 @@
 //! 2 s transient + 2 s record), the wall time per simulated second (median of 7 runs, one
 //! thread), the cost of one right-hand-side evaluation of the equations of motion, and the
 //! throughput of a model-based verdict's population of 64 rigs (simulations per second on two
-//! threads, 4 s and 2 s records).
+//! threads, 4 s, 2 s and 1 s records); beside them the engine at the population's tolerances
+//! (the accuracy budget's) and the fixed-step RK4 reference it is checked against.
 //!
 //! With `ROTORDIAG_BENCH_ONCE=1` it runs the simulation once and stops: the run to count
 //! under `valgrind --tool=callgrind` or to profile under `perf record`, whose figures do not
@@ -14,10 +15,10 @@ use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use rotordiag::assessment::{Population, PopulationSettings};
+use rotordiag::assessment::{Population, PopulationSettings, population_solver};
 use rotordiag::model::{Model, RotorDynamics, preset};
-use rotordiag::simulation::{Channel, Direction, Progress, SimulationRequest, simulate};
-use rotordiag::solver::OdeSystem;
+use rotordiag::simulation::{Channel, Direction, Progress, SimulationRequest, Start, simulate};
+use rotordiag::solver::{Method, OdeSystem};
 
 fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
@@ -75,6 +76,7 @@ fn main() {
         stats.rejected_steps as f64 / simulated,
         result.rub[0].impacts
     );
+    budget_engine(&system, &request);
 
     // One right-hand side on a state in contact with the limiter, at varying times.
     let model = Model::new(&system).expect("valid");
@@ -108,21 +110,76 @@ fn main() {
         median(times)
     );
 
-    // A model-based verdict's population: 64 rigs of the family, healthy and rubbing, at the
-    // paper's point, 0.5 s transient from the static equilibrium and a 4 s or 2 s record at
-    // 2 kHz, on two threads.
-    for record_time in [4.0, 2.0] {
+    population_throughput(&system, &cancel);
+}
+
+/// Wall time per simulated second of `request` on one thread (median of `runs`; fastest).
+fn per_simulated_second(
+    system: &rotordiag::model::RotorSystem,
+    request: &SimulationRequest,
+    runs: usize,
+) -> (f64, f64) {
+    let cancel = AtomicBool::new(false);
+    let simulated = request.transient_time + request.record_time;
+    let times: Vec<f64> = (0..runs)
+        .map(|_| {
+            let started = Instant::now();
+            let progress = Progress {
+                report: &mut |_| {},
+                cancel: &cancel,
+            };
+            black_box(simulate(system, request, progress).expect("simulates"));
+            started.elapsed().as_secs_f64() * 1e3 / simulated
+        })
+        .collect();
+    let fastest = times.iter().copied().fold(f64::INFINITY, f64::min);
+    (median(times), fastest)
+}
+
+/// The engine at the population's tolerances (the accuracy budget) beside the fixed-step RK4
+/// reference at 2 µs it is checked against, at the paper's point from the static equilibrium.
+fn budget_engine(system: &rotordiag::model::RotorSystem, base: &SimulationRequest) {
+    let population = SimulationRequest {
+        start: Start::StaticEquilibrium,
+        solver: population_solver(),
+        ..base.clone()
+    };
+    let (median_ms, fastest) = per_simulated_second(system, &population, 7);
+    println!(
+        "  at the population's tolerances (atol_velocity {:e} m/s, the accuracy budget's): {median_ms:.1} ms wall per simulated second (median of 7; fastest {fastest:.1})",
+        population.solver.atol_velocity
+    );
+    let mut reference = SimulationRequest {
+        transient_time: 0.1,
+        record_time: 0.4,
+        ..population
+    };
+    reference.solver.method = Method::Rk4;
+    reference.solver.fixed_step = 2e-6;
+    let (median_ms, _) = per_simulated_second(system, &reference, 3);
+    println!(
+        "  the RK4 reference at 2 µs (0.5 s simulated): {median_ms:.1} ms wall per simulated second (median of 3)"
+    );
+}
+
+/// A model-based verdict's population of 64 rigs, healthy and rubbing, at the paper's point:
+/// 0.5 s transient from the static equilibrium and a 4 s, 2 s or 1 s record at 2 kHz, on two
+/// threads; the simulations it ran (a rubbing rig that never touched stands for its healthy
+/// run).
+fn population_throughput(system: &rotordiag::model::RotorSystem, cancel: &AtomicBool) {
+    for record_time in [4.0, 2.0, 1.0] {
         let settings = PopulationSettings {
+            rigs: 64,
             threads: 2,
             record_time,
             ..PopulationSettings::default()
         };
-        let simulations = 2 * settings.rigs;
         let mut walls = Vec::new();
+        let mut simulations = 0;
         for _ in 0..3 {
             let started = Instant::now();
             let population = Population::simulate(
-                &system,
+                system,
                 [2000.0, 3160.0],
                 vec![Channel {
                     node: 7,
@@ -131,18 +188,20 @@ fn main() {
                 settings.clone(),
                 Progress {
                     report: &mut |_| {},
-                    cancel: &cancel,
+                    cancel,
                 },
             )
             .expect("the population simulates");
             walls.push(started.elapsed().as_secs_f64());
+            simulations = population.simulations;
             black_box(population);
         }
         let wall = median(walls);
         println!(
-            "population of {} rigs ({simulations} simulations of {} s + {record_time} s), two threads: {wall:.2} s wall, {:.1} simulations per second (median of 3)",
+            "population of {} rigs healthy and rubbing ({simulations} simulations of {} s + {record_time} s run for {}), two threads: {wall:.2} s wall, {:.1} simulations per second (median of 3)",
             settings.rigs,
             settings.transient_time,
+            2 * settings.rigs,
             simulations as f64 / wall
         );
     }

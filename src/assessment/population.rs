@@ -112,6 +112,9 @@ pub struct Population {
     pub references: Vec<ReferencePoint>,
     /// How the population was drawn and simulated.
     pub settings: PopulationSettings,
+    /// Simulations run: fewer than rigs × (2 + references) where a rubbing rig never touched
+    /// its limiter and its run stood for its healthy one.
+    pub simulations: usize,
 }
 
 /// A record with white noise of `fraction` of its RMS, from `sampler`'s draws.
@@ -268,36 +271,38 @@ enum WorkItem<'p> {
     },
 }
 
-/// Simulates `item`: its responses, each with its own noise. `first` numbers the first
-/// response's noise seed, the next ones count on (healthy, then rubbing).
+/// Simulates `item`: its responses, each with its own noise, and the simulations run. `first`
+/// numbers the first response's noise seed, the next ones count on (healthy, then rubbing).
 fn simulate_item(
     item: &WorkItem<'_>,
     population: &Population,
     first: u64,
     cancel: &AtomicBool,
-) -> Result<Vec<Response>, SimulationError> {
+) -> Result<(Vec<Response>, usize), SimulationError> {
     let seed = |slot: usize| noise_seed(population.settings.seed, first as usize + slot);
     match *item {
         WorkItem::Measured { rig, point } => {
             let rubbing = record_at(rig, point, population, cancel)?;
             let healthy_rig = without_limiters(rig);
-            let healthy = if rubbing.touched() {
-                record_at(&healthy_rig, point, population, cancel)?
+            let (healthy, runs) = if rubbing.touched() {
+                (record_at(&healthy_rig, point, population, cancel)?, 2)
             } else {
-                Recorded {
+                let untouched = Recorded {
                     samples: rubbing.samples.clone(),
                     rub: Vec::new(),
-                }
+                };
+                (untouched, 1)
             };
-            Ok(vec![
+            let responses = vec![
                 healthy.response(&healthy_rig, point, seed(0)),
                 rubbing.response(rig, point, seed(1)),
-            ])
+            ];
+            Ok((responses, runs))
         }
         WorkItem::Reference { rig, point } => {
             let healthy_rig = without_limiters(rig);
             let healthy = record_at(&healthy_rig, point, population, cancel)?;
-            Ok(vec![healthy.response(&healthy_rig, point, seed(0))])
+            Ok((vec![healthy.response(&healthy_rig, point, seed(0))], 1))
         }
     }
 }
@@ -309,13 +314,13 @@ fn run_items(
     seeds: &[u64],
     population: &Population,
     progress: Progress<'_>,
-) -> Vec<Result<Vec<Response>, SimulationError>> {
+) -> Vec<Result<(Vec<Response>, usize), SimulationError>> {
     let Progress { report, cancel } = progress;
     let numbered: Vec<(&WorkItem<'_>, u64)> = items.iter().zip(seeds.iter().copied()).collect();
     let total = items.len().max(1) as f64;
     let work =
         |&(item, first): &(&WorkItem<'_>, u64)| simulate_item(item, population, first, cancel);
-    let arrived = |done: usize, _: &Result<Vec<Response>, SimulationError>| {
+    let arrived = |done: usize, _: &Result<(Vec<Response>, usize), SimulationError>| {
         report(done as f64 / total);
         true
     };
@@ -356,6 +361,7 @@ impl Population {
             rigs: Vec::new(),
             references,
             settings,
+            simulations: 0,
         };
         population.add_rigs(
             system,
@@ -431,7 +437,11 @@ impl Population {
                 seeds.push((first + 2 + r) as u64);
             }
         }
-        let mut responses = run_items(&items, &seeds, self, progress).into_iter();
+        let answers = run_items(&items, &seeds, self, progress);
+        let simulated: usize = answers.iter().flatten().map(|(_, runs)| runs).sum();
+        let mut responses = answers
+            .into_iter()
+            .map(|a| a.map(|(responses, _)| responses));
         let mut added = Vec::new();
         for (rig, (units, prior_weight)) in rigs.iter().zip(draws) {
             let mut pair = responses.next().expect("every item ran")?.into_iter();
@@ -453,6 +463,7 @@ impl Population {
             });
         }
         self.rigs.extend(added);
+        self.simulations += simulated;
         Ok(())
     }
 }

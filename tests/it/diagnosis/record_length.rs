@@ -15,7 +15,12 @@ fn the_papers_point_is_read_at_the_measurements_resolution() {
     // gives 38.7 periods.
     let choice = at(2000.0, 1.58, 2.0);
     assert_eq!(choice.record_time, 2.0, "{choice:?}");
-    for part in ["whole 2.000 s", "N1/2", "2.667 Hz apart, 5.33 bins", "38.7 periods"] {
+    for part in [
+        "whole 2.000 s",
+        "N1/2",
+        "2.667 Hz apart, 5.33 bins",
+        "38.7 periods",
+    ] {
         assert!(choice.basis.contains(part), "{part}: {}", choice.basis);
     }
     assert!(!choice.basis.contains("too close"), "{}", choice.basis);
