@@ -46,6 +46,10 @@ pub enum Code {
     /// 409: the measurement's raw samples are past their retention, so it cannot be drawn or
     /// diagnosed again.
     SamplesExpired,
+    /// 409 (`field` `Idempotency-Key`): a request with this key is under way on some replica
+    /// (send it again once that one is answered), or the resource it made has been deleted
+    /// since (a new request needs a new key).
+    IdempotencyConflict,
     /// 412: `If-Match` names a version of the machine other than its current one (`field`
     /// `If-Match`; the detail gives both): another change came first.
     VersionMismatch,
@@ -93,6 +97,7 @@ impl Code {
             Self::NameTaken => (StatusCode::CONFLICT, "Name already taken"),
             Self::EditConflict => (StatusCode::CONFLICT, "Changed by concurrent requests"),
             Self::SamplesExpired => (StatusCode::CONFLICT, "Raw samples no longer kept"),
+            Self::IdempotencyConflict => (StatusCode::CONFLICT, "Idempotency-Key conflict"),
             Self::VersionMismatch => (StatusCode::PRECONDITION_FAILED, "Version mismatch"),
             Self::PayloadTooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "Body too large"),
             Self::SignalTooLong => (StatusCode::PAYLOAD_TOO_LARGE, "Signal too long"),

@@ -60,7 +60,7 @@ impl Commitment {
     }
 
     /// Abandons the request unless it has committed: true when it is abandoned.
-    fn abandon(&self) -> bool {
+    pub(super) fn abandon(&self) -> bool {
         match self
             .state
             .compare_exchange(PENDING, ABANDONED, Ordering::AcqRel, Ordering::Acquire)

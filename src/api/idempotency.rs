@@ -5,23 +5,24 @@
 //! The key is kept in the store ([`crate::store::KeyStore`]) for a day with the request's
 //! fingerprint (a SHA-256 of the route and the body as parsed: a multipart body by its parts,
 //! so that a new boundary is the same request) and the id of the resource the request makes.
-//! The id is chosen before the work, so a retry with the same key and body finds the resource
-//! by its id (and is answered with it), or, when the first request stored nothing, does the
-//! work again under the same id. Two requests racing with one key cannot both store: the
-//! resource's id is unique, and on one replica a second request with a key whose first is
-//! still under way is 409. The same key with another body is 422 naming the header.
+//! The id is chosen before the work. The key's row is the running request's claim, on every
+//! replica over the store: a second request with the key while the first runs is 409, and
+//! once the first has stored its resource, the second is answered with it. A request that
+//! stored nothing gives the key back, so that a retry does the work under the same id; one
+//! whose replica died leaves its claim to go stale after the request timeout, when the next
+//! request takes it over. The same key with another body is 422 naming the header.
 
-use std::collections::HashSet;
-use std::sync::Mutex;
+use std::sync::Arc;
 
-use axum::http::{HeaderMap, HeaderName, HeaderValue, StatusCode};
+use axum::http::{HeaderMap, HeaderName, HeaderValue};
 use axum::response::Response;
 use sha2::{Digest, Sha256};
 
 use super::AppState;
-use super::error::ApiError;
+use super::deadline::Commitment;
+use super::error::{ApiError, Code};
 use super::extract::off_runtime;
-use crate::store::{KEY_LIFETIME_SECONDS, KeyClaim, now};
+use crate::store::{KEY_LIFETIME_SECONDS, KeyClaim, KeyStore, KeyedRequest, now};
 
 /// The header.
 pub const IDEMPOTENCY_KEY: HeaderName = HeaderName::from_static("idempotency-key");
@@ -77,79 +78,185 @@ impl Fingerprint {
     }
 }
 
-/// The id the request's resource gets, and whether a key named it (then it may exist already).
-/// A keyed id is held while its request runs: a second request with the key meanwhile is 409.
+/// The id the request's resource gets, and what a key made of it.
 #[derive(Debug)]
 pub(super) struct ResourceId {
     pub id: String,
-    pub keyed: bool,
-    _held: Option<Held>,
+    origin: Origin,
+    hold: Option<KeyHold>,
 }
 
-/// The ids of keyed requests under way on this replica. The store's writes make a second
-/// resource with one id impossible; this keeps two requests from doing the work (or, for a
-/// job, its store's upsert from writing the job over) at once.
-static UNDER_WAY: std::sync::LazyLock<Mutex<HashSet<String>>> =
-    std::sync::LazyLock::new(|| Mutex::new(HashSet::new()));
+/// Where a resource id came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Origin {
+    /// No key: a new id.
+    Fresh,
+    /// The request holds its key's claim; the resource may exist (a claim taken over).
+    Claimed,
+    /// An earlier request with the key made the resource.
+    Completed,
+}
 
-/// A keyed id under way, given back when its request ends.
-#[derive(Debug)]
-struct Held(String);
+impl ResourceId {
+    /// Whether a key named the id (then the resource may exist already).
+    pub(super) fn keyed(&self) -> bool {
+        self.origin != Origin::Fresh
+    }
 
-impl Held {
-    fn take(id: &str) -> Option<Self> {
-        let mut under_way = UNDER_WAY.lock().unwrap_or_else(|e| e.into_inner());
-        under_way.insert(id.to_owned()).then(|| Self(id.to_owned()))
+    /// The 409 of a key whose resource was made and is gone since (`what`, say "job").
+    pub(super) fn check_not_gone(&self, what: &str) -> Result<(), ApiError> {
+        if self.origin != Origin::Completed {
+            return Ok(());
+        }
+        Err(ApiError::new(
+            Code::IdempotencyConflict,
+            format!(
+                "Idempotency-Key: this key made {what} {}, which has been deleted since; a new request needs a new key",
+                self.id
+            ),
+        )
+        .with_field("Idempotency-Key"))
+    }
+
+    /// The resource is stored: the key names it from now on.
+    pub(super) async fn stored(self) {
+        if let Some(hold) = self.hold {
+            hold.settle(true).await;
+        }
+    }
+
+    /// The request stored nothing and its work has ended: a retry may do it.
+    pub(super) async fn unstored(self) {
+        if let Some(hold) = self.hold {
+            hold.settle(false).await;
+        }
     }
 }
 
-impl Drop for Held {
+/// A request's claim of its key in the store.
+#[derive(Clone)]
+struct Claim {
+    keys: Arc<dyn KeyStore>,
+    scope: String,
+    key: String,
+    /// This request, as the claim's holder.
+    holder: String,
+}
+
+impl Claim {
+    /// Completes the key (`stored`) or gives it back; blocking. A store that fails here is
+    /// logged: a stored resource is found by its id all the same, and a claim not given back
+    /// goes stale after the request timeout.
+    fn settle(&self, stored: bool) {
+        let settled = if stored {
+            self.keys.complete_key(&self.scope, &self.key, now())
+        } else {
+            self.keys.release_key(&self.scope, &self.key, &self.holder)
+        };
+        if let Err(error) = settled {
+            tracing::warn!(%error, scope = %self.scope, stored, "settling an idempotency key failed");
+        }
+    }
+}
+
+/// A request's claim, given back when the request ends without settling it, unless it has
+/// committed to its write (then the write may still land, and the claim is left to go stale
+/// after the request timeout).
+struct KeyHold {
+    claim: Claim,
+    commitment: Commitment,
+    settled: bool,
+}
+
+impl std::fmt::Debug for KeyHold {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("KeyHold")
+            .field("scope", &self.claim.scope)
+            .field("key", &self.claim.key)
+            .finish_non_exhaustive()
+    }
+}
+
+impl KeyHold {
+    async fn settle(mut self, stored: bool) {
+        self.settled = true;
+        let claim = self.claim.clone();
+        let _ = tokio::task::spawn_blocking(move || claim.settle(stored)).await;
+    }
+}
+
+impl Drop for KeyHold {
     fn drop(&mut self) {
-        let mut under_way = UNDER_WAY.lock().unwrap_or_else(|e| e.into_inner());
-        under_way.remove(&self.0);
+        if self.settled || !self.commitment.abandon() {
+            return;
+        }
+        if let Ok(runtime) = tokio::runtime::Handle::try_current() {
+            let claim = self.claim.clone();
+            runtime.spawn_blocking(move || claim.settle(false));
+        }
     }
 }
 
 /// The id of the resource a request in `scope` makes: a new one without a key; with a key,
-/// the one the key names (new, or an earlier request's with the same fingerprint), or 422
-/// when the key came with another request.
+/// the one the key names (new, or an earlier request's with the same fingerprint), held by
+/// this request until it settles it ([`ResourceId::stored`], [`ResourceId::unstored`]) or
+/// ends; 409 while another request holds the key, 422 when the key came with another request.
 pub(super) async fn resource_id(
     state: &AppState,
     scope: String,
     key: Option<String>,
     fingerprint: Fingerprint,
+    commitment: &Commitment,
 ) -> Result<ResourceId, ApiError> {
     let fresh = uuid::Uuid::new_v4().to_string();
     let Some(key) = key else {
         return Ok(ResourceId {
             id: fresh,
-            keyed: false,
-            _held: None,
+            origin: Origin::Fresh,
+            hold: None,
         });
     };
-    let keys = state.keys.clone();
-    let fingerprint = fingerprint.finish();
-    let claim =
-        off_runtime(move || Ok(keys.claim_key(&scope, &key, &fingerprint, &fresh, now())?)).await?;
-    match claim {
-        KeyClaim::Resource(id) => match Held::take(&id) {
-            Some(held) => Ok(ResourceId {
-                id,
-                keyed: true,
-                _held: Some(held),
-            }),
-            None => Err(ApiError::refused(
-                StatusCode::CONFLICT,
-                "Idempotency-Key: a request with this key is still under way; send it again once that one is answered",
-            )
-            .with_field("Idempotency-Key")),
-        },
-        _ => Err(ApiError::unprocessable(format!(
+    let claim = Claim {
+        keys: state.keys.clone(),
+        scope,
+        key,
+        holder: uuid::Uuid::new_v4().to_string(),
+    };
+    let (claiming, fingerprint) = (claim.clone(), fingerprint.finish());
+    let stale_after = state.config.request_timeout().as_secs_f64();
+    let claimed = off_runtime(move || {
+        let request = KeyedRequest {
+            scope: &claiming.scope,
+            key: &claiming.key,
+            fingerprint: &fingerprint,
+            holder: &claiming.holder,
+        };
+        let at = now();
+        Ok(claiming
+            .keys
+            .claim_key(&request, &fresh, at, at - stale_after)?)
+    })
+    .await?;
+    let (id, origin) = match claimed {
+        KeyClaim::Claimed(id) => (id, Origin::Claimed),
+        KeyClaim::Completed(id) => (id, Origin::Completed),
+        KeyClaim::UnderWay => return Err(ApiError::new(
+            Code::IdempotencyConflict,
+            "Idempotency-Key: a request with this key is still under way; send it again once that one is answered",
+        )
+        .with_field("Idempotency-Key")),
+        _ => return Err(ApiError::unprocessable(format!(
             "Idempotency-Key: this key was sent with another request to this route within the last {} hours; a retry must repeat its request exactly, and a new request needs a new key",
             KEY_LIFETIME_SECONDS / 3600.0
         ))
         .with_field("Idempotency-Key")),
-    }
+    };
+    let hold = (origin == Origin::Claimed).then(|| KeyHold {
+        claim,
+        commitment: commitment.clone(),
+        settled: false,
+    });
+    Ok(ResourceId { id, origin, hold })
 }
 
 /// Marks an answer as the replay of an earlier request's.

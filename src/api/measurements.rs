@@ -420,10 +420,12 @@ pub async fn create_measurement(
     };
     let scope = format!("POST /v1/machines/{id}/measurements");
     let fingerprint = body.fingerprint(&scope);
-    let resource = idempotency::resource_id(&state, scope, key, fingerprint).await?;
+    let resource = idempotency::resource_id(&state, scope, key, fingerprint, &commitment).await?;
     if let Some(answer) = replay(&state, &id, &resource).await? {
+        resource.stored().await;
         return Ok(answer);
     }
+    resource.check_not_gone("measurement")?;
     // Diagnoses simulate: as many at once as jobs run. The permit moves into the work, which
     // holds it until it ends, whatever happens to the request meanwhile.
     let permit = state.diagnoses.acquire().await?;
@@ -442,12 +444,19 @@ pub async fn create_measurement(
     .await;
     let view = match stored {
         Ok(view) => view,
-        // Two requests raced with one key: the other stored it.
+        // Two requests raced with one key (one of them past a stale claim): the other stored it.
         Err(error) => match replay(&state, &id, &resource).await? {
-            Some(answer) => return Ok(answer),
-            None => return Err(error),
+            Some(answer) => {
+                resource.stored().await;
+                return Ok(answer);
+            }
+            None => {
+                resource.unstored().await;
+                return Err(error);
+            }
         },
     };
+    resource.stored().await;
     created(view)
 }
 
@@ -464,7 +473,7 @@ async fn replay(
     machine: &str,
     resource: &ResourceId,
 ) -> Result<Option<Response>, ApiError> {
-    if !resource.keyed {
+    if !resource.keyed() {
         return Ok(None);
     }
     let (store, machine, mid) = (

@@ -19,7 +19,7 @@ use super::idempotency::{self, Fingerprint, replayed, resource_id};
 use super::jobs::Job;
 use super::slot::RequestSlot;
 use crate::app::AppError;
-use crate::jobs::JobRequest;
+use crate::jobs::{JobRequest, JobView};
 use crate::model::{RotorSystem, preset};
 
 /// `?wait=S`.
@@ -113,29 +113,39 @@ pub(super) async fn submit(
         "request",
         &serde_json::to_vec(&request).map_err(ApiError::internal)?,
     );
-    let resource = resource_id(state, scope.to_owned(), intake.key, fingerprint).await?;
-    if resource.keyed
+    let resource = resource_id(
+        state,
+        scope.to_owned(),
+        intake.key,
+        fingerprint,
+        &intake.commitment,
+    )
+    .await?;
+    if resource.keyed()
         && let Some(view) = state.runner.get(&resource.id).await?
     {
-        return answer(state, Job::from(view), wait, slot, &intake.commitment)
-            .await
-            .map(replayed);
+        resource.stored().await;
+        return replay(state, view, wait, slot, &intake.commitment).await;
     }
+    resource.check_not_gone("job")?;
     if !intake.commitment.commit() {
         return Err(AppError::Abandoned.into());
     }
     let record = match state.runner.submit_as(resource.id.clone(), request).await {
         Ok(record) => record,
-        // Two requests raced with one key: the other queued it.
+        // Two requests raced with one key (one of them past a stale claim): the other queued it.
         Err(error) => match state.runner.get(&resource.id).await? {
-            Some(view) if resource.keyed => {
-                return answer(state, Job::from(view), wait, slot, &intake.commitment)
-                    .await
-                    .map(replayed);
+            Some(view) if resource.keyed() => {
+                resource.stored().await;
+                return replay(state, view, wait, slot, &intake.commitment).await;
             }
-            _ => return Err(error.into()),
+            _ => {
+                resource.unstored().await;
+                return Err(error.into());
+            }
         },
     };
+    resource.stored().await;
     answer(
         state,
         Job::from_record(record, 0.0),
@@ -144,6 +154,19 @@ pub(super) async fn submit(
         &intake.commitment,
     )
     .await
+}
+
+/// The earlier request's job answered again, marked as a replay.
+async fn replay(
+    state: &AppState,
+    view: JobView,
+    wait: Option<f64>,
+    slot: Option<&RequestSlot>,
+    commitment: &Commitment,
+) -> Result<Response, ApiError> {
+    answer(state, Job::from(view), wait, slot, commitment)
+        .await
+        .map(replayed)
 }
 
 /// Answers a queued job: 202 with it, or 200 once it has ended within `wait` seconds (and

@@ -12,7 +12,7 @@ mod keys;
 mod postgres;
 mod sqlite;
 
-pub use keys::{KEY_LIFETIME_SECONDS, KeyClaim, KeyStore};
+pub use keys::{KEY_LIFETIME_SECONDS, KeyClaim, KeyStore, KeyedRequest};
 
 pub use postgres::{PG_SCHEMA_VERSION, PgStore};
 pub use sqlite::{MACHINE_SCHEMA, SCHEMA_VERSION, SqliteStore};
@@ -28,6 +28,16 @@ CREATE TABLE idempotency_keys (
     PRIMARY KEY (scope, client_key)
 );
 CREATE INDEX idempotency_keys_by_time ON idempotency_keys (created_at);
+";
+
+/// Schema version 6, the same SQL on both backends: a key's row is its request's claim, on
+/// every replica over the store. `holder` and `claimed_at` while a request with the key runs,
+/// `completed_at` once its resource is stored. A key kept by version 5 has neither: it is
+/// free, and the request that takes it finds its resource by id if it was stored.
+const KEY_CLAIMS_SCHEMA: &str = "
+ALTER TABLE idempotency_keys ADD COLUMN holder text;
+ALTER TABLE idempotency_keys ADD COLUMN claimed_at double precision;
+ALTER TABLE idempotency_keys ADD COLUMN completed_at double precision;
 ";
 
 /// Why the store failed. The databases' own errors are turned into their messages here, at

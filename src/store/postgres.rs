@@ -100,13 +100,14 @@ ALTER TABLE machines ADD COLUMN version bigint NOT NULL DEFAULT 1;
 ";
 
 /// The migrations in order; `rotordiag_schema.version` is how many the database has had.
-/// Version 5 is the idempotency keys ([`super::KeyStore`]).
-const MIGRATIONS: [&str; 5] = [
+/// Version 5 is the idempotency keys ([`super::KeyStore`]), 6 their claims.
+const MIGRATIONS: [&str; 6] = [
     JOBS_SCHEMA,
     MACHINE_SCHEMA,
     LZ4_SCHEMA,
     MACHINE_VERSION_SCHEMA,
     super::KEYS_SCHEMA,
+    super::KEY_CLAIMS_SCHEMA,
 ];
 
 /// The schema version this build writes.

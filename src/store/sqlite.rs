@@ -123,13 +123,14 @@ CREATE INDEX measurements_by_sensor ON measurements (machine_id, sensor, taken_a
 ";
 
 /// The migrations in order: the database's `user_version` is how many it has had. Version 5
-/// is the idempotency keys ([`super::KeyStore`]).
-const MIGRATIONS: [&str; 5] = [
+/// is the idempotency keys ([`super::KeyStore`]), 6 their claims.
+const MIGRATIONS: [&str; 6] = [
     JOBS_SCHEMA,
     MACHINE_SCHEMA,
     QUEUE_SCHEMA,
     MACHINE_INTEGRITY_SCHEMA,
     super::KEYS_SCHEMA,
+    super::KEY_CLAIMS_SCHEMA,
 ];
 
 /// The schema version this build writes.
