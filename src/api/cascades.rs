@@ -137,7 +137,7 @@ impl CascadeJobRequest {
 /// result is the model's cascade with the measured one beside it under `measured`; draw
 /// that with `?source=measured`. Refused as a diagnosis upload is (422 naming the part), and
 /// as a cascade is, over the model's points.
-#[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
+#[utoipa::path(post, path = "/v1/cascades", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = super::idempotency::KEY_PARAMETER)),
     request_body(content(
         (CascadeJobRequest = "application/json"),
         (RunupUpload = "multipart/form-data")),
@@ -146,6 +146,7 @@ impl CascadeJobRequest {
         (status = 200, description = "The job, ended within the wait", body = Job),
         (status = 202, description = "The job, accepted", body = Job, headers(("Location" = String, description = "The job's URL"))),
         (status = 400, description = "Malformed JSON or query", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "A request with this Idempotency-Key is still under way, or the resource it made was deleted since", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An invalid system or sweep, or over a limit", body = Problem, content_type = "application/problem+json"),

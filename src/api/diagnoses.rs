@@ -249,7 +249,7 @@ impl DiagnosisJsonRequest {
 /// measurement's speeds. The record's other sensors come as `channels` (JSON) or as upload
 /// parts named by sensor (`7x`, `5y`: a node id, then x or y), each a file of one channel at
 /// the file's rate and length (`channels[k].…`, the file being `channels[0]`).
-#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
+#[utoipa::path(post, path = "/v1/diagnoses", tag = "diagnoses", params(DiagnosisPlotQuery, ("Idempotency-Key" = Option<String>, Header, description = super::idempotency::KEY_PARAMETER)),
     request_body(content(
         (DiagnosisJsonRequest = "application/json"),
         (DiagnosisUpload = "multipart/form-data")),
@@ -259,6 +259,7 @@ impl DiagnosisJsonRequest {
             content((DiagnosisAnswer = "application/json"), (String = "image/svg+xml"))),
         (status = 202, description = "A model-based diagnosis (with node and a machine), accepted as a job", body = Job, headers(("Location" = String, description = "The job's URL"))),
         (status = 400, description = "Malformed JSON or multipart", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "A request with this Idempotency-Key is still under way, or the resource it made was deleted since", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body or signal too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Neither JSON nor multipart", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "A bad signal or parameter", body = Problem, content_type = "application/problem+json"),

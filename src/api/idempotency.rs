@@ -27,6 +27,9 @@ use crate::store::{KEY_LIFETIME_SECONDS, KeyClaim, KeyStore, KeyedRequest, now};
 /// The header.
 pub const IDEMPOTENCY_KEY: HeaderName = HeaderName::from_static("idempotency-key");
 
+/// The header's description in the document, on every route that takes it.
+pub(super) const KEY_PARAMETER: &str = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one, on whichever replica it arrives; while the first request with the key is under way, another is 409 `idempotency_conflict`; the same key with another body is 422 naming `Idempotency-Key`";
+
 /// Longest key taken, bytes.
 pub const MAX_KEY_BYTES: usize = 255;
 

@@ -184,7 +184,7 @@ impl From<MachineError> for ApiError {
 /// Normalises a machine's names and checks it as the service takes it: its own rules, then
 /// the size limits.
 fn checked(spec: &mut MachineSpec, state: &AppState) -> Result<(), ApiError> {
-    spec.normalise();
+    spec.normalise()?;
     let system = spec.check()?;
     check_size(&state.config, &system)
 }
@@ -205,7 +205,8 @@ pub(super) fn find_machine(state: &AppState, id: &str) -> Result<Machine, ApiErr
 /// them); each sensor's node exists in it; sensor names are unique; `units` is a displacement
 /// (`m`, `mm`, `um`: velocity and acceleration are refused); names (the machine's, its
 /// sensors', tag keys and values) are trimmed and normalised to NFC, then 1 to 100 characters
-/// with no control or format character (the 422 names its code point), at most 32 tags; a range has 0 < min_rpm ≤ max_rpm. A name already
+/// with no control or format character (the 422 names its code point), at most 32 tags, no two
+/// tag keys that are one key once normalised (`tags`, naming both); a range has 0 < min_rpm ≤ max_rpm. A name already
 /// taken is 409 `name_taken`. At most `--max-machines` (default 1000) machines, counted in
 /// the same transaction as the insert, so concurrent requests never store more.
 #[utoipa::path(post, path = "/v1/machines", tag = "machines",

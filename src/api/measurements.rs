@@ -385,7 +385,7 @@ fn reference_refusal(error: AppError, force_field: &str) -> ApiError {
 /// measurement is not stored. The first measurement near a new operating point simulates
 /// the machine's population there (seconds); the next ones reuse it.
 #[utoipa::path(post, path = "/v1/machines/{id}/measurements", tag = "machines",
-    params(("id" = String, Path, description = "The machine's id"), ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
+    params(("id" = String, Path, description = "The machine's id"), ("Idempotency-Key" = Option<String>, Header, description = super::idempotency::KEY_PARAMETER)),
     request_body(content(
         (MeasurementRequest = "application/json"),
         (MeasurementUpload = "multipart/form-data")),
@@ -394,6 +394,7 @@ fn reference_refusal(error: AppError, force_field: &str) -> ApiError {
         (status = 201, description = "Stored, with its report", body = MeasurementView, headers(("Location" = String, description = "The measurement's URL"))),
         (status = 400, description = "Malformed JSON or multipart", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such machine", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "A request with this Idempotency-Key is still under way, or the resource it made was deleted since", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body or signal too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Neither JSON nor multipart", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "A bad measurement", body = Problem, content_type = "application/problem+json")))]

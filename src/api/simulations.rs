@@ -104,12 +104,13 @@ impl SimulationJobRequest {
 /// `system` with ω and the step) is within
 /// `--max-job-seconds` (default 600), which also stops a job that runs longer. A static
 /// equilibrium start is solved in the job: one that is not found fails the job (`start`).
-#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = "A key (1 to 255 printable ASCII characters) that makes a retry safe: the same key with the same body within 24 h is answered with the resource the first request made (`Idempotent-Replayed: true`), never a second one; the same key with another body is 422 naming `Idempotency-Key`")),
+#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", params(WaitQuery, ("Idempotency-Key" = Option<String>, Header, description = super::idempotency::KEY_PARAMETER)),
     request_body = SimulationJobRequest,
     responses(
         (status = 200, description = "The job, ended within the wait", body = Job),
         (status = 202, description = "The job, accepted", body = Job, headers(("Location" = String, description = "The job's URL"))),
         (status = 400, description = "Malformed JSON or query", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "A request with this Idempotency-Key is still under way, or the resource it made was deleted since", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An invalid system or simulation, or over a limit", body = Problem, content_type = "application/problem+json"),

@@ -288,16 +288,30 @@ impl MachineSpec {
     }
 
     /// Its names normalised ([`normalised_name`]): the machine's, its sensors', its tags' keys
-    /// and values.
-    pub fn normalise(&mut self) {
+    /// and values. Two tag keys that normalise to one (`"site"` and `" site"`, or NFC and NFD
+    /// spellings) are refused naming `tags` and both keys as given, rather than one dropped.
+    pub fn normalise(&mut self) -> Result<(), MachineError> {
         self.name = normalised_name(&self.name);
         for sensor in &mut self.sensors {
             sensor.name = normalised_name(&sensor.name);
         }
-        self.tags = std::mem::take(&mut self.tags)
-            .into_iter()
-            .map(|(key, value)| (normalised_name(&key), normalised_name(&value)))
-            .collect();
+        let mut tags = BTreeMap::new();
+        let mut given: BTreeMap<String, String> = BTreeMap::new();
+        for (key, value) in std::mem::take(&mut self.tags) {
+            let normal = normalised_name(&key);
+            if let Some(first) = given.get(&normal) {
+                return Err(MachineError::new(
+                    "tags",
+                    format!(
+                        "the keys {first:?} and {key:?} are one key, {normal:?}, once trimmed and in NFC; give one of them"
+                    ),
+                ));
+            }
+            given.insert(normal.clone(), key);
+            tags.insert(normal, normalised_name(&value));
+        }
+        self.tags = tags;
+        Ok(())
     }
 }
 
@@ -416,7 +430,7 @@ pub mod schema {
         ObjectBuilder::new()
             .schema_type(kind)
             .description(Some(
-                "Free-form tags: site, fleet, serial number. Keys are names (1 to 100 characters, not blank, no control or format character), values at most 100 characters of the same kind; at most 32 tags.",
+                "Free-form tags: site, fleet, serial number. Keys are names (1 to 100 characters, not blank, no control or format character; trimmed and put in NFC, and two keys that are then one key are refused naming `tags`), values at most 100 characters of the same kind; at most 32 tags.",
             ))
             .additional_properties(Some(utoipa::openapi::schema::Schema::Object(value)))
             .property_names(Some(name_builder(false).build()))

@@ -309,6 +309,24 @@ fn every_code_has_a_client_or_server_error_status_and_a_title() {
     assert_eq!(Code::ValidationFailed.status().as_u16(), 422);
 }
 
+/// Writes a spec that does not decode into machine `id`'s row, through a connection of the
+/// test's own: text that is not JSON in SQLite; in PostgreSQL, which keeps the spec as jsonb
+/// and refuses text that is not JSON, JSON that is not a machine's spec.
+fn corrupt_spec(settings: &rotordiag::api::ServiceConfig, id: &str) {
+    match settings.store().unwrap() {
+        rotordiag::api::Database::Sqlite(file) => {
+            let connection = rusqlite::Connection::open(file).unwrap();
+            let sql = "UPDATE machines SET spec = '{not json' WHERE id = ?1";
+            assert_eq!(connection.execute(sql, [id]).unwrap(), 1);
+        }
+        rotordiag::api::Database::Postgres(url) => crate::pg::off_runtime(|| {
+            let mut client = postgres::Client::connect(&url, postgres::NoTls).unwrap();
+            let sql = "UPDATE machines SET spec = '{\"not\": \"a spec\"}'::jsonb WHERE id = $1";
+            assert_eq!(client.execute(sql, &[&id]).unwrap(), 1);
+        }),
+    }
+}
+
 /// A stored row that does not decode is a 500 of its own, `store_corrupt`, with no
 /// `Retry-After`: a retry reads the same row.
 #[tokio::test]
@@ -326,19 +344,7 @@ async fn a_corrupt_row_is_a_500_store_corrupt_without_retry_after() {
         .await
         .unwrap();
     let id = created["id"].as_str().unwrap().to_owned();
-    let file = server.folder.join("jobs.db");
-    if !file.exists() {
-        // PostgreSQL (ROTORDIAG_TEST_STORE=postgres) keeps JSON as jsonb: the SQLite run shows it.
-        server.stop().await;
-        return;
-    }
-    rusqlite::Connection::open(file)
-        .unwrap()
-        .execute(
-            "UPDATE machines SET spec = '{not json' WHERE id = ?1",
-            [&id],
-        )
-        .unwrap();
+    corrupt_spec(&super::config(&server.folder), &id);
     let response = server
         .client
         .get(server.url(&format!("/v1/machines/{id}")))

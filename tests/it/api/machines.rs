@@ -806,6 +806,46 @@ async fn names_are_trimmed_and_normalised_so_spellings_of_one_name_conflict() {
     assert_eq!(listed["machines"].as_array().unwrap().len(), 1, "{listed}");
 }
 
+/// Two tag keys that are one key once normalised (surrounding space; NFC against NFD) are
+/// refused on create and on PATCH, naming `tags` and both keys as given, rather than one
+/// silently dropped.
+#[tokio::test]
+async fn tag_keys_that_normalise_to_one_key_are_refused_naming_both() {
+    let server = TestServer::start("machine-tag-keys", |_| {}).await;
+    let cases = [
+        (
+            json!({"site": "Zürich", " site": "Basel"}),
+            ["\" site\"", "\"site\""],
+        ),
+        (
+            json!({"caf\u{00e9}": "1", "cafe\u{0301}": "2"}),
+            ["\"café\"", "\"cafe\\u{301}\""],
+        ),
+    ];
+    for (tags, keys) in &cases {
+        let mut body = machine_body("rig-tags");
+        body["tags"] = tags.clone();
+        let refusal = problem(server.post_json("/v1/machines", &body).await, 422).await;
+        assert_eq!(refusal["field"], "tags", "{refusal}");
+        let detail = refusal["detail"].as_str().unwrap();
+        for key in keys {
+            assert!(detail.contains(key), "{key} not named: {detail}");
+        }
+    }
+    let (_, listed) = server.get("/v1/machines").await;
+    assert_eq!(listed["machines"], json!([]), "nothing stored");
+    let machine = created(&server, "/v1/machines", &machine_body("rig-tags")).await;
+    let id = machine["id"].as_str().unwrap();
+    for (tags, keys) in &cases {
+        let refusal = problem(patch(&server, id, &json!({"tags": tags}), None).await, 422).await;
+        assert_eq!(refusal["field"], "tags", "{refusal}");
+        assert!(refusal["detail"].as_str().unwrap().contains(keys[0]));
+    }
+    let (_, kept) = server.get(&format!("/v1/machines/{id}")).await;
+    assert_eq!(kept["tags"], machine["tags"], "the PATCH changed nothing");
+    assert_eq!(kept["version"], machine["version"]);
+}
+
 /// Control and format characters are refused in every name, naming the field and the
 /// character's code point.
 #[tokio::test]

@@ -8,6 +8,7 @@ mod diagnoses;
 mod errors;
 mod faults;
 mod hostile;
+mod idempotency;
 pub(crate) mod machines;
 mod requests;
 mod runups;
