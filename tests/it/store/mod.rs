@@ -173,3 +173,28 @@ fn pruning_drops_the_keys_past_their_lifetime() {
         assert_eq!(new, KeyClaim::Mismatch, "{name}");
     });
 }
+
+/// A key kept by schema version 5 (no claim columns) is free once migrated: the next request
+/// with it claims it under the id it kept, so that it finds the resource if that was stored.
+#[test]
+fn a_key_kept_before_claims_is_free_under_its_id_after_the_migration() {
+    let dir = std::env::temp_dir().join(format!("rotordiag-keys-v5-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("jobs.db");
+    drop(SqliteStore::open(&file).unwrap());
+    rusqlite::Connection::open(&file)
+        .unwrap()
+        .execute_batch(
+            "ALTER TABLE idempotency_keys DROP COLUMN holder;
+             ALTER TABLE idempotency_keys DROP COLUMN claimed_at;
+             ALTER TABLE idempotency_keys DROP COLUMN completed_at;
+             INSERT INTO idempotency_keys (scope, client_key, fingerprint, resource, created_at)
+                 VALUES ('POST /a', 'k', 'f', 'id-kept', 1.0);
+             PRAGMA user_version = 5;",
+        )
+        .unwrap();
+    let store = SqliteStore::open(&file).unwrap();
+    let taken = claim(&store, &request("k", "f", "h"), "id-new", 2.0);
+    assert_eq!(taken, KeyClaim::Claimed("id-kept".into()));
+    std::fs::remove_dir_all(&dir).ok();
+}
