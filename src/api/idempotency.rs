@@ -225,41 +225,52 @@ pub(super) async fn resource_id(
         key,
         holder: uuid::Uuid::new_v4().to_string(),
     };
-    let (claiming, fingerprint) = (claim.clone(), fingerprint.finish());
-    let stale_after = state.config.request_timeout().as_secs_f64();
+    // Held from before the claim: a request dropped while it claims gives back what it got.
+    let mut hold = KeyHold {
+        claim: claim.clone(),
+        commitment: commitment.clone(),
+        settled: false,
+    };
+    let (fingerprint, stale_after) = (fingerprint.finish(), state.config.request_timeout());
     let claimed = off_runtime(move || {
         let request = KeyedRequest {
-            scope: &claiming.scope,
-            key: &claiming.key,
+            scope: &claim.scope,
+            key: &claim.key,
             fingerprint: &fingerprint,
-            holder: &claiming.holder,
+            holder: &claim.holder,
         };
         let at = now();
-        Ok(claiming
-            .keys
-            .claim_key(&request, &fresh, at, at - stale_after)?)
+        let stale_before = at - stale_after.as_secs_f64();
+        Ok(claim.keys.claim_key(&request, &fresh, at, stale_before)?)
     })
     .await?;
     let (id, origin) = match claimed {
         KeyClaim::Claimed(id) => (id, Origin::Claimed),
         KeyClaim::Completed(id) => (id, Origin::Completed),
-        KeyClaim::UnderWay => return Err(ApiError::new(
+        refused => {
+            hold.settled = true;
+            return Err(key_refusal(&refused));
+        }
+    };
+    hold.settled = origin != Origin::Claimed;
+    let hold = (origin == Origin::Claimed).then_some(hold);
+    Ok(ResourceId { id, origin, hold })
+}
+
+/// The answer to a key another request holds (409), or that came with another request (422).
+fn key_refusal(claim: &KeyClaim) -> ApiError {
+    let error = if *claim == KeyClaim::UnderWay {
+        ApiError::new(
             Code::IdempotencyConflict,
             "Idempotency-Key: a request with this key is still under way; send it again once that one is answered",
         )
-        .with_field("Idempotency-Key")),
-        _ => return Err(ApiError::unprocessable(format!(
+    } else {
+        ApiError::unprocessable(format!(
             "Idempotency-Key: this key was sent with another request to this route within the last {} hours; a retry must repeat its request exactly, and a new request needs a new key",
             KEY_LIFETIME_SECONDS / 3600.0
         ))
-        .with_field("Idempotency-Key")),
     };
-    let hold = (origin == Origin::Claimed).then(|| KeyHold {
-        claim,
-        commitment: commitment.clone(),
-        settled: false,
-    });
-    Ok(ResourceId { id, origin, hold })
+    error.with_field("Idempotency-Key")
 }
 
 /// Marks an answer as the replay of an earlier request's.

@@ -129,12 +129,8 @@ impl KeyStore for SqliteStore {
         now: f64,
         stale_before: f64,
     ) -> Result<KeyClaim, StoreError> {
-        let KeyedRequest {
-            scope,
-            key,
-            fingerprint,
-            holder,
-        } = *request;
+        let (scope, key) = (request.scope, request.key);
+        let (fingerprint, holder) = (request.fingerprint, request.holder);
         self.with(|c| {
             // The insert comes first, so the transaction holds the write lock from its start:
             // another connection's claim of the key waits for this one.
@@ -197,12 +193,8 @@ impl KeyStore for PgStore {
         now: f64,
         stale_before: f64,
     ) -> Result<KeyClaim, StoreError> {
-        let KeyedRequest {
-            scope,
-            key,
-            fingerprint,
-            holder,
-        } = *request;
+        let (scope, key) = (request.scope, request.key);
+        let (fingerprint, holder) = (request.fingerprint, request.holder);
         let mut client = self.connection()?;
         let mut transaction = client.transaction()?;
         let inserted = transaction.execute(
