@@ -1,5 +1,6 @@
 //! Replicas over one PostgreSQL database, each a real `rotordiag serve` process: a replica
-//! killed mid-run loses nothing; a bad database is refused at the start; and (run by hand,
+//! killed mid-run loses nothing; a bad database is refused at the start; an Idempotency-Key
+//! under way on one replica is 409 on another; and (run by hand,
 //! `--ignored`) the throughput and claim-latency table of docs/performance.md.
 
 use std::collections::{HashMap, HashSet};
@@ -530,4 +531,68 @@ async fn every_replica_answers_the_same_and_waits_and_cancels_reach_across() {
         started.elapsed() < Duration::from_secs(30),
         "the 60 s job stopped early"
     );
+}
+
+impl Replica {
+    /// `POST path` with a JSON body and an Idempotency-Key.
+    async fn post_keyed(&self, path: &str, body: &Value, key: &str) -> reqwest::Response {
+        let request = self.http.post(format!("{}{path}", self.base));
+        let request = request.header("idempotency-key", key).json(body);
+        request.send().await.unwrap()
+    }
+}
+
+/// Issue 31, part 3: a keyed measurement under way on replica a (simulating its machine's
+/// population at a new operating point, seconds) is 409 on replica b, each its own process,
+/// and b answers it with a's measurement once a has: one measurement, made once. Before the
+/// key's row was its claim, b ran the work too.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_keyed_measurement_under_way_on_one_replica_is_409_on_the_other() {
+    use crate::api::machines::{drawn_rig, machine_body, measurement, record};
+    let Some(url) = crate::pg::database("replicas_keys") else {
+        return;
+    };
+    let a = replica(&url, "a", &[]).await;
+    let b = replica(&url, "b", &[]).await;
+    let mut db = Db::connect(&url);
+    let created = a.post("/v1/machines", Some(&machine_body("keys"))).await;
+    assert_eq!(created.status(), 201);
+    let machine: Value = created.json().await.unwrap();
+    let path = format!(
+        "/v1/machines/{}/measurements",
+        machine["id"].as_str().unwrap()
+    );
+    let (samples, _) = record(&drawn_rig(9), 2000.0, 3);
+    let body = measurement(&samples, 2000.0, "2026-12-22T09:00:00Z");
+
+    let first = {
+        let request = a.http.post(format!("{}{path}", a.base));
+        let request = request.header("idempotency-key", "across").json(&body);
+        tokio::spawn(async move { request.send().await.unwrap() })
+    };
+    // The key's row is there once a has claimed it; a then simulates for seconds.
+    let held = "SELECT COUNT(*) FROM idempotency_keys WHERE client_key = 'across'";
+    let started = Instant::now();
+    while db.query(held, &[])[0].get::<_, i64>(0) == 0 {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "a never claimed the key"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    let meanwhile = b.post_keyed(&path, &body, "across").await;
+    assert_eq!(meanwhile.status(), 409);
+    let problem: Value = meanwhile.json().await.unwrap();
+    assert_eq!(problem["code"], "idempotency_conflict", "{problem}");
+
+    let first = first.await.unwrap();
+    assert_eq!(first.status(), 201);
+    let first: Value = first.json().await.unwrap();
+    let again = b.post_keyed(&path, &body, "across").await;
+    assert_eq!(again.status(), 201);
+    assert_eq!(again.headers()["idempotent-replayed"], "true");
+    let again: Value = again.json().await.unwrap();
+    assert_eq!(again["id"], first["id"]);
+    let stored: i64 = db.query("SELECT COUNT(*) FROM measurements", &[])[0].get(0);
+    assert_eq!(stored, 1, "one measurement, made once");
 }

@@ -131,29 +131,33 @@ fn a_claim_older_than_the_request_timeout_is_taken_over_once() {
     });
 }
 
+/// Rounds of [`racing_claims_of_one_key_on_two_stores_claim_it_once`], each a new key.
+const RACE_ROUNDS: usize = 50;
+
 #[test]
 fn racing_claims_of_one_key_on_two_stores_claim_it_once() {
     each_store_twice("racing", |stores, name| {
-        let claims: Vec<KeyClaim> = std::thread::scope(|scope| {
-            let handles: Vec<_> = (0..8)
-                .map(|k| {
-                    let store = stores[k % 2].clone();
-                    scope.spawn(move || {
-                        let holder = format!("h{k}");
-                        let id = format!("id-{k}");
-                        claim(&*store, &request("race", "f", &holder), &id, 1.0)
+        for round in 0..RACE_ROUNDS {
+            let key = format!("race-{round}");
+            let claims: Vec<KeyClaim> = std::thread::scope(|scope| {
+                let handles: Vec<_> = (0..8)
+                    .map(|k| {
+                        let (store, key) = (stores[k % 2].clone(), key.as_str());
+                        scope.spawn(move || {
+                            let (holder, id) = (format!("h{k}"), format!("id-{k}"));
+                            claim(&*store, &request(key, "f", &holder), &id, 1.0)
+                        })
                     })
-                })
-                .collect();
-            handles.into_iter().map(|h| h.join().unwrap()).collect()
-        });
-        let claimed: Vec<_> = claims
-            .iter()
-            .filter(|c| matches!(c, KeyClaim::Claimed(_)))
-            .collect();
-        assert_eq!(claimed.len(), 1, "{name}: {claims:?}");
-        let under_way = claims.iter().filter(|c| **c == KeyClaim::UnderWay).count();
-        assert_eq!(under_way, 7, "{name}: {claims:?}");
+                    .collect();
+                handles.into_iter().map(|h| h.join().unwrap()).collect()
+            });
+            let claimed = claims
+                .iter()
+                .filter(|c| matches!(c, KeyClaim::Claimed(_)))
+                .count();
+            let under_way = claims.iter().filter(|c| **c == KeyClaim::UnderWay).count();
+            assert_eq!((claimed, under_way), (1, 7), "{name}, {key}: {claims:?}");
+        }
     });
 }
 
