@@ -204,6 +204,13 @@ pub struct ServiceConfig {
     /// Machines kept at most (each adds its sensors' series to /metrics).
     #[arg(long, env = "ROTORDIAG_MAX_MACHINES", default_value_t = 1000)]
     pub max_machines: usize,
+    /// Measurements one machine keeps at most; past that a measurement is refused (422).
+    #[arg(
+        long,
+        env = "ROTORDIAG_MAX_MEASUREMENTS_PER_MACHINE",
+        default_value_t = 100_000
+    )]
+    pub max_measurements_per_machine: usize,
     /// Days a measurement's raw samples are kept for re-diagnosis and plots; its report stays.
     /// References keep theirs while they are marked.
     #[arg(long, env = "ROTORDIAG_RAW_RETENTION_DAYS", default_value_t = 90.0)]
@@ -260,6 +267,7 @@ impl ServiceConfig {
             retention_jobs: 10_000,
             population_rigs: crate::assessment::DEFAULT_RIGS,
             max_machines: 1000,
+            max_measurements_per_machine: 100_000,
             raw_retention_days: 90.0,
         }
     }

@@ -355,6 +355,8 @@ fn bench(state: &AppState) -> Bench<'_> {
             threads: state.config.max_running().clamp(1, 4),
             ..PopulationSettings::default()
         },
+        max_measurements: u64::try_from(state.config.max_measurements_per_machine)
+            .unwrap_or(u64::MAX),
     }
 }
 

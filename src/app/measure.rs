@@ -5,7 +5,7 @@
 use crate::assessment::{PopulationCache, PopulationSettings};
 use crate::diagnosis::{DiagnosisReport, Reading};
 use crate::machines::{
-    Machine, MachineStore, MeasurementInput, ReferenceMark, StoredMeasurement,
+    Added, Machine, MachineStore, MeasurementInput, ReferenceMark, StoredMeasurement,
     diagnose_against_machine, rfc3339,
 };
 use crate::simulation::Progress;
@@ -26,6 +26,8 @@ pub struct Bench<'a> {
     pub store: &'a dyn MachineStore,
     pub populations: &'a PopulationCache,
     pub settings: PopulationSettings,
+    /// Measurements a machine keeps at most (`--max-measurements-per-machine`).
+    pub max_measurements: u64,
 }
 
 /// A request to mark a measurement as a healthy reference.
@@ -145,13 +147,20 @@ impl Bench<'_> {
         if !commit() {
             return Err(AppError::Abandoned);
         }
-        if !self.store.add_measurement(&stored)? {
-            return Err(AppError::NotFound(format!(
+        match self.store.add_measurement(&stored, self.max_measurements)? {
+            Added::Stored => Ok(stored),
+            Added::MachineGone => Err(AppError::NotFound(format!(
                 "the machine {:?} was deleted while the measurement was diagnosed; nothing was stored",
                 machine.id
-            )));
+            ))),
+            Added::Full => Err(AppError::refused(
+                "id",
+                format!(
+                    "the machine keeps at most {} measurements (--max-measurements-per-machine); nothing was stored",
+                    self.max_measurements
+                ),
+            )),
         }
-        Ok(stored)
     }
 
     /// Diagnoses a stored measurement again, with the machine and its references as they

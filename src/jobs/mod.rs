@@ -13,5 +13,6 @@ pub use failure::{FailureCode, JobFailure};
 pub use request::JobRequest;
 pub use runner::{JobRunner, JobView, RunnerConfig, RunnerError, replica_name};
 pub use store::{
-    Attempt, CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
+    Attempt, CancelOutcome, Enqueued, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease,
+    Retention,
 };

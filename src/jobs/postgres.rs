@@ -14,10 +14,39 @@ use postgres::{Client, NoTls, Row, Transaction};
 
 use super::failure::JobFailure;
 use super::store::{
-    Attempt, CancelOutcome, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease, every_state,
-    on_claim,
+    Attempt, CancelOutcome, Enqueued, EventSink, JobEvent, JobRecord, JobState, JobStore, Lease,
+    every_state, on_claim,
 };
 use crate::store::{PgStore, StoreError, bigint, now, waveform_bytes, waveform_samples};
+
+/// The advisory lock that submissions take in turn (the bytes of "rdqueue").
+const ENQUEUE_LOCK: i64 = 0x72_64_71_75_65_75_65;
+
+/// Inserts `job`, or writes its changes over the stored row.
+fn write_job(transaction: &mut Transaction<'_>, job: &JobRecord) -> Result<(), StoreError> {
+    transaction.execute(
+        "INSERT INTO jobs (id, kind, state, request, created_at, started_at, finished_at,
+             attempts, result, error, replica, progress)
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)
+         ON CONFLICT (id) DO UPDATE SET state = $3, started_at = $6, finished_at = $7,
+             attempts = $8, result = $9, error = $10, replica = $11, progress = $12",
+        &[
+            &job.id,
+            &job.kind,
+            &job.state.as_str(),
+            &job.request,
+            &job.created_at,
+            &job.started_at,
+            &job.finished_at,
+            &attempts(job),
+            &job.result,
+            &failure_json(job),
+            &job.replica,
+            &job.progress,
+        ],
+    )?;
+    Ok(())
+}
 
 /// The channel of the store's notifications.
 const CHANNEL: &str = "rotordiag_jobs";
@@ -88,27 +117,7 @@ impl JobStore for PgStore {
     fn save(&self, job: &JobRecord) -> Result<(), StoreError> {
         let mut client = self.connection()?;
         let mut transaction = client.transaction()?;
-        transaction.execute(
-            "INSERT INTO jobs (id, kind, state, request, created_at, started_at, finished_at,
-                 attempts, result, error, replica, progress)
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)
-             ON CONFLICT (id) DO UPDATE SET state = $3, started_at = $6, finished_at = $7,
-                 attempts = $8, result = $9, error = $10, replica = $11, progress = $12",
-            &[
-                &job.id,
-                &job.kind,
-                &job.state.as_str(),
-                &job.request,
-                &job.created_at,
-                &job.started_at,
-                &job.finished_at,
-                &attempts(job),
-                &job.result,
-                &failure_json(job),
-                &job.replica,
-                &job.progress,
-            ],
-        )?;
+        write_job(&mut transaction, job)?;
         let payload = match job.state {
             JobState::Queued => "queued".to_owned(),
             _ => format!("ended:{}", job.id),
@@ -116,6 +125,31 @@ impl JobStore for PgStore {
         notify(&mut transaction, &payload)?;
         transaction.commit()?;
         Ok(())
+    }
+
+    fn enqueue(&self, job: &JobRecord, capacity: u64) -> Result<Enqueued, StoreError> {
+        let mut client = self.connection()?;
+        let mut transaction = client.transaction()?;
+        // Submissions wait on each other here, so that each counts the ones before it; claims
+        // and the other writes are not held up (a claim only lowers the count).
+        transaction.execute("SELECT pg_advisory_xact_lock($1)", &[&ENQUEUE_LOCK])?;
+        let taken = transaction.query_opt("SELECT 1 FROM jobs WHERE id = $1", &[&job.id])?;
+        if taken.is_some() {
+            return Ok(Enqueued::Exists);
+        }
+        let queued: i64 = transaction
+            .query_one(
+                "SELECT count(*) FROM jobs WHERE state = $1",
+                &[&JobState::Queued.as_str()],
+            )?
+            .get(0);
+        if queued.unsigned_abs() >= capacity {
+            return Ok(Enqueued::Full);
+        }
+        write_job(&mut transaction, job)?;
+        notify(&mut transaction, "queued")?;
+        transaction.commit()?;
+        Ok(Enqueued::Queued)
     }
 
     fn claim(

@@ -22,7 +22,7 @@ use super::execute::{Controls, Failure, execute};
 use super::failure::{FailureCode, JobFailure};
 use super::request::JobRequest;
 use super::store::{
-    Attempt, CancelOutcome, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
+    Attempt, CancelOutcome, Enqueued, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
 };
 use crate::store::{StoreError, now};
 
@@ -211,14 +211,8 @@ impl JobRunner {
             now(),
         );
         let (store, saved) = (self.store.clone(), record.clone());
-        let accepted = blocking(move || {
-            if queued(store.as_ref())? >= capacity as u64 {
-                return Ok(false);
-            }
-            store.save(&saved).map(|()| true)
-        })
-        .await?;
-        if !accepted {
+        let enqueued = blocking(move || store.enqueue(&saved, capacity as u64)).await?;
+        if enqueued == Enqueued::Full {
             return Err(RunnerError::QueueFull { capacity });
         }
         self.wake.notify_one();

@@ -1,13 +1,40 @@
 //! [`JobStore`] on the embedded [`SqliteStore`]: the jobs' and waveforms' queries, a claim
 //! under SQLite's write lock (`BEGIN IMMEDIATE`).
 
-use rusqlite::{Connection, OptionalExtension, params};
+use rusqlite::{Connection, OptionalExtension, Transaction, TransactionBehavior, params};
 
 use super::failure::JobFailure;
 use super::store::{
-    Attempt, CancelOutcome, JobRecord, JobState, JobStore, Lease, every_state, on_claim,
+    Attempt, CancelOutcome, Enqueued, JobRecord, JobState, JobStore, Lease, every_state, on_claim,
 };
 use crate::store::{SqliteStore, StoreError, corrupt, now, waveform_bytes, waveform_samples};
+
+/// Inserts `job`, or writes its changes over the stored row.
+fn write_job(c: &Connection, job: &JobRecord) -> rusqlite::Result<usize> {
+    c.execute(
+        "INSERT INTO jobs (id, kind, state, request, created_at, started_at, finished_at,
+             attempts, result, error, replica, progress)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)
+         ON CONFLICT (id) DO UPDATE SET state = ?3, started_at = ?6, finished_at = ?7,
+             attempts = ?8, result = ?9, error = ?10, replica = ?11, progress = ?12",
+        params![
+            job.id,
+            job.kind,
+            job.state.as_str(),
+            job.request.to_string(),
+            job.created_at,
+            job.started_at,
+            job.finished_at,
+            job.attempts,
+            job.result.as_ref().map(|r| r.to_string()),
+            job.error
+                .as_ref()
+                .map(|e| serde_json::to_string(e).expect("failures serialise")),
+            job.replica,
+            job.progress,
+        ],
+    )
+}
 
 fn parse_json(id: &str, text: Option<String>) -> Result<Option<serde_json::Value>, StoreError> {
     text.map(|t| serde_json::from_str(&t).map_err(|e| corrupt(format!("job {id}"), e)))
@@ -235,30 +262,33 @@ impl JobStore for SqliteStore {
 
     fn save(&self, job: &JobRecord) -> Result<(), StoreError> {
         self.with(|c| {
-            c.execute(
-                "INSERT INTO jobs (id, kind, state, request, created_at, started_at, finished_at,
-                     attempts, result, error, replica, progress)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)
-                 ON CONFLICT (id) DO UPDATE SET state = ?3, started_at = ?6, finished_at = ?7,
-                     attempts = ?8, result = ?9, error = ?10, replica = ?11, progress = ?12",
-                params![
-                    job.id,
-                    job.kind,
-                    job.state.as_str(),
-                    job.request.to_string(),
-                    job.created_at,
-                    job.started_at,
-                    job.finished_at,
-                    job.attempts,
-                    job.result.as_ref().map(|r| r.to_string()),
-                    job.error
-                        .as_ref()
-                        .map(|e| serde_json::to_string(e).expect("failures serialise")),
-                    job.replica,
-                    job.progress,
-                ],
-            )?;
+            write_job(c, job)?;
             Ok(())
+        })
+    }
+
+    fn enqueue(&self, job: &JobRecord, capacity: u64) -> Result<Enqueued, StoreError> {
+        self.with(|c| {
+            // BEGIN IMMEDIATE: the write lock before the count, so that no other connection
+            // to the file queues a job between the count and the insert.
+            let transaction = Transaction::new_unchecked(c, TransactionBehavior::Immediate)?;
+            let taken = transaction
+                .query_row("SELECT 1 FROM jobs WHERE id = ?1", [&job.id], |_| Ok(()))
+                .optional()?;
+            if taken.is_some() {
+                return Ok(Enqueued::Exists);
+            }
+            let queued: i64 = transaction.query_row(
+                "SELECT count(*) FROM jobs WHERE state = ?1",
+                [JobState::Queued.as_str()],
+                |r| r.get(0),
+            )?;
+            if queued.unsigned_abs() >= capacity {
+                return Ok(Enqueued::Full);
+            }
+            write_job(&transaction, job)?;
+            transaction.commit()?;
+            Ok(Enqueued::Queued)
         })
     }
 

@@ -155,10 +155,25 @@ pub enum JobEvent {
 /// A callback for [`JobEvent`]s.
 pub type EventSink = std::sync::Arc<dyn Fn(JobEvent) + Send + Sync>;
 
+/// What [`JobStore::enqueue`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Enqueued {
+    /// The job is stored, queued.
+    Queued,
+    /// The queue held its capacity already: nothing was stored.
+    Full,
+    /// A job with the id was stored already (a retried request's): it is left as it is.
+    Exists,
+}
+
 /// Persistence of jobs, and their queue.
 pub trait JobStore: Send + Sync {
     /// Writes a job, new or changed (a new job is queued with it).
     fn save(&self, job: &JobRecord) -> Result<(), StoreError>;
+    /// Stores the new, queued `job` unless `capacity` jobs are queued already or its id is
+    /// taken: the count and the insert in one transaction, so that concurrent submissions, on
+    /// any replica, never queue more than `capacity`.
+    fn enqueue(&self, job: &JobRecord, capacity: u64) -> Result<Enqueued, StoreError>;
     /// Claims the oldest claimable job for `replica`: a queued one, or a running one whose
     /// lease has run out. It becomes running, with one more attempt and a lease of
     /// `lease_seconds`. A claimable job with `max_attempts` starts already is failed

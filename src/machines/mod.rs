@@ -21,8 +21,8 @@ pub use measurement::{
     diagnose_against_machine, pick_references,
 };
 pub use store::{
-    EVIDENCE_LOOKBACK, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written,
-    evidence_of, sensor_evidence, verdict_figures,
+    Added, EVIDENCE_LOOKBACK, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint,
+    Written, evidence_of, sensor_evidence, verdict_figures,
 };
 
 /// Most sensors a machine has.

@@ -8,7 +8,7 @@ use postgres::types::ToSql;
 use super::Machine;
 use super::measurement::{ReferenceMark, StoredMeasurement};
 use super::store::{
-    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, model_figures,
+    Added, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, model_figures,
     reading_from_text, reading_text, verdict_figures, version_column, version_from,
 };
 use crate::store::{PgStore, StoreError, bigint, corrupt, waveform_bytes, waveform_samples};
@@ -248,7 +248,11 @@ impl MachineStore for PgStore {
         }
     }
 
-    fn add_measurement(&self, m: &StoredMeasurement) -> Result<bool, StoreError> {
+    fn add_measurement(
+        &self,
+        m: &StoredMeasurement,
+        max_per_machine: u64,
+    ) -> Result<Added, StoreError> {
         let (probability, contact) = verdict_figures(&m.report);
         let samples = m.samples.as_deref().map(waveform_bytes);
         let count = i64::try_from(m.sample_count).unwrap_or(i64::MAX);
@@ -256,14 +260,25 @@ impl MachineStore for PgStore {
         let reference = m.reference.as_ref().map(json);
         let mut connection = self.connection()?;
         let mut transaction = connection.transaction()?;
-        // The machine's row, key-share locked: a delete of it waits for this insert and then
-        // takes the measurement with it, or came first and the machine is not found.
+        // The machine's row, locked against a delete and against the other inserts of its
+        // measurements (FOR NO KEY UPDATE): a delete waits for this insert and then takes the
+        // measurement with it, or came first and the machine is not found; the inserts count
+        // one after the other.
         let machine = transaction.query_opt(
-            "SELECT 1 FROM machines WHERE id = $1 FOR KEY SHARE",
+            "SELECT 1 FROM machines WHERE id = $1 FOR NO KEY UPDATE",
             &[&m.machine_id],
         )?;
         if machine.is_none() {
-            return Ok(false);
+            return Ok(Added::MachineGone);
+        }
+        let held: i64 = transaction
+            .query_one(
+                "SELECT count(*) FROM measurements WHERE machine_id = $1",
+                &[&m.machine_id],
+            )?
+            .get(0);
+        if held.unsigned_abs() >= max_per_machine {
+            return Ok(Added::Full);
         }
         let inserted = transaction.execute(
             "INSERT INTO measurements (id, machine_id, sensor, taken_at, created_at, sample_rate_hz,
@@ -292,11 +307,13 @@ impl MachineStore for PgStore {
         match inserted {
             Ok(_) => {}
             // The foreign key's own check, should the lock above ever not hold.
-            Err(e) if e.code() == Some(&SqlState::FOREIGN_KEY_VIOLATION) => return Ok(false),
+            Err(e) if e.code() == Some(&SqlState::FOREIGN_KEY_VIOLATION) => {
+                return Ok(Added::MachineGone);
+            }
             Err(e) => return Err(e.into()),
         }
         transaction.commit()?;
-        Ok(true)
+        Ok(Added::Stored)
     }
 
     fn update_report(&self, m: &StoredMeasurement) -> Result<bool, StoreError> {

@@ -5,7 +5,7 @@ use rusqlite::{Connection, OptionalExtension, Transaction, TransactionBehavior, 
 
 use super::measurement::{ReferenceMark, StoredMeasurement};
 use super::store::{
-    MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, model_figures,
+    Added, MachineStore, MeasurementQuery, MeasurementSummary, TrendPoint, Written, model_figures,
     reading_from_text, reading_text, verdict_figures, version_column, version_from,
 };
 use super::{Machine, MachineSpec};
@@ -296,7 +296,11 @@ impl MachineStore for SqliteStore {
         })
     }
 
-    fn add_measurement(&self, m: &StoredMeasurement) -> Result<bool, StoreError> {
+    fn add_measurement(
+        &self,
+        m: &StoredMeasurement,
+        max_per_machine: u64,
+    ) -> Result<Added, StoreError> {
         let report = serde_json::to_string(&m.report).expect("a report serialises");
         let reference = m
             .reference
@@ -305,14 +309,28 @@ impl MachineStore for SqliteStore {
         let used = serde_json::to_string(&m.references_used).expect("ids serialise");
         let (probability, contact) = verdict_figures(&m.report);
         self.with(|c| {
-            // One statement, so one write: stored only if the machine is there as it runs
-            // (and the foreign key would refuse it otherwise).
-            let stored = c.execute(
+            // BEGIN IMMEDIATE: the write lock before the checks, so that no other connection
+            // deletes the machine or adds to its count between them and the insert (and the
+            // foreign key would refuse a measurement without its machine anyway).
+            let transaction = Transaction::new_unchecked(c, TransactionBehavior::Immediate)?;
+            let held: Option<i64> = transaction
+                .query_row(
+                    "SELECT (SELECT count(*) FROM measurements WHERE machine_id = ?1)
+                     FROM machines WHERE id = ?1",
+                    [&m.machine_id],
+                    |r| r.get(0),
+                )
+                .optional()?;
+            match held {
+                None => return Ok(Added::MachineGone),
+                Some(n) if n.unsigned_abs() >= max_per_machine => return Ok(Added::Full),
+                Some(_) => {}
+            }
+            transaction.execute(
                 "INSERT INTO measurements (id, machine_id, sensor, taken_at, created_at, sample_rate_hz,
                      n1_rpm, n2_rpm, sample_count, samples, report, reading, probability,
                      contact_fraction, reference, references_used)
-                 SELECT ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16
-                 WHERE EXISTS (SELECT 1 FROM machines WHERE id = ?2)",
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)",
                 params![
                     m.id,
                     m.machine_id,
@@ -332,7 +350,8 @@ impl MachineStore for SqliteStore {
                     used,
                 ],
             )?;
-            Ok(stored > 0)
+            transaction.commit()?;
+            Ok(Added::Stored)
         })
     }
 

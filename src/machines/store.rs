@@ -104,6 +104,17 @@ pub enum Written {
     Stale,
 }
 
+/// What [`MachineStore::add_measurement`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Added {
+    /// The measurement is stored.
+    Stored,
+    /// Its machine is gone (deleted, or never there): nothing was stored.
+    MachineGone,
+    /// Its machine holds its limit of measurements already: nothing was stored.
+    Full,
+}
+
 /// Persistence of machines and their measurements.
 ///
 /// Every rule that concurrent requests could break is kept inside the store's write: the
@@ -123,9 +134,14 @@ pub trait MachineStore: Send + Sync {
     fn machines(&self) -> Result<Vec<Machine>, StoreError>;
     /// Removes a machine and all its measurements, if it is at `version` when one is given.
     fn delete_machine(&self, id: &str, version: Option<u64>) -> Result<Written, StoreError>;
-    /// Adds a new measurement if its machine exists, checked in the same write: false, and
-    /// nothing written, when the machine is gone.
-    fn add_measurement(&self, measurement: &StoredMeasurement) -> Result<bool, StoreError>;
+    /// Adds a new measurement if its machine exists and holds fewer than `max_per_machine`
+    /// measurements, both checked in the same transaction as the insert: nothing is written
+    /// otherwise.
+    fn add_measurement(
+        &self,
+        measurement: &StoredMeasurement,
+        max_per_machine: u64,
+    ) -> Result<Added, StoreError>;
     /// Replaces a stored measurement's report and the references it was judged with (nothing
     /// else of it); false when it is gone.
     fn update_report(&self, measurement: &StoredMeasurement) -> Result<bool, StoreError>;

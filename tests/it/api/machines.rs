@@ -694,6 +694,48 @@ async fn concurrent_creates_hold_the_machine_limit() {
     }
 }
 
+/// Six measurements at once against `--max-measurements-per-machine 2`: two are stored, the
+/// other four refused 422 naming `id` and the limit, and the machine lists two.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn concurrent_measurements_hold_the_per_machine_limit() {
+    let server = TestServer::start("measurement-limit", |settings| {
+        settings.population_rigs = 8;
+        settings.max_measurements_per_machine = 2;
+    })
+    .await;
+    let mut healthy = drawn_rig(5);
+    healthy.rubs.clear();
+    let (samples, _) = tokio::task::block_in_place(|| record(&healthy, 2000.0, 1));
+    let machine = created(&server, "/v1/machines", &machine_body("limited")).await;
+    let path = format!(
+        "/v1/machines/{}/measurements",
+        machine["id"].as_str().unwrap()
+    );
+    let requests = (0..6)
+        .map(|k| {
+            let taken_at = format!("2026-12-10T08:0{k}:00Z");
+            let body = measurement(&samples, 2000.0, &taken_at);
+            server.client.post(server.url(&path)).json(&body)
+        })
+        .collect();
+    let mut statuses = Vec::new();
+    for answer in all_at_once(requests).await {
+        let status = answer.status().as_u16();
+        if status == 422 {
+            let problem = problem(answer, 422).await;
+            assert_eq!(problem["field"], "id", "{problem}");
+            let detail = problem["detail"].as_str().unwrap();
+            assert!(detail.contains("at most 2 measurements"), "{detail}");
+        }
+        statuses.push(status);
+    }
+    let stored = statuses.iter().filter(|&&s| s == 201).count();
+    let refused = statuses.iter().filter(|&&s| s == 422).count();
+    assert_eq!((stored, refused), (2, 4), "{statuses:?}");
+    let (_, list) = server.get(&path).await;
+    assert_eq!(list["measurements"].as_array().unwrap().len(), 2, "{list}");
+}
+
 /// Rounds of a machine deleted while measurements of it are posted: each post is 201 or
 /// 404, nothing else; a 201's measurement was stored while its machine was there and went
 /// with it (its Location answers 404 and no row is left); no row is ever without its machine.

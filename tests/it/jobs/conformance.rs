@@ -10,9 +10,9 @@ use std::time::Duration;
 
 use rotordiag::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose};
 use rotordiag::jobs::{
-    Attempt, CancelOutcome, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease,
+    Attempt, CancelOutcome, Enqueued, FailureCode, JobEvent, JobRecord, JobState, JobStore, Lease,
 };
-use rotordiag::machines::{Machine, MachineSpec, MachineStore, StoredMeasurement, Written};
+use rotordiag::machines::{Added, Machine, MachineSpec, MachineStore, StoredMeasurement, Written};
 use rotordiag::store::{PgStore, SqliteStore};
 
 /// Both stores' traits in one object.
@@ -552,7 +552,10 @@ fn measurements_are_stored_only_while_their_machine_exists() {
     const ADDERS: usize = 3;
     each_store("measurement_orphans", |store, name| {
         assert!(
-            !store.add_measurement(&measurement("none", "x")).unwrap(),
+            store
+                .add_measurement(&measurement("none", "x"), u64::MAX)
+                .unwrap()
+                == Added::MachineGone,
             "{name}: no machine, no measurement"
         );
         assert!(store.measurement("none", "x").unwrap().is_none(), "{name}");
@@ -568,7 +571,10 @@ fn measurements_are_stored_only_while_their_machine_exists() {
                         scope.spawn(move || {
                             let mid = format!("{id}-{k}");
                             start.wait();
-                            let ok = store.add_measurement(&measurement(id, &mid)).unwrap();
+                            let ok = store
+                                .add_measurement(&measurement(id, &mid), u64::MAX)
+                                .unwrap()
+                                == Added::Stored;
                             (mid, ok)
                         })
                     })
@@ -610,7 +616,12 @@ fn a_deleted_machine_takes_its_measurements() {
             assert!(store.create_machine(&machine(id, id), 10).unwrap());
             for k in 0..3 {
                 let mid = format!("{id}{k}");
-                assert!(store.add_measurement(&measurement(id, &mid)).unwrap());
+                assert!(
+                    store
+                        .add_measurement(&measurement(id, &mid), u64::MAX)
+                        .unwrap()
+                        == Added::Stored
+                );
             }
         }
         assert_eq!(
@@ -676,6 +687,84 @@ fn the_machine_limit_holds_under_concurrent_creates() {
     });
 }
 
+/// 30 threads queueing jobs at once against a capacity of 10 queue exactly 10, five rounds
+/// over; a job whose id is taken is left as it was.
+#[test]
+fn the_queue_capacity_holds_under_concurrent_submissions() {
+    const SUBMITTERS: usize = 30;
+    const CAPACITY: u64 = 10;
+    each_store("queue_capacity", |store, name| {
+        for round in 0..5 {
+            let start = std::sync::Barrier::new(SUBMITTERS);
+            let outcomes: Vec<Enqueued> = std::thread::scope(|scope| {
+                let submitters: Vec<_> = (0..SUBMITTERS)
+                    .map(|k| {
+                        let (store, start) = (&store, &start);
+                        scope.spawn(move || {
+                            let job = queued(&format!("r{round}-{k}"));
+                            start.wait();
+                            store.enqueue(&job, CAPACITY).unwrap()
+                        })
+                    })
+                    .collect();
+                submitters.into_iter().map(|s| s.join().unwrap()).collect()
+            });
+            let accepted = outcomes.iter().filter(|&&o| o == Enqueued::Queued).count();
+            let full = outcomes.iter().filter(|&&o| o == Enqueued::Full).count();
+            let (jobs, total) = store.list(0, 100).unwrap();
+            assert_eq!(
+                (accepted, full, total),
+                (CAPACITY as usize, SUBMITTERS - CAPACITY as usize, CAPACITY),
+                "{name}: round {round}"
+            );
+            let first = &jobs[0];
+            assert_eq!(
+                store.enqueue(&queued(&first.id), CAPACITY + 1).unwrap(),
+                Enqueued::Exists,
+                "{name}: a taken id"
+            );
+            for job in jobs {
+                store.delete(&job.id).unwrap();
+            }
+        }
+    });
+}
+
+/// 20 threads adding measurements to one machine at once against a limit of 5 store exactly
+/// 5, three rounds over (a fresh machine each).
+#[test]
+fn the_measurement_limit_holds_under_concurrent_adds() {
+    const ADDERS: usize = 20;
+    const LIMIT: u64 = 5;
+    each_store("measurement_limit", |store, name| {
+        for round in 0..3 {
+            let id = format!("limited{round}");
+            assert!(store.create_machine(&machine(&id, &id), 1000).unwrap());
+            let start = std::sync::Barrier::new(ADDERS);
+            let outcomes: Vec<Added> = std::thread::scope(|scope| {
+                let adders: Vec<_> = (0..ADDERS)
+                    .map(|k| {
+                        let (store, start, id) = (&store, &start, &id);
+                        scope.spawn(move || {
+                            let m = measurement(id, &format!("{id}-{k}"));
+                            start.wait();
+                            store.add_measurement(&m, LIMIT).unwrap()
+                        })
+                    })
+                    .collect();
+                adders.into_iter().map(|a| a.join().unwrap()).collect()
+            });
+            let stored = outcomes.iter().filter(|&&o| o == Added::Stored).count();
+            let full = outcomes.iter().filter(|&&o| o == Added::Full).count();
+            assert_eq!(
+                (stored, full),
+                (LIMIT as usize, ADDERS - LIMIT as usize),
+                "{name}: round {round}"
+            );
+        }
+    });
+}
+
 /// A sensor's latest run-up is the newest measurement whose report has `runup`, whatever came
 /// after it; none before the first.
 #[test]
@@ -683,7 +772,12 @@ fn the_latest_run_up_is_found_among_a_sensors_measurements() {
     use rotordiag::diagnosis::runup::RunupReport;
     each_store("latest_runup", |store, name| {
         assert!(store.create_machine(&machine("m", "rig"), 10).unwrap());
-        assert!(store.add_measurement(&measurement("m", "plain")).unwrap());
+        assert!(
+            store
+                .add_measurement(&measurement("m", "plain"), u64::MAX)
+                .unwrap()
+                == Added::Stored
+        );
         assert!(store.latest_runup("m", "7y").unwrap().is_none(), "{name}");
         for (k, band) in [Some([2100.0, 2450.0]), None].into_iter().enumerate() {
             let mut runup = measurement("m", &format!("runup{k}"));
@@ -692,11 +786,11 @@ fn the_latest_run_up_is_found_among_a_sensors_measurements() {
                 windows: Vec::new(),
                 rub_speed_range_rpm: band,
             });
-            assert!(store.add_measurement(&runup).unwrap());
+            assert!(store.add_measurement(&runup, u64::MAX).unwrap() == Added::Stored);
         }
         let mut later = measurement("m", "later");
         later.taken_at = 10.0;
-        assert!(store.add_measurement(&later).unwrap());
+        assert!(store.add_measurement(&later, u64::MAX).unwrap() == Added::Stored);
         let found = store.latest_runup("m", "7y").unwrap().expect("a run-up");
         assert_eq!(found.id, "runup1", "{name}");
         assert!(found.samples.is_none(), "{name}");

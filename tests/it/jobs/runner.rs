@@ -3,8 +3,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use rotordiag::jobs::{
-    Attempt, CancelOutcome, FailureCode, JobRecord, JobRequest, JobRunner, JobState, JobStore,
-    Lease, Retention, RunnerConfig,
+    Attempt, CancelOutcome, Enqueued, FailureCode, JobRecord, JobRequest, JobRunner, JobState,
+    JobStore, Lease, Retention, RunnerConfig,
 };
 use rotordiag::simulation::SimulationRequest;
 use rotordiag::store::{SqliteStore, StoreError};
@@ -30,6 +30,9 @@ enum Fault {
 impl JobStore for Faulty {
     fn save(&self, job: &JobRecord) -> Result<(), StoreError> {
         self.store.save(job)
+    }
+    fn enqueue(&self, job: &JobRecord, capacity: u64) -> Result<Enqueued, StoreError> {
+        self.store.enqueue(job, capacity)
     }
     fn claim(
         &self,

@@ -1,4 +1,5 @@
 use rotordiag::jobs::{JobRecord, JobState, JobStore};
+use rotordiag::machines::Added;
 use rotordiag::store::SqliteStore;
 
 fn job(id: &str, state: JobState) -> JobRecord {
@@ -270,8 +271,9 @@ fn the_latest_measurement_of_every_sensor_is_found_in_one_query() {
         ] {
             assert!(
                 store
-                    .add_measurement(&measurement(id, sensor, taken_at))
+                    .add_measurement(&measurement(id, sensor, taken_at), u64::MAX)
                     .unwrap()
+                    == Added::Stored
             );
         }
         let mut latest: Vec<(String, String)> = store
@@ -361,7 +363,7 @@ fn the_integrity_migration_versions_machines_and_keys_measurements() {
     // A new measurement comes after the kept one.
     let mut next = super::conformance::measurement("m", "next");
     next.taken_at = 1.0;
-    assert!(store.add_measurement(&next).unwrap());
+    assert!(store.add_measurement(&next, u64::MAX).unwrap() == Added::Stored);
     let order: Vec<String> = database
         .prepare("SELECT id FROM measurements ORDER BY seq")
         .unwrap()
