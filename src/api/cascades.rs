@@ -7,19 +7,18 @@ use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::AppState;
-use super::admission::{check_cost, check_limits, check_size};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, media_type, off_runtime};
 use super::jobs::Job;
-use super::runups::{MeasuredRunupJob, RUNUP_PARTS, RunupUpload, read_runup};
+use super::runups::{RUNUP_PARTS, RunupUpload, read_runup};
 use super::slot::RequestSlot;
-use super::submit::{Intake, WaitQuery, checked_wait, resolve_system, submit};
+use super::submit::{Intake, WaitQuery, checked_wait, submit};
 use super::upload::read_parts;
-use crate::jobs::JobRequest;
+use crate::app::limits::SystemSource;
+use crate::app::runup::runup_job;
+use crate::app::sweep::cascade_job;
 use crate::model::RotorSystem;
-use crate::simulation::{
-    CascadeRequest, Channel, SolverSettings, SpeedSweep, Start, prepare_cascade,
-};
+use crate::simulation::{CascadeRequest, Channel, SolverSettings, SpeedSweep, Start};
 
 /// A spectrum cascade: the rotor system simulated at every speed of a sweep.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -65,9 +64,12 @@ pub struct CascadeJobRequest {
 }
 
 impl CascadeJobRequest {
-    fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
-        let system = resolve_system(self.preset, self.system)?;
-        check_size(&state.config, &system)?;
+    /// The rotor system named or given, and the sweep.
+    fn into_parts(self) -> (SystemSource, CascadeRequest) {
+        let source = SystemSource {
+            preset: self.preset,
+            system: self.system,
+        };
         let cascade = CascadeRequest {
             speeds: self.speeds,
             transient_time: self.transient_time,
@@ -78,40 +80,7 @@ impl CascadeJobRequest {
             start: self.start,
             solver: self.solver,
         };
-        let prepared = prepare_cascade(&system, &cascade)?;
-        let points = prepared.point_count();
-        let limit = state.config.max_cascade_points;
-        if points > limit {
-            return Err(ApiError::unprocessable(format!(
-                "speeds: {points} points; this service simulates at most {limit} per cascade"
-            ))
-            .with_field("speeds"));
-        }
-        let threads = points.min(state.config.max_running());
-        let channels = prepared.channel_count();
-        let first = cascade.simulation(prepared.first_point().clone());
-        check_limits(state, &first, channels, threads)?;
-        // The result: every point's spectra, about 24 bytes per number as JSON.
-        const BYTES_PER_VALUE: usize = 24;
-        let bins = prepared.frequency_grid().bins;
-        let result = points
-            .saturating_mul(channels)
-            .saturating_mul(bins)
-            .saturating_mul(BYTES_PER_VALUE);
-        if result > state.config.max_job_memory {
-            return Err(ApiError::unprocessable(format!(
-                "max_frequency_hz: {points} speeds × {channels} channels × {bins} frequency bins make a result of about {result} bytes; this service allows {} per job (lower max_frequency_hz or record_time, or split the sweep)",
-                state.config.max_job_memory
-            ))
-            .with_field("max_frequency_hz"));
-        }
-        let job = JobRequest::Cascade {
-            system,
-            cascade,
-            measured: None,
-        };
-        check_cost(&state.config, &job)?;
-        Ok(job)
+        (source, cascade)
     }
 }
 
@@ -158,55 +127,25 @@ pub async fn submit_cascade(
     request: Request,
 ) -> Result<Response, ApiError> {
     let wait = checked_wait(&state, query.wait)?;
-    let checking = state.clone();
+    let limits = state.config.limits();
     if media_type(request.headers()).as_deref() == Some("multipart/form-data") {
         let multipart = Multipart::from_request(request, &state)
             .await
             .map_err(|e| ApiError::new(Code::MalformedMultipart, e.body_text()))?;
         let parts = read_parts(multipart, &RUNUP_PARTS, &[]).await?;
-        let request = off_runtime(move || runup_job(parts, &checking)).await?;
+        let config = state.config.clone();
+        let request = off_runtime(move || {
+            let runup = read_runup(parts, &config)?;
+            Ok(runup_job(runup, &limits)?)
+        })
+        .await?;
         return submit(&state, request, wait, slot.as_deref(), intake).await;
     }
     let body = JsonBody::from_request(request, &state).await?;
     let request = off_runtime(move || {
-        let body: CascadeJobRequest = body.parse()?;
-        body.into_job(&checking)
+        let (source, cascade) = body.parse::<CascadeJobRequest>()?.into_parts();
+        Ok(cascade_job(source, cascade, &limits)?)
     })
     .await?;
     submit(&state, request, wait, slot.as_deref(), intake).await
-}
-
-/// The job of a measured run-up's upload: its cascade alone (`MeasuredCascade`), or the
-/// model's cascade over the windows' speeds, checked as any cascade is, with it beside.
-fn runup_job(
-    parts: Vec<super::upload::UploadPart>,
-    state: &AppState,
-) -> Result<JobRequest, ApiError> {
-    let MeasuredRunupJob { measured, model } = read_runup(parts, &state.config)?;
-    let measured = Box::new(measured);
-    let Some((system, sweep)) = model else {
-        return Ok(JobRequest::MeasuredCascade { measured });
-    };
-    let request = CascadeJobRequest {
-        preset: None,
-        system: Some(system),
-        speeds: sweep.speeds,
-        transient_time: sweep.transient_time,
-        record_time: sweep.record_time,
-        sample_rate_hz: sweep.sample_rate_hz,
-        max_frequency_hz: sweep.max_frequency_hz,
-        channels: sweep.channels,
-        start: sweep.start,
-        solver: sweep.solver,
-    };
-    match request.into_job(state)? {
-        JobRequest::Cascade {
-            system, cascade, ..
-        } => Ok(JobRequest::Cascade {
-            system,
-            cascade,
-            measured: Some(measured),
-        }),
-        other => Ok(other),
-    }
 }

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 
+use crate::app::limits::Limits;
 use crate::jobs::Retention;
 
 /// The store `--database` selects.
@@ -310,6 +311,22 @@ impl ServiceConfig {
             max_age: self.retention_days * 86_400.0,
             max_count: self.retention_jobs,
         })
+    }
+
+    /// The limits a request is checked against, from these settings.
+    pub fn limits(&self) -> Limits {
+        Limits {
+            max_nodes: self.max_nodes,
+            max_degrees_of_freedom: self.max_degrees_of_freedom,
+            max_balls_per_bearing: self.max_balls_per_bearing,
+            max_simulated_seconds: self.max_simulated_seconds,
+            max_samples_per_channel: self.max_samples_per_channel,
+            max_channels: self.max_channels,
+            max_job_memory: self.max_job_memory,
+            max_job_seconds: self.max_job_seconds,
+            max_cascade_points: self.max_cascade_points,
+            threads: self.max_running(),
+        }
     }
 
     pub fn max_running(&self) -> usize {

@@ -8,19 +8,19 @@ use axum::{Extension, Json};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
-use super::admission::{check_cost, check_size};
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, is_json, json_bytes, media_type, off_runtime, parse_json};
 use super::jobs::Job;
 use super::plots::SVG;
 use super::slot::RequestSlot;
-use super::submit::{Intake, checked_wait, resolve_system, submit};
+use super::submit::{Intake, checked_wait, submit};
 use super::upload::{SENSOR_PARTS, UploadPart, number, read_parts, sensor_part};
 use super::{AppState, ServiceConfig};
 use crate::app::diagnose::{
     Diagnosed, MachineDiagnosis, SignalDiagnosis, Tach, check_reference_count, diagnose_signal,
-    model_diagnosis,
+    model_job,
 };
+use crate::app::limits::SystemSource;
 use crate::assessment::{Reference, SensorRecord};
 use crate::diagnosis::{DEFAULT_MAX_ORDER, DEFAULT_SPEED_WINDOW, DiagnosisReport};
 use crate::jobs::JobRequest;
@@ -301,8 +301,7 @@ pub async fn create_diagnosis(
                     other_channels: Vec::new(),
                 });
             }
-            let request = model_job(parameters, node, signal, &config)?;
-            check_cost(&config, &request)?;
+            let request = model_request(parameters, node, signal, &config)?;
             return Ok(Answer::Job(Box::new(request)));
         }
         let request = signal_diagnosis(parameters, signal, baseline, &config)?;
@@ -385,7 +384,7 @@ pub struct DiagnosisPlotQuery {
 }
 
 /// The job of a model-based diagnosis: the machine, the sensor and the signal, checked.
-fn model_job(
+fn model_request(
     parameters: DiagnosisParameters,
     node: u32,
     signal: Signal,
@@ -398,8 +397,10 @@ fn model_job(
         )
         .with_field("node"));
     }
-    let system = resolve_system(parameters.preset, parameters.system)?;
-    check_size(config, &system)?;
+    let source = SystemSource {
+        preset: parameters.preset,
+        system: parameters.system,
+    };
     let request = MachineDiagnosis {
         signal,
         sensor: Channel {
@@ -413,8 +414,7 @@ fn model_job(
         references: parameters.references,
         other_channels: parameters.other_channels,
     };
-    let diagnosis = model_diagnosis(&system, request)?;
-    Ok(JobRequest::Diagnosis { system, diagnosis })
+    Ok(model_job(source, request, &config.limits())?)
 }
 
 /// Whether `Accept` ranks image/svg+xml above application/json (a tie, or neither, is JSON).
@@ -462,11 +462,7 @@ pub(super) fn signal_diagnosis(
 ) -> Result<SignalDiagnosis, ApiError> {
     let machine = match (parameters.preset, parameters.system) {
         (None, None) => None,
-        (preset, system) => {
-            let system = resolve_system(preset, system)?;
-            check_size(config, &system)?;
-            Some(system)
-        }
+        (preset, system) => Some(SystemSource { preset, system }.checked(&config.limits())?),
     };
     Ok(SignalDiagnosis {
         signal,

@@ -10,11 +10,11 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::AppState;
-use super::admission::check_size;
 use super::deadline::Commitment;
 use super::error::{ApiError, Code, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
 use crate::app::AppError;
+use crate::app::limits::check_size;
 use crate::diagnosis::{Reading, Verdict};
 use crate::machines::{
     EVIDENCE_LOOKBACK, Machine, MachineError, MachineSpec, OperatingRange, Sensor, Written,
@@ -186,7 +186,7 @@ impl From<MachineError> for ApiError {
 fn checked(spec: &mut MachineSpec, state: &AppState) -> Result<(), ApiError> {
     spec.normalise();
     let system = spec.check()?;
-    check_size(&state.config, &system)
+    Ok(check_size(&state.config.limits(), &system)?)
 }
 
 fn no_machine(id: &str) -> ApiError {

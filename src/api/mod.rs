@@ -3,7 +3,6 @@
 //! Handlers stay thin: extract, convert to domain types, call the core (on the blocking pool
 //! for anything that computes), convert back.
 
-mod admission;
 mod auth;
 mod bodies;
 mod cascades;

@@ -1,5 +1,5 @@
-//! A measured run-up uploaded to `POST /v1/cascades`, read and analysed: its cascade, and
-//! with a machine the model's cascade over the run-up's speeds (`cascades.rs` makes the job).
+//! A measured run-up uploaded to `POST /v1/cascades`, read into the use case's request
+//! (`app::runup::runup_job` analyses it and makes the job).
 
 use serde::Deserialize;
 use utoipa::ToSchema;
@@ -8,11 +8,8 @@ use super::ServiceConfig;
 use super::diagnoses::{TachChannels, read_upload, signal_diagnosis};
 use super::error::ApiError;
 use super::upload::{UploadPart, number};
-use crate::app::runup::{MeasuredRunup, measured_cascade, model_sweep};
-use crate::model::RotorSystem;
-use crate::simulation::{
-    CascadeRequest, CascadeResult, Channel, DEFAULT_MAX_FREQUENCY_HZ, Direction,
-};
+use crate::app::runup::MeasuredRunup;
+use crate::simulation::{Channel, DEFAULT_MAX_FREQUENCY_HZ, Direction};
 
 /// The parts a measured run-up's upload takes.
 pub(super) const RUNUP_PARTS: [&str; 14] = [
@@ -88,18 +85,11 @@ pub struct RunupUpload {
     direction: Option<Direction>,
 }
 
-/// A measured run-up's upload read: its cascade, analysed now, and with a machine the
-/// model's cascade to simulate over the windows' speeds.
-pub(super) struct MeasuredRunupJob {
-    pub measured: CascadeResult,
-    pub model: Option<(RotorSystem, CascadeRequest)>,
-}
-
-/// Reads a measured run-up's upload and analyses it (a machine's node is its channel).
+/// Reads a measured run-up's upload (a machine's node is its channel).
 pub(super) fn read_runup(
     parts: Vec<UploadPart>,
     config: &ServiceConfig,
-) -> Result<MeasuredRunupJob, ApiError> {
+) -> Result<MeasuredRunup, ApiError> {
     let mut max_frequency_hz = DEFAULT_MAX_FREQUENCY_HZ;
     let mut rest = Vec::with_capacity(parts.len());
     for part in parts {
@@ -126,13 +116,9 @@ pub(super) fn read_runup(
         node,
         direction: parameters.direction.unwrap_or(Direction::Y),
     };
-    let diagnosis = signal_diagnosis(parameters, signal, None, config)?;
-    let system = diagnosis.machine.clone();
-    let measured = measured_cascade(MeasuredRunup {
-        diagnosis,
+    Ok(MeasuredRunup {
+        diagnosis: signal_diagnosis(parameters, signal, None, config)?,
         channel,
         max_frequency_hz,
-    })?;
-    let model = system.map(|system| (system, model_sweep(&measured, channel)));
-    Ok(MeasuredRunupJob { measured, model })
+    })
 }

@@ -9,15 +9,15 @@ use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::AppState;
-use super::admission::{check_cost, check_limits, check_size};
 use super::error::{ApiError, Problem};
 use super::extract::{ApiQuery, JsonBody, off_runtime};
 use super::jobs::Job;
 use super::slot::RequestSlot;
-use super::submit::{Intake, WaitQuery, checked_wait, resolve_system, submit};
-use crate::jobs::JobRequest;
+use super::submit::{Intake, WaitQuery, checked_wait, submit};
+use crate::app::limits::SystemSource;
+use crate::app::simulate::simulation_job;
 use crate::model::RotorSystem;
-use crate::simulation::{Channel, SimulationRequest, SolverSettings, Start, prepare};
+use crate::simulation::{Channel, SimulationRequest, SolverSettings, Start};
 
 /// A simulation of a rotor system at fixed speeds.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -62,10 +62,12 @@ pub struct SimulationJobRequest {
 }
 
 impl SimulationJobRequest {
-    /// The rotor system and the simulation, checked against the service's limits.
-    fn into_job(self, state: &AppState) -> Result<JobRequest, ApiError> {
-        let system = resolve_system(self.preset, self.system)?;
-        check_size(&state.config, &system)?;
+    /// The rotor system named or given, and the simulation.
+    fn into_parts(self) -> (SystemSource, SimulationRequest) {
+        let source = SystemSource {
+            preset: self.preset,
+            system: self.system,
+        };
         let simulation = SimulationRequest {
             speeds_rpm: self.speeds_rpm,
             transient_time: self.transient_time,
@@ -76,12 +78,7 @@ impl SimulationJobRequest {
             solver: self.solver,
             include_waveforms: self.include_waveforms,
         };
-        // The request's own checks first, so that the limits compare sound numbers.
-        let prepared = prepare(&system, &simulation)?;
-        check_limits(state, &simulation, prepared.channel_count(), 1)?;
-        let job = JobRequest::Simulation { system, simulation };
-        check_cost(&state.config, &job)?;
-        Ok(job)
+        (source, simulation)
     }
 }
 
@@ -122,10 +119,10 @@ pub async fn submit_simulation(
     body: JsonBody,
 ) -> Result<Response, ApiError> {
     let wait = checked_wait(&state, query.wait)?;
-    let checking = state.clone();
+    let limits = state.config.limits();
     let request = off_runtime(move || {
-        let body: SimulationJobRequest = body.parse()?;
-        body.into_job(&checking)
+        let (source, simulation) = body.parse::<SimulationJobRequest>()?.into_parts();
+        Ok(simulation_job(source, simulation, &limits)?)
     })
     .await?;
     submit(&state, request, wait, slot.as_deref(), intake).await

@@ -1,5 +1,5 @@
-//! The path every job takes in: the rotor system named or given, `?wait=` checked, the job
-//! submitted and answered 202, or 200 once it ends within the wait.
+//! The path every job takes in: `?wait=` checked, the job submitted and answered 202, or 200
+//! once it ends within the wait.
 
 use std::time::Duration;
 
@@ -20,7 +20,6 @@ use super::jobs::Job;
 use super::slot::RequestSlot;
 use crate::app::AppError;
 use crate::jobs::JobRequest;
-use crate::model::{RotorSystem, preset};
 
 /// `?wait=S`.
 #[derive(Debug, Deserialize, IntoParams)]
@@ -30,24 +29,6 @@ pub struct WaitQuery {
     /// the job to end; answered 200 with the ended job if it does, 202 otherwise.
     #[param(minimum = 0.0)]
     pub wait: Option<f64>,
-}
-
-/// The rotor system of a job request: a preset by name, or the system given.
-pub(super) fn resolve_system(
-    preset_name: Option<String>,
-    system: Option<RotorSystem>,
-) -> Result<RotorSystem, ApiError> {
-    match (preset_name, system) {
-        (Some(name), None) => preset(&name).ok_or_else(|| {
-            ApiError::unprocessable(format!("preset: there is no preset named {name:?}"))
-                .with_field("preset")
-        }),
-        (None, Some(system)) => Ok(system),
-        _ => Err(
-            ApiError::unprocessable("preset: give exactly one of preset and system")
-                .with_field("preset"),
-        ),
-    }
 }
 
 /// `wait` seconds checked (not negative, finite) and capped by the service.

@@ -1,6 +1,7 @@
 //! Diagnosing a measured signal: at once by the index verdict ([`diagnose_signal`]), or
 //! against the machine's simulated family ([`model_diagnosis`] checks the request, which the
-//! service runs as a job and the command line with [`diagnose_against_machine_model`]).
+//! service queues as a job with [`model_job`] and the command line runs with
+//! [`diagnose_against_machine_model`]).
 
 use crate::assessment::{
     MAX_REFERENCES, ModelDiagnosis, PopulationSettings, Reference, SensorRecord,
@@ -8,12 +9,14 @@ use crate::assessment::{
 };
 use crate::diagnosis::runup::{RecordDiagnosis, RunupAnalysis, TachSignals, diagnose_record};
 use crate::diagnosis::{DiagnosisOptions, DiagnosisReport, diagnose_keeping_spectrum};
+use crate::jobs::JobRequest;
 use crate::model::{Model, RotorSystem};
 use crate::signal::readers::Signal;
 use crate::signal::{Spectrum, Window};
 use crate::simulation::{Channel, Progress, bearing_geometries};
 
 use super::AppError;
+use super::limits::{Limits, SystemSource, check_cost};
 
 /// A signal to diagnose by the index verdict.
 #[derive(Debug, Clone)]
@@ -160,6 +163,21 @@ pub fn model_diagnosis(
     diagnosis.check(system)?;
     diagnosis.options(Vec::new())?;
     Ok(diagnosis)
+}
+
+/// The model-based diagnosis of `request` on the system named or given, as a job: the
+/// system's size within `limits`, the diagnosis checked as [`model_diagnosis`] does, and the
+/// job's estimated cost within `limits`.
+pub fn model_job(
+    source: SystemSource,
+    request: MachineDiagnosis,
+    limits: &Limits,
+) -> Result<JobRequest, AppError> {
+    let system = source.checked(limits)?;
+    let diagnosis = model_diagnosis(&system, request)?;
+    let job = JobRequest::Diagnosis { system, diagnosis };
+    check_cost(limits, &job)?;
+    Ok(job)
 }
 
 /// Diagnoses a checked model-based diagnosis now, on the calling thread's budget of

@@ -4,16 +4,19 @@
 //!
 //! - [`diagnose`]: a measured signal diagnosed at once by the index verdict, or against its
 //!   machine's physics (the model-based verdict);
-//! - [`simulate`]: a simulation at fixed speeds;
-//! - [`sweep`]: a spectrum cascade over speed;
+//! - [`simulate`]: a simulation at fixed speeds, run now or checked into a job;
+//! - [`sweep`]: a spectrum cascade over speed, run now or checked into a job;
 //! - [`runup`]: a measured run-up as a cascade, and the model's cascade over its speeds;
 //! - [`measure`]: a machine's measurements, diagnosed against the machine and its healthy
-//!   references, stored, re-diagnosed, marked as references.
+//!   references, stored, re-diagnosed, marked as references;
+//! - [`limits`]: what a request may ask for (a system's size, a simulation's length and
+//!   memory, a job's estimated cost), and the rotor system a request names.
 //!
 //! No HTTP here: a refusal is an [`AppError`] naming its field, which the service answers
 //! with its problem codes and the command line prints.
 
 pub mod diagnose;
+pub mod limits;
 pub mod measure;
 pub mod runup;
 pub mod simulate;

@@ -1,13 +1,18 @@
 //! A measured run-up as a cascade ([`measured_cascade`]), in the shape of a simulated one, and
-//! the model's cascade over the same speeds to put beside it ([`model_sweep`]).
+//! the model's cascade over the same speeds to put beside it ([`model_sweep`]); both as the
+//! job of a run-up's upload ([`runup_job`]).
 
 use crate::model::RotorSystem;
 use crate::simulation::{
     CascadeRequest, CascadeResult, Channel, DEFAULT_SAMPLE_RATE_HZ, SpeedSweep, defaults,
 };
 
+use crate::jobs::JobRequest;
+
 use super::AppError;
 use super::diagnose::{SignalDiagnosis, diagnose_signal};
+use super::limits::{Limits, SystemSource};
+use super::sweep::Sweep;
 
 /// Rotor ids of a measured cascade when no machine names them.
 pub const DEFAULT_ROTORS: [&str; 2] = ["lp", "hp"];
@@ -59,6 +64,26 @@ pub fn measured_cascade(request: MeasuredRunup) -> Result<CascadeResult, AppErro
         request.channel,
         request.max_frequency_hz,
     ))
+}
+
+/// The job of a measured run-up: its cascade, analysed now, alone (`MeasuredCascade`); or,
+/// with a machine, the model's cascade over the windows' speeds ([`model_sweep`]), checked
+/// against `limits` as any sweep is, with the measured one beside it.
+pub fn runup_job(request: MeasuredRunup, limits: &Limits) -> Result<JobRequest, AppError> {
+    let system = request.diagnosis.machine.clone();
+    let channel = request.channel;
+    let measured = measured_cascade(request)?;
+    let Some(system) = system else {
+        return Ok(JobRequest::MeasuredCascade {
+            measured: Box::new(measured),
+        });
+    };
+    Sweep::checked(
+        SystemSource::from(system),
+        model_sweep(&measured, channel),
+        limits,
+    )?
+    .into_job(Some(measured), limits)
 }
 
 /// The ids of a two-rotor system's rotors, N1's first.

@@ -15,6 +15,7 @@ use crate::app::diagnose::{
     Diagnosed, MachineDiagnosis, SignalDiagnosis, Tach, diagnose_against_machine_model,
     diagnose_signal, model_diagnosis,
 };
+use crate::app::limits::{Limits, SystemSource};
 use crate::app::simulate::{Simulation, simulate};
 use crate::app::sweep::{Sweep, sweep};
 use crate::assessment::{MAX_REFERENCES, PopulationSettings, Reference, SensorRecord};
@@ -175,8 +176,9 @@ pub struct SystemArgs {
 }
 
 impl SystemArgs {
-    fn load(&self) -> Result<RotorSystem, String> {
-        load_system(self.preset.as_deref(), self.system.as_ref())
+    /// The system, as the use cases take it.
+    fn load(&self) -> Result<SystemSource, String> {
+        load_system(self.preset.as_deref(), self.system.as_ref()).map(SystemSource::from)
     }
 }
 
@@ -393,11 +395,12 @@ pub fn run(cli: Cli) -> Result<(), String> {
             write_stdout(json)
         }
         Command::Simulate(args) => {
-            let system = args.system.load()?;
             let mut request = args.request()?;
             request.include_waveforms |= args.plot.needs_samples();
+            let simulation =
+                Simulation::checked(args.system.load()?, request, &Limits::unbounded(1))
+                    .map_err(|e| e.to_string())?;
             let cancel = AtomicBool::new(false);
-            let simulation = Simulation { system, request };
             let mut result = simulate(
                 &simulation,
                 Progress {
@@ -418,18 +421,14 @@ pub fn run(cli: Cli) -> Result<(), String> {
             print_json(&result)
         }
         Command::Cascade(args) => {
-            let system = args.system.load()?;
-            let request = args.request();
             let threads = args.threads.unwrap_or_else(available_cores);
             if threads == 0 {
                 return Err("--threads: must be at least 1".to_owned());
             }
+            let limits = Limits::unbounded(threads);
+            let run = Sweep::checked(args.system.load()?, args.request(), &limits)
+                .map_err(|e| e.to_string())?;
             let cancel = AtomicBool::new(false);
-            let run = Sweep {
-                system,
-                request,
-                threads,
-            };
             let total = run.speeds();
             // Progress on a terminal only: a log or a pipe wants the JSON alone.
             let terminal = std::io::stderr().is_terminal();
