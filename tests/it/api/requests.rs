@@ -74,7 +74,8 @@ async fn measurements_timed_out_store_nothing_and_their_diagnoses_keep_their_per
 
 #[tokio::test]
 async fn a_retried_measurement_with_its_idempotency_key_gets_the_first_ones_resource() {
-    let mut server = TestServer::start("idempotent-measurement", |_| {}).await;
+    // A population of 8 rigs: the retry's answer is what is tested, not the verdict.
+    let mut server = TestServer::start("idempotent-measurement", |c| c.population_rigs = 8).await;
     let machine = new_machine(&server, "retries").await;
     let (samples, _) = record(&drawn_rig(5), 2000.0, 1);
     let body = measurement(&samples, 2000.0, "2026-12-16T13:04:00Z");

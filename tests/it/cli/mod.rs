@@ -624,8 +624,11 @@ fn diagnose_checks_its_options_as_the_service_does() {
 async fn machine_commands_talk_to_a_running_service() {
     use crate::api::TestServer;
     use crate::api::machines::{RATE_HZ, RATIO, drawn_rig, record};
+    // A population of 32 rigs, half the default: the commands' plumbing is what is tested,
+    // and a rubbing record still reads too like rub for a reference.
     let server = TestServer::start("cli-machines", |settings| {
         settings.auth_tokens = Some("secret".into());
+        settings.population_rigs = 32;
     })
     .await;
     let url = server.base.clone();
