@@ -47,6 +47,24 @@ fn queued(id: &str) -> JobRecord {
 
 const LEASE: f64 = 30.0;
 
+/// `work(k)` for every k below `n`, each on a thread of its own, all released at once; the
+/// answers in k's order.
+fn at_once<T: Send>(n: usize, work: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let start = std::sync::Barrier::new(n);
+    std::thread::scope(|scope| {
+        let threads: Vec<_> = (0..n)
+            .map(|k| {
+                let (start, work) = (&start, &work);
+                scope.spawn(move || {
+                    start.wait();
+                    work(k)
+                })
+            })
+            .collect();
+        threads.into_iter().map(|t| t.join().unwrap()).collect()
+    })
+}
+
 #[test]
 fn claims_take_the_oldest_job_once_and_count_the_attempt() {
     each_store("claims_oldest", |store, name| {
@@ -656,24 +674,13 @@ fn the_machine_limit_holds_under_concurrent_creates() {
     const LIMIT: u64 = 10;
     each_store("machine_limit", |store, name| {
         for round in 0..5 {
-            let start = std::sync::Barrier::new(CREATORS);
-            let created = std::thread::scope(|scope| {
-                let creators: Vec<_> = (0..CREATORS)
-                    .map(|k| {
-                        let (store, start) = (&store, &start);
-                        scope.spawn(move || {
-                            let id = format!("r{round}-{k}");
-                            start.wait();
-                            store.create_machine(&machine(&id, &id), LIMIT).unwrap()
-                        })
-                    })
-                    .collect();
-                creators
-                    .into_iter()
-                    .map(|c| c.join().unwrap())
-                    .filter(|&created| created)
-                    .count()
-            });
+            let created = at_once(CREATORS, |k| {
+                let id = format!("r{round}-{k}");
+                store.create_machine(&machine(&id, &id), LIMIT).unwrap()
+            })
+            .into_iter()
+            .filter(|&created| created)
+            .count();
             let stored = store.machines().unwrap();
             assert_eq!(
                 (created, stored.len()),
@@ -695,19 +702,9 @@ fn the_queue_capacity_holds_under_concurrent_submissions() {
     const CAPACITY: u64 = 10;
     each_store("queue_capacity", |store, name| {
         for round in 0..5 {
-            let start = std::sync::Barrier::new(SUBMITTERS);
-            let outcomes: Vec<Enqueued> = std::thread::scope(|scope| {
-                let submitters: Vec<_> = (0..SUBMITTERS)
-                    .map(|k| {
-                        let (store, start) = (&store, &start);
-                        scope.spawn(move || {
-                            let job = queued(&format!("r{round}-{k}"));
-                            start.wait();
-                            store.enqueue(&job, CAPACITY).unwrap()
-                        })
-                    })
-                    .collect();
-                submitters.into_iter().map(|s| s.join().unwrap()).collect()
+            let outcomes = at_once(SUBMITTERS, |k| {
+                let job = queued(&format!("r{round}-{k}"));
+                store.enqueue(&job, CAPACITY).unwrap()
             });
             let accepted = outcomes.iter().filter(|&&o| o == Enqueued::Queued).count();
             let full = outcomes.iter().filter(|&&o| o == Enqueued::Full).count();
@@ -740,19 +737,9 @@ fn the_measurement_limit_holds_under_concurrent_adds() {
         for round in 0..3 {
             let id = format!("limited{round}");
             assert!(store.create_machine(&machine(&id, &id), 1000).unwrap());
-            let start = std::sync::Barrier::new(ADDERS);
-            let outcomes: Vec<Added> = std::thread::scope(|scope| {
-                let adders: Vec<_> = (0..ADDERS)
-                    .map(|k| {
-                        let (store, start, id) = (&store, &start, &id);
-                        scope.spawn(move || {
-                            let m = measurement(id, &format!("{id}-{k}"));
-                            start.wait();
-                            store.add_measurement(&m, LIMIT).unwrap()
-                        })
-                    })
-                    .collect();
-                adders.into_iter().map(|a| a.join().unwrap()).collect()
+            let outcomes = at_once(ADDERS, |k| {
+                let m = measurement(&id, &format!("{id}-{k}"));
+                store.add_measurement(&m, LIMIT).unwrap()
             });
             let stored = outcomes.iter().filter(|&&o| o == Added::Stored).count();
             let full = outcomes.iter().filter(|&&o| o == Added::Full).count();
