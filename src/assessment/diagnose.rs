@@ -206,24 +206,18 @@ impl ModelDiagnosis {
         self.samples.len() as f64 / self.sample_rate_hz
     }
 
-    /// Seconds of machine time its verdict simulates with `rigs` rigs, as estimated before
-    /// the speeds are refined: each rig healthy and rubbing at the measurement and healthy at
-    /// each reference, after the transient, over the record [`population_record`] chooses at
-    /// the nominal speeds (the longest, without them); with references, the calibration's
-    /// round of [`super::references::ROUND_RIGS`] as many rigs again.
+    /// Seconds of machine time its verdict simulates with `rigs` rigs: each rig healthy and
+    /// rubbing at the measurement and healthy at each reference, after the transient, over
+    /// the record [`population_record`] chooses (the record's own, up to its last
+    /// [`MAX_VERDICT_RECORD`] s); with references, the calibration's round of
+    /// [`super::references::ROUND_RIGS`] as many rigs again.
     pub fn simulated_seconds(&self, rigs: usize, transient_time: f64) -> f64 {
-        let record = |n1: Option<f64>, n2: Option<f64>, duration: f64| match (n1, n2) {
-            (Some(n1), Some(n2)) => population_record(n1 / 60.0, n2 / 60.0, duration).record_time,
-            _ => duration.min(MAX_VERDICT_RECORD),
-        };
-        let measured = 2.0 * (transient_time + record(self.n1_rpm, self.n2_rpm, self.duration()));
+        let simulated = |duration: f64| transient_time + duration.min(MAX_VERDICT_RECORD);
+        let measured = 2.0 * simulated(self.duration());
         let references: f64 = self
             .references
             .iter()
-            .map(|r| {
-                let duration = r.samples.len() as f64 / r.sample_rate_hz;
-                transient_time + record(r.n1_rpm, r.n2_rpm, duration)
-            })
+            .map(|r| simulated(r.samples.len() as f64 / r.sample_rate_hz))
             .sum();
         let rounds = if self.references.is_empty() {
             1.0
@@ -482,8 +476,7 @@ fn diagnose_with(
     let references = (0..measurement.references.len())
         .map(|i| measurement.read_reference(i, &bearings, measured_hz))
         .collect::<Result<Vec<_>, _>>()?;
-    let duration = measurement.samples.len() as f64 / rate;
-    let record = population_record(measured_hz[0], measured_hz[1], duration);
+    let record = population_record(measured_hz[0], measured_hz[1], measurement.duration());
     let record_time = record.record_time;
     let measured: Vec<LineReading> = measurement
         .channel_samples()
