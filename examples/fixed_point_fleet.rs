@@ -7,7 +7,10 @@
 //! limiter fitted, contact fraction, sensor, standard score, reading. Summarise it with
 //! `python3 scripts/fleet_summary.py out.tsv`. With `OFFSET=0.0025` in the environment the
 //! populations are simulated 0.25% above the records' speeds, as a population on a speed grid
-//! may be.
+//! may be. With `FEATURES=FILE` the populations' rigs and the records are also written to FILE
+//! as JSON lines (features per sensor, contact fraction), for trying a classifier offline
+//! (`python3 scripts/classifier_study.py FILE`).
+use std::io::Write;
 use std::sync::atomic::AtomicBool;
 
 use rotordiag::assessment::{
@@ -57,6 +60,28 @@ fn main() {
         )
         .unwrap();
         eprintln!("population {:.1}s", t.elapsed().as_secs_f64());
+        let mut features = std::env::var("FEATURES").ok().map(|path| {
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path);
+            std::io::BufWriter::new(file.expect("FEATURES names a writable file"))
+        });
+        let mut dump = |line: serde_json::Value| {
+            if let Some(out) = features.as_mut() {
+                writeln!(out, "{line}").expect("FEATURES is written");
+            }
+        };
+        for (i, rig) in population.rigs.iter().enumerate() {
+            let readings = |r: &rotordiag::assessment::Response| -> Vec<Vec<f64>> {
+                r.readings.iter().map(|x| x.log_ratios.clone()).collect()
+            };
+            dump(serde_json::json!({
+                "kind": "rig", "lp": lp, "kappa": kappa, "i": i,
+                "healthy": readings(&rig.healthy), "rubbing": readings(&rig.rubbing),
+                "contact": rig.rubbing.contact_fraction,
+            }));
+        }
         let seconds = population.settings.record_time;
         let fleet = FleetSettings {
             rigs,
@@ -90,11 +115,18 @@ fn main() {
             for (fitted, rig) in [(false, &healthy), (true, &rubbing)] {
                 let (records, contact) =
                     measure(rig, speeds, &fleet, 7 + 2 * k as u64 + u64::from(fitted)).unwrap();
+                let readings: Vec<_> = (0..2)
+                    .map(|s| records.reading_last(s, hz, seconds))
+                    .collect();
+                dump(serde_json::json!({
+                    "kind": "record", "lp": lp, "kappa": kappa, "k": k, "contact": contact,
+                    "features": readings.iter().map(|r| &r.log_ratios).collect::<Vec<_>>(),
+                }));
                 for s in 0..2 {
                     let index = diagnose_spectrum(&records.spectra[s], None, &options)
                         .unwrap()
                         .verdict;
-                    let v = judges[s].verdict(&[&records.reading_last(s, hz, seconds)], hz, &index);
+                    let v = judges[s].verdict(&[&readings[s]], hz, &index);
                     let z = v
                         .population
                         .as_ref()

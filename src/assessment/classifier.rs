@@ -3,10 +3,6 @@
 
 use nalgebra::{DMatrix, DVector};
 
-/// Penalty on the squared weights of the standardised features. Strong, because the
-/// population is a hundred-odd records for 20 features a sensor: it keeps the fit from
-/// memorising them.
-pub const RIDGE: f64 = 2.0;
 /// Penalty of the one-feature calibration fit (Platt scaling): light, only enough to keep
 /// the slope finite when the cross-validated scores separate the classes.
 pub const CALIBRATION_RIDGE: f64 = 0.1;

@@ -3,11 +3,14 @@
 //! - **Training**: every rig's healthy response is class 0; its rubbing response is class 1
 //!   when the limiter was touched for at least [`MIN_CONTACT_FRACTION`] of the record (lighter
 //!   grazes are left out of both classes). Features: [`super::FEATURE_LINES`] as log ratios,
-//!   of every sensor judged, side by side.
+//!   of every sensor judged, side by side. The classifier is a support vector machine with a
+//!   Gaussian kernel ([`super::KernelClassifier`]).
 //! - **Calibration**: [`FOLDS`]-fold cross-validation over rigs (a rig's two responses stay in
-//!   one fold) gives scores the classifier never saw; a normal fitted to the healthy rigs'
-//!   scores gives the false-alarm rate of any score, and a one-feature logistic fit on them
-//!   (Platt scaling) its probability.
+//!   one fold) gives scores the classifier never saw. The false-alarm rate of a score is the
+//!   larger of a fitted normal's tail and the healthy rigs' own share at or above it (the
+//!   kernel's healthy scores bunch at the margin and trail upwards, a tail the normal alone
+//!   makes too light), and a one-feature logistic fit on them (Platt scaling) gives its
+//!   probability.
 //! - **Decision**, from the healthy rigs' calibrated rates alone (a Neyman–Pearson test: the
 //!   false-alarm rate fixed, the detection as high as the family allows): rub above the *rub
 //!   threshold*, the score that at most [`MAX_FALSE_ALARM_RATE`] of healthy rigs exceed;
@@ -18,9 +21,10 @@
 //! - **Severity**: the rubbing rigs nearest the measurement in standardised line space give
 //!   the contact fraction, clearance and peak normal force, median and range.
 
-use super::classifier::{CALIBRATION_RIDGE, Logistic, RIDGE, median, normal_upper_tail};
+use super::classifier::{CALIBRATION_RIDGE, Logistic, median, normal_upper_tail};
 use super::family::Family;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, line_frequency};
+use super::kernel::KernelClassifier;
 use super::population::{Population, row_of};
 use crate::diagnosis::{
     Basis, EVIDENCE_LINES, Evidence, Interval, PopulationSummary, Reading, RubEstimate,
@@ -90,16 +94,69 @@ struct RubCase {
 /// A classifier trained on some sensors of a population.
 #[derive(Debug, Clone)]
 pub struct Judge {
-    classifier: Option<Logistic>,
+    classifier: Option<KernelClassifier>,
     /// Cross-validated score to probability.
     calibration: Option<Logistic>,
-    /// Cross-validated log-odds of the healthy rigs, mean and spread.
-    healthy_scores: (f64, f64),
+    /// Cross-validated scores of the healthy rigs.
+    healthy_scores: HealthyScores,
     rub_cases: Vec<RubCase>,
     /// Median log ratio of each feature over the healthy rigs.
     healthy_median: Vec<f64>,
     family: Family,
     summary: PopulationSummary,
+}
+
+/// The healthy rigs' cross-validated scores: a normal fitted to them, and the scores
+/// themselves, so that a tail heavier than the normal's is not missed.
+#[derive(Debug, Clone, Default)]
+struct HealthyScores {
+    mean: f64,
+    spread: f64,
+    /// (score, weight), highest score first; the weights sum to 1.
+    descending: Vec<(f64, f64)>,
+}
+
+impl HealthyScores {
+    /// Fitted to `scores` (score, weight).
+    fn of(mut scores: Vec<(f64, f64)>) -> Self {
+        let (values, weights): (Vec<f64>, Vec<f64>) = scores.iter().copied().unzip();
+        let (mean, spread) = mean_and_spread(&values, &weights);
+        let total = weights.iter().sum::<f64>().max(f64::MIN_POSITIVE);
+        scores.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let descending = scores.into_iter().map(|(s, w)| (s, w / total)).collect();
+        Self {
+            mean,
+            spread,
+            descending,
+        }
+    }
+
+    /// The share of healthy rigs scoring at least `score`: the larger of the normal's tail
+    /// and the rigs' own share.
+    fn exceeding(&self, score: f64) -> f64 {
+        let counted: f64 = self
+            .descending
+            .iter()
+            .take_while(|(s, _)| *s >= score)
+            .map(|(_, w)| w)
+            .sum();
+        normal_upper_tail((score - self.mean) / self.spread).max(counted)
+    }
+
+    /// The lowest score that at most `rate` of healthy rigs exceed, by both counts: the
+    /// normal's quantile at standard score `z` (its upper tail `rate`), raised to the first
+    /// rig's score above which the rigs' own share stays within `rate`.
+    fn threshold(&self, z: f64, rate: f64) -> f64 {
+        let normal = self.mean + z * self.spread;
+        let mut above = 0.0;
+        for &(score, weight) in &self.descending {
+            above += weight;
+            if above > rate {
+                return normal.max(score);
+            }
+        }
+        normal
+    }
 }
 
 /// Weighted mean and spread of `values` (weights `weights`).
@@ -115,7 +172,7 @@ fn mean_and_spread(values: &[f64], weights: &[f64]) -> (f64, f64) {
         / total
         * effective
         / (effective - 1.0).max(1.0);
-    // A spread below 0.25 log-odds would claim more than tens of rigs can show.
+    // A spread below 0.25 would claim more than tens of rigs can show.
     (mean, var.sqrt().max(0.25))
 }
 
@@ -236,7 +293,7 @@ impl Judge {
         let mut judge = Self {
             classifier: None,
             calibration: None,
-            healthy_scores: (0.0, 1.0),
+            healthy_scores: HealthyScores::default(),
             rub_cases,
             healthy_median,
             family: Family::of(population, sensors),
@@ -275,17 +332,16 @@ impl Judge {
             if !labels.contains(&true) || !labels.contains(&false) {
                 continue;
             }
-            let model = Logistic::fit(&rows, &labels, &fit, RIDGE);
+            let model = KernelClassifier::fit(&rows, &labels, &fit);
             for (set, scores) in [(healthy, &mut healthy_cv), (rubbing, &mut rub_cv)] {
                 for (i, row) in set.iter().filter(|(i, _)| fold_of(*i) == fold) {
-                    scores.push((model.log_odds(row), weights.machine[*i]));
+                    scores.push((model.score(row), weights.machine[*i]));
                 }
             }
         }
         let (rows, labels, weights) = training_set(healthy, rubbing, &weights.fit, |_| true);
-        self.classifier = Some(Logistic::fit(&rows, &labels, &weights, RIDGE));
-        let (scores, weights): (Vec<f64>, Vec<f64>) = healthy_cv.iter().copied().unzip();
-        self.healthy_scores = mean_and_spread(&scores, &weights);
+        self.classifier = Some(KernelClassifier::fit(&rows, &labels, &weights));
+        self.healthy_scores = HealthyScores::of(healthy_cv.clone());
         // Platt scaling: the probability of a score, fitted on scores the classifier never
         // saw, so that it means what it says.
         let cv: Vec<(f64, f64)> = healthy_cv.iter().chain(&rub_cv).copied().collect();
@@ -307,15 +363,14 @@ impl Judge {
 
     /// The rub and healthy thresholds from the healthy rigs' calibrated rates.
     fn set_thresholds(&mut self) {
-        let (mean, spread) = self.healthy_scores;
-        self.summary.rub_threshold = mean + Z_RUB * spread;
-        self.summary.healthy_threshold = mean + Z_HEALTHY * spread;
+        let healthy = &self.healthy_scores;
+        self.summary.rub_threshold = healthy.threshold(Z_RUB, MAX_FALSE_ALARM_RATE);
+        self.summary.healthy_threshold = healthy.threshold(Z_HEALTHY, HEALTHY_MARGIN_RATE);
     }
 
-    /// The false-alarm rate of log-odds `score`: healthy rigs scoring at least as high.
+    /// The false-alarm rate of `score`: healthy rigs scoring at least as high.
     fn false_alarm_rate(&self, score: f64) -> f64 {
-        let (mean, spread) = self.healthy_scores;
-        normal_upper_tail((score - mean) / spread)
+        self.healthy_scores.exceeding(score)
     }
 
     /// The calibrated probability that a rig scoring `score` rubs.
@@ -346,7 +401,7 @@ impl Judge {
         let Some(classifier) = &self.classifier else {
             return self.without_rub_class(readings, &row, [n1_hz, n2_hz], index);
         };
-        let score = classifier.log_odds(&row);
+        let score = classifier.score(&row);
         let probability = self.probability(score);
         let false_alarm_rate = self.false_alarm_rate(score);
         let reads_rub = score >= self.summary.rub_threshold;
@@ -479,7 +534,7 @@ impl Judge {
     /// classifier's standardised feature space.
     fn estimate(
         &self,
-        classifier: &Logistic,
+        classifier: &KernelClassifier,
         row: &[f64],
     ) -> Option<(RubEstimate, Option<RubLocation>)> {
         let z = classifier.standardiser.apply(row);

@@ -12,6 +12,7 @@ mod family;
 mod features;
 mod fleet;
 mod judge;
+mod kernel;
 mod population;
 mod record;
 mod references;
@@ -34,6 +35,7 @@ pub use judge::{
     AssessmentError, FOLDS, HEALTHY_MARGIN_RATE, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
     RigWeights, assess, effective_count,
 };
+pub use kernel::{COST, GAMMA_SCALE, KernelClassifier, TOLERANCE};
 pub use population::{
     DEFAULT_RIGS, DEFAULT_SEED, POPULATION_ATOL_VELOCITY, POPULATION_RTOL, POPULATION_TRANSIENT,
     Population, PopulationSettings, ReferencePoint, Response, Rig, population_solver, with_noise,
