@@ -428,11 +428,12 @@ impl Judge {
             location,
             population: Some(self.summary.clone()),
             note: unlike,
-            severity: if threshold.is_finite() && threshold != 0.0 {
-                score / threshold.abs()
-            } else {
-                0.0
-            },
+            // The standard score over the rub threshold's: 1 at the rub threshold whatever the
+            // sign of the kernel's scores, below 1 short of it.
+            severity: self
+                .summary
+                .standard_score(score)
+                .map_or(0.0, |z| z / Z_RUB),
             basis: Basis::Model,
             indicator: score,
             threshold,

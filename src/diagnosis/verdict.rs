@@ -140,12 +140,12 @@ pub struct PopulationSummary {
     /// The sensors judged together, as node and direction (`7y`).
     #[serde(default)]
     pub channels: Vec<String>,
-    /// The score above which the verdict reads rub (log-odds): where the healthy rigs'
-    /// cross-validated scores leave 1% above.
+    /// The score above which the verdict reads rub: where at most 1% of the healthy rigs'
+    /// cross-validated scores lie above, by a fitted normal's tail and by their own count.
     #[serde(default)]
     pub rub_threshold: f64,
-    /// The score below which the verdict reads healthy (log-odds): where the healthy rigs'
-    /// cross-validated scores leave 5% above.
+    /// The score below which the verdict reads healthy: where at most 5% of the healthy rigs'
+    /// cross-validated scores lie above, by both counts.
     #[serde(default)]
     pub healthy_threshold: f64,
     /// The machine's twin: the family's uncertain factors fitted to its healthy references.
@@ -237,7 +237,8 @@ pub struct Evidence {
     /// The same line's amplitude in the baseline (its peak threshold where it had none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub baseline_amplitude: Option<f64>,
-    /// Model basis: the line's share of the classifier's log-odds, positive toward rub.
+    /// Model basis: the line's share of the classifier's score (to first order), positive toward
+    /// rub.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub log_odds: Option<f64>,
     /// Model basis with several sensors judged together: the sensor the line was read at
@@ -279,12 +280,13 @@ pub struct Verdict {
     /// Why the verdict is what it is, where a number does not say it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
-    /// Indicator / threshold: below 1 healthy, above 1 rubbing.
+    /// Indicator / threshold (absolute and baseline), or the standard score over the rub
+    /// threshold's 2.326 (model): above 1 reads rub.
     pub severity: f64,
     /// `absolute`: the index against a fixed threshold; `baseline`: growth against a healthy
     /// baseline; `model`: the machine's simulated family.
     pub basis: Basis,
-    /// I (absolute), D (baseline), or the classifier's log-odds (model), dimensionless.
+    /// I (absolute), D (baseline), or the classifier's score (model), dimensionless.
     pub indicator: f64,
     /// The indicator's threshold for a rub verdict.
     pub threshold: f64,
