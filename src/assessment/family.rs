@@ -7,11 +7,9 @@
 //!   [`AMPLITUDE_MARGIN`] (a sensor on another node, a unit mistake, another machine);
 //! - **the fundamentals' share** of the record's power, below the family's least by more
 //!   than [`SHARE_MARGIN`] (speeds that are wrong, or that changed during the record);
-//! - **a line** further than [`OUT_OF_FAMILY`] robust spreads from the nearest rig's, whatever
-//!   the score says: far from every rig the kernel classifier's score falls to its constant
-//!   term, which says nothing about the record (the validation fleet read two healthy rigs
-//!   near the family's edge rub at 7y this way, that every other channel set read
-//!   `unlike_model`).
+//! - **a line** further than [`OUT_OF_FAMILY`] robust spreads from the nearest rig's, for a
+//!   record that does not read rub (a rub's lines may grow further than the population's:
+//!   that is no reason to doubt it).
 
 use super::classifier::median;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading};
@@ -86,7 +84,12 @@ impl Family {
 
     /// What in `readings` (one per sensor) does not fit the family, if anything; `row` is
     /// their features side by side.
-    pub fn unlike(&self, readings: &[&LineReading], row: &[f64]) -> Option<String> {
+    pub fn unlike(
+        &self,
+        readings: &[&LineReading],
+        row: &[f64],
+        reads_rub: bool,
+    ) -> Option<String> {
         let mut reasons = Vec::new();
         for (k, reading) in readings.iter().enumerate() {
             let channel = &self.channels[k];
@@ -107,7 +110,7 @@ impl Family {
                 ));
             }
         }
-        if reasons.is_empty() {
+        if reasons.is_empty() && !reads_rub {
             reasons.extend(self.unlike_line(row));
         }
         (!reasons.is_empty()).then(|| {

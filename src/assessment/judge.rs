@@ -405,7 +405,7 @@ impl Judge {
         let probability = self.probability(score);
         let false_alarm_rate = self.false_alarm_rate(score);
         let reads_rub = score >= self.summary.rub_threshold;
-        let unlike = self.family.unlike(readings, &row);
+        let unlike = self.family.unlike(readings, &row, reads_rub);
         let reading = match (&unlike, reads_rub) {
             (Some(_), _) => Reading::UnlikeModel,
             (None, true) => Reading::Rub,
@@ -451,7 +451,7 @@ impl Judge {
         speeds_hz: [f64; 2],
         index: &Verdict,
     ) -> Verdict {
-        let unlike = self.family.unlike(readings, row);
+        let unlike = self.family.unlike(readings, row, false);
         let note = match &unlike {
             Some(why) => format!("{NO_RUB_NOTE} {why}"),
             None => NO_RUB_NOTE.to_owned(),
