@@ -8,8 +8,9 @@
 
 use super::classifier::Standardiser;
 
-/// Bound on the dual variables of a row of weight 1 (LIBSVM's `C`). Between 1 and 10 the held-out
-/// detection moves by under 3 points; 3 is in the middle of that plateau.
+/// Bound on the dual variables of a row of weight 1 (LIBSVM's `C`). Over C 1–10 and γ ×
+/// features 0.5–2 the held-out detection stayed within 6 points, always above the logistic's
+/// (docs/validation.md, "The classifier"); 3 is in the middle of that range.
 pub const COST: f64 = 3.0;
 /// The kernel's width: γ = `GAMMA_SCALE` / features on standardised features (LIBSVM's and
 /// scikit-learn's default, 1 / (features × variance), with unit variance).
