@@ -7,12 +7,16 @@
 //!   [`AMPLITUDE_MARGIN`] (a sensor on another node, a unit mistake, another machine);
 //! - **the fundamentals' share** of the record's power, below the family's least by more
 //!   than [`SHARE_MARGIN`] (speeds that are wrong, or that changed during the record);
-//! - **a line** further than [`OUT_OF_FAMILY`] robust spreads from the nearest rig's, for a
-//!   record that does not read rub (a rub's lines may grow further than the population's:
-//!   that is no reason to doubt it).
+//! - **a line** further than [`OUT_OF_FAMILY`] robust spreads from the nearest rig's. For a
+//!   record that reads rub, a line that has moved from the healthy rigs' median the way the
+//!   family's rubs move it is excused: a rub's lines may grow further than the population's,
+//!   and that is no reason to doubt it. A line gone the other way, or one that rubs do not
+//!   move, is: far from every rig a kernel's score falls to its constant term, which says
+//!   nothing about the record.
 
 use super::classifier::median;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading};
+use super::judge::MIN_CONTACT_FRACTION;
 use super::population::{Population, row_of};
 use crate::signal::{combination_label, half_order_label};
 
@@ -34,6 +38,11 @@ pub struct Family {
     rows: Vec<Vec<f64>>,
     /// Each feature's robust spread over the healthy responses.
     spreads: Vec<f64>,
+    /// Each feature's median over the healthy responses.
+    healthy_medians: Vec<f64>,
+    /// Per feature: +1 or −1, the way the rubs that touched move its median from the healthy
+    /// one, if by at least one spread; 0 for a feature the rubs do not move.
+    rub_sides: Vec<f64>,
     channels: Vec<String>,
 }
 
@@ -64,10 +73,33 @@ impl Family {
             .iter()
             .map(|r| row_of(&r.healthy, sensors))
             .collect();
-        let spreads = (0..FEATURES * sensors.len())
+        let rubbing: Vec<Vec<f64>> = population
+            .rigs
+            .iter()
+            .filter(|r| r.rubbing.contact_fraction >= MIN_CONTACT_FRACTION)
+            .map(|r| row_of(&r.rubbing, sensors))
+            .collect();
+        let features = FEATURES * sensors.len();
+        let healthy_medians: Vec<f64> = (0..features)
+            .map(|j| median(healthy.iter().map(|r| r[j])))
+            .collect();
+        let spreads: Vec<f64> = (0..features)
             .map(|j| {
-                let m = median(healthy.iter().map(|r| r[j]));
+                let m = healthy_medians[j];
                 median(healthy.iter().map(|r| (r[j] - m).abs())).max(0.05)
+            })
+            .collect();
+        let rub_sides = (0..features)
+            .map(|j| {
+                if rubbing.is_empty() {
+                    return 0.0;
+                }
+                let shift = median(rubbing.iter().map(|r| r[j])) - healthy_medians[j];
+                if shift.abs() >= spreads[j] {
+                    shift.signum()
+                } else {
+                    0.0
+                }
             })
             .collect();
         Self {
@@ -75,6 +107,8 @@ impl Family {
             shares,
             rows: responses.iter().map(|r| row_of(r, sensors)).collect(),
             spreads,
+            healthy_medians,
+            rub_sides,
             channels: sensors
                 .iter()
                 .map(|&s| population.sensors[s].to_string())
@@ -110,8 +144,8 @@ impl Family {
                 ));
             }
         }
-        if reasons.is_empty() && !reads_rub {
-            reasons.extend(self.unlike_line(row));
+        if reasons.is_empty() {
+            reasons.extend(self.unlike_line(row, reads_rub));
         }
         (!reasons.is_empty()).then(|| {
             format!(
@@ -121,8 +155,13 @@ impl Family {
         })
     }
 
-    /// The line furthest from every rig's, if it is further than [`OUT_OF_FAMILY`] spreads.
-    fn unlike_line(&self, row: &[f64]) -> Option<String> {
+    /// The line furthest from every rig's, if it is further than [`OUT_OF_FAMILY`] spreads;
+    /// for a record that `reads_rub`, not counting the lines moved the way rubs move them.
+    fn unlike_line(&self, row: &[f64], reads_rub: bool) -> Option<String> {
+        let excused = |j: usize| {
+            let side = self.rub_sides[j];
+            reads_rub && side != 0.0 && (row[j] - self.healthy_medians[j]) * side > 0.0
+        };
         let distance = |j: usize| {
             let nearest = self
                 .rows
@@ -132,6 +171,7 @@ impl Family {
             nearest / self.spreads[j]
         };
         let (j, d) = (0..row.len())
+            .filter(|&j| !excused(j))
             .map(|j| (j, distance(j)))
             .max_by(|a, b| a.1.total_cmp(&b.1))?;
         (d > OUT_OF_FAMILY).then(|| {

@@ -61,18 +61,7 @@ fn population() -> Population {
 /// The verdict on `samples` read at `speeds_rpm` (taken as exact), against `population`.
 fn judged(population: &Population, samples: &[f64], speeds_rpm: [f64; 2]) -> Verdict {
     let hz = speeds_rpm.map(|rpm| rpm / 60.0);
-    let spectrum =
-        rotordiag::signal::Spectrum::new(samples, RATE_HZ, rotordiag::signal::Window::Hann);
-    let options = DiagnosisOptions {
-        speeds: SpeedSource::Exact {
-            n1_hz: hz[0],
-            n2_hz: hz[1],
-        },
-        ..DiagnosisOptions::default()
-    };
-    let index = diagnose_spectrum(&spectrum, None, &options)
-        .unwrap()
-        .verdict;
+    let index = judged_index(samples, hz);
     let reading = rotordiag::assessment::LineReading::of_record(samples, RATE_HZ, hz[0], hz[1]);
     let weights = RigWeights::family(population);
     assess(population, &[0], &[reading], &index, &weights, hz)
@@ -137,4 +126,119 @@ fn records_the_family_cannot_explain_read_unlike_model() {
         runup.extend_from_slice(&records.samples[0]);
     }
     assert_unlike(&judged(&population, &runup, SPEEDS_RPM), "a run-up");
+}
+
+/// A family of 40 made-up rigs whose rubs raise feature [`RUB_LINE`] by 1.5 and leave the
+/// others where the healthy rigs have them (each feature ±0.2 around 0, from a fixed draw).
+fn made_up_family() -> Population {
+    use rotordiag::assessment::{FEATURES, PopulationSettings, Response, Rig};
+    let mut state = 12_345_u64;
+    let mut draw = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        0.4 * ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+    };
+    let mut response = |shift: f64, contact_fraction: f64, scale: f64| {
+        let mut log_ratios: Vec<f64> = (0..FEATURES).map(|_| scale * draw()).collect();
+        log_ratios[RUB_LINE] += shift;
+        Response {
+            readings: vec![reading(log_ratios)],
+            contact_fraction,
+            max_normal_force: 100.0 * contact_fraction,
+            touching_node: (contact_fraction > 0.0).then_some(7),
+        }
+    };
+    let rigs = (0..40)
+        .map(|i| Rig {
+            healthy: response(0.0, 0.0, 1.0),
+            rubbing: response(1.5, 0.1, 3.0),
+            references: Vec::new(),
+            rub_clearance: 70e-6,
+            units: vec![f64::from(i) / 40.0],
+            prior_weight: 1.0,
+        })
+        .collect();
+    Population {
+        speeds_rpm: SPEEDS_RPM,
+        sensors: vec![channel(7)],
+        rigs,
+        references: Vec::new(),
+        settings: PopulationSettings::default(),
+        simulations: 80,
+    }
+}
+
+/// The feature the made-up family's rubs move: the first feature line.
+const RUB_LINE: usize = 0;
+
+fn reading(log_ratios: Vec<f64>) -> rotordiag::assessment::LineReading {
+    rotordiag::assessment::LineReading {
+        fundamental: 1e-5,
+        log_ratios,
+        fundamental_share: 0.9,
+    }
+}
+
+/// The made-up family's verdict on a record whose features are `log_ratios`.
+fn judged_features(population: &Population, log_ratios: Vec<f64>) -> Verdict {
+    let hz = SPEEDS_RPM.map(|rpm| rpm / 60.0);
+    let samples: Vec<f64> = (0..10_000)
+        .map(|i| (std::f64::consts::TAU * hz[0] * f64::from(i) / RATE_HZ).sin())
+        .collect();
+    let index = judged_index(&samples, hz);
+    let weights = RigWeights::family(population);
+    assess(
+        population,
+        &[0],
+        &[reading(log_ratios)],
+        &index,
+        &weights,
+        hz,
+    )
+}
+
+/// The signal-only verdict on `samples` at speeds `hz`, taken as exact.
+fn judged_index(samples: &[f64], hz: [f64; 2]) -> Verdict {
+    let spectrum =
+        rotordiag::signal::Spectrum::new(samples, RATE_HZ, rotordiag::signal::Window::Hann);
+    let options = DiagnosisOptions {
+        speeds: SpeedSource::Exact {
+            n1_hz: hz[0],
+            n2_hz: hz[1],
+        },
+        ..DiagnosisOptions::default()
+    };
+    diagnose_spectrum(&spectrum, None, &options)
+        .unwrap()
+        .verdict
+}
+
+/// A rub may grow past the family's lines the way its rubs move them, and still read rub;
+/// a record that reads rub with a line gone anywhere else reads `unlike_model`: far from every
+/// rig the classifier's score falls to its constant term, which says nothing about the record.
+#[test]
+fn a_rub_may_grow_past_the_family_but_not_away_from_it() {
+    use rotordiag::assessment::FEATURES;
+    let population = made_up_family();
+    let typical = population.rigs[0].rubbing.readings[0].log_ratios.clone();
+    let changed = |line: usize, value: f64| {
+        let mut row = typical.clone();
+        row[line] = value;
+        judged_features(&population, row)
+    };
+    let as_is = judged_features(&population, typical.clone());
+    assert_eq!(as_is.reading, Reading::Rub, "{:?}", as_is.note);
+    // Beyond every rig by more than six spreads (a feature's healthy spread is about 0.1):
+    // the rub line 2.5 past the rubs' median,
+    let grown = changed(RUB_LINE, 4.0);
+    assert_eq!(grown.reading, Reading::Rub, "{:?}", grown.note);
+    // the rub line below every healthy rig,
+    let receded = changed(RUB_LINE, -3.0);
+    assert_unlike(&receded, "the rub line below every healthy rig");
+    // a line the rubs do not move, far above every rig: the classifier alone reads it rub.
+    let elsewhere = changed(FEATURES - 3, 3.0);
+    assert!(elsewhere.indicator >= elsewhere.threshold, "{elsewhere:?}");
+    assert_unlike(&elsewhere, "a line rubs do not move, far above every rig");
+    assert!(elsewhere.note.unwrap().contains("broadband floor"));
 }
