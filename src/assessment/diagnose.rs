@@ -341,7 +341,7 @@ fn names(sensors: &[Channel]) -> String {
 }
 
 /// The last `record_time` seconds of a record.
-fn verdict_record(samples: &[f64], rate: f64, record_time: f64) -> &[f64] {
+pub(super) fn verdict_record(samples: &[f64], rate: f64, record_time: f64) -> &[f64] {
     let tail = ((record_time * rate).round() as usize).min(samples.len());
     &samples[samples.len() - tail..]
 }

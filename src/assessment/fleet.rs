@@ -4,7 +4,7 @@
 
 use std::sync::atomic::AtomicBool;
 
-use super::diagnose::{Judging, on_speed_grid, population_record};
+use super::diagnose::{Judging, on_speed_grid, population_record, verdict_record};
 use super::features::LineReading;
 use super::population::{
     Population, PopulationSettings, ReferencePoint, recording_request, with_noise,
@@ -110,11 +110,7 @@ impl Records {
     /// where a population simulated a shorter record than the measurement
     /// ([`population_record`]), the service reads the measurement so.
     pub fn reading_last(&self, k: usize, [n1_hz, n2_hz]: [f64; 2], seconds: f64) -> LineReading {
-        let samples = &self.samples[k];
-        let tail = (seconds * self.sample_rate_hz)
-            .round()
-            .min(samples.len() as f64) as usize;
-        let last = &samples[samples.len() - tail..];
+        let last = verdict_record(&self.samples[k], self.sample_rate_hz, seconds);
         LineReading::of_record(last, self.sample_rate_hz, n1_hz, n2_hz)
     }
 }
