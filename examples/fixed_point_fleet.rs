@@ -116,7 +116,7 @@ fn main() {
                 let (records, contact) =
                     measure(rig, speeds, &fleet, 7 + 2 * k as u64 + u64::from(fitted)).unwrap();
                 let readings: Vec<_> = (0..2)
-                    .map(|s| records.reading_last(s, hz, seconds))
+                    .map(|s| records.reading_last(s, hz, hz, seconds))
                     .collect();
                 dump(serde_json::json!({
                     "kind": "record", "lp": lp, "kappa": kappa, "k": k, "contact": contact,

@@ -478,14 +478,6 @@ fn diagnose_with(
         .collect::<Result<Vec<_>, _>>()?;
     let record = population_record(measured_hz[0], measured_hz[1], measurement.duration());
     let record_time = record.record_time;
-    let measured: Vec<LineReading> = measurement
-        .channel_samples()
-        .into_iter()
-        .map(|samples| {
-            let tail = verdict_record(samples, rate, record_time);
-            LineReading::of_record(tail, rate, measured_hz[0], measured_hz[1])
-        })
-        .collect();
     let key = PopulationKey {
         system: serde_json::to_string(system).expect("a rotor system serialises"),
         sensors: measurement.sensors(),
@@ -517,6 +509,15 @@ fn diagnose_with(
         Some(cache) => cache.population(key.snapped(), system, round_one)?,
         None => Arc::new(key.simulate(system, round_one)?),
     };
+    let population_hz = population.speeds_rpm.map(|rpm| rpm / 60.0);
+    let measured: Vec<LineReading> = measurement
+        .channel_samples()
+        .into_iter()
+        .map(|samples| {
+            let tail = verdict_record(samples, rate, record_time);
+            LineReading::of_record_beside(tail, rate, measured_hz, population_hz)
+        })
+        .collect();
     let mut later = |f: f64| tell(first_share + (1.0 - first_share) * f);
     let calibration_progress = Progress {
         report: &mut later,

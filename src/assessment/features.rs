@@ -169,8 +169,23 @@ const MODULATION_FLOOR: f64 = 1e-3;
 impl LineReading {
     /// The reading of a record: its Hann spectrum's lines and its high band's impulsiveness.
     pub fn of_record(samples: &[f64], sample_rate_hz: f64, n1_hz: f64, n2_hz: f64) -> Self {
+        Self::of_record_beside(samples, sample_rate_hz, [n1_hz, n2_hz], [n1_hz, n2_hz])
+    }
+
+    /// The reading of a record at its speeds `speeds_hz`, to be set beside rigs simulated at
+    /// `population_hz` (the population's speeds, on the service's 0.1% grid): a line is read
+    /// in the record exactly where it is in the rigs, since whether a line stands clear of a
+    /// fundamental's lobe is decided at `population_hz`. Near the limit a 0.1% step of the
+    /// speeds would otherwise read a fundamental's leakage in the record and nothing in every
+    /// rig: dozens of spreads apart, for a healthy record.
+    pub fn of_record_beside(
+        samples: &[f64],
+        sample_rate_hz: f64,
+        [n1_hz, n2_hz]: [f64; 2],
+        population_hz: [f64; 2],
+    ) -> Self {
         let spectrum = Spectrum::new(samples, sample_rate_hz, Window::Hann);
-        let mut reading = Self::of_lines(&spectrum, n1_hz, n2_hz);
+        let mut reading = Self::of_lines(&spectrum, n1_hz, n2_hz, population_hz);
         let high = Impulsiveness::of(samples, sample_rate_hz, n1_hz, n2_hz);
         reading
             .log_ratios
@@ -181,31 +196,29 @@ impl LineReading {
         reading
     }
 
-    /// The lines of a spectrum alone (every feature but the high band's).
-    fn of_lines(spectrum: &Spectrum, n1_hz: f64, n2_hz: f64) -> Self {
+    /// The lines of a spectrum alone (every feature but the high band's), each read where it
+    /// stands clear of the fundamentals at speeds `resolve_hz`.
+    fn of_lines(spectrum: &Spectrum, n1_hz: f64, n2_hz: f64, resolve_hz: [f64; 2]) -> Self {
         let fundamental = amplitude_near(spectrum, n1_hz)
             .hypot(amplitude_near(spectrum, n2_hz))
             .max(f64::MIN_POSITIVE);
         let ratio = |a: f64| (a / fundamental).max(RATIO_FLOOR).log10();
         // A line inside a fundamental's lobe reads the fundamental, by an amount that turns
         // on a fraction of a bin: it reads as nothing instead, for the rigs as for the record.
+        let [r1, r2] = resolve_hz;
         let resolved = |f: f64| {
-            let apart = (f - n1_hz).abs().min((f - n2_hz).abs()) / spectrum.resolution_hz;
+            let apart = (f - r1).abs().min((f - r2).abs()) / spectrum.resolution_hz;
             apart > UNRESOLVED_BINS
         };
-        let read = |f: f64| {
-            if resolved(f) {
-                amplitude_near(spectrum, f)
+        let read = |scale: f64, line: (i32, i32)| {
+            if resolved(scale * line_frequency(line, r1, r2)) {
+                amplitude_near(spectrum, scale * line_frequency(line, n1_hz, n2_hz))
             } else {
                 0.0
             }
         };
-        let whole = FEATURE_LINES
-            .iter()
-            .map(|&line| read(line_frequency(line, n1_hz, n2_hz)));
-        let halves = HALF_ORDER_LINES
-            .iter()
-            .map(|&line| read(0.5 * line_frequency(line, n1_hz, n2_hz)));
+        let whole = FEATURE_LINES.iter().map(|&line| read(1.0, line));
+        let halves = HALF_ORDER_LINES.iter().map(|&line| read(0.5, line));
         let floor = broadband_floor(spectrum, 4.0 * n1_hz.max(n2_hz));
         let log_ratios = whole.chain(halves).chain([floor]).map(ratio).collect();
         Self {

@@ -103,15 +103,22 @@ impl Records {
 
     /// Sensor `k`'s line reading at speeds `[n1_hz, n2_hz]`, over the whole record.
     pub fn reading(&self, k: usize, speeds_hz: [f64; 2]) -> LineReading {
-        self.reading_last(k, speeds_hz, f64::INFINITY)
+        self.reading_last(k, speeds_hz, speeds_hz, f64::INFINITY)
     }
 
-    /// Sensor `k`'s line reading at speeds `[n1_hz, n2_hz]` on the record's last `seconds`:
+    /// Sensor `k`'s line reading at speeds `speeds_hz` on the record's last `seconds`, to be
+    /// set beside rigs simulated at `population_hz` ([`LineReading::of_record_beside`]):
     /// where a population simulated a shorter record than the measurement
     /// ([`population_record`]), the service reads the measurement so.
-    pub fn reading_last(&self, k: usize, [n1_hz, n2_hz]: [f64; 2], seconds: f64) -> LineReading {
+    pub fn reading_last(
+        &self,
+        k: usize,
+        speeds_hz: [f64; 2],
+        population_hz: [f64; 2],
+        seconds: f64,
+    ) -> LineReading {
         let last = verdict_record(&self.samples[k], self.sample_rate_hz, seconds);
-        LineReading::of_record(last, self.sample_rate_hz, n1_hz, n2_hz)
+        LineReading::of_record_beside(last, self.sample_rate_hz, speeds_hz, population_hz)
     }
 }
 
@@ -272,7 +279,7 @@ pub fn fleet_twin(
         .map(|(r, p)| {
             let hz = p.speeds_rpm.map(|rpm| rpm / 60.0);
             (0..r.records.samples.len())
-                .map(|k| r.records.reading_last(k, hz, p.record_time))
+                .map(|k| r.records.reading_last(k, hz, hz, p.record_time))
                 .collect()
         })
         .collect();
@@ -307,8 +314,9 @@ pub fn diagnose_measurement(
 ) -> Result<Vec<SensorVerdicts>, SimulationError> {
     let (reports, speeds_hz) = refined(&records.spectra, nominal_rpm)?;
     let seconds = population.settings.record_time;
+    let population_hz = population.speeds_rpm.map(|rpm| rpm / 60.0);
     let measured: Vec<LineReading> = (0..records.samples.len())
-        .map(|k| records.reading_last(k, speeds_hz, seconds))
+        .map(|k| records.reading_last(k, speeds_hz, population_hz, seconds))
         .collect();
     let mut verdicts = Vec::new();
     for set in &settings.channel_sets {

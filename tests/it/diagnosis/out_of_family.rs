@@ -242,3 +242,37 @@ fn a_rub_may_grow_past_the_family_but_not_away_from_it() {
     assert_unlike(&elsewhere, "a line rubs do not move, far above every rig");
     assert!(elsewhere.note.unwrap().contains("broadband floor"));
 }
+
+/// Whether a line stands clear of a fundamental's lobe is decided at the population's speeds,
+/// for the record as for its rigs. A healthy rig of the validation fleet (seed 2026, rig 2)
+/// read 3N1 − N2 at 5.2 bins from N2 at its refined speeds and 4.96 bins at the population's,
+/// 0.08% away on the service's grid: the record read N2's leakage there and every rig
+/// nothing, 61 spreads apart.
+#[test]
+fn a_line_at_the_resolution_limit_is_read_as_the_population_reads_it() {
+    use rotordiag::assessment::{FEATURE_LINES, LineReading};
+    let measured = [27.04, 41.86];
+    let population = [27.0656, 41.839];
+    let samples: Vec<f64> = (0..10_000)
+        .map(|i| {
+            let t = f64::from(i) / RATE_HZ;
+            let line = |f: f64, a: f64| a * (std::f64::consts::TAU * f * t).sin();
+            line(measured[0], 1.0)
+                + line(measured[1], 1.0)
+                + line(3.0 * measured[0] - measured[1], 1e-3)
+                + line(2.0 * measured[0], 1e-3)
+        })
+        .collect();
+    let j = |line| FEATURE_LINES.iter().position(|&l| l == line).unwrap();
+    let own = LineReading::of_record(&samples, RATE_HZ, measured[0], measured[1]);
+    let beside = LineReading::of_record_beside(&samples, RATE_HZ, measured, population);
+    let at_population = LineReading::of_record(&samples, RATE_HZ, population[0], population[1]);
+    // At its own speeds, 5.2 bins clear: read (N2's leakage and the line itself).
+    assert!(own.log_ratios[j((3, -1))] > -4.0, "{:?}", own.log_ratios);
+    // Beside the population, 4.96 bins: not read, as in every rig.
+    assert_eq!(beside.log_ratios[j((3, -1))], -5.0);
+    assert_eq!(at_population.log_ratios[j((3, -1))], -5.0);
+    // A line well clear of both reads the same either way, at the record's own speeds.
+    assert_eq!(beside.log_ratios[j((2, 0))], own.log_ratios[j((2, 0))]);
+    assert!((own.log_ratios[j((2, 0))] - (1e-3_f64 / 2f64.sqrt()).log10()).abs() < 0.1);
+}
