@@ -173,7 +173,7 @@ impl LineReading {
     }
 
     /// The reading of a record at its speeds `speeds_hz`, to be set beside rigs simulated at
-    /// `population_hz` (the population's speeds, on the service's 0.1% grid): a line is read
+    /// `population_hz` (the population's speeds, up to 0.1% away on the service's grid): a line is read
     /// in the record exactly where it is in the rigs, since whether a line stands clear of a
     /// fundamental's lobe is decided at `population_hz`. Near the limit a 0.1% step of the
     /// speeds would otherwise read a fundamental's leakage in the record and nothing in every
