@@ -16,7 +16,6 @@
 
 use super::classifier::median;
 use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading};
-use super::judge::MIN_CONTACT_FRACTION;
 use super::population::{Population, row_of};
 use crate::signal::{combination_label, half_order_label};
 
@@ -47,7 +46,9 @@ pub struct Family {
 }
 
 impl Family {
-    pub fn of(population: &Population, sensors: &[usize]) -> Self {
+    /// The family of `population` at `sensors`; its rubs are the rubbing records in contact
+    /// for at least `min_contact_fraction` of the record.
+    pub fn of(population: &Population, sensors: &[usize], min_contact_fraction: f64) -> Self {
         let responses: Vec<_> = population
             .rigs
             .iter()
@@ -76,7 +77,7 @@ impl Family {
         let rubbing: Vec<Vec<f64>> = population
             .rigs
             .iter()
-            .filter(|r| r.rubbing.contact_fraction >= MIN_CONTACT_FRACTION)
+            .filter(|r| r.rubbing.contact_fraction >= min_contact_fraction)
             .map(|r| row_of(&r.rubbing, sensors))
             .collect();
         let features = FEATURES * sensors.len();

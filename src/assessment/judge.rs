@@ -296,7 +296,7 @@ impl Judge {
             healthy_scores: HealthyScores::default(),
             rub_cases,
             healthy_median,
-            family: Family::of(population, sensors),
+            family: Family::of(population, sensors, MIN_CONTACT_FRACTION),
             summary: PopulationSummary {
                 rigs: population.rigs.len(),
                 rubbing: rubbing.len(),
