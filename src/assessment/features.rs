@@ -35,8 +35,10 @@ pub const FEATURE_LINES: [(i32, i32); 14] = [
 const RATIO_FLOOR: f64 = 1e-5;
 /// Half-width of the band a line's amplitude is read in, bins.
 const SEARCH_BINS: f64 = 2.0;
-/// A line closer than this to N1 or N2, in bins, is not told apart from it: the Hann main
-/// lobe's half-width (2 bins) plus the band it is read in, and one bin of margin.
+/// A line closer than this to N1, N2 or 0 Hz, in bins, is not told apart from it: the Hann
+/// main lobe's half-width (2 bins) plus the band it is read in, and one bin of margin. Near
+/// 0 Hz a line (3N1 − 2N2 at κ near 1.5) would read the record's mean, the static deflection
+/// under gravity.
 const UNRESOLVED_BINS: f64 = 5.0;
 
 /// A spectrum read at the lines of [`FEATURE_LINES`] for shaft speeds `n1_hz`, `n2_hz`.
@@ -207,8 +209,8 @@ impl LineReading {
         // on a fraction of a bin: it reads as nothing instead, for the rigs as for the record.
         let [r1, r2] = resolve_hz;
         let resolved = |f: f64| {
-            let apart = (f - r1).abs().min((f - r2).abs()) / spectrum.resolution_hz;
-            apart > UNRESOLVED_BINS
+            let apart = (f - r1).abs().min((f - r2).abs()).min(f.abs());
+            apart / spectrum.resolution_hz > UNRESOLVED_BINS
         };
         let read = |scale: f64, line: (i32, i32)| {
             if resolved(scale * line_frequency(line, r1, r2)) {
