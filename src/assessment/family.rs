@@ -46,9 +46,9 @@ pub struct Family {
 }
 
 impl Family {
-    /// The family of `population` at `sensors`; its rubs are the rubbing records in contact
-    /// for at least `min_contact_fraction` of the record.
-    pub fn of(population: &Population, sensors: &[usize], min_contact_fraction: f64) -> Self {
+    /// The family of `population` at `sensors`; `rubbing` are the features of its rubs (the
+    /// rubbing records the classifier counts as rubbing), which say the way rubs move a line.
+    pub fn of(population: &Population, sensors: &[usize], rubbing: &[&[f64]]) -> Self {
         let responses: Vec<_> = population
             .rigs
             .iter()
@@ -73,12 +73,6 @@ impl Family {
             .rigs
             .iter()
             .map(|r| row_of(&r.healthy, sensors))
-            .collect();
-        let rubbing: Vec<Vec<f64>> = population
-            .rigs
-            .iter()
-            .filter(|r| r.rubbing.contact_fraction >= min_contact_fraction)
-            .map(|r| row_of(&r.rubbing, sensors))
             .collect();
         let features = FEATURES * sensors.len();
         let healthy_medians: Vec<f64> = (0..features)

@@ -282,6 +282,7 @@ impl Judge {
                 }
             })
             .collect();
+        let rubbing_rows: Vec<&[f64]> = rubbing.iter().map(|(_, row)| row.as_slice()).collect();
         let dims = FEATURES * sensors.len();
         let healthy_median = (0..dims)
             .map(|j| median(healthy.iter().map(|(_, r)| r[j])))
@@ -296,7 +297,7 @@ impl Judge {
             healthy_scores: HealthyScores::default(),
             rub_cases,
             healthy_median,
-            family: Family::of(population, sensors, MIN_CONTACT_FRACTION),
+            family: Family::of(population, sensors, &rubbing_rows),
             summary: PopulationSummary {
                 rigs: population.rigs.len(),
                 rubbing: rubbing.len(),
