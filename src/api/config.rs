@@ -197,8 +197,9 @@ pub struct ServiceConfig {
     /// Ended jobs kept at most; past that the oldest are removed.
     #[arg(long, env = "ROTORDIAG_RETENTION_JOBS", default_value_t = 10_000)]
     pub retention_jobs: u64,
-    /// Rigs in the population a machine's measurement is judged against (each simulated
-    /// healthy, rubbing and at every reference): fewer is faster and coarser.
+    /// Rigs in the population a model-based verdict is judged against, a machine's
+    /// measurement's or a diagnosis job's (each simulated healthy, rubbing and at every
+    /// reference): fewer is faster and coarser.
     #[arg(long, env = "ROTORDIAG_POPULATION_RIGS", default_value_t = crate::assessment::DEFAULT_RIGS,
         value_parser = population_rigs)]
     pub population_rigs: usize,
@@ -334,6 +335,7 @@ impl ServiceConfig {
             max_job_seconds: self.max_job_seconds,
             max_cascade_points: self.max_cascade_points,
             threads: self.max_running(),
+            population_rigs: self.population_rigs,
         }
     }
 

@@ -349,7 +349,7 @@ fn arrival(
 fn bench(state: &AppState) -> Bench<'_> {
     Bench {
         store: state.machines.as_ref(),
-        populations: &state.populations,
+        populations: state.runner.populations(),
         settings: PopulationSettings {
             rigs: state.config.population_rigs,
             threads: state.config.max_running().clamp(1, 4),

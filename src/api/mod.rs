@@ -48,7 +48,6 @@ use tokio::net::TcpListener;
 use tokio::sync::watch;
 use tracing_subscriber::filter::Targets;
 
-use crate::assessment::PopulationCache;
 use crate::jobs::{JobRunner, JobStore, RunnerConfig, replica_name};
 use crate::machines::MachineStore;
 use crate::store::{KEY_LIFETIME_SECONDS, KeyStore, PgStore, SqliteStore};
@@ -60,8 +59,6 @@ pub struct AppState {
     pub config: Arc<ServiceConfig>,
     /// Machines and their measurements, in the same store as the jobs.
     pub machines: Arc<dyn MachineStore>,
-    /// The populations machines' measurements were judged against lately.
-    pub populations: Arc<PopulationCache>,
     /// Permits for measurement diagnoses, as many as jobs run at once. The diagnosis itself
     /// holds its permit (it moves into the blocking task), so a request that times out or
     /// whose client goes does not free it while the diagnosis runs.
@@ -69,9 +66,6 @@ pub struct AppState {
     /// Idempotency keys, in the same store.
     pub keys: Arc<dyn KeyStore>,
 }
-
-/// Populations kept for machines' measurements (each a few hundred kB).
-const POPULATIONS_KEPT: usize = 64;
 
 impl AppState {
     pub fn new(
@@ -86,7 +80,6 @@ impl AppState {
             runner,
             config: Arc::new(config),
             machines,
-            populations: Arc::new(PopulationCache::new(POPULATIONS_KEPT)),
         }
     }
 }

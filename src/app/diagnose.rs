@@ -175,7 +175,11 @@ pub fn model_job(
 ) -> Result<JobRequest, AppError> {
     let system = source.checked(limits)?;
     let diagnosis = model_diagnosis(&system, request)?;
-    let job = JobRequest::Diagnosis { system, diagnosis };
+    let job = JobRequest::Diagnosis {
+        system,
+        diagnosis,
+        rigs: limits.population_rigs,
+    };
     check_cost(limits, &job)?;
     Ok(job)
 }

@@ -35,6 +35,9 @@ pub struct Limits {
     pub max_cascade_points: usize,
     /// Threads a job may run on: a cascade's speeds side by side, at least 1.
     pub threads: usize,
+    /// Rigs in the population a model-based verdict is judged against
+    /// (`--population-rigs`): its cost, and what a diagnosis job simulates.
+    pub population_rigs: usize,
 }
 
 impl Limits {
@@ -51,6 +54,7 @@ impl Limits {
             max_job_seconds: f64::INFINITY,
             max_cascade_points: usize::MAX,
             threads: threads.max(1),
+            population_rigs: crate::assessment::DEFAULT_RIGS,
         }
     }
 }

@@ -15,11 +15,12 @@ use super::references::{
     MAX_REFERENCES, Reference, calibrate, speed_offset_reason, verdict_weights,
 };
 use crate::diagnosis::{
-    ChannelVerdict, DiagnosisOptions, DiagnosisReport, Reading, Verdict, WarningCode, diagnose,
+    Calibration, ChannelVerdict, DiagnosisOptions, DiagnosisReport, Reading, Verdict, WarningCode,
+    diagnose,
 };
 use crate::model::{Model, RotorSystem};
 use crate::signal::BearingGeometry;
-use crate::simulation::{Channel, Progress, bearing_geometries};
+use crate::simulation::{Channel, Progress, SimulationError, bearing_geometries};
 
 /// Longest stretch of a measurement the verdict reads (its last seconds), s: each rig of the
 /// population is simulated for as long.
@@ -505,8 +506,9 @@ fn diagnose_with(
         report: &mut first,
         cancel,
     };
+    let key = key.snapped();
     let population = match cache {
-        Some(cache) => cache.population(key.snapped(), system, round_one)?,
+        Some(cache) => cache.population(&key, system, round_one)?,
         None => Arc::new(key.simulate(system, round_one)?),
     };
     let population_hz = population.speeds_rpm.map(|rpm| rpm / 60.0);
@@ -524,15 +526,27 @@ fn diagnose_with(
         cancel,
     };
     let readings: Vec<Vec<LineReading>> = references.into_iter().map(|r| r.readings).collect();
-    let (verdict, channel_verdicts) = judge_with_references(
-        system,
-        &population,
-        &measured,
-        &report.verdict,
-        &readings,
-        measured_hz,
-        calibration_progress,
-    )?;
+    let twin = match (readings.is_empty(), cache) {
+        (true, _) => None,
+        (false, Some(cache)) => {
+            Some(cache.twin(&key, &readings, system, &population, calibration_progress)?)
+        }
+        (false, None) => Some(Arc::new(Twin::calibrated(
+            system,
+            &population,
+            &readings,
+            calibration_progress,
+        )?)),
+    };
+    let judging = Judging {
+        measured: &measured,
+        references: &readings,
+        calibration: twin.as_deref().map(|t| &t.calibration),
+        index: &report.verdict,
+        speeds_hz: measured_hz,
+    };
+    let judged = twin.as_deref().map_or(&*population, |t| &t.population);
+    let (verdict, channel_verdicts) = judging.verdicts(judged);
     report.verdict = verdict;
     report.channel_verdicts = channel_verdicts;
     let verdicts = std::iter::once(&mut report.verdict)
@@ -566,47 +580,32 @@ fn read_unlike_model(verdict: &mut Verdict, note: &str) {
     verdict.note = Some(note.to_owned());
 }
 
-/// The verdict on `measured` (one reading per population sensor, judged together) against
-/// `population`, calibrated first on the references' `readings` (`readings[r][k]`: reference
-/// r at sensor k) when there are any; with several sensors, also each sensor's own verdict.
-pub fn judge_with_references(
-    system: &RotorSystem,
-    population: &Population,
-    measured: &[LineReading],
-    index: &crate::diagnosis::Verdict,
-    readings: &[Vec<LineReading>],
-    speeds_hz: [f64; 2],
-    progress: Progress<'_>,
-) -> Result<(crate::diagnosis::Verdict, Vec<ChannelVerdict>), AssessmentError> {
-    let all: Vec<usize> = (0..measured.len()).collect();
-    let (judged, calibration) = if readings.is_empty() {
-        (population.clone(), None)
-    } else {
+/// The population a measurement is judged against once references calibrated it: the rigs
+/// of the first round and those drawn near the references, and the fit.
+pub struct Twin {
+    /// The first round's rigs and the rounds drawn near the references, importance-weighted.
+    pub population: Population,
+    /// What the fit found: each factor's interval, the references and rigs behind it.
+    pub calibration: Calibration,
+}
+
+impl Twin {
+    /// `population` calibrated on the references' `readings` (`readings[r][k]`: reference r
+    /// at sensor k, every sensor of the population).
+    pub fn calibrated(
+        system: &RotorSystem,
+        population: &Population,
+        readings: &[Vec<LineReading>],
+        progress: Progress<'_>,
+    ) -> Result<Self, SimulationError> {
+        let all: Vec<usize> = (0..population.sensors.len()).collect();
         let mut twin = population.clone();
         let calibration = calibrate(system, &mut twin, &all, readings, progress)?;
-        (twin, Some(calibration))
-    };
-    let verdict_of = |set: &[usize]| {
-        let judging = Judging {
-            measured,
-            references: readings,
-            calibration: calibration.as_ref(),
-            index,
-            speeds_hz,
-        };
-        judging.verdict(&judged, set)
-    };
-    let channel_verdicts = if measured.len() > 1 {
-        all.iter()
-            .map(|&k| ChannelVerdict {
-                channel: population.sensors[k].to_string(),
-                verdict: verdict_of(&[k]),
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    Ok((verdict_of(&all), channel_verdicts))
+        Ok(Self {
+            population: twin,
+            calibration,
+        })
+    }
 }
 
 /// What a set of sensors is judged on: the measurement's and the references' line readings
@@ -616,12 +615,32 @@ pub struct Judging<'a> {
     pub measured: &'a [LineReading],
     /// `references[r][k]`: reference r at sensor k.
     pub references: &'a [Vec<LineReading>],
-    pub calibration: Option<&'a crate::diagnosis::Calibration>,
+    pub calibration: Option<&'a Calibration>,
     pub index: &'a crate::diagnosis::Verdict,
     pub speeds_hz: [f64; 2],
 }
 
 impl Judging<'_> {
+    /// The verdict of every sensor of `population` together and, with several sensors, each
+    /// sensor's own.
+    pub fn verdicts(
+        &self,
+        population: &Population,
+    ) -> (crate::diagnosis::Verdict, Vec<ChannelVerdict>) {
+        let all: Vec<usize> = (0..self.measured.len()).collect();
+        let channel_verdicts = if self.measured.len() > 1 {
+            all.iter()
+                .map(|&k| ChannelVerdict {
+                    channel: population.sensors[k].to_string(),
+                    verdict: self.verdict(population, &[k]),
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        (self.verdict(population, &all), channel_verdicts)
+    }
+
     /// The verdict of sensors `set` (indices into `population`'s) together: the rigs weighed
     /// by the references at those sensors, the twin's calibration reported.
     pub fn verdict(&self, population: &Population, set: &[usize]) -> crate::diagnosis::Verdict {
@@ -687,25 +706,27 @@ impl PopulationKey {
     }
 }
 
-/// The populations simulated last, most recent first, at most `capacity` of them.
+/// The populations simulated last and the twins calibrated from them, most recent first, at
+/// most `capacity` of each. A machine's stream of measurements at one operating point, with
+/// the same references, simulates its population and calibrates its twin once.
 pub struct PopulationCache {
-    capacity: usize,
-    entries: Mutex<VecDeque<(PopulationKey, Arc<Population>)>>,
+    populations: Recent<PopulationKey, Population>,
+    twins: Recent<(PopulationKey, Vec<Vec<LineReading>>), Twin>,
 }
 
 impl PopulationCache {
-    /// A cache of at most `capacity` populations (at least one), the least recently used
-    /// dropped first.
+    /// A cache of at most `capacity` populations and as many twins (at least one each), the
+    /// least recently used dropped first.
     pub fn new(capacity: usize) -> Self {
         Self {
-            capacity: capacity.max(1),
-            entries: Mutex::new(VecDeque::new()),
+            populations: Recent::new(capacity),
+            twins: Recent::new(capacity),
         }
     }
 
-    /// How many populations it holds.
+    /// How many populations it holds (twins not counted).
     pub fn len(&self) -> usize {
-        self.lock().len()
+        self.populations.len()
     }
 
     /// Whether it holds none.
@@ -713,34 +734,84 @@ impl PopulationCache {
         self.len() == 0
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<(PopulationKey, Arc<Population>)>> {
+    /// How many calibrated twins it holds.
+    pub fn twins(&self) -> usize {
+        self.twins.len()
+    }
+
+    /// The population of `key`, simulated when it is not held.
+    fn population(
+        &self,
+        key: &PopulationKey,
+        system: &RotorSystem,
+        progress: Progress<'_>,
+    ) -> Result<Arc<Population>, AssessmentError> {
+        self.populations
+            .get_or_make(key, || key.simulate(system, progress))
+    }
+
+    /// The twin of `population` (simulated from `key`) calibrated on the references'
+    /// `readings`, calibrated when it is not held.
+    fn twin(
+        &self,
+        key: &PopulationKey,
+        readings: &[Vec<LineReading>],
+        system: &RotorSystem,
+        population: &Population,
+        progress: Progress<'_>,
+    ) -> Result<Arc<Twin>, AssessmentError> {
+        let twin_key = (key.clone(), readings.to_vec());
+        self.twins.get_or_make(&twin_key, || {
+            Ok(Twin::calibrated(system, population, readings, progress)?)
+        })
+    }
+}
+
+/// The values made last, most recent first, at most `capacity` of them.
+struct Recent<K, V> {
+    capacity: usize,
+    entries: Mutex<VecDeque<(K, Arc<V>)>>,
+}
+
+impl<K: PartialEq + Clone, V> Recent<K, V> {
+    fn new(capacity: usize) -> Self {
+        Self {
+            capacity: capacity.max(1),
+            entries: Mutex::new(VecDeque::new()),
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<(K, Arc<V>)>> {
         self.entries
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    /// The population of `key`, simulated when it is not held. Two callers that miss at once
-    /// both simulate it (the same population: the draws are seeded); the lock is never held
-    /// while simulating.
-    fn population(
+    fn len(&self) -> usize {
+        self.lock().len()
+    }
+
+    /// The value of `key`, made by `make` when it is not held. Two callers that miss at once
+    /// both make it (the same value: the draws are seeded); the lock is never held while
+    /// making.
+    fn get_or_make(
         &self,
-        key: PopulationKey,
-        system: &RotorSystem,
-        progress: Progress<'_>,
-    ) -> Result<Arc<Population>, AssessmentError> {
+        key: &K,
+        make: impl FnOnce() -> Result<V, AssessmentError>,
+    ) -> Result<Arc<V>, AssessmentError> {
         {
             let mut entries = self.lock();
-            if let Some(at) = entries.iter().position(|(k, _)| *k == key) {
+            if let Some(at) = entries.iter().position(|(k, _)| k == key) {
                 let entry = entries.remove(at).expect("found");
-                let population = entry.1.clone();
+                let value = entry.1.clone();
                 entries.push_front(entry);
-                return Ok(population);
+                return Ok(value);
             }
         }
-        let population = Arc::new(key.simulate(system, progress)?);
+        let value = Arc::new(make()?);
         let mut entries = self.lock();
-        entries.push_front((key, population.clone()));
+        entries.push_front((key.clone(), value.clone()));
         entries.truncate(self.capacity);
-        Ok(population)
+        Ok(value)
     }
 }

@@ -4,13 +4,11 @@
 
 use std::sync::atomic::AtomicBool;
 
-use super::diagnose::{Judging, on_speed_grid, population_record, verdict_record};
+use super::diagnose::{Judging, Twin, on_speed_grid, population_record, verdict_record};
 use super::features::LineReading;
 use super::population::{
     Population, PopulationSettings, ReferencePoint, recording_request, with_noise,
 };
-use super::references::calibrate;
-use crate::diagnosis::Calibration;
 use crate::diagnosis::{
     DEFAULT_SPEED_WINDOW, DiagnosisOptions, SpeedSource, Verdict, diagnose_spectrum,
 };
@@ -256,12 +254,11 @@ pub fn reference_points(
         .collect()
 }
 
-/// A population calibrated on a rig's references: the twin, and what the fit found.
+/// A population calibrated on a rig's references, and the references' readings.
 pub struct FleetTwin {
-    /// The family with the rounds drawn near the references, importance-weighted.
-    pub population: Population,
-    /// What the fit found: each factor's interval.
-    pub calibration: Calibration,
+    /// The family with the rounds drawn near the references, importance-weighted, and what
+    /// the fit found.
+    pub twin: Twin,
     /// The references' line readings, `[r][k]`: reference r at sensor k.
     pub readings: Vec<Vec<LineReading>>,
 }
@@ -283,24 +280,13 @@ pub fn fleet_twin(
                 .collect()
         })
         .collect();
-    let mut twin = population.clone();
-    let sensors: Vec<usize> = (0..population.sensors.len()).collect();
     let cancel = AtomicBool::new(false);
-    let calibration = calibrate(
-        system,
-        &mut twin,
-        &sensors,
-        &readings,
-        Progress {
-            report: &mut |_| {},
-            cancel: &cancel,
-        },
-    )?;
-    Ok(FleetTwin {
-        population: twin,
-        calibration,
-        readings,
-    })
+    let progress = Progress {
+        report: &mut |_| {},
+        cancel: &cancel,
+    };
+    let twin = Twin::calibrated(system, population, &readings, progress)?;
+    Ok(FleetTwin { twin, readings })
 }
 
 /// Diagnoses each sensor's spectrum with the nominal speeds, then every channel set against
@@ -331,10 +317,10 @@ pub fn diagnose_measurement(
         let conditioned = twin.map(|twin| {
             let judging = Judging {
                 references: &twin.readings,
-                calibration: Some(&twin.calibration),
+                calibration: Some(&twin.twin.calibration),
                 ..family
             };
-            judging.verdict(&twin.population, set)
+            judging.verdict(&twin.twin.population, set)
         });
         verdicts.push(SensorVerdicts {
             channels: set

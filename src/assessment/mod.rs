@@ -20,8 +20,8 @@ mod sequential;
 
 pub use diagnose::{
     LINE_SEPARATION_BINS, MAX_VERDICT_RECORD, MIN_BEAT_PERIODS, ModelDiagnosis,
-    POPULATION_SPEED_STEP, PopulationCache, RecordChoice, diagnose_against_model,
-    diagnose_against_model_cached, judge_with_references, population_record,
+    POPULATION_SPEED_STEP, PopulationCache, RecordChoice, Twin, diagnose_against_model,
+    diagnose_against_model_cached, population_record,
 };
 pub use family::{AMPLITUDE_MARGIN, OUT_OF_FAMILY, SHARE_MARGIN};
 pub use features::{

@@ -8,7 +8,9 @@ use serde::Serialize;
 
 use super::failure::{FailureCode, JobFailure};
 use super::request::JobRequest;
-use crate::assessment::{AssessmentError, PopulationSettings, diagnose_against_model};
+use crate::assessment::{
+    AssessmentError, PopulationCache, PopulationSettings, diagnose_against_model_cached,
+};
 use crate::simulation::{CascadeError, Progress, SimulationError, cascade, simulate};
 
 /// What a running job's computation reads and writes while it runs.
@@ -97,13 +99,25 @@ fn kept_result(result: &impl Serialize, max_bytes: usize) -> Result<serde_json::
     Ok(serde_json::to_value(result).expect("results serialise"))
 }
 
-/// Runs a job's computation on `threads` threads.
+/// What a job's computation may use: its threads, the largest result it may keep, and the
+/// replica's populations kept for model-based verdicts.
+pub(crate) struct Budget<'a> {
+    pub threads: usize,
+    pub max_result_bytes: usize,
+    pub populations: &'a PopulationCache,
+}
+
+/// Runs a job's computation within `budget`.
 pub(crate) fn execute(
     request: &JobRequest,
     live: &Controls,
-    threads: usize,
-    max_result_bytes: usize,
+    budget: &Budget<'_>,
 ) -> Result<Computed, Failure> {
+    let &Budget {
+        threads,
+        max_result_bytes,
+        populations,
+    } = budget;
     let mut report = |fraction: f64| {
         live.progress.store(fraction.to_bits(), Ordering::Relaxed);
     };
@@ -135,12 +149,18 @@ pub(crate) fn execute(
             }
         }
         JobRequest::MeasuredCascade { measured } => kept_result(measured, max_result_bytes)?,
-        JobRequest::Diagnosis { system, diagnosis } => {
+        JobRequest::Diagnosis {
+            system,
+            diagnosis,
+            rigs,
+        } => {
             let settings = PopulationSettings {
                 threads,
+                rigs: *rigs,
                 ..PopulationSettings::default()
             };
-            let report = diagnose_against_model(system, diagnosis, settings, progress)?;
+            let report =
+                diagnose_against_model_cached(system, diagnosis, settings, progress, populations)?;
             kept_result(&report, max_result_bytes)?
         }
     };

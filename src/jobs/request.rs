@@ -30,7 +30,15 @@ pub enum JobRequest {
     Diagnosis {
         system: RotorSystem,
         diagnosis: ModelDiagnosis,
+        /// Rigs in its population, as the service that accepted it was set
+        /// (`--population-rigs`); the default for jobs stored before it was kept.
+        #[serde(default = "default_rigs")]
+        rigs: usize,
     },
+}
+
+fn default_rigs() -> usize {
+    DEFAULT_RIGS
 }
 
 impl JobRequest {
@@ -72,8 +80,9 @@ impl JobRequest {
                 self.points() as f64 * (cascade.transient_time + cascade.record_time)
             }
             Self::MeasuredCascade { .. } => 0.0,
-            Self::Diagnosis { diagnosis, .. } => diagnosis
-                .simulated_seconds(DEFAULT_RIGS, PopulationSettings::default().transient_time),
+            Self::Diagnosis {
+                diagnosis, rigs, ..
+            } => diagnosis.simulated_seconds(*rigs, PopulationSettings::default().transient_time),
         }
     }
 

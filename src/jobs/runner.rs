@@ -18,12 +18,13 @@ use std::time::Duration;
 
 use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore, watch};
 
-use super::execute::{Controls, Failure, execute};
+use super::execute::{Budget, Controls, Failure, execute};
 use super::failure::{FailureCode, JobFailure};
 use super::request::JobRequest;
 use super::store::{
     Attempt, CancelOutcome, Enqueued, JobEvent, JobRecord, JobState, JobStore, Lease, Retention,
 };
+use crate::assessment::PopulationCache;
 use crate::store::{StoreError, now};
 
 /// How often a running job's progress is stored (with its lease), at the longest.
@@ -115,7 +116,13 @@ pub struct JobRunner {
     wake: Notify,
     /// Counts the job ends this replica has seen or heard of; waiters look again on a change.
     ended: watch::Sender<u64>,
+    /// The populations and twins this replica's model-based verdicts were judged against
+    /// lately, shared with the machines' measurements.
+    populations: Arc<PopulationCache>,
 }
+
+/// Populations (and as many twins) kept for model-based verdicts, each a few hundred kB.
+pub const POPULATIONS_KEPT: usize = 64;
 
 /// Runs a store call on the blocking pool.
 async fn blocking<T: Send + 'static>(
@@ -143,6 +150,7 @@ impl JobRunner {
             idle: watch::channel(0).0,
             wake: Notify::new(),
             ended: watch::channel(0).0,
+            populations: Arc::new(PopulationCache::new(POPULATIONS_KEPT)),
         })
     }
 
@@ -184,6 +192,11 @@ impl JobRunner {
 
     pub fn store(&self) -> &Arc<dyn JobStore> {
         &self.store
+    }
+
+    /// The populations and twins kept for this replica's model-based verdicts.
+    pub fn populations(&self) -> &Arc<PopulationCache> {
+        &self.populations
     }
 
     /// Accepts a job: saves it as queued, unless the store already holds
@@ -365,8 +378,14 @@ impl JobRunner {
         let simulated = request.simulated_seconds();
         let worker = live.clone();
         let max_result_bytes = self.config.max_result_bytes;
+        let populations = self.populations.clone();
         let mut task = tokio::task::spawn_blocking(move || {
-            execute(&request, &worker.controls, threads, max_result_bytes)
+            let budget = Budget {
+                threads,
+                max_result_bytes,
+                populations: &populations,
+            };
+            execute(&request, &worker.controls, &budget)
         });
         let outcome = match tokio::time::timeout(self.config.max_job_time, &mut task).await {
             Ok(outcome) => outcome,

@@ -361,6 +361,35 @@ async fn a_diagnosis_with_its_machine_is_judged_against_the_machines_family() {
     server.stop().await;
 }
 
+/// A diagnosis job's population has the service's `--population-rigs`, kept in the job, and a
+/// second diagnosis of the same record at the same point judges against the population kept
+/// from the first: the same verdict.
+#[tokio::test]
+async fn a_diagnosis_job_is_judged_against_the_services_population_size() {
+    let mut server = TestServer::start("diagnose-rigs", |c| c.population_rigs = 12).await;
+    let (samples, _) = measured_rub(&server).await;
+    let body = json!({"samples": samples, "sample_rate_hz": 2000, "preset": "dual-rotor-rig",
+        "node": 7, "n1_rpm": 2400, "n2_rpm": 3720});
+    let mut verdicts = Vec::new();
+    for _ in 0..2 {
+        let accepted = server.post_json("/v1/diagnoses", &body).await;
+        assert_eq!(accepted.status(), 202);
+        let job: Value = accepted.json().await.unwrap();
+        let id = job["id"].as_str().unwrap().to_owned();
+        let ended = server
+            .wait_for_job(&id, std::time::Duration::from_secs(120), |j| {
+                j["state"] != "queued" && j["state"] != "running"
+            })
+            .await;
+        assert_eq!(ended["state"], "succeeded", "{ended}");
+        let verdict = ended["result"]["verdict"].clone();
+        assert_eq!(verdict["population"]["rigs"], 12, "{verdict}");
+        verdicts.push(verdict);
+    }
+    assert_eq!(verdicts[0], verdicts[1]);
+    server.stop().await;
+}
+
 #[tokio::test]
 async fn a_model_based_diagnosis_refuses_what_it_cannot_judge() {
     let mut server = TestServer::start("diagnose-model-bad", |_| {}).await;

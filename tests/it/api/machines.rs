@@ -128,7 +128,7 @@ fn alert_value() -> f64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
-    // A population of 32 rigs, half the default, to keep the test short.
+    // A population of 32 rigs, a quarter of the default, to keep the test short.
     let server = TestServer::start("machine-life", |settings| settings.population_rigs = 32).await;
     let machine = created(&server, "/v1/machines", &machine_body("rig-7")).await;
     let id = machine["id"].as_str().unwrap().to_owned();

@@ -300,3 +300,78 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
         );
     }
 }
+
+/// A stream of measurements at one operating point with the same references calibrates its
+/// twin once: the second measurement's verdict is the one a fresh calibration gives, and a
+/// different reference is a different twin.
+#[test]
+fn a_twin_is_calibrated_once_for_the_same_references() {
+    use crate::api::machines::{RATE_HZ, RATIO, drawn_rig, record};
+    use rotordiag::assessment::{
+        ModelDiagnosis, PopulationCache, Reference, diagnose_against_model_cached,
+    };
+    const LP_RPM: f64 = 2000.0;
+    let system = preset("dual-rotor-rig").unwrap();
+    let settings = PopulationSettings {
+        rigs: 12,
+        ..PopulationSettings::default()
+    };
+    let rig = drawn_rig(92);
+    let mut healthy = rig.clone();
+    healthy.rubs.clear();
+    let reference = |seed: u64| {
+        let (samples, _) = record(&healthy, 1800.0, seed);
+        Reference {
+            samples,
+            sample_rate_hz: RATE_HZ,
+            n1_rpm: Some(1800.0),
+            n2_rpm: Some(1800.0 * RATIO),
+            other_channels: Vec::new(),
+        }
+    };
+    let measurement = |seed: u64, reference: &Reference| ModelDiagnosis {
+        samples: record(&healthy, LP_RPM, seed).0,
+        sample_rate_hz: RATE_HZ,
+        sensor: Channel {
+            node: 7,
+            direction: Direction::Y,
+        },
+        n1_rpm: Some(LP_RPM),
+        n2_rpm: Some(LP_RPM * RATIO),
+        speed_window: 0.02,
+        max_order: 4,
+        references: vec![reference.clone()],
+        other_channels: Vec::new(),
+    };
+    let cancel = AtomicBool::new(false);
+    let judged = |measurement: &ModelDiagnosis, cache: &PopulationCache| {
+        let progress = Progress {
+            report: &mut |_| {},
+            cancel: &cancel,
+        };
+        diagnose_against_model_cached(&system, measurement, settings.clone(), progress, cache)
+            .unwrap()
+            .verdict
+    };
+    let (first, other) = (reference(11), reference(12));
+    let cache = PopulationCache::new(4);
+    judged(&measurement(1, &first), &cache);
+    assert_eq!(cache.twins(), 1);
+    let second = measurement(2, &first);
+    let cached = judged(&second, &cache);
+    assert_eq!(cache.twins(), 1, "the same references: the same twin");
+    let fresh = judged(&second, &PopulationCache::new(4));
+    assert_eq!(cached, fresh, "a kept twin judges as a fresh one");
+    let calibration = |v: &rotordiag::diagnosis::Verdict| {
+        v.population
+            .as_ref()
+            .unwrap()
+            .calibration
+            .clone()
+            .expect("calibrated")
+    };
+    assert_eq!(calibration(&cached).references, 1);
+    let elsewhere = judged(&measurement(2, &other), &cache);
+    assert_eq!(cache.twins(), 2, "another reference: another twin");
+    assert_ne!(calibration(&elsewhere), calibration(&cached));
+}
