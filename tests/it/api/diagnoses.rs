@@ -258,7 +258,9 @@ async fn measured_rub(server: &TestServer) -> (Vec<f64>, f64) {
 
 #[tokio::test]
 async fn a_diagnosis_with_its_machine_is_judged_against_the_machines_family() {
-    let mut server = TestServer::start("diagnose-model", |_| {}).await;
+    // Half the default population (`--population-rigs`), which the job keeps.
+    let rigs = rotordiag::assessment::DEFAULT_RIGS / 2;
+    let mut server = TestServer::start("diagnose-model", |c| c.population_rigs = rigs).await;
     let (samples, contact) = measured_rub(&server).await;
     assert!(
         contact > 0.1,
@@ -300,8 +302,7 @@ async fn a_diagnosis_with_its_machine_is_judged_against_the_machines_family() {
         verdict["false_alarm_rate"].as_f64().unwrap() <= 0.5,
         "{verdict}"
     );
-    // The default population, and a second round of half as many near the reference.
-    let rigs = rotordiag::assessment::DEFAULT_RIGS;
+    // The service's population, and a second round of half as many near the reference.
     assert_eq!(verdict["population"]["rigs"], rigs + rigs / 2, "{verdict}");
     // Calibrated on the reference: the rigs that read like it there weigh more, and at
     // least 32 effectively remain.

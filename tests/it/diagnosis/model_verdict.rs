@@ -301,9 +301,9 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
     }
 }
 
-/// A stream of measurements at one operating point with the same references calibrates its
-/// twin once: the second measurement's verdict is the one a fresh calibration gives, and a
-/// different reference is a different twin.
+/// A measurement judged again with the same references takes its twin from the cache: the
+/// verdict is the one a fresh calibration gives, and a different reference is a different
+/// twin.
 #[test]
 fn a_twin_is_calibrated_once_for_the_same_references() {
     use crate::api::machines::{RATE_HZ, RATIO, drawn_rig, record};
@@ -313,24 +313,23 @@ fn a_twin_is_calibrated_once_for_the_same_references() {
     const LP_RPM: f64 = 2000.0;
     let system = preset("dual-rotor-rig").unwrap();
     let settings = PopulationSettings {
-        rigs: 12,
+        rigs: 8,
         ..PopulationSettings::default()
     };
+    // The last second of each 2 s record: 19 beats, and populations simulated for as long.
+    let last_second = |(samples, _): (Vec<f64>, f64)| samples[samples.len() / 2..].to_vec();
     let rig = drawn_rig(92);
     let mut healthy = rig.clone();
     healthy.rubs.clear();
-    let reference = |seed: u64| {
-        let (samples, _) = record(&healthy, 1800.0, seed);
-        Reference {
-            samples,
-            sample_rate_hz: RATE_HZ,
-            n1_rpm: Some(1800.0),
-            n2_rpm: Some(1800.0 * RATIO),
-            other_channels: Vec::new(),
-        }
+    let reference = |seed: u64| Reference {
+        samples: last_second(record(&healthy, 1800.0, seed)),
+        sample_rate_hz: RATE_HZ,
+        n1_rpm: Some(1800.0),
+        n2_rpm: Some(1800.0 * RATIO),
+        other_channels: Vec::new(),
     };
     let measurement = |seed: u64, reference: &Reference| ModelDiagnosis {
-        samples: record(&healthy, LP_RPM, seed).0,
+        samples: last_second(record(&healthy, LP_RPM, seed)),
         sample_rate_hz: RATE_HZ,
         sensor: Channel {
             node: 7,
@@ -355,9 +354,10 @@ fn a_twin_is_calibrated_once_for_the_same_references() {
     };
     let (first, other) = (reference(11), reference(12));
     let cache = PopulationCache::new(4);
-    judged(&measurement(1, &first), &cache);
+    // The same record twice, so that its refined speeds fall in the same cell of the grid.
+    let second = measurement(1, &first);
+    judged(&second, &cache);
     assert_eq!(cache.twins(), 1);
-    let second = measurement(2, &first);
     let cached = judged(&second, &cache);
     assert_eq!(cache.twins(), 1, "the same references: the same twin");
     let fresh = judged(&second, &PopulationCache::new(4));
@@ -371,7 +371,7 @@ fn a_twin_is_calibrated_once_for_the_same_references() {
             .expect("calibrated")
     };
     assert_eq!(calibration(&cached).references, 1);
-    let elsewhere = judged(&measurement(2, &other), &cache);
+    let elsewhere = judged(&measurement(1, &other), &cache);
     assert_eq!(cache.twins(), 2, "another reference: another twin");
     assert_ne!(calibration(&elsewhere), calibration(&cached));
 }

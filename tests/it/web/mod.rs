@@ -271,7 +271,8 @@ async fn a_file_named_like_markup_runs_nothing() {
     let Some(browser) = Browser::start(1400, 1000).await else {
         return;
     };
-    let server = TestServer::start("web-file-name", |_| {}).await;
+    // What the page shows of a file's name, not the verdict: a small population.
+    let server = TestServer::start("web-file-name", |c| c.population_rigs = 16).await;
     let file = server.folder.join("<img src=x onerror=alert(1)>.csv");
     std::fs::copy(example("rig-node7y.csv"), &file).unwrap();
     browser.goto(&server.url("/")).await;
