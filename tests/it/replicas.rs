@@ -552,8 +552,9 @@ async fn a_keyed_measurement_under_way_on_one_replica_is_409_on_the_other() {
     let Some(url) = crate::pg::database("replicas_keys") else {
         return;
     };
-    let a = replica(&url, "a", &[]).await;
-    let b = replica(&url, "b", &[]).await;
+    // A quarter of the default population: still seconds of work under way on a.
+    let a = replica(&url, "a", &["--population-rigs", "32"]).await;
+    let b = replica(&url, "b", &["--population-rigs", "32"]).await;
     let mut db = Db::connect(&url);
     let created = a.post("/v1/machines", Some(&machine_body("keys"))).await;
     assert_eq!(created.status(), 201);

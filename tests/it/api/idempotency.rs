@@ -151,6 +151,8 @@ async fn a_keyed_measurement_under_way_on_one_replica_is_409_on_another_then_rep
     let folder = super::folder("key-replicas");
     let mut settings = super::config(&folder);
     settings.max_running = Some(1);
+    // The key's claims are tested, not the verdict: a small population.
+    settings.population_rigs = 8;
     let database = settings.store().unwrap();
     let a = instance(&settings, "a").await;
     let b = instance(&settings, "b").await;
@@ -200,6 +202,8 @@ async fn a_keyed_request_that_timed_out_gives_its_key_to_a_retry_on_another_repl
     let folder = super::folder("key-released");
     let mut settings = super::config(&folder);
     settings.max_running = Some(1);
+    // The key's release is tested, not the verdict: a small population.
+    settings.population_rigs = 8;
     let database = settings.store().unwrap();
     let b = instance(&settings, "b").await;
     settings.request_timeout = 1.0;

@@ -41,6 +41,8 @@ async fn measurements_timed_out_store_nothing_and_their_diagnoses_keep_their_per
     let mut server = TestServer::start("timeout-stores-nothing", |c| {
         c.request_timeout = 1.0;
         c.max_running = Some(1);
+        // Half the default population: seconds each, still.
+        c.population_rigs = 64;
     })
     .await;
     let machine = new_machine(&server, "timeouts").await;
