@@ -506,7 +506,9 @@ fn diagnose_with(
         report: &mut first,
         cancel,
     };
-    let key = key.snapped();
+    // Cached populations sit on the speed grid; one simulated for this measurement alone is
+    // at its own speeds.
+    let key = if cache.is_some() { key.snapped() } else { key };
     let population = match cache {
         Some(cache) => cache.population(&key, system, round_one)?,
         None => Arc::new(key.simulate(system, round_one)?),

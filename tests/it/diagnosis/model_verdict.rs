@@ -273,6 +273,11 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
                 && summary.record_time > 0.0,
             "{summary:?}"
         );
+        let on_grid = snapped.population.as_ref().expect("a model verdict");
+        assert_ne!(
+            summary.speeds_rpm, on_grid.speeds_rpm,
+            "a population simulated for the measurement alone is at its own speeds"
+        );
         let cells = cache.len();
         run(true);
         assert_eq!(
