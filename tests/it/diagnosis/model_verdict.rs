@@ -208,13 +208,37 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
     assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS.min(8.0) - 1e-9);
 }
 
+/// A measurement of node 7 (y) at LP `lp_rpm` and the machines tests' speed ratio, with
+/// `references`.
+fn node7_measurement(
+    samples: Vec<f64>,
+    lp_rpm: f64,
+    references: Vec<rotordiag::assessment::Reference>,
+) -> rotordiag::assessment::ModelDiagnosis {
+    use crate::api::machines::{RATE_HZ, RATIO};
+    rotordiag::assessment::ModelDiagnosis {
+        samples,
+        sample_rate_hz: RATE_HZ,
+        sensor: Channel {
+            node: 7,
+            direction: Direction::Y,
+        },
+        n1_rpm: Some(lp_rpm),
+        n2_rpm: Some(lp_rpm * RATIO),
+        speed_window: 0.02,
+        max_order: 4,
+        references,
+        other_channels: Vec::new(),
+    }
+}
+
 /// A cached population sits on a 0.2% speed grid (`POPULATION_SPEED_STEP`): a measurement
 /// off the grid reads as against a population at its own speeds, healthy and rubbing alike.
 #[test]
 fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
-    use crate::api::machines::{RATE_HZ, RATIO, drawn_rig, record};
+    use crate::api::machines::{drawn_rig, record};
     use rotordiag::assessment::{
-        ModelDiagnosis, PopulationCache, diagnose_against_model, diagnose_against_model_cached,
+        PopulationCache, diagnose_against_model, diagnose_against_model_cached,
     };
     // 2066 rpm: 0.1% below the grid point 2068 rpm, nearly the farthest a speed can be.
     // The populations are keyed by the speeds the spectrum gives, which for these records
@@ -233,20 +257,7 @@ fn a_population_on_the_speed_grid_reads_as_one_at_the_measured_speeds() {
     worn.rubs[0].clearance *= 0.8;
     for (rig, seed) in [(&healthy, 1), (&worn, 2)] {
         let (samples, contact) = record(rig, LP_RPM, seed);
-        let measurement = ModelDiagnosis {
-            samples,
-            sample_rate_hz: RATE_HZ,
-            sensor: Channel {
-                node: 7,
-                direction: Direction::Y,
-            },
-            n1_rpm: Some(LP_RPM),
-            n2_rpm: Some(LP_RPM * RATIO),
-            speed_window: 0.02,
-            max_order: 4,
-            references: Vec::new(),
-            other_channels: Vec::new(),
-        };
+        let measurement = node7_measurement(samples, LP_RPM, Vec::new());
         let cancel = AtomicBool::new(false);
         let run = |cached: bool| {
             let progress = Progress {
@@ -323,8 +334,7 @@ fn a_twin_is_calibrated_once_for_the_same_references() {
     };
     // The last second of each 2 s record: 19 beats, and populations simulated for as long.
     let last_second = |(samples, _): (Vec<f64>, f64)| samples[samples.len() / 2..].to_vec();
-    let rig = drawn_rig(92);
-    let mut healthy = rig.clone();
+    let mut healthy = drawn_rig(92);
     healthy.rubs.clear();
     let reference = |seed: u64| Reference {
         samples: last_second(record(&healthy, 1800.0, seed)),
@@ -333,19 +343,9 @@ fn a_twin_is_calibrated_once_for_the_same_references() {
         n2_rpm: Some(1800.0 * RATIO),
         other_channels: Vec::new(),
     };
-    let measurement = |seed: u64, reference: &Reference| ModelDiagnosis {
-        samples: last_second(record(&healthy, LP_RPM, seed)),
-        sample_rate_hz: RATE_HZ,
-        sensor: Channel {
-            node: 7,
-            direction: Direction::Y,
-        },
-        n1_rpm: Some(LP_RPM),
-        n2_rpm: Some(LP_RPM * RATIO),
-        speed_window: 0.02,
-        max_order: 4,
-        references: vec![reference.clone()],
-        other_channels: Vec::new(),
+    let measurement = |seed: u64, reference: &Reference| {
+        let samples = last_second(record(&healthy, LP_RPM, seed));
+        node7_measurement(samples, LP_RPM, vec![reference.clone()])
     };
     let cancel = AtomicBool::new(false);
     let judged = |measurement: &ModelDiagnosis, cache: &PopulationCache| {
