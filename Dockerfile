@@ -10,17 +10,19 @@ WORKDIR /build
 # manifest parses (the tests stay out of the image). The build flags (.cargo/config.toml) come
 # with the manifest, so that the image's service runs the engine the benches measure.
 COPY Cargo.toml Cargo.lock ./
+COPY core/Cargo.toml ./core/
 COPY .cargo ./.cargo
-RUN mkdir -p src benches tests/it \
+RUN mkdir -p src core/src benches tests/it \
     && echo 'fn main() {}' > src/main.rs \
     && echo 'fn main() {}' > tests/it/main.rs \
-    && touch src/lib.rs \
+    && touch src/lib.rs core/src/lib.rs \
     && awk '/^\[\[bench\]\]/ { getline; gsub(/"/, "", $3); print "fn main() {}" > ("benches/" $3 ".rs") }' Cargo.toml \
     && cargo build --release --locked \
-    && rm -rf src benches
+    && rm -rf src core/src benches
+COPY core/src ./core/src
 COPY src ./src
 COPY benches ./benches
-RUN touch src/main.rs src/lib.rs && cargo build --release --locked
+RUN touch src/main.rs src/lib.rs core/src/lib.rs && cargo build --release --locked
 
 FROM ${RUNTIME_IMAGE}
 RUN useradd --uid 10001 --user-group --home-dir /var/lib/rotordiag --create-home --shell /usr/sbin/nologin rotordiag

@@ -51,7 +51,7 @@ class Standardised:
 CLASSIFIERS = {
     # The verdict's earlier classifier: ridge 2 on the squared weights (C = 1 / ridge).
     "logistic ridge 2": lambda: LogisticRegression(C=0.5, max_iter=5000),
-    # The verdict's classifier (src/assessment/kernel.rs): C 3, γ = 1 / features.
+    # The verdict's classifier (core/src/assessment/kernel.rs): C 3, γ = 1 / features.
     "SVM Gaussian kernel": lambda: SVC(C=3.0, gamma="scale"),
     "MLP 32 units": lambda: MLPClassifier((32,), alpha=1.0, max_iter=3000, random_state=0),
     "extra trees": lambda: ExtraTreesClassifier(300, min_samples_leaf=2, random_state=0),

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""The import graph of src/: circles and arrows that point up the layers.
+"""The import graph of core/src/ and src/: circles and arrows that point up the layers.
 
-Reads every `src/**/*.rs`, takes each path that starts with `crate::`, `super::` or `self::`
+Reads every `core/src/**/*.rs` and `src/**/*.rs` (the two crates' lib.rs only declare and
+re-export modules), takes each path that starts with `crate::`, `super::` or `self::`
 (in `use` items and in code; comments and strings are skipped) and resolves it to the file
 module it names, following the `pub use` re-exports of a folder's mod.rs. Then it reports
 
@@ -36,13 +37,17 @@ LAYERS = [
 STRANGERS = [("jobs", "machines")]
 
 LAYER_OF = {name: rank for rank, names in enumerate(LAYERS) for name in names}
-SRC = Path(__file__).resolve().parent.parent / "src"
+ROOT = Path(__file__).resolve().parent.parent
+# The core crate's modules and the service crate's share one namespace: src/lib.rs re-exports
+# the core's modules under their own names, so `crate::model` in src/ is core/src/model.
+SOURCES = [ROOT / "core" / "src", ROOT / "src"]
 IDENT = r"[A-Za-z_][A-Za-z0-9_]*"
 
 
 def module_of(path):
     """The module path of a source file: src/a/b.rs and src/a/b/mod.rs are ("a", "b")."""
-    parts = list(path.relative_to(SRC).with_suffix("").parts)
+    source = next(root for root in SOURCES if path.is_relative_to(root))
+    parts = list(path.relative_to(source).with_suffix("").parts)
     if parts[-1] in ("mod", "lib"):
         parts.pop()
     return tuple(parts)
@@ -135,7 +140,12 @@ def paths_in(code):
 
 class Graph:
     def __init__(self):
-        self.files = {module_of(p): p for p in sorted(SRC.rglob("*.rs")) if p.name != "main.rs"}
+        self.files = {
+            module_of(p): p
+            for root in SOURCES
+            for p in sorted(root.rglob("*.rs"))
+            if p.name != "main.rs" and module_of(p) != ()
+        }
         self.reexports = defaultdict(dict)  # module -> name -> absolute path
         self.raw = []  # (module, scope, offset, line, path, is_reexport)
         for module, path in self.files.items():
@@ -227,7 +237,7 @@ def name(module):
 
 def where(graph, evidence, a, b):
     lines = sorted(evidence[(a, b)])[:3]
-    return f"{name(a)} -> {name(b)} ({graph.files[a].relative_to(SRC.parent)}:" \
+    return f"{name(a)} -> {name(b)} ({graph.files[a].relative_to(ROOT)}:" \
         + ",".join(str(n) for n in lines) + ")"
 
 
@@ -267,7 +277,7 @@ def main():
             strangers = (a[0], b[0]) in STRANGERS or (b[0], a[0]) in STRANGERS
             if up or strangers:
                 files = sorted(evidence[(a, b)])
-                detail = "; ".join(f"{graph.files[x].relative_to(SRC.parent)} uses {name(y)}"
+                detail = "; ".join(f"{graph.files[x].relative_to(ROOT)} uses {name(y)}"
                                    for x, y in files[:4])
                 kind = "back arrow" if up else "forbidden arrow"
                 findings.append(f"{kind} {name(a)} -> {name(b)}: {detail}")

@@ -9,8 +9,7 @@ use crate::solver::SolverStatistics;
 
 /// The kind of a job's failure. (Answers to requests have their own codes, with HTTP statuses;
 /// these are states a job ends in.)
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum FailureCode {
     /// The integrator stopped: the step size collapsed, the solution blew up, or the step
@@ -37,8 +36,7 @@ pub enum FailureCode {
 }
 
 /// Why a job failed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct JobFailure {
     pub code: FailureCode,
     /// The request field at fault, as a JSON path, when there is one.

@@ -19,8 +19,7 @@ use crate::simulation::{Progress, bearing_geometries};
 pub const MAX_REFERENCES_USED: usize = MAX_REFERENCES;
 
 /// Why and when a measurement was marked as a healthy reference.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ReferenceMark {
     /// Why it is healthy (`after overhaul, borescope clean`).
     pub reason: String,

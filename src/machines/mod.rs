@@ -32,12 +32,11 @@ pub const MAX_TAGS: usize = 32;
 pub const MAX_NAME_LENGTH: usize = 100;
 
 /// One sensor of a machine: a displacement probe at a node, in one direction.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Sensor {
     /// Its name on the machine, unique there (`7y`, `lp-fan-vertical`).
-    #[cfg_attr(feature = "openapi", schema(schema_with = schema::sensor_name))]
+    #[schema(schema_with = schema::sensor_name)]
     pub name: String,
     /// The model node it measures.
     pub node: u32,
@@ -45,7 +44,7 @@ pub struct Sensor {
     pub direction: Direction,
     /// Its sample rate, Hz: a measurement that gives none, or a file that carries none, takes it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
+    #[schema(exclusive_minimum = 0.0)]
     pub sample_rate_hz: Option<f64>,
     /// The unit of its samples: `m` (default), `mm` or `um` (µm). Only displacement: the
     /// verdict compares a measurement with simulated displacements, and a velocity or
@@ -83,22 +82,20 @@ impl Sensor {
 }
 
 /// A speed range, rpm, both ends included.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SpeedRange {
     /// Lowest speed, rpm.
-    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
+    #[schema(exclusive_minimum = 0.0)]
     pub min_rpm: f64,
     /// Highest speed, rpm.
-    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
+    #[schema(exclusive_minimum = 0.0)]
     pub max_rpm: f64,
 }
 
 /// Where the machine runs: a measurement whose speeds (given, or estimated) lie outside is
 /// refused.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct OperatingRange {
     /// The LP rotor's range (N1).
@@ -130,12 +127,11 @@ impl OperatingRange {
 }
 
 /// What a machine is, as it is created or replaced.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MachineSpec {
     /// A human name, unique among the machines (`rig-3`, `engine 1207 test cell B`).
-    #[cfg_attr(feature = "openapi", schema(schema_with = schema::machine_name))]
+    #[schema(schema_with = schema::machine_name)]
     pub name: String,
     /// The rotor system as a preset name (`dual-rotor-rig`), with the preset's uncertainty.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -144,11 +140,11 @@ pub struct MachineSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub system: Option<RotorSystem>,
     /// Its sensors, at least one, each name unique.
-    #[cfg_attr(feature = "openapi", schema(min_items = 1, max_items = 32))]
+    #[schema(min_items = 1, max_items = 32)]
     pub sensors: Vec<Sensor>,
     /// Free-form tags: site, fleet, serial number.
     #[serde(default)]
-    #[cfg_attr(feature = "openapi", schema(schema_with = schema::tags))]
+    #[schema(schema_with = schema::tags)]
     pub tags: BTreeMap<String, String>,
     /// Where it runs; none, and any speeds are taken.
     #[serde(default)]
@@ -350,7 +346,6 @@ const FORMAT_CHARACTERS: [(u32, u32); 21] = [
 /// The schemas of names and tags as [`MachineSpec::check`] takes them, for the document:
 /// what the service refuses, stated (1 to [`MAX_NAME_LENGTH`] characters, not blank, no
 /// control or format character; at most [`MAX_TAGS`] tags).
-#[cfg(feature = "openapi")]
 pub mod schema {
     use utoipa::openapi::schema::{Object, ObjectBuilder, SchemaType, Type};
 

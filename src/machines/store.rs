@@ -19,8 +19,7 @@ pub struct MeasurementQuery {
 }
 
 /// A measurement in a list: what it read, without its samples or report.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct MeasurementSummary {
     pub id: String,
     pub sensor: String,

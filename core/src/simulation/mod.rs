@@ -18,7 +18,7 @@ pub use cascade::{
 };
 pub use measured::measured_cascade;
 pub use parallel::parallel_map;
-pub(crate) use request::defaults;
+pub use request::defaults;
 pub use request::{
     Channel, ChannelResult, DEFAULT_MAX_FREQUENCY_HZ, DEFAULT_RECORD_TIME, DEFAULT_SAMPLE_RATE_HZ,
     DEFAULT_TRANSIENT_TIME, Direction, MAX_SAMPLES_PER_CHANNEL, MIN_SAMPLES_PER_CHANNEL,

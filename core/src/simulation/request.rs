@@ -160,17 +160,22 @@ pub const DEFAULT_MAX_FREQUENCY_HZ: f64 = 250.0;
 /// Default sample rate, Hz.
 pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 5000.0;
 
-/// The defaults as serde wants them, for every request type of the crate.
-pub(crate) mod defaults {
+/// The defaults as serde wants them (`#[serde(default = "…")]`), for every request type that
+/// takes them, here and in the service.
+pub mod defaults {
+    /// [`DEFAULT_TRANSIENT_TIME`](super::DEFAULT_TRANSIENT_TIME), s.
     pub fn transient_time() -> f64 {
         super::DEFAULT_TRANSIENT_TIME
     }
+    /// [`DEFAULT_RECORD_TIME`](super::DEFAULT_RECORD_TIME), s.
     pub fn record_time() -> f64 {
         super::DEFAULT_RECORD_TIME
     }
+    /// [`DEFAULT_SAMPLE_RATE_HZ`](super::DEFAULT_SAMPLE_RATE_HZ), Hz.
     pub fn sample_rate_hz() -> f64 {
         super::DEFAULT_SAMPLE_RATE_HZ
     }
+    /// [`DEFAULT_MAX_FREQUENCY_HZ`](super::DEFAULT_MAX_FREQUENCY_HZ), Hz.
     pub fn max_frequency_hz() -> f64 {
         super::DEFAULT_MAX_FREQUENCY_HZ
     }
