@@ -174,11 +174,9 @@ fn read_table(bytes: &[u8], options: &ReadOptions) -> Result<Table, ReadError> {
     })
 }
 
-/// Reads the chosen column; returns samples, the time column's sample rate, the channel name.
-pub(super) fn read(
-    bytes: &[u8],
-    options: &ReadOptions,
-) -> Result<(Vec<f64>, Option<f64>, String), ReadError> {
+/// Reads the chosen column, named by its header (or its index), at the time column's rate
+/// when there is one.
+pub(super) fn read(bytes: &[u8], options: &ReadOptions) -> Result<RecordedChannel, ReadError> {
     let mut table = read_table(bytes, options)?;
     let chosen = match options.channel.as_deref() {
         None if table.names.len() > 1 => {
@@ -207,11 +205,10 @@ pub(super) fn read(
         },
     };
     let samples = std::mem::take(&mut table.columns[chosen]);
-    Ok((
-        samples,
-        table.sample_rate_hz,
-        table.names.swap_remove(chosen),
-    ))
+    Ok(RecordedChannel {
+        sample_rate_hz: table.sample_rate_hz,
+        ..RecordedChannel::new(table.names.swap_remove(chosen), samples)
+    })
 }
 
 /// Every value column as a channel named by its header (or its index), at the time column's

@@ -3,6 +3,7 @@
 
 use serde::Deserialize;
 
+use super::recording::RecordedChannel;
 use super::{ReadError, ReadOptions, check_finite};
 
 #[derive(Deserialize)]
@@ -17,11 +18,8 @@ enum JsonSignal {
     },
 }
 
-/// Reads the samples; returns them, the object's sample rate and the channel name.
-pub(super) fn read(
-    bytes: &[u8],
-    options: &ReadOptions,
-) -> Result<(Vec<f64>, Option<f64>, String), ReadError> {
+/// Reads the samples as channel `0`, at the object's sample rate when it gives one.
+pub(super) fn read(bytes: &[u8], options: &ReadOptions) -> Result<RecordedChannel, ReadError> {
     let parsed: JsonSignal = serde_json::from_slice(bytes).map_err(|e| ReadError::Json {
         reason: if e.is_data() {
             // An untagged enum's own message says nothing of where the trouble is.
@@ -47,5 +45,8 @@ pub(super) fn read(
         });
     }
     check_finite(&samples)?;
-    Ok((samples, rate, "0".to_owned()))
+    Ok(RecordedChannel {
+        sample_rate_hz: rate,
+        ..RecordedChannel::new("0", samples)
+    })
 }

@@ -356,14 +356,15 @@ pub fn read_signal(
     format: Format,
     options: &ReadOptions,
 ) -> Result<Signal, ReadError> {
-    let (samples, file_rate, channel) = match format {
+    let channel = match format {
         Format::Csv => csv::read(bytes, options)?,
         Format::Wav => wav::read(bytes, options)?,
         Format::Json => json::read(bytes, options)?,
         Format::Tdms | Format::Mat | Format::Uff => {
             let mut recording = read_recording(bytes, format, options)?;
-            let chosen = recording.channel(options.channel.as_deref())?;
-            let name = chosen.qualified_name();
+            let name = recording
+                .channel(options.channel.as_deref())?
+                .qualified_name();
             let index = recording
                 .channels
                 .iter()
@@ -371,13 +372,13 @@ pub fn read_signal(
                 .expect("the channel is the recording's");
             let channel = recording.channels.swap_remove(index);
             check_finite(&channel.samples)?;
-            (channel.samples, channel.sample_rate_hz, name)
+            channel
         }
     };
     let signal = Signal {
-        sample_rate_hz: sample_rate(options.sample_rate_hz, file_rate)?,
-        samples,
-        channel,
+        sample_rate_hz: sample_rate(options.sample_rate_hz, channel.sample_rate_hz)?,
+        channel: channel.qualified_name(),
+        samples: channel.samples,
     };
     check_length(&signal, options)?;
     Ok(signal)

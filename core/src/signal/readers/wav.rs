@@ -4,6 +4,7 @@ use std::io::Cursor;
 
 use hound::{SampleFormat, WavReader};
 
+use super::recording::RecordedChannel;
 use super::{ReadError, ReadOptions, channel_index, check_finite};
 
 fn wav_error(e: hound::Error) -> ReadError {
@@ -12,11 +13,8 @@ fn wav_error(e: hound::Error) -> ReadError {
     }
 }
 
-/// Reads one channel; returns samples, the header's sample rate and the channel index.
-pub(super) fn read(
-    bytes: &[u8],
-    options: &ReadOptions,
-) -> Result<(Vec<f64>, Option<f64>, String), ReadError> {
+/// Reads one channel, named by its index, at the header's sample rate.
+pub(super) fn read(bytes: &[u8], options: &ReadOptions) -> Result<RecordedChannel, ReadError> {
     let mut reader = WavReader::new(Cursor::new(bytes)).map_err(wav_error)?;
     let spec = reader.spec();
     let channels = usize::from(spec.channels);
@@ -76,9 +74,8 @@ pub(super) fn read(
         }
     };
     check_finite(&samples)?;
-    Ok((
-        samples,
-        Some(f64::from(spec.sample_rate)),
-        chosen.to_string(),
-    ))
+    Ok(RecordedChannel {
+        sample_rate_hz: Some(f64::from(spec.sample_rate)),
+        ..RecordedChannel::new(chosen.to_string(), samples)
+    })
 }
