@@ -74,7 +74,7 @@ fn main() {
         };
         for (i, rig) in population.rigs.iter().enumerate() {
             let readings = |r: &rotordiag::assessment::Response| -> Vec<Vec<f64>> {
-                r.readings.iter().map(|x| x.features.clone()).collect()
+                r.readings.iter().map(|x| x.log_ratios.clone()).collect()
             };
             dump(serde_json::json!({
                 "kind": "rig", "lp": lp, "kappa": kappa, "i": i,
@@ -120,7 +120,7 @@ fn main() {
                     .collect();
                 dump(serde_json::json!({
                     "kind": "record", "lp": lp, "kappa": kappa, "k": k, "contact": contact,
-                    "features": readings.iter().map(|r| &r.features).collect::<Vec<_>>(),
+                    "features": readings.iter().map(|r| &r.log_ratios).collect::<Vec<_>>(),
                 }));
                 for s in 0..2 {
                     let index = diagnose_spectrum(&records.spectra[s], None, &options)

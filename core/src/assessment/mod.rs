@@ -25,8 +25,8 @@ pub use diagnose::{
 };
 pub use family::{AMPLITUDE_MARGIN, OUT_OF_FAMILY, SHARE_MARGIN};
 pub use features::{
-    COUPLED_LINES, FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LEVEL_FEATURES, LineReading,
-    amplitude_near, closest_feature_lines, line_frequency,
+    FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, amplitude_near, closest_feature_lines,
+    line_frequency,
 };
 pub use fleet::{
     FleetMeasurement, FleetReference, FleetSettings, FleetTwin, Records, SensorVerdicts,
