@@ -362,13 +362,12 @@ pub fn read_signal(
         Format::Json => json::read(bytes, options)?,
         Format::Tdms | Format::Mat | Format::Uff => {
             let mut recording = read_recording(bytes, format, options)?;
-            let name = recording
-                .channel(options.channel.as_deref())?
-                .qualified_name();
+            // The chosen channel itself, not the first of its name: a file may name two alike.
+            let chosen = recording.channel(options.channel.as_deref())?;
             let index = recording
                 .channels
                 .iter()
-                .position(|c| c.qualified_name() == name)
+                .position(|c| std::ptr::eq(c, chosen))
                 .expect("the channel is the recording's");
             let channel = recording.channels.swap_remove(index);
             check_finite(&channel.samples)?;
