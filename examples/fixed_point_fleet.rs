@@ -28,12 +28,28 @@ fn main() {
         .map_or(rotordiag::assessment::DEFAULT_RIGS, |a| a.parse().unwrap());
     let seed: u64 = args.get(3).map_or(5, |a| a.parse().unwrap());
     let system = preset("dual-rotor-rig").unwrap();
-    let sensors: Vec<Channel> = [7, 5]
-        .map(|node| Channel {
-            node,
-            direction: Direction::Y,
+    // SENSORS=7y,5y,7x,5x: the sensors, each judged alone and, when there are several, all
+    // together (printed as "all").
+    let sensors: Vec<Channel> = std::env::var("SENSORS")
+        .unwrap_or_else(|_| "7y,5y".to_owned())
+        .split(',')
+        .map(|name| {
+            let (node, direction) = name.split_at(name.len() - 1);
+            Channel {
+                node: node.parse().expect("SENSORS: a node number"),
+                direction: if direction == "x" {
+                    Direction::X
+                } else {
+                    Direction::Y
+                },
+            }
         })
-        .to_vec();
+        .collect();
+    let count = sensors.len();
+    let mut sets: Vec<Vec<usize>> = (0..count).map(|s| vec![s]).collect();
+    if count > 1 {
+        sets.push((0..count).collect());
+    }
     for (lp, kappa) in [
         (1700.0, 1.62),
         (1900.0, 1.45),
@@ -74,7 +90,7 @@ fn main() {
         };
         for (i, rig) in population.rigs.iter().enumerate() {
             let readings = |r: &rotordiag::assessment::Response| -> Vec<Vec<f64>> {
-                r.readings.iter().map(|x| x.log_ratios.clone()).collect()
+                r.readings.iter().map(|x| x.features.clone()).collect()
             };
             dump(serde_json::json!({
                 "kind": "rig", "lp": lp, "kappa": kappa, "i": i,
@@ -95,8 +111,9 @@ fn main() {
             references: Vec::new(),
             channel_sets: vec![vec![0]],
         };
-        let judges: Vec<Judge> = (0..2)
-            .map(|s| Judge::train_weighted(&population, &[s], &RigWeights::family(&population)))
+        let judges: Vec<Judge> = sets
+            .iter()
+            .map(|set| Judge::train_weighted(&population, set, &RigWeights::family(&population)))
             .collect();
         let hz = speeds.map(|r| r / 60.0);
         let options = DiagnosisOptions {
@@ -115,18 +132,19 @@ fn main() {
             for (fitted, rig) in [(false, &healthy), (true, &rubbing)] {
                 let (records, contact) =
                     measure(rig, speeds, &fleet, 7 + 2 * k as u64 + u64::from(fitted)).unwrap();
-                let readings: Vec<_> = (0..2)
+                let readings: Vec<_> = (0..count)
                     .map(|s| records.reading_last(s, hz, hz, seconds))
                     .collect();
                 dump(serde_json::json!({
                     "kind": "record", "lp": lp, "kappa": kappa, "k": k, "contact": contact,
-                    "features": readings.iter().map(|r| &r.log_ratios).collect::<Vec<_>>(),
+                    "features": readings.iter().map(|r| &r.features).collect::<Vec<_>>(),
                 }));
-                for s in 0..2 {
-                    let index = diagnose_spectrum(&records.spectra[s], None, &options)
+                for (judge, set) in judges.iter().zip(&sets) {
+                    let index = diagnose_spectrum(&records.spectra[set[0]], None, &options)
                         .unwrap()
                         .verdict;
-                    let v = judges[s].verdict(&[&readings[s]], hz, &index);
+                    let chosen: Vec<_> = set.iter().map(|&s| &readings[s]).collect();
+                    let v = judge.verdict(&chosen, hz, &index);
                     let z = v
                         .population
                         .as_ref()
@@ -138,10 +156,12 @@ fn main() {
                         Reading::Marginal => "marginal",
                         Reading::UnlikeModel => "unlike",
                     };
-                    println!(
-                        "{lp}\t{k}\t{fitted}\t{contact:.4}\t{}\t{z:.3}\t{r}",
-                        sensors[s]
-                    );
+                    let name = if set.len() == 1 {
+                        sensors[set[0]].to_string()
+                    } else {
+                        "all".to_owned()
+                    };
+                    println!("{lp}\t{k}\t{fitted}\t{contact:.4}\t{name}\t{z:.3}\t{r}");
                 }
             }
         }

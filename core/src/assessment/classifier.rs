@@ -16,7 +16,13 @@ pub struct Standardiser {
 }
 
 impl Standardiser {
+    /// Fitted to `rows`; a feature that never varies gets a spread of 1e-3.
     pub fn fit(rows: &[&[f64]]) -> Self {
+        Self::fit_with_floor(rows, 1e-3)
+    }
+
+    /// Fitted to `rows`, each spread at least `floor`.
+    pub fn fit_with_floor(rows: &[&[f64]], floor: f64) -> Self {
         let dims = rows[0].len();
         let count = rows.len() as f64;
         let mean: Vec<f64> = (0..dims)
@@ -26,7 +32,7 @@ impl Standardiser {
             .map(|j| {
                 let var = rows.iter().map(|r| (r[j] - mean[j]).powi(2)).sum::<f64>() / count;
                 // A feature that never varies (a line always at the floor) carries nothing.
-                var.sqrt().max(1e-3)
+                var.sqrt().max(floor)
             })
             .collect();
         Self { mean, scale }

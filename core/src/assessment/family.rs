@@ -7,7 +7,8 @@
 //!   [`AMPLITUDE_MARGIN`] (a sensor on another node, a unit mistake, another machine);
 //! - **the fundamentals' share** of the record's power, below the family's least by more
 //!   than [`SHARE_MARGIN`] (speeds that are wrong, or that changed during the record);
-//! - **a line** further than [`OUT_OF_FAMILY`] robust spreads from the nearest rig's. For a
+//! - **a level** (a line, the floor or the high band's impulsiveness; the biphases are the
+//!   classifier's alone) further than [`OUT_OF_FAMILY`] robust spreads from the nearest rig's. For a
 //!   record that reads rub, a line that has moved from the healthy rigs' median the way the
 //!   family's rubs move it is excused: a rub's lines may grow further than the population's,
 //!   and that is no reason to doubt it. A line gone the other way, or one that rubs do not
@@ -15,7 +16,7 @@
 //!   nothing about the record.
 
 use super::classifier::median;
-use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading};
+use super::features::{FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LEVEL_FEATURES, LineReading};
 use super::population::{Population, row_of};
 use crate::signal::{combination_label, half_order_label};
 
@@ -166,7 +167,7 @@ impl Family {
             nearest / self.spreads[j]
         };
         let (j, d) = (0..row.len())
-            .filter(|&j| !excused(j))
+            .filter(|&j| j % FEATURES < LEVEL_FEATURES && !excused(j))
             .map(|j| (j, distance(j)))
             .max_by(|a, b| a.1.total_cmp(&b.1))?;
         (d > OUT_OF_FAMILY).then(|| {
@@ -179,13 +180,20 @@ impl Family {
     }
 }
 
-/// The name of feature `j`: a line's label, or the broadband floor.
+/// The name of level `j`: a line's label, the broadband floor, or the high band's kurtosis or
+/// beat modulation.
 fn feature_name(j: usize) -> String {
+    let lines = FEATURE_LINES.len() + HALF_ORDER_LINES.len();
     if let Some(&(m, n)) = FEATURE_LINES.get(j) {
         combination_label(m, n)
     } else if let Some(&(m, n)) = HALF_ORDER_LINES.get(j - FEATURE_LINES.len()) {
         half_order_label(m, n)
     } else {
-        "broadband floor".to_owned()
+        match j - lines {
+            0 => "broadband floor",
+            1 => "high band's kurtosis",
+            _ => "high band's beat modulation",
+        }
+        .to_owned()
     }
 }

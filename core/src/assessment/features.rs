@@ -1,6 +1,8 @@
-//! What the classifier reads in a spectrum: the amplitudes of chosen combination lines
-//! m·N1 + n·N2 (and half orders m·N1/2 + n·N2/2) relative to the fundamentals, and the
-//! broadband floor between the lines, all as log10 ratios.
+//! What the classifier reads in a record: the amplitudes of chosen combination lines
+//! m·N1 + n·N2 (and half orders m·N1/2 + n·N2/2) relative to the fundamentals and the
+//! broadband floor between the lines, as log10 ratios; the high band's impulsiveness; and the
+//! biphase of the strongest mixed lines and harmonics, which says what kind of nonlinearity
+//! made them.
 
 use crate::signal::{Impulsiveness, Spectrum, Window, combination_label, half_order_label};
 
@@ -8,9 +10,28 @@ use crate::signal::{Impulsiveness, Spectrum, Window, combination_label, half_ord
 /// sub-harmonics a heavy rub makes.
 pub const HALF_ORDER_LINES: [(i32, i32); 3] = [(1, 0), (0, 1), (1, 1)];
 
-/// Features read: [`FEATURE_LINES`], then [`HALF_ORDER_LINES`], then the broadband floor,
-/// then the high band's kurtosis and beat modulation ([`crate::signal::Impulsiveness`]).
-pub const FEATURES: usize = FEATURE_LINES.len() + HALF_ORDER_LINES.len() + 3;
+/// Features read per sensor: [`FEATURE_LINES`], then [`HALF_ORDER_LINES`], then the
+/// broadband floor, then the high band's kurtosis and beat modulation
+/// ([`crate::signal::Impulsiveness`]): [`LEVEL_FEATURES`] in all; then two for each of
+/// [`COUPLED_LINES`] ([`LineReading::features`]).
+pub const FEATURES: usize = LEVEL_FEATURES + 2 * COUPLED_LINES.len();
+
+/// The features that are levels (log10 ratios): every feature before the biphases.
+pub const LEVEL_FEATURES: usize = FEATURE_LINES.len() + HALF_ORDER_LINES.len() + 3;
+
+/// The lines whose biphase is read: the difference and sum lines, the harmonics, and the two
+/// second-order mixed lines. Over the quick fleet's two seeds the six held what all fourteen
+/// lines gave (docs/validation.md, "The biphase").
+pub const COUPLED_LINES: [(i32, i32); 6] = [(-1, 1), (1, 1), (2, 0), (0, 2), (2, -1), (-1, 2)];
+
+/// How far above the broadband floor a line's largest bin may stand in the noise alone, in
+/// decades: a biphase counts from there. Without it a healthy machine's weak lines gave
+/// vectors of about 0.2 in a random direction, and the twin of the machines test read two of
+/// its four healthy records rub (docs/validation.md, "The biphase").
+const NOISE_HEIGHT: f64 = 0.5;
+
+/// Index of the broadband floor among the features.
+const FLOOR: usize = FEATURE_LINES.len() + HALF_ORDER_LINES.len();
 
 /// The lines read, (m, n): the harmonics, the difference and sum lines, and the LP- and
 /// HP-dominant mixed lines up to third order, where rub and bearing clearance differ most.
@@ -46,11 +67,18 @@ const UNRESOLVED_BINS: f64 = 5.0;
 pub struct LineReading {
     /// √(A(N1)² + A(N2)²), in the signal's units.
     pub fundamental: f64,
-    /// log10(A / fundamental) of each feature line, then each half-order line, floored at
-    /// −5; last the log10 of the broadband floor (the median amplitude up to 4·max(N1, N2))
-    /// over the fundamental; then log10 of the high band's kurtosis over 3 (0 for Gaussian
-    /// noise) and log10 of its beat modulation (floored at 1e-3).
-    pub log_ratios: Vec<f64>,
+    /// The features, [`FEATURES`] of them: log10(A / fundamental) of each feature line, then
+    /// each half-order line, floored at −5; the log10 of the broadband floor (the median
+    /// amplitude up to 4·max(N1, N2)) over the fundamental; log10 of the high band's kurtosis
+    /// over 3 (0 for Gaussian noise) and log10 of its beat modulation (floored at 1e-3); then
+    /// for each of [`COUPLED_LINES`] s·cos θ and s·sin θ. θ is the line's biphase, its phase
+    /// less m times N1's and n times N2's at the record's centre: the unbalances' phases
+    /// cancel from it, and what is left is fixed by the nonlinearity that made the line (a
+    /// rub's friction turns its lines from the bearings' radial ones). s is the line's height
+    /// above the broadband floor in decades less half a decade, clamped to 0–1: a line in the
+    /// noise, whose phase says nothing, gives 0 (its largest bin stands about 0.2 decades
+    /// above the floor, the median bin).
+    pub features: Vec<f64>,
     /// The share of the spectrum's power (1 Hz to the top of the spectrum) within 2 bins
     /// (`SEARCH_BINS`) of N1 and N2, 0 to 1: near 1 when the speeds explain the record, near 0
     /// when they are wrong or the speed was not constant. Not a feature: what says whether the
@@ -189,16 +217,16 @@ impl LineReading {
         let spectrum = Spectrum::new(samples, sample_rate_hz, Window::Hann);
         let mut reading = Self::of_lines(&spectrum, n1_hz, n2_hz, population_hz);
         let high = Impulsiveness::of(samples, sample_rate_hz, n1_hz, n2_hz);
-        reading
-            .log_ratios
-            .push((high.kurtosis / 3.0).max(1e-3).log10());
-        reading
-            .log_ratios
-            .push(high.beat_modulation.max(MODULATION_FLOOR).log10());
+        let biphases = biphases(samples, sample_rate_hz, [n1_hz, n2_hz], &reading.features);
+        reading.features.extend([
+            (high.kurtosis / 3.0).max(1e-3).log10(),
+            high.beat_modulation.max(MODULATION_FLOOR).log10(),
+        ]);
+        reading.features.extend(biphases);
         reading
     }
 
-    /// The lines of a spectrum alone (every feature but the high band's), each read where it
+    /// The lines of a spectrum alone (its levels but the high band's), each read where it
     /// stands clear of the fundamentals at speeds `resolve_hz`.
     fn of_lines(spectrum: &Spectrum, n1_hz: f64, n2_hz: f64, resolve_hz: [f64; 2]) -> Self {
         let fundamental = amplitude_near(spectrum, n1_hz)
@@ -222,11 +250,57 @@ impl LineReading {
         let whole = FEATURE_LINES.iter().map(|&line| read(1.0, line));
         let halves = HALF_ORDER_LINES.iter().map(|&line| read(0.5, line));
         let floor = broadband_floor(spectrum, 4.0 * n1_hz.max(n2_hz));
-        let log_ratios = whole.chain(halves).chain([floor]).map(ratio).collect();
+        let features = whole.chain(halves).chain([floor]).map(ratio).collect();
         Self {
             fundamental,
-            log_ratios,
+            features,
             fundamental_share: fundamental_share(spectrum, n1_hz, n2_hz),
         }
     }
+}
+
+/// The phase at the record's centre (sample N/2, about which the periodic Hann window is
+/// symmetric) of the Hann-windowed `windowed` samples at `frequency_hz` (a negative
+/// frequency: its conjugate's). A biphase does not depend on that choice: a time shift turns
+/// a line m·N1 + n·N2 by m and n times what it turns N1 and N2.
+fn phase_at(windowed: &[f64], sample_rate_hz: f64, frequency_hz: f64) -> f64 {
+    let centre = windowed.len() as f64 / 2.0;
+    let step = -std::f64::consts::TAU * frequency_hz.abs() / sample_rate_hz;
+    let (turn_sin, turn_cos) = step.sin_cos();
+    let (mut sin, mut cos) = (-step * centre).sin_cos();
+    let (mut re, mut im) = (0.0, 0.0);
+    for x in windowed {
+        re += x * cos;
+        im += x * sin;
+        (cos, sin) = (
+            cos * turn_cos - sin * turn_sin,
+            cos * turn_sin + sin * turn_cos,
+        );
+    }
+    im.atan2(re) * frequency_hz.signum()
+}
+
+/// The biphase features of `samples` ([`LineReading::features`]), given its `levels`.
+fn biphases(samples: &[f64], sample_rate_hz: f64, [n1, n2]: [f64; 2], levels: &[f64]) -> Vec<f64> {
+    let len = samples.len();
+    let windowed: Vec<f64> = samples
+        .iter()
+        .enumerate()
+        .map(|(k, x)| x * Window::Hann.coefficient(k, len))
+        .collect();
+    let phase = |f: f64| phase_at(&windowed, sample_rate_hz, f);
+    let (phi1, phi2) = (phase(n1), phase(n2));
+    COUPLED_LINES
+        .iter()
+        .flat_map(|&(m, n)| {
+            let height = FEATURE_LINES
+                .iter()
+                .position(|&line| line == (m, n))
+                .map_or(0.0, |i| levels[i] - levels[FLOOR]);
+            let strength = (height - NOISE_HEIGHT).clamp(0.0, 1.0);
+            let theta =
+                phase(line_frequency((m, n), n1, n2)) - f64::from(m) * phi1 - f64::from(n) * phi2;
+            [strength * theta.cos(), strength * theta.sin()]
+        })
+        .collect()
 }

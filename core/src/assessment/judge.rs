@@ -2,8 +2,8 @@
 //!
 //! - **Training**: every rig's healthy response is class 0; its rubbing response is class 1
 //!   when the limiter was touched for at least [`MIN_CONTACT_FRACTION`] of the record (lighter
-//!   grazes are left out of both classes). Features: [`super::FEATURE_LINES`] as log ratios,
-//!   of every sensor judged, side by side. The classifier is a support vector machine with a
+//!   grazes are left out of both classes). Features: the [`super::FEATURES`] of every
+//!   sensor judged (levels and biphases, [`super::LineReading::features`]), side by side. The classifier is a support vector machine with a
 //!   Gaussian kernel ([`super::KernelClassifier`]).
 //! - **Calibration**: [`FOLDS`]-fold cross-validation over rigs (a rig's two responses stay in
 //!   one fold) gives scores the classifier never saw. The false-alarm rate of a score is the
@@ -397,7 +397,7 @@ impl Judge {
     ) -> Verdict {
         let row: Vec<f64> = readings
             .iter()
-            .flat_map(|r| r.log_ratios.iter().copied())
+            .flat_map(|r| r.features.iter().copied())
             .collect();
         let Some(classifier) = &self.classifier else {
             return self.without_rub_class(readings, &row, [n1_hz, n2_hz], index);
@@ -519,7 +519,7 @@ impl Judge {
                     n,
                     order_denominator: half.then_some(2),
                     frequency_hz: if half { 0.5 * frequency } else { frequency },
-                    amplitude: reading.fundamental * 10f64.powf(reading.log_ratios[line]),
+                    amplitude: reading.fundamental * 10f64.powf(reading.features[line]),
                     baseline_amplitude: Some(
                         reading.fundamental * 10f64.powf(self.healthy_median[j]),
                     ),

@@ -17,6 +17,14 @@ pub const COST: f64 = 3.0;
 pub const GAMMA_SCALE: f64 = 1.0;
 /// Stopping tolerance on the largest violation of the optimality conditions (LIBSVM's).
 pub const TOLERANCE: f64 = 1e-3;
+/// The least spread a feature is standardised by: 0.05 decades of a level (12% in amplitude),
+/// or a twentieth of a full-strength biphase vector. A feature the family hardly moves (the
+/// biphase of a line that stands in the noise at nearly every rig) would otherwise be divided
+/// by a spread far below what the measurement's own noise moves it, and a record that lifts
+/// that line a little would stand ten spreads from every rig in it, more than all its other
+/// features together in a wide channel set. 1% sensor noise moves a line read from a 2 s
+/// record by about as much.
+pub const SPREAD_FLOOR: f64 = 0.05;
 /// A floor on the curvature of a pair's step, for a kernel matrix that is not strictly positive.
 const TAU: f64 = 1e-12;
 
@@ -26,6 +34,9 @@ pub struct KernelClassifier {
     /// Per-feature mean and spread of the training rows.
     pub(super) standardiser: Standardiser,
     gamma: f64,
+    /// Each standardised feature's least and greatest value over the training rows: a row
+    /// is scored with its features clamped to them ([`KernelClassifier::score`]).
+    range: Vec<(f64, f64)>,
     /// The support vectors, standardised.
     support: Vec<Vec<f64>>,
     /// αᵢ yᵢ of each support vector.
@@ -176,7 +187,7 @@ impl KernelClassifier {
     /// Fits `rows` to `labels` (true: rub), row i's dual bound [`COST`] × its weight over the
     /// mean weight, so that a row of twice the weight may pull twice as hard.
     pub fn fit(rows: &[&[f64]], labels: &[bool], weights: &[f64]) -> Self {
-        let standardiser = Standardiser::fit(rows);
+        let standardiser = Standardiser::fit_with_floor(rows, SPREAD_FLOOR);
         let z: Vec<Vec<f64>> = rows.iter().map(|r| standardiser.apply(r)).collect();
         let n = z.len();
         let dims = z.first().map_or(1, Vec::len).max(1);
@@ -211,8 +222,17 @@ impl KernelClassifier {
         }
         let rho = dual.rho();
         let rows: Vec<usize> = (0..n).filter(|&t| dual.alpha[t] > 0.0).collect();
+        let range = (0..dims)
+            .map(|j| {
+                z.iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+                        (lo.min(r[j]), hi.max(r[j]))
+                    })
+            })
+            .collect();
         Self {
             standardiser,
+            range,
             gamma,
             support: rows.iter().map(|&t| z[t].clone()).collect(),
             coefficients: rows.iter().map(|&t| dual.alpha[t] * dual.y[t]).collect(),
@@ -221,10 +241,24 @@ impl KernelClassifier {
         }
     }
 
-    /// The score of `row`: positive on the rub side of the boundary, ±1 on the margins.
+    /// The score of `row`: positive on the rub side of the boundary, ±1 on the margins. Each
+    /// feature is clamped to the training rows' range first. A Gaussian kernel's score falls
+    /// to −ρ far from every row, so a rub whose lines outgrow every rubbing rig's would read
+    /// less rub than a lighter one; clamped, it reads as the heaviest rigs do. (A record unlike
+    /// the family in a way rubs do not explain is the family check's, not the score's.)
     pub fn score(&self, row: &[f64]) -> f64 {
-        let z = self.standardiser.apply(row);
-        self.score_standardised(&z)
+        self.score_standardised(&self.standardised(row))
+    }
+
+    /// `row` standardised and clamped to the training rows' range.
+    fn standardised(&self, row: &[f64]) -> Vec<f64> {
+        let mut z = self.standardiser.apply(row);
+        for (zj, &(lo, hi)) in z.iter_mut().zip(&self.range) {
+            if lo <= hi {
+                *zj = zj.clamp(lo, hi);
+            }
+        }
+        z
     }
 
     fn score_standardised(&self, z: &[f64]) -> f64 {
@@ -240,7 +274,7 @@ impl KernelClassifier {
     /// times the feature's distance from the training rows' mean, so that the shares add up
     /// to about the score's rise from the mean row.
     pub fn contributions(&self, row: &[f64]) -> Vec<f64> {
-        let z = self.standardiser.apply(row);
+        let z = self.standardised(row);
         let mut gradient = vec![0.0; z.len()];
         for (s, c) in self.support.iter().zip(&self.coefficients) {
             let k = c * (-self.gamma * squared_distance(s, &z)).exp();

@@ -25,8 +25,8 @@ pub use diagnose::{
 };
 pub use family::{AMPLITUDE_MARGIN, OUT_OF_FAMILY, SHARE_MARGIN};
 pub use features::{
-    FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LineReading, amplitude_near, closest_feature_lines,
-    line_frequency,
+    COUPLED_LINES, FEATURE_LINES, FEATURES, HALF_ORDER_LINES, LEVEL_FEATURES, LineReading,
+    amplitude_near, closest_feature_lines, line_frequency,
 };
 pub use fleet::{
     FleetMeasurement, FleetReference, FleetSettings, FleetTwin, Records, SensorVerdicts,
@@ -36,7 +36,7 @@ pub use judge::{
     AssessmentError, FOLDS, HEALTHY_MARGIN_RATE, Judge, MAX_FALSE_ALARM_RATE, MIN_CONTACT_FRACTION,
     RigWeights, assess, effective_count,
 };
-pub use kernel::{COST, GAMMA_SCALE, KernelClassifier, TOLERANCE};
+pub use kernel::{COST, GAMMA_SCALE, KernelClassifier, SPREAD_FLOOR, TOLERANCE};
 pub use population::{
     DEFAULT_RIGS, DEFAULT_SEED, POPULATION_ATOL_VELOCITY, POPULATION_RTOL, POPULATION_TRANSIENT,
     Population, PopulationSettings, ReferencePoint, Response, Rig, population_solver, with_noise,

@@ -472,6 +472,6 @@ impl Population {
 pub(super) fn row_of(response: &Response, sensors: &[usize]) -> Vec<f64> {
     sensors
         .iter()
-        .flat_map(|&s| response.readings[s].log_ratios.iter().copied())
+        .flat_map(|&s| response.readings[s].features.iter().copied())
         .collect()
 }

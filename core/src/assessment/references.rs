@@ -95,7 +95,7 @@ pub const ROUNDS: usize = 1;
 const MIN_PROPOSAL_SPREAD: f64 = 0.03;
 
 /// Each rig's squared distance from the references' line readings (`readings[r][k]`:
-/// reference r at sensor k of `sensors`), averaged over the references and lines.
+/// reference r at sensor k of `sensors`), averaged over the references and the features.
 fn distances(
     population: &Population,
     sensors: &[usize],
@@ -108,7 +108,7 @@ fn distances(
             let rows: Vec<&[f64]> = population
                 .rigs
                 .iter()
-                .map(|rig| rig.references[r].readings[sensor].log_ratios.as_slice())
+                .map(|rig| rig.references[r].readings[sensor].features.as_slice())
                 .collect();
             for j in 0..FEATURES {
                 let mean = rows.iter().map(|row| row[j]).sum::<f64>() / rigs as f64;
@@ -117,7 +117,7 @@ fn distances(
                     .sqrt()
                     .max(0.05);
                 for (i, row) in rows.iter().enumerate() {
-                    squared[i] += ((row[j] - reading[k].log_ratios[j]) / spread).powi(2);
+                    squared[i] += ((row[j] - reading[k].features[j]) / spread).powi(2);
                 }
             }
         }

@@ -1,8 +1,8 @@
 //! The verdict's kernel classifier against what does not depend on its solver: a closed form
-//! for two points, and the optimality (Karush–Kuhn–Tucker) conditions of its quadratic
+//! for two points (and its clamp beyond them), and the optimality (Karush–Kuhn–Tucker) conditions of its quadratic
 //! programme on an overlapping problem with unequal weights.
 
-use rotordiag::assessment::{COST, KernelClassifier, TOLERANCE};
+use rotordiag::assessment::{COST, KernelClassifier, SPREAD_FLOOR, TOLERANCE};
 use rotordiag::model::RigSampler;
 
 /// Two points, one of each class: standardised to ±1, their kernel value is e^(−γ·4) with
@@ -22,13 +22,17 @@ fn two_points_score_as_the_closed_form() {
             "score at {row:?}: {got}, want {want}"
         );
     }
-    // 4 standardises to 2: 1 from the rub, 3 from the healthy point.
-    let far = machine.score(&[4.0]);
-    let want = alpha * ((-1.0f64).exp() - (-9.0f64).exp());
-    assert!(
-        (far - want).abs() < 1e-9,
-        "score far out: {far}, want {want}"
-    );
+    // Beyond the training rows each feature is clamped to their range: a row further out on
+    // the rub side scores as the rub point does (unclamped, 4 would standardise to 2 and
+    // score α (e^(−1) − e^(−9)) = 0.37, less rub than the rub point), and one further out on
+    // the healthy side as the healthy point.
+    for (row, want) in [([4.0], 1.0), ([40.0], 1.0), ([-5.0], -1.0)] {
+        let got = machine.score(&row);
+        assert!(
+            (got - want).abs() < 1e-9,
+            "score beyond the rows at {row:?}: {got}, want {want}"
+        );
+    }
     for (row, c) in machine.dual_coefficients() {
         let sign = if row == 0 { 1.0 } else { -1.0 };
         assert!(
@@ -36,6 +40,23 @@ fn two_points_score_as_the_closed_form() {
             "row {row}: α y = {c}, want {}",
             sign * alpha
         );
+    }
+}
+
+/// A feature that hardly varies over the training rows is standardised by [`SPREAD_FLOOR`], not
+/// by its own spread: two points differing by 1e-3 in a second feature leave the midpoint's
+/// score near 0 whichever value that feature takes. Standardised by its own spread (±1, as
+/// the first feature), the midpoint with the rub's value would score α (e^(−½) − e^(−5/2)) =
+/// 0.53 with γ = ½.
+#[test]
+fn a_feature_the_rows_hardly_move_is_standardised_by_the_floor() {
+    let (rub, healthy) = ([3.0, 0.001], [1.0, -0.001]);
+    let rows: Vec<&[f64]> = vec![&rub, &healthy];
+    let machine = KernelClassifier::fit(&rows, &[true, false], &[1.0, 1.0]);
+    const { assert!(SPREAD_FLOOR > 0.001) };
+    for second in [0.001, -0.001] {
+        let got = machine.score(&[2.0, second]);
+        assert!(got.abs() < 0.01, "midpoint with {second}: score {got}");
     }
 }
 

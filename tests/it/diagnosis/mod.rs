@@ -1,6 +1,7 @@
 //! Integration tests of the diagnosis: the paper's tables, labelling properties, the verdict
 //! matrix, and the signal readers.
 
+mod biphase;
 mod kernel;
 mod location;
 mod model_verdict;

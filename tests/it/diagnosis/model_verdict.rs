@@ -202,7 +202,7 @@ fn a_reference_weighs_the_rigs_that_read_like_it() {
     }
     // A reading unlike every rig still leaves a usable, finite weighting.
     let mut odd = population.rigs[0].references[0].readings[0].clone();
-    odd.log_ratios.iter_mut().for_each(|x| *x += 5.0);
+    odd.features.iter_mut().for_each(|x| *x += 5.0);
     let weights = rig_weights(&population, &[0], &[vec![odd]]);
     assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
     assert!(effective_count(&weights) >= MIN_EFFECTIVE_RIGS.min(8.0) - 1e-9);

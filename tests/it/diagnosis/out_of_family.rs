@@ -140,10 +140,10 @@ fn made_up_family() -> Population {
         0.4 * ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
     };
     let mut response = |shift: f64, contact_fraction: f64, scale: f64| {
-        let mut log_ratios: Vec<f64> = (0..FEATURES).map(|_| scale * draw()).collect();
-        log_ratios[RUB_LINE] += shift;
+        let mut features: Vec<f64> = (0..FEATURES).map(|_| scale * draw()).collect();
+        features[RUB_LINE] += shift;
         Response {
-            readings: vec![reading(log_ratios)],
+            readings: vec![reading(features)],
             contact_fraction,
             max_normal_force: 100.0 * contact_fraction,
             touching_node: (contact_fraction > 0.0).then_some(7),
@@ -172,30 +172,23 @@ fn made_up_family() -> Population {
 /// The feature the made-up family's rubs move: the first feature line.
 const RUB_LINE: usize = 0;
 
-fn reading(log_ratios: Vec<f64>) -> rotordiag::assessment::LineReading {
+fn reading(features: Vec<f64>) -> rotordiag::assessment::LineReading {
     rotordiag::assessment::LineReading {
         fundamental: 1e-5,
-        log_ratios,
+        features,
         fundamental_share: 0.9,
     }
 }
 
-/// The made-up family's verdict on a record whose features are `log_ratios`.
-fn judged_features(population: &Population, log_ratios: Vec<f64>) -> Verdict {
+/// The made-up family's verdict on a record whose features are `features`.
+fn judged_features(population: &Population, features: Vec<f64>) -> Verdict {
     let hz = SPEEDS_RPM.map(|rpm| rpm / 60.0);
     let samples: Vec<f64> = (0..10_000)
         .map(|i| (std::f64::consts::TAU * hz[0] * f64::from(i) / RATE_HZ).sin())
         .collect();
     let index = judged_index(&samples, hz);
     let weights = RigWeights::family(population);
-    assess(
-        population,
-        &[0],
-        &[reading(log_ratios)],
-        &index,
-        &weights,
-        hz,
-    )
+    assess(population, &[0], &[reading(features)], &index, &weights, hz)
 }
 
 /// The signal-only verdict on `samples` at speeds `hz`, taken as exact.
@@ -219,9 +212,9 @@ fn judged_index(samples: &[f64], hz: [f64; 2]) -> Verdict {
 /// rig the classifier's score falls to its constant term, which says nothing about the record.
 #[test]
 fn a_rub_may_grow_past_the_family_but_not_away_from_it() {
-    use rotordiag::assessment::FEATURES;
+    use rotordiag::assessment::LEVEL_FEATURES;
     let population = made_up_family();
-    let typical = population.rigs[0].rubbing.readings[0].log_ratios.clone();
+    let typical = population.rigs[0].rubbing.readings[0].features.clone();
     let changed = |line: usize, value: f64| {
         let mut row = typical.clone();
         row[line] = value;
@@ -237,7 +230,7 @@ fn a_rub_may_grow_past_the_family_but_not_away_from_it() {
     let receded = changed(RUB_LINE, -3.0);
     assert_unlike(&receded, "the rub line below every healthy rig");
     // a line the rubs do not move, far above every rig: the classifier alone reads it rub.
-    let elsewhere = changed(FEATURES - 3, 3.0);
+    let elsewhere = changed(LEVEL_FEATURES - 3, 3.0);
     assert!(elsewhere.indicator >= elsewhere.threshold, "{elsewhere:?}");
     assert_unlike(&elsewhere, "a line rubs do not move, far above every rig");
     assert!(elsewhere.note.unwrap().contains("broadband floor"));
@@ -268,11 +261,11 @@ fn a_line_at_the_resolution_limit_is_read_as_the_population_reads_it() {
     let beside = LineReading::of_record_beside(&samples, RATE_HZ, measured, population);
     let at_population = LineReading::of_record(&samples, RATE_HZ, population[0], population[1]);
     // At its own speeds, 5.2 bins clear: read (N2's leakage and the line itself).
-    assert!(own.log_ratios[j((3, -1))] > -4.0, "{:?}", own.log_ratios);
+    assert!(own.features[j((3, -1))] > -4.0, "{:?}", own.features);
     // Beside the population, 4.96 bins: not read, as in every rig.
-    assert_eq!(beside.log_ratios[j((3, -1))], -5.0);
-    assert_eq!(at_population.log_ratios[j((3, -1))], -5.0);
+    assert_eq!(beside.features[j((3, -1))], -5.0);
+    assert_eq!(at_population.features[j((3, -1))], -5.0);
     // A line well clear of both reads the same either way, at the record's own speeds.
-    assert_eq!(beside.log_ratios[j((2, 0))], own.log_ratios[j((2, 0))]);
-    assert!((own.log_ratios[j((2, 0))] - (1e-3_f64 / 2f64.sqrt()).log10()).abs() < 0.1);
+    assert_eq!(beside.features[j((2, 0))], own.features[j((2, 0))]);
+    assert!((own.features[j((2, 0))] - (1e-3_f64 / 2f64.sqrt()).log10()).abs() < 0.1);
 }
