@@ -172,7 +172,7 @@ impl Family {
             .max_by(|a, b| a.1.total_cmp(&b.1))?;
         (d > OUT_OF_FAMILY).then(|| {
             format!(
-                "at {} the line {} reads {d:.1} spreads from the nearest rig's (at most {OUT_OF_FAMILY} is allowed)",
+                "at {} {} reads {d:.1} spreads from the nearest rig's (at most {OUT_OF_FAMILY} is allowed)",
                 self.channels[j / FEATURES],
                 feature_name(j % FEATURES)
             )
@@ -180,19 +180,19 @@ impl Family {
     }
 }
 
-/// The name of level `j`: a line's label, the broadband floor, or the high band's kurtosis or
-/// beat modulation.
+/// The name of level `j`: "the line" and its label, the broadband floor, or the high band's
+/// kurtosis or beat modulation.
 fn feature_name(j: usize) -> String {
     let lines = FEATURE_LINES.len() + HALF_ORDER_LINES.len();
     if let Some(&(m, n)) = FEATURE_LINES.get(j) {
-        combination_label(m, n)
+        format!("the line {}", combination_label(m, n))
     } else if let Some(&(m, n)) = HALF_ORDER_LINES.get(j - FEATURE_LINES.len()) {
-        half_order_label(m, n)
+        format!("the line {}", half_order_label(m, n))
     } else {
         match j - lines {
-            0 => "broadband floor",
-            1 => "high band's kurtosis",
-            _ => "high band's beat modulation",
+            0 => "the broadband floor",
+            1 => "the high band's kurtosis",
+            _ => "the high band's beat modulation",
         }
         .to_owned()
     }

@@ -274,9 +274,13 @@ async fn a_machine_lives_references_a_rising_trend_metrics_and_deletion() {
         .unwrap();
     let refusal = problem(response, 422).await;
     assert_eq!(refusal["field"], "force", "{refusal}");
+    // At 0.6 of the drawn clearance (60% contact in the stream), as heavy a rub as this
+    // test's 32-rig population resolves: at 0.5 (80% contact, far past the family) its verdict
+    // depends on the noise, read rub in the stream and marginal at probability 0.46 with
+    // another noise draw (docs/validation.md, "The biphase").
     let (samples, _) = tokio::task::block_in_place(|| {
         let mut worn = rig.clone();
-        worn.rubs[0].clearance = drawn * 0.5;
+        worn.rubs[0].clearance = drawn * 0.6;
         record(&worn, 2000.0, 999)
     });
     let mut body = measurement(&samples, 2000.0, "2026-12-11T08:00:00Z");
