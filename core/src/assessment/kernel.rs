@@ -22,8 +22,9 @@ pub const TOLERANCE: f64 = 1e-3;
 /// biphase of a line that stands in the noise at nearly every rig) would otherwise be divided
 /// by a spread far below what the measurement's own noise moves it, and a record that lifts
 /// that line a little would stand ten spreads from every rig in it, more than all its other
-/// features together in a wide channel set. 1% sensor noise moves a line read from a 2 s
-/// record by about as much.
+/// features together in a wide channel set. In the quick fleet's populations no level but a
+/// line the resolution limit leaves unread has a spread below it (docs/validation.md, "The
+/// biphase").
 pub const SPREAD_FLOOR: f64 = 0.05;
 /// A floor on the curvature of a pair's step, for a kernel matrix that is not strictly positive.
 const TAU: f64 = 1e-12;
