@@ -18,7 +18,7 @@ use rotordiag::assessment::{
 };
 use rotordiag::diagnosis::{DiagnosisOptions, Reading, SpeedSource, diagnose_spectrum};
 use rotordiag::model::{RigSampler, preset};
-use rotordiag::simulation::{Channel, Direction, Progress};
+use rotordiag::simulation::{Channel, Progress};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -33,17 +33,7 @@ fn main() {
     let sensors: Vec<Channel> = std::env::var("SENSORS")
         .unwrap_or_else(|_| "7y,5y".to_owned())
         .split(',')
-        .map(|name| {
-            let (node, direction) = name.split_at(name.len() - 1);
-            Channel {
-                node: node.parse().expect("SENSORS: a node number"),
-                direction: if direction == "x" {
-                    Direction::X
-                } else {
-                    Direction::Y
-                },
-            }
-        })
+        .map(|name| name.parse().unwrap_or_else(|e| panic!("SENSORS: {e}")))
         .collect();
     let count = sensors.len();
     let mut sets: Vec<Vec<usize>> = (0..count).map(|s| vec![s]).collect();
